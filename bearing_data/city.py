@@ -1,0 +1,318 @@
+"""City image (RSI) ingestion and writing: GeoTIFF in any CRS, or JPEG/PNG + reference sidecar.
+
+A loaded :class:`CityImage` holds the RGB pixels, a validity mask (nodata), the georeference and,
+when there is one, a DSM on the same grid. Sizes that are not a multiple of the tile size are
+cropped (centred) or refused, as the recipe's :class:`FitPolicy` says; nothing is resampled.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+import cv2
+import numpy as np
+import rasterio
+from numpy.typing import NDArray
+from PIL import Image, UnidentifiedImageError
+from pyproj import CRS
+from rasterio.errors import NotGeoreferencedWarning, RasterioError
+
+from bearing_data.errors import GeoreferenceError, ImageReadError, ParameterError
+from bearing_data.georef import Georeference
+from bearing_data.reference import (
+    georeference_from_name,
+    georeference_from_sidecar,
+    parse_reference_name,
+)
+
+__all__ = [
+    "CityImage",
+    "FitPolicy",
+    "NodataPolicy",
+    "load_city",
+    "load_dsm",
+    "write_geotiff",
+]
+
+RASTER_SUFFIXES = (".tif", ".tiff")
+PLAIN_SUFFIXES = (".jpg", ".jpeg", ".png")
+Image.MAX_IMAGE_PIXELS = 1 << 31  # city images are large on purpose
+
+
+@dataclass(frozen=True)
+class FitPolicy:
+    """What to do with an image whose size is not a multiple of the tile size, or not square."""
+
+    fit: Literal["error", "crop"] = "error"
+    shape: Literal["any", "square"] = "any"
+
+
+@dataclass(frozen=True)
+class NodataPolicy:
+    """How nodata is found and how much of it a pose footprint may touch."""
+
+    black_border: bool = False
+    black_threshold: int = 8
+    max_fraction: float = 0.0
+    max_tries: int = 50
+
+
+@dataclass(frozen=True, eq=False)
+class CityImage:
+    """One city: pixels, validity mask (None when every pixel is valid), georeference, DSM."""
+
+    city_id: str
+    rgb: NDArray[np.uint8]
+    georef: Georeference
+    valid: NDArray[np.bool_] | None
+    source: Path
+    dsm: NDArray[np.float32] | None = None
+    alt: float = 0.0
+    time: str = ""
+    crop_offset: tuple[int, int] = (0, 0)
+
+    @property
+    def width(self) -> int:
+        return int(self.rgb.shape[1])
+
+    @property
+    def height(self) -> int:
+        return int(self.rgb.shape[0])
+
+    @property
+    def nodata_fraction(self) -> float:
+        return 0.0 if self.valid is None else float(1.0 - self.valid.mean())
+
+
+def _read_geotiff(path: Path) -> tuple[NDArray[np.uint8], NDArray[np.bool_] | None, Any, Any]:
+    """Pixels, validity mask, pyproj CRS (or None) and affine transform of a GeoTIFF."""
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", NotGeoreferencedWarning)
+            with rasterio.open(path) as ds:
+                if ds.count not in (1, 3, 4):
+                    raise ImageReadError(path, f"{ds.count} bands; expected 1 (grey), 3 or 4 (RGB[A])")
+                if ds.dtypes[0] != "uint8":
+                    raise ImageReadError(
+                        path,
+                        f"pixel type {ds.dtypes[0]}; only 8-bit imagery is supported",
+                        "convert it first, e.g. gdal_translate -ot Byte -scale IN OUT",
+                    )
+                data = ds.read()
+                mask = ds.dataset_mask() > 0
+                crs = CRS.from_wkt(ds.crs.to_wkt()) if ds.crs else None
+                transform = ds.transform if ds.crs else None
+    except RasterioError as exc:
+        raise ImageReadError(path, str(exc).splitlines()[0]) from exc
+    bands = data[:3] if data.shape[0] >= 3 else np.repeat(data, 3, axis=0)
+    rgb = np.ascontiguousarray(np.moveaxis(bands, 0, -1))
+    return rgb, (None if mask.all() else mask), crs, transform
+
+
+def _read_plain(path: Path) -> NDArray[np.uint8]:
+    """RGB pixels of a JPEG/PNG, refusing truncated or corrupt files."""
+    try:
+        with Image.open(path) as im:
+            im.load()
+            rgb = np.asarray(im.convert("RGB"))
+    except (UnidentifiedImageError, OSError, SyntaxError, ValueError) as exc:
+        raise ImageReadError(path, str(exc) or type(exc).__name__) from exc
+    return np.ascontiguousarray(rgb)
+
+
+def _plain_georeference(path: Path, width: int, height: int) -> tuple[Georeference, dict[str, Any]]:
+    """Georeference of a non-GeoTIFF image from its sidecar JSON, else from its file name."""
+    sidecar_path = path.with_suffix(".json")
+    if sidecar_path.exists():
+        try:
+            sidecar = json.loads(sidecar_path.read_text())
+        except (OSError, json.JSONDecodeError) as exc:
+            raise GeoreferenceError(
+                f"sidecar '{sidecar_path}' is not valid JSON ({exc})", "fix or remove the sidecar"
+            ) from exc
+        if not isinstance(sidecar, dict):
+            raise GeoreferenceError(f"sidecar '{sidecar_path}' is not a JSON object")
+        return georeference_from_sidecar(sidecar, sidecar_path, width, height), sidecar
+    name = parse_reference_name(path)
+    if name is None:
+        raise GeoreferenceError(
+            f"image '{path}' has no georeference: no sidecar '{sidecar_path.name}' and the name "
+            "does not follow '{lat}_{lng}_{alt}_{height_m}_{width_m}_4326_city'",
+            "use a GeoTIFF with a CRS, add the sidecar JSON, or rename the file",
+        )
+    return georeference_from_name(name, width, height), {"alt": name.alt}
+
+
+def _fit_window(
+    width: int, height: int, tile_size: int, policy: FitPolicy, path: Path
+) -> tuple[int, int, int, int]:
+    """(col_off, row_off, width, height) of the part of the image to keep."""
+    if width < 2 * tile_size or height < 2 * tile_size:
+        raise ParameterError(
+            f"image '{path}' is {width}x{height} px, smaller than one block "
+            f"({2 * tile_size}x{2 * tile_size} px at tile size {tile_size})",
+            "use a larger image or a smaller tile_size",
+        )
+    new_w, new_h = width, height
+    if policy.shape == "square" and width != height:
+        if policy.fit == "error":
+            raise ParameterError(
+                f"image '{path}' is {width}x{height} px, not square",
+                "crop it, or set fit: crop (or shape: any) in the recipe",
+            )
+        new_w = new_h = min(width, height)
+    if new_w % tile_size or new_h % tile_size:
+        if policy.fit == "error":
+            raise ParameterError(
+                f"image '{path}' is {width}x{height} px, not a multiple of the tile size "
+                f"{tile_size}",
+                "set fit: crop in the recipe to crop it centred, or choose a tile_size that "
+                "divides the image",
+            )
+        new_w -= new_w % tile_size
+        new_h -= new_h % tile_size
+    return (width - new_w) // 2, (height - new_h) // 2, new_w, new_h
+
+
+def _black_border_mask(rgb: NDArray[np.uint8], threshold: int) -> NDArray[np.bool_] | None:
+    """Invalid pixels: near-black regions connected to the image border (JPEG map edges)."""
+    dark = (rgb.max(axis=2) <= threshold).astype(np.uint8)
+    if not dark.any():
+        return None
+    _, labels = cv2.connectedComponents(dark, connectivity=4)
+    border = np.unique(
+        np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]])
+    )
+    border = border[border > 0]
+    if border.size == 0:
+        return None
+    return ~np.isin(labels, border)
+
+
+def load_dsm(path: Path, georef: Georeference) -> NDArray[np.float32]:
+    """A single-band DSM GeoTIFF on the same grid as the city image (heights in metres)."""
+    try:
+        with rasterio.open(path) as ds:
+            if (ds.width, ds.height) != (georef.width, georef.height):
+                raise GeoreferenceError(
+                    f"DSM '{path}' is {ds.width}x{ds.height} px but the city is "
+                    f"{georef.width}x{georef.height} px",
+                    "give a DSM on the same grid as the city image",
+                )
+            dsm = ds.read(1).astype(np.float32)
+    except RasterioError as exc:
+        raise ImageReadError(path, str(exc).splitlines()[0]) from exc
+    return dsm
+
+
+def load_city(
+    path: Path | str,
+    city_id: str,
+    *,
+    tile_size: int = 256,
+    fit: FitPolicy | None = None,
+    nodata: NodataPolicy | None = None,
+    dsm_path: Path | str | None = None,
+) -> CityImage:
+    """Read a city image and its georeference, then apply the fit and nodata policies."""
+    path = Path(path)
+    fit = fit or FitPolicy()
+    nodata = nodata or NodataPolicy()
+    if not path.is_file():
+        raise ImageReadError(path, "no such file", "check the path in the recipe or command")
+    suffix = path.suffix.lower()
+    extra: dict[str, Any] = {}
+    if suffix in RASTER_SUFFIXES:
+        rgb, valid, crs, transform = _read_geotiff(path)
+        h, w = rgb.shape[:2]
+        if crs is not None:
+            georef = Georeference(crs, transform, w, h)
+        else:
+            try:
+                georef, extra = _plain_georeference(path, w, h)
+            except GeoreferenceError as exc:
+                raise GeoreferenceError(
+                    f"GeoTIFF '{path}' has no CRS and no usable sidecar or reference name "
+                    f"({exc.problem})",
+                    "assign a CRS (gdal_edit.py -a_srs) or add the sidecar JSON",
+                ) from exc
+    elif suffix in PLAIN_SUFFIXES:
+        rgb = _read_plain(path)
+        h, w = rgb.shape[:2]
+        georef, extra = _plain_georeference(path, w, h)
+        valid = None
+    else:
+        raise ImageReadError(
+            path, f"unsupported file type '{path.suffix}'", "use a GeoTIFF, JPEG or PNG"
+        )
+
+    col, row, new_w, new_h = _fit_window(w, h, tile_size, fit, path)
+    if (new_w, new_h) != (w, h):
+        rgb = np.ascontiguousarray(rgb[row : row + new_h, col : col + new_w])
+        valid = None if valid is None else valid[row : row + new_h, col : col + new_w]
+        georef = georef.cropped(col, row, new_w, new_h)
+    if nodata.black_border:
+        border = _black_border_mask(rgb, nodata.black_threshold)
+        if border is not None:
+            valid = border if valid is None else (valid & border)
+    if valid is not None and valid.all():
+        valid = None
+
+    dsm = None
+    if dsm_path is not None:
+        full = load_dsm(Path(dsm_path), Georeference(georef.crs, georef.transform, w, h))
+        dsm = np.ascontiguousarray(full[row : row + new_h, col : col + new_w])
+    alt = extra.get("alt", 0.0)
+    return CityImage(
+        city_id=city_id,
+        rgb=rgb,
+        georef=georef,
+        valid=valid,
+        source=path,
+        dsm=dsm,
+        alt=float(alt) if isinstance(alt, (int, float)) else 0.0,
+        time=str(extra.get("time", "")),
+        crop_offset=(col, row),
+    )
+
+
+def write_geotiff(
+    path: Path,
+    data: NDArray[Any],
+    georef: Georeference,
+    *,
+    valid: NDArray[np.bool_] | None = None,
+    nodata: float | None = None,
+) -> None:
+    """Write a (H, W, bands) or (H, W) array as a tiled, deflate-compressed GeoTIFF, atomically."""
+    arr = data if data.ndim == 3 else data[:, :, None]
+    tmp = path.with_name(f".{path.name}.tmp")
+    profile = {
+        "driver": "GTiff",
+        "width": georef.width,
+        "height": georef.height,
+        "count": arr.shape[2],
+        "dtype": arr.dtype.name,
+        "crs": georef.crs.to_wkt(),
+        "transform": georef.transform,
+        "tiled": True,
+        "blockxsize": 256,
+        "blockysize": 256,
+        "compress": "deflate",
+        "zlevel": 1,
+        "predictor": 2 if arr.dtype.kind in "ui" else 3,
+        "nodata": nodata,
+    }
+    try:
+        with rasterio.open(tmp, "w", **profile) as ds:
+            ds.write(np.moveaxis(arr, -1, 0))
+            if valid is not None:
+                ds.write_mask(valid.astype(np.uint8) * 255)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)

@@ -1,0 +1,119 @@
+"""What every command shares: the error-to-one-line policy, progress bars, option aliases."""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+from rich.console import Console
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    TaskID,
+    TextColumn,
+    TimeElapsedColumn,
+    TimeRemainingColumn,
+)
+from rich.progress import Progress as RichProgress
+from typer.core import TyperGroup
+
+from bearing_data.build import Progress
+from bearing_data.errors import BearingDataError
+
+__all__ = ["BearingGroup", "DatasetArg", "OutOption", "console", "progress_bar"]
+
+console = Console(stderr=True)
+
+DatasetArg = Annotated[
+    Path, typer.Argument(help="Dataset folder (made by 'bearing-data build' or 'tile').")
+]
+OutOption = Annotated[Path, typer.Option("--out", "-o", help="Output folder.")]
+
+
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split())
+
+
+class BearingGroup(TyperGroup):
+    """Root command group: user errors become one line on stderr and an exit code, no traceback.
+
+    Exit codes: 0 success, 1 bad data or environment, 2 bad usage (unknown option, impossible
+    parameter), 130 interrupted.
+    """
+
+    def main(  # type: ignore[override]
+        self,
+        args: Sequence[str] | None = None,
+        prog_name: str | None = None,
+        complete_var: str | None = None,
+        standalone_mode: bool = True,
+        **extra: Any,
+    ) -> Any:
+        from typer._click.exceptions import ClickException, NoArgsIsHelpError
+
+        try:
+            rv = super().main(
+                args=args,
+                prog_name=prog_name,
+                complete_var=complete_var,
+                standalone_mode=False,
+                **extra,
+            )
+        except NoArgsIsHelpError as exc:
+            exc.show()
+            code = 0
+        except ClickException as exc:
+            hint = " (see --help)" if exc.exit_code == 2 else ""
+            typer.echo(f"Error: {_one_line(exc.format_message())}{hint}", err=True)
+            code = exc.exit_code
+        except BearingDataError as exc:
+            typer.echo(f"Error: {exc}", err=True)
+            code = exc.exit_code
+        except (typer.Abort, KeyboardInterrupt):
+            typer.echo("Aborted.", err=True)
+            code = 130
+        except OSError as exc:
+            typer.echo(f"Error: {_one_line(str(exc))}", err=True)
+            code = 1
+        else:
+            code = rv if isinstance(rv, int) else 0
+        if standalone_mode:
+            sys.exit(code)
+        return code
+
+
+class RichProgressAdapter(Progress):
+    """The library's progress callbacks drawn as one rich bar per step."""
+
+    def __init__(self, bar: RichProgress) -> None:
+        self.bar = bar
+        self.task: TaskID | None = None
+
+    def start(self, description: str, total: int) -> None:
+        if self.task is not None:
+            self.bar.update(self.task, completed=self.bar.tasks[-1].total)
+        self.task = self.bar.add_task(description, total=total)
+
+    def advance(self, n: int = 1) -> None:
+        if self.task is not None:
+            self.bar.advance(self.task, n)
+
+
+@contextmanager
+def progress_bar() -> Iterator[Progress]:
+    """A progress sink for library calls; drawn only when stderr is a terminal."""
+    bar = RichProgress(
+        TextColumn("{task.description:<18}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+        console=console,
+        disable=not console.is_terminal,
+    )
+    with bar:
+        yield RichProgressAdapter(bar)

@@ -1,0 +1,67 @@
+"""The root ``bearing-data`` command and its sub-commands, each with an example in --help."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+import typer
+
+from bearing_data import __version__
+from bearing_data.cli._common import BearingGroup
+from bearing_data.cli.build import build_cmd, sample_cmd, tile_cmd
+from bearing_data.cli.export import export_reference_cmd
+from bearing_data.cli.preview import preview_cmd
+from bearing_data.cli.synth import synth_cmd
+
+__all__ = ["app", "main"]
+
+app = typer.Typer(
+    cls=BearingGroup,
+    name="bearing-data",
+    help="Build, curate, validate and publish UAV-to-satellite cross-view datasets.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    context_settings={"help_option_names": ["-h", "--help"]},
+)
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"bearing-data {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _root(
+    version: Annotated[
+        bool,
+        typer.Option("--version", callback=_version, is_eager=True, help="Print the version."),
+    ] = False,
+) -> None:
+    """Build, curate, validate and publish UAV-to-satellite cross-view datasets."""
+
+
+_EXAMPLES = {
+    "build": "bearing-data build recipes/demo.yaml --out demo-dataset",
+    "synth": "bearing-data synth city.tif --seed 3 --size 4096 --gsd 0.25 --lon 121.56 --lat 25.03",
+    "tile": "bearing-data tile city.tif --out my-dataset --city-id 34bc",
+    "sample": "bearing-data sample my-dataset --per-block 100 --seed 42",
+    "export-reference": "bearing-data export-reference demo-dataset --out demo-reference",
+    "preview": "bearing-data preview demo-dataset --block 3,4 --out block.png",
+}
+
+for _name, _fn in {
+    "build": build_cmd,
+    "synth": synth_cmd,
+    "tile": tile_cmd,
+    "sample": sample_cmd,
+    "export-reference": export_reference_cmd,
+    "preview": preview_cmd,
+}.items():
+    app.command(_name, epilog=f"Example:  {_EXAMPLES[_name]}")(_fn)
+
+
+def main() -> None:
+    """Console-script entry point."""
+    app()

@@ -1,0 +1,139 @@
+"""``build``, ``tile`` and ``sample``: the dataset builder's commands."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from bearing_data.build import BuildReport
+from bearing_data.cli._common import DatasetArg, OutOption, console, progress_bar
+from bearing_data.errors import ParameterError
+
+__all__ = ["build_cmd", "sample_cmd", "tile_cmd"]
+
+
+def _summary(report: BuildReport, verb: str) -> None:
+    for c in report.cities:
+        extra = f", {c.redraws} redrawn, {c.dropped} dropped" if (c.redraws or c.dropped) else ""
+        console.print(
+            f"  {c.city_id}: {c.width}x{c.height} px, {c.tiles} tiles, {c.blocks} blocks, "
+            f"{c.samples} samples{extra}"
+        )
+    console.print(
+        f"{verb} {report.root}: {report.tiles} tiles, {report.blocks} blocks, "
+        f"{report.samples} samples in {report.seconds:.1f} s"
+    )
+
+
+def _city_overrides(values: list[str]) -> dict[str, Path]:
+    out: dict[str, Path] = {}
+    for v in values:
+        cid, sep, path = v.partition("=")
+        if not sep or not cid or not path:
+            raise ParameterError(f"--city '{v}' is not ID=PATH", "write it like --city 34bc=tokyo.jpg")
+        out[cid] = Path(path)
+    return out
+
+
+def build_cmd(
+    recipe: Annotated[Path, typer.Argument(help="YAML build recipe, e.g. recipes/demo.yaml.")],
+    out: OutOption,
+    city: Annotated[
+        list[str],
+        typer.Option(help="Use a real image for a recipe city: ID=PATH (repeatable)."),
+    ] = [],  # noqa: B006 - typer reads the default, it is never mutated
+    overwrite: Annotated[
+        bool, typer.Option(help="Replace an existing bearing-data dataset in --out.")
+    ] = False,
+) -> None:
+    """Build a dataset from a recipe: synthesise or ingest each city, tile it, sample poses.
+
+    Writes tiles, satellite-view patches with per-sample JSON, metadata.csv, tiles.csv,
+    blocks.csv and manifest.json (with every file's sha256).
+    """
+    from bearing_data.build import build
+    from bearing_data.recipes import load_recipe
+
+    r = load_recipe(recipe)
+    if city:
+        r = r.with_city_images(_city_overrides(city))
+    with progress_bar() as progress:
+        report = build(r, out, overwrite=overwrite, progress=progress)
+    _summary(report, "built")
+
+
+def tile_cmd(
+    city: Annotated[Path, typer.Argument(help="City image: GeoTIFF, or JPEG/PNG + sidecar JSON.")],
+    out: OutOption,
+    city_id: Annotated[
+        str, typer.Option("--city-id", help="City id, 2-4 letters/digits (e.g. 34bc).")
+    ] = "01bc",
+    tile_size: Annotated[int, typer.Option(help="Tile (RST) size in pixels.")] = 256,
+    stride_tiles: Annotated[int, typer.Option(help="Block stride in tiles.")] = 1,
+    fit: Annotated[
+        str, typer.Option(help="Size not a multiple of the tile size: 'error' or 'crop'.")
+    ] = "error",
+    black_border: Annotated[
+        bool, typer.Option(help="Treat black regions touching the border as nodata.")
+    ] = False,
+    dsm: Annotated[Path | None, typer.Option(help="DSM GeoTIFF on the same grid.")] = None,
+    image_format: Annotated[str, typer.Option("--format", help="jpg or png.")] = "jpg",
+) -> None:
+    """Cut a city image into tiles and index its 2x2 blocks inside a dataset folder.
+
+    Adds the city to the dataset if other cities are there already.
+    """
+    from bearing_data.build import tile_into
+    from bearing_data.recipes import parse_recipe
+
+    city_entry: dict[str, object] = {"id": city_id, "image": str(city.resolve())}
+    if dsm is not None:
+        city_entry["dsm"] = str(dsm.resolve())
+    recipe = parse_recipe(
+        {
+            "name": out.resolve().name or "dataset",
+            "cities": [city_entry],
+            "grid": {"tile_size": tile_size, "stride_tiles": stride_tiles},
+            "fit": {"fit": fit},
+            "nodata": {"black_border": black_border},
+            "output": {"image_format": image_format},
+        },
+        Path.cwd(),
+        source="options",
+    )
+    with progress_bar() as progress:
+        report = tile_into(recipe, out, progress=progress)
+    _summary(report, "tiled")
+
+
+def sample_cmd(
+    dataset: DatasetArg,
+    per_block: Annotated[
+        int | None, typer.Option(help="Poses per block (default: the dataset's recipe, 100).")
+    ] = None,
+    seed: Annotated[int | None, typer.Option(help="Root seed (default: the recipe's).")] = None,
+    patch_size: Annotated[int | None, typer.Option(help="Patch size in pixels.")] = None,
+    city: Annotated[
+        list[str], typer.Option(help="Only these city ids (repeatable).")
+    ] = [],  # noqa: B006 - typer reads the default, it is never mutated
+) -> None:
+    """Draw poses in every block and write satellite-view patches, JSON and metadata.csv.
+
+    Each block's poses come from its own seed, so re-running any subset gives the same samples.
+    """
+    from bearing_data.build import sample_dataset
+
+    if per_block is not None and per_block <= 0:
+        raise ParameterError(f"--per-block is {per_block}", "give a whole number of at least 1")
+    with progress_bar() as progress:
+        report = sample_dataset(
+            dataset,
+            per_block=per_block,
+            seed=seed,
+            patch_size=patch_size,
+            cities=city or None,
+            progress=progress,
+        )
+    _summary(report, "sampled")

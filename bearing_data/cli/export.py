@@ -1,0 +1,33 @@
+"""``export-reference``: the dataset in the folder layout the reference model code reads."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from bearing_data.cli._common import DatasetArg, OutOption, console
+from bearing_data.errors import ParameterError
+
+__all__ = ["export_reference_cmd"]
+
+
+def export_reference_cmd(
+    dataset: DatasetArg,
+    out: OutOption,
+    paths: Annotated[
+        str,
+        typer.Option(help="'absolute' paths, or 'relative' to --out (run the reference code there)."),
+    ] = "absolute",
+) -> None:
+    """Write sat_{res}_{city}_b{N}_s{K} folders with tiles, patches and metadata/metadata.csv."""
+    from bearing_data.export import export_reference
+
+    if paths not in ("absolute", "relative"):
+        raise ParameterError(f"--paths is '{paths}'", "use 'absolute' or 'relative'")
+    report = export_reference(dataset, out, paths=paths)  # type: ignore[arg-type]
+    console.print(
+        f"exported {report.samples} samples ({report.files} files) to {Path(report.root)}: "
+        + ", ".join(report.sets)
+    )

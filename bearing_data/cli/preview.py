@@ -1,0 +1,36 @@
+"""``preview``: a contact-sheet PNG of one block, its poses and their patches."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from bearing_data.cli._common import DatasetArg, console
+from bearing_data.errors import ParameterError
+from bearing_data.geometry import BlockIndex
+
+__all__ = ["preview_cmd"]
+
+
+def _parse_block(text: str) -> BlockIndex:
+    try:
+        bx, by = (int(p) for p in text.split(","))
+    except ValueError:
+        raise ParameterError(f"--block '{text}' is not X,Y", "write it like --block 3,4") from None
+    return BlockIndex(bx, by)
+
+
+def preview_cmd(
+    dataset: DatasetArg,
+    block: Annotated[str, typer.Option(help="Block as block_x,block_y.")] = "0,0",
+    city: Annotated[str | None, typer.Option(help="City id (default: the first).")] = None,
+    poses: Annotated[int, typer.Option(help="How many poses to draw.")] = 6,
+    out: Annotated[Path, typer.Option("--out", "-o", help="PNG to write.")] = Path("preview.png"),
+) -> None:
+    """Draw a block's four tiles with poses as rotated squares and heading arrows, plus patches."""
+    from bearing_data.preview import write_contact_sheet
+
+    path = write_contact_sheet(dataset, out, city, _parse_block(block), poses)
+    console.print(f"wrote {path}")

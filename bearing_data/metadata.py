@@ -1,0 +1,78 @@
+"""Dataset tables: ``metadata.csv`` (one row per sample), ``tiles.csv`` and ``blocks.csv``.
+
+Column sets are declared once here and in ``schemas/*.schema.json``; tables for several cities
+are merged by replacing the rows of the city being (re)written.
+"""
+
+from __future__ import annotations
+
+import io
+from pathlib import Path
+
+import pandas as pd
+
+from bearing_data.errors import DatasetError
+from bearing_data.output import FileRecord, Stage
+
+__all__ = [
+    "METADATA_COLUMNS",
+    "REFERENCE_COLUMNS",
+    "merge_city_table",
+    "read_table",
+    "table_to_csv",
+]
+
+#: Columns of bearing-data's own metadata.csv, in order (schemas/metadata.schema.json).
+METADATA_COLUMNS: tuple[str, ...] = (
+    "sample_id", "city_id", "block_x", "block_y", "sample_index",
+    "u", "v", "lon", "lat", "heading_deg", "true_heading_deg", "theta",
+    "x_norm", "y_norm", "x_uccs", "y_uccs", "x_cosa", "y_sina",
+    "p1_path", "p2_path", "p3_path", "p4_path", "sat_path", "target_path", "json_path",
+    "iou_p1", "iou_p2", "iou_p3", "iou_p4",
+    "outside_fraction", "nodata_fraction", "gsd_m", "patch_size",
+)  # fmt: skip
+
+#: Columns the reference loader reads, in its order (CONVENTIONS section 5).
+REFERENCE_COLUMNS: tuple[str, ...] = (
+    "p1_path", "p2_path", "p3_path", "p4_path", "target_path",
+    "x_norm", "y_norm", "x_uccs", "y_uccs", "x_cosa", "y_sina", "theta", "block_x", "block_y",
+)  # fmt: skip
+
+_SORT_KEYS = {
+    "metadata.csv": ["city_id", "block_y", "block_x", "sample_index"],
+    "tiles.csv": ["city_id", "row", "col"],
+    "blocks.csv": ["city_id", "block_y", "block_x"],
+}
+
+
+def table_to_csv(df: pd.DataFrame) -> str:
+    """CSV text with shortest round-trip float formatting (deterministic, lossless)."""
+    buf = io.StringIO()
+    df.to_csv(buf, index=False, lineterminator="\n")
+    return buf.getvalue()
+
+
+def read_table(path: Path) -> pd.DataFrame:
+    """Read one of the dataset's CSV tables, with a clear error when it is missing."""
+    if not path.is_file():
+        raise DatasetError(
+            f"'{path}' is missing", "build the dataset first (bearing-data build / tile / sample)"
+        )
+    return pd.read_csv(path, keep_default_na=False, na_values=[""])
+
+
+def merge_city_table(
+    stage: Stage, name: str, city_id: str, new_rows: pd.DataFrame
+) -> tuple[FileRecord, pd.DataFrame]:
+    """Stage ``name`` with this city's rows replaced by ``new_rows``; return the merged table."""
+    staged_copy = stage.path / name
+    existing = staged_copy if staged_copy.is_file() else stage.root / name
+    if existing.is_file():
+        old = read_table(existing)
+        old = old[old["city_id"].astype(str) != city_id]
+        merged = pd.concat([old, new_rows], ignore_index=True) if len(old) else new_rows
+    else:
+        merged = new_rows
+    keys = [k for k in _SORT_KEYS.get(name, ["city_id"]) if k in merged.columns]
+    merged = merged.sort_values(keys, kind="stable").reset_index(drop=True)
+    return stage.write_text(name, table_to_csv(merged)), merged

@@ -1,0 +1,122 @@
+"""Contact sheets: a block's four tiles with poses drawn as rotated squares and heading arrows,
+beside the satellite-view patches of those poses."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pandas as pd
+from numpy.typing import NDArray
+
+from bearing_data import layout
+from bearing_data.errors import DatasetError, ImageReadError, ParameterError
+from bearing_data.geometry import BlockIndex, patch_corners
+from bearing_data.metadata import read_table
+from bearing_data.tiling import read_city_record
+
+__all__ = ["block_contact_sheet", "write_contact_sheet"]
+
+_COLOURS = [  # RGB, readable on imagery
+    (255, 64, 64), (64, 200, 255), (255, 220, 0), (200, 64, 255), (64, 255, 120), (255, 140, 0),
+    (255, 255, 255), (0, 120, 255),
+]  # fmt: skip
+
+
+def _read_rgb(path: Path) -> NDArray[np.uint8]:
+    bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if bgr is None:
+        raise ImageReadError(path, "OpenCV could not decode it")
+    return np.asarray(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), dtype=np.uint8)
+
+
+def block_contact_sheet(
+    dataset: Path, city_id: str | None, block: BlockIndex, n_poses: int = 6
+) -> NDArray[np.uint8]:
+    """RGB contact sheet of one block: tile mosaic with poses (left), their patches (right)."""
+    if n_poses < 1:
+        raise ParameterError(f"--poses is {n_poses}", "show at least one pose")
+    meta = read_table(dataset / layout.METADATA)
+    if city_id is None:
+        city_id = str(sorted(meta["city_id"].astype(str).unique())[0])
+    rows: pd.DataFrame = meta[
+        (meta["city_id"].astype(str) == city_id)
+        & (meta["block_x"] == block.block_x)
+        & (meta["block_y"] == block.block_y)
+    ]
+    if rows.empty:
+        raise DatasetError(
+            f"dataset has no samples in city '{city_id}' block ({block.block_x}, {block.block_y})",
+            "check --city and --block (block_x,block_y) against blocks.csv",
+        )
+    record = read_city_record(dataset, city_id)
+    t = int(record["grid"]["tile_size"])
+    first = rows.iloc[0]
+    tiles = [_read_rgb(dataset / str(first[f"p{k}_path"])) for k in range(1, 5)]
+    mosaic = np.vstack([np.hstack(tiles[:2]), np.hstack(tiles[2:])])
+    scale = 2  # drawn at 2x so thin outlines stay visible
+    canvas = np.ascontiguousarray(
+        cv2.resize(mosaic, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST)
+    )
+    x0 = float(first["u"] - first["x_norm"] * t / 2) - t  # block origin (top-left) in city px
+    y0 = float(first["v"] - first["y_norm"] * t / 2) - t
+    half = float(record["grid"]["sampling_half"])
+    c = t - half
+    area = np.array([[c, c], [t + half, c], [t + half, t + half], [c, t + half]]) * scale
+    cv2.polylines(canvas, [area.astype(np.int32)], True, (0, 255, 0), 2, cv2.LINE_AA)
+    cv2.line(canvas, (t * scale, 0), (t * scale, 2 * t * scale), (255, 255, 255), 1)
+    cv2.line(canvas, (0, t * scale), (2 * t * scale, t * scale), (255, 255, 255), 1)
+
+    shown = rows.head(n_poses)
+    size = int(shown.iloc[0]["patch_size"])
+    thumb = t  # patches drawn at tile size
+    patches = []
+    for i, (_, r) in enumerate(shown.iterrows()):
+        colour = _COLOURS[i % len(_COLOURS)]
+        u, v, h = float(r["u"]) - x0, float(r["v"]) - y0, float(r["heading_deg"])
+        poly = (patch_corners(u, v, size, h) * scale).astype(np.int32)
+        cv2.polylines(canvas, [poly], True, colour, 2, cv2.LINE_AA)
+        tip = np.array([u + np.sin(np.deg2rad(h)) * size / 2, v - np.cos(np.deg2rad(h)) * size / 2])
+        cv2.arrowedLine(
+            canvas,
+            (int(u * scale), int(v * scale)),
+            (int(tip[0] * scale), int(tip[1] * scale)),
+            colour,
+            3,
+            cv2.LINE_AA,
+            tipLength=0.15,
+        )
+        cv2.putText(canvas, str(i), (int(u * scale) + 6, int(v * scale) - 6),
+                    cv2.FONT_HERSHEY_SIMPLEX, 1.0, colour, 2, cv2.LINE_AA)  # fmt: skip
+        patch = cv2.resize(_read_rgb(dataset / str(r["sat_path"])), (thumb, thumb))
+        cv2.rectangle(patch, (0, 0), (thumb - 1, thumb - 1), colour, 4)
+        cv2.putText(patch, f"{i}  {h:.0f} deg", (8, 24), cv2.FONT_HERSHEY_SIMPLEX, 0.6,
+                    colour, 2, cv2.LINE_AA)  # fmt: skip
+        patches.append(patch)
+    cols = 2
+    while len(patches) % cols:
+        patches.append(np.zeros_like(patches[0]))
+    grid_rows = [np.hstack(patches[i : i + cols]) for i in range(0, len(patches), cols)]
+    right = np.vstack(grid_rows)
+    height = max(canvas.shape[0], right.shape[0])
+    gap = np.full((height, 16, 3), 255, np.uint8)
+    return np.ascontiguousarray(np.hstack([_pad_to(canvas, height), gap, _pad_to(right, height)]))
+
+
+def _pad_to(img: NDArray[np.uint8], height: int) -> NDArray[np.uint8]:
+    """Pad an image with black rows at the bottom up to ``height``."""
+    return np.pad(img, ((0, height - img.shape[0]), (0, 0), (0, 0)))
+
+
+def write_contact_sheet(
+    dataset: Path, out: Path, city_id: str | None, block: BlockIndex, n_poses: int = 6
+) -> Path:
+    """Write a block's contact sheet as PNG."""
+    if out.suffix.lower() != ".png":
+        raise ParameterError(f"'{out}' is not a .png path", "name the output like block.png")
+    sheet = block_contact_sheet(dataset, city_id, block, n_poses)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    if not cv2.imwrite(str(out), cv2.cvtColor(sheet, cv2.COLOR_RGB2BGR)):
+        raise ImageReadError(out, "could not be written")
+    return out

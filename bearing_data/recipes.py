@@ -1,0 +1,207 @@
+"""Build recipes: YAML files validated against ``schemas/recipe.schema.json`` on load.
+
+A recipe names the cities (a real image, or a synthetic city) and the tiling, sampling, output,
+fit and nodata settings. Loading resolves defaults and paths (relative to the recipe file) into
+frozen dataclasses, so the rest of the toolkit never sees raw dictionaries.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+
+from bearing_data.city import FitPolicy, NodataPolicy
+from bearing_data.errors import RecipeError
+from bearing_data.schemas import describe_error, validator
+
+__all__ = [
+    "CameraSpec",
+    "CitySpec",
+    "GridOptions",
+    "OutputOptions",
+    "Recipe",
+    "SamplingOptions",
+    "SyntheticSpec",
+    "load_recipe",
+    "parse_recipe",
+]
+
+#: The reference height above ground: 204.5 m for a 64 m wide nadir view.
+REFERENCE_HEIGHT_PER_METRE = 204.5 / 64.0
+
+
+@dataclass(frozen=True)
+class SyntheticSpec:
+    seed: int = 0
+    size: int = 4096
+    gsd: float = 0.25
+    center: tuple[float, float] = (139.6929, 35.6709)
+
+
+@dataclass(frozen=True)
+class CitySpec:
+    """One city: exactly one of ``image`` (a file) or ``synthetic`` (generated)."""
+
+    id: str
+    image: Path | None = None
+    dsm: Path | None = None
+    synthetic: SyntheticSpec | None = None
+    name: str = ""
+
+
+@dataclass(frozen=True)
+class GridOptions:
+    tile_size: int = 256
+    stride_tiles: int = 1
+    sampling_half: float | None = None
+
+
+@dataclass(frozen=True)
+class SamplingOptions:
+    per_block: int = 100
+    patch_size: int = 256
+    border: Literal["constant", "reflect"] = "constant"
+
+
+@dataclass(frozen=True)
+class OutputOptions:
+    image_format: Literal["jpg", "png"] = "jpg"
+    jpeg_quality: int = 95
+
+
+@dataclass(frozen=True)
+class CameraSpec:
+    height_m: float | None = None
+
+    def height_for(self, patch_size_m: float) -> float:
+        """Camera height above ground recorded for a satellite-view patch of this width."""
+        return self.height_m if self.height_m is not None else REFERENCE_HEIGHT_PER_METRE * patch_size_m
+
+
+@dataclass(frozen=True)
+class Recipe:
+    """A resolved build recipe."""
+
+    name: str
+    cities: tuple[CitySpec, ...]
+    seed: int = 0
+    description: str = ""
+    grid: GridOptions = field(default_factory=GridOptions)
+    sampling: SamplingOptions = field(default_factory=SamplingOptions)
+    output: OutputOptions = field(default_factory=OutputOptions)
+    fit: FitPolicy = field(default_factory=FitPolicy)
+    nodata: NodataPolicy = field(default_factory=NodataPolicy)
+    camera: CameraSpec = field(default_factory=CameraSpec)
+    source: Path | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready form of the resolved recipe (paths as strings), for the manifest."""
+
+        def clean(obj: Any) -> Any:
+            if isinstance(obj, dict):
+                return {k: clean(v) for k, v in obj.items() if v is not None}
+            if isinstance(obj, (list, tuple)):
+                return [clean(v) for v in obj]
+            if isinstance(obj, Path):
+                return str(obj)
+            return obj
+
+        data = clean(asdict(self))
+        data.pop("source", None)
+        return data  # type: ignore[no-any-return]
+
+    def with_city_images(self, overrides: dict[str, Path]) -> Recipe:
+        """Swap the listed cities' sources for real image files (``--city ID=PATH``)."""
+        known = {c.id for c in self.cities}
+        unknown = sorted(set(overrides) - known)
+        if unknown:
+            raise RecipeError(
+                f"--city names unknown city id '{unknown[0]}'",
+                f"the recipe's cities are: {', '.join(sorted(known))}",
+            )
+        cities = tuple(
+            replace(c, image=overrides[c.id], synthetic=None, dsm=None) if c.id in overrides else c
+            for c in self.cities
+        )
+        return replace(self, cities=cities)
+
+
+def _resolve(base: Path, value: str | None) -> Path | None:
+    if value is None:
+        return None
+    p = Path(value).expanduser()
+    return p if p.is_absolute() else (base / p)
+
+
+def parse_recipe(data: Any, base_dir: Path, source: str = "recipe") -> Recipe:
+    """Validate a recipe mapping and resolve it; errors name the key and what is allowed."""
+    errors = sorted(validator("recipe").iter_errors(data), key=lambda e: list(e.absolute_path))
+    if errors:
+        raise RecipeError(
+            f"{source}: {describe_error(errors[0])}", "see schemas/recipe.schema.json"
+        )
+    cities = []
+    seen: set[str] = set()
+    for c in data["cities"]:
+        if c["id"] in seen:
+            raise RecipeError(f"{source}: city id '{c['id']}' appears twice", "give each city its own id")
+        seen.add(c["id"])
+        synth = c.get("synthetic")
+        cities.append(
+            CitySpec(
+                id=c["id"],
+                name=c.get("name", ""),
+                image=_resolve(base_dir, c.get("image")),
+                dsm=_resolve(base_dir, c.get("dsm")),
+                synthetic=None
+                if synth is None
+                else SyntheticSpec(
+                    **{**synth, "center": tuple(synth.get("center", SyntheticSpec.center))}
+                ),
+            )
+        )
+    grid = GridOptions(**data.get("grid", {}))
+    sampling = SamplingOptions(**data.get("sampling", {}))
+    if sampling.patch_size > 2 * grid.tile_size:
+        raise RecipeError(
+            f"{source}: sampling.patch_size {sampling.patch_size} is larger than a block "
+            f"({2 * grid.tile_size} px)",
+            "use a patch_size of at most 2 * grid.tile_size",
+        )
+    if grid.sampling_half is not None and grid.sampling_half > grid.tile_size:
+        raise RecipeError(
+            f"{source}: grid.sampling_half {grid.sampling_half} exceeds tile_size {grid.tile_size}",
+            "pose centres must stay inside the block",
+        )
+    return Recipe(
+        name=data["name"],
+        description=data.get("description", ""),
+        seed=data.get("seed", 0),
+        cities=tuple(cities),
+        grid=grid,
+        sampling=sampling,
+        output=OutputOptions(**data.get("output", {})),
+        fit=FitPolicy(**data.get("fit", {})),
+        nodata=NodataPolicy(**data.get("nodata", {})),
+        camera=CameraSpec(**data.get("camera", {})),
+    )
+
+
+def load_recipe(path: Path | str) -> Recipe:
+    """Read, validate and resolve a YAML recipe file."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise RecipeError(f"cannot read recipe '{path}' ({exc.strerror})", "check the path") from exc
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" at line {mark.line + 1}" if mark is not None else ""
+        raise RecipeError(f"recipe '{path}' is not valid YAML{where}", "fix the syntax") from exc
+    recipe = parse_recipe(data, path.resolve().parent, source=f"recipe '{path}'")
+    return replace(recipe, source=path.resolve())

@@ -1,0 +1,188 @@
+"""The reference layout's naming and sidecar JSON (CONVENTIONS sections 1, 5 and 10).
+
+City images are named ``{lat}_{lng}_{alt}_{height_m}_{width_m}_4326_city.jpg`` with a sidecar
+JSON of the same stem; exported folders carry a resolution tag and the city id, e.g.
+``sat_254k_37bc_b15_s100``.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from bearing_data.errors import GeoreferenceError
+from bearing_data.georef import Georeference
+
+__all__ = [
+    "SIDECAR_FIELDS",
+    "ReferenceName",
+    "georeference_from_name",
+    "georeference_from_sidecar",
+    "parse_reference_name",
+    "reference_name",
+    "resolution_tag",
+    "sidecar_from_georeference",
+]
+
+SIDECAR_FIELDS: tuple[str, ...] = (
+    "image", "lat", "lng", "height_meter", "width_meter", "height_pixel", "width_pixel",
+    "coorsys", "lat_per_pixel", "lng_per_pixel", "latm_per_pixel", "lngm_per_pixel",
+    "left_mid", "right_mid", "top_mid", "bottom_mid", "alt", "roll", "pitch", "yaw", "time",
+)  # fmt: skip
+_NUMERIC_REQUIRED = ("lat", "lng", "height_pixel", "width_pixel", "lat_per_pixel", "lng_per_pixel")
+
+_NUM = r"-?\d+(?:\.\d+)?"
+_NAME_RE = re.compile(
+    rf"^(?P<lat>{_NUM})_(?P<lng>{_NUM})_(?P<alt>{_NUM})_(?P<h>{_NUM})_(?P<w>{_NUM})_4326_city$"
+)
+
+#: Resolution tags of the reference datasets, keyed by (gsd in m/px, image size in px).
+_KNOWN_TAGS = {(0.125, 4096): "124k", (0.25, 4096): "254k", (0.5, 4096): "504k", (1.0, 4096): "1m4k"}
+
+
+@dataclass(frozen=True)
+class ReferenceName:
+    """Fields encoded in a reference-layout city file name."""
+
+    lat: float
+    lng: float
+    alt: float
+    height_m: float
+    width_m: float
+
+
+def parse_reference_name(path: Path) -> ReferenceName | None:
+    """Parse ``{lat}_{lng}_{alt}_{h}_{w}_4326_city.*``; None when the name does not follow it."""
+    m = _NAME_RE.match(path.stem)
+    if not m:
+        return None
+    return ReferenceName(
+        float(m["lat"]), float(m["lng"]), float(m["alt"]), float(m["h"]), float(m["w"])
+    )
+
+
+def reference_name(lat: float, lng: float, alt: float, height_m: float, width_m: float) -> str:
+    """File stem in the reference pattern (metres written without a trailing ``.0``)."""
+
+    def fmt(v: float) -> str:
+        return str(int(v)) if float(v).is_integer() else repr(float(v))
+
+    return f"{lat!r}_{lng!r}_{alt:.2f}_{fmt(height_m)}_{fmt(width_m)}_4326_city"
+
+
+def resolution_tag(gsd: float, size: int) -> str:
+    """Tag such as ``254k`` (0.25 m/px, 4096 px): ground resolution digits plus size in k."""
+    for (g, s), tag in _KNOWN_TAGS.items():
+        if math.isclose(gsd, g, rel_tol=0.02) and size == s:
+            return tag
+    size_k = f"{round(size / 1024)}k" if size >= 1024 else f"{size}p"
+    res = f"{round(gsd)}m" if gsd >= 1 else f"{int(gsd * 100):02d}"
+    return f"{res}{size_k}"
+
+
+def _number(sidecar: dict[str, Any], key: str, source: Path) -> float:
+    if key not in sidecar:
+        raise GeoreferenceError(
+            f"sidecar '{source}' has no field '{key}'",
+            f"add '{key}' (fields: {', '.join(_NUMERIC_REQUIRED)})",
+        )
+    value = sidecar[key]
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise GeoreferenceError(
+            f"sidecar '{source}' field '{key}' is {value!r}, not a finite number",
+            f"write '{key}' as a JSON number",
+        )
+    return float(value)
+
+
+def georeference_from_sidecar(
+    sidecar: dict[str, Any], source: Path, width: int, height: int
+) -> Georeference:
+    """Georeference of an image from its reference sidecar, checked against the pixel size."""
+    vals = {k: _number(sidecar, k, source) for k in _NUMERIC_REQUIRED}
+    if not -90.0 <= vals["lat"] <= 90.0:
+        raise GeoreferenceError(
+            f"sidecar '{source}' lat {vals['lat']} is outside [-90, 90]",
+            "lat must be the image centre's latitude in degrees",
+        )
+    if not -180.0 <= vals["lng"] <= 180.0:
+        raise GeoreferenceError(
+            f"sidecar '{source}' lng {vals['lng']} is outside [-180, 180]",
+            "lng must be the image centre's longitude in degrees",
+        )
+    if vals["lat_per_pixel"] <= 0 or vals["lng_per_pixel"] <= 0:
+        raise GeoreferenceError(
+            f"sidecar '{source}' has non-positive lat_per_pixel/lng_per_pixel",
+            "both are degrees per pixel and must be > 0",
+        )
+    if (int(vals["width_pixel"]), int(vals["height_pixel"])) != (width, height):
+        raise GeoreferenceError(
+            f"sidecar '{source}' says {int(vals['width_pixel'])}x{int(vals['height_pixel'])} px "
+            f"but the image is {width}x{height} px",
+            "use the sidecar written for this image",
+        )
+    return Georeference.from_reference_grid(
+        vals["lat"], vals["lng"], vals["lat_per_pixel"], vals["lng_per_pixel"], width, height
+    )
+
+
+def georeference_from_name(name: ReferenceName, width: int, height: int) -> Georeference:
+    """Georeference from a reference file name alone (extent in metres over the pixel size)."""
+    if not -90.0 <= name.lat <= 90.0 or not -180.0 <= name.lng <= 180.0:
+        raise GeoreferenceError(
+            f"file name gives lat {name.lat}, lng {name.lng}, outside the valid range",
+            "rename the file with the centre's real latitude and longitude",
+        )
+    probe = Georeference.from_reference_grid(name.lat, name.lng, 1.0, 1.0, 1, 1)
+    m_lng, m_lat = probe.meters_per_degree(name.lng, name.lat)
+    lat_pp = name.height_m / height / float(m_lat)
+    lng_pp = name.width_m / width / float(m_lng)
+    return Georeference.from_reference_grid(name.lat, name.lng, lat_pp, lng_pp, width, height)
+
+
+def sidecar_from_georeference(
+    georef: Georeference,
+    image_name: str,
+    *,
+    alt: float = 0.0,
+    time: str = "",
+) -> dict[str, Any]:
+    """The reference sidecar of an image, its lon/lat grid linearised at the centre.
+
+    For a projected image the reference's linear lon/lat grid is an approximation (error well
+    under a pixel over a 1 km city); the exact georeference stays in the dataset's own records.
+    """
+    w, h = georef.width, georef.height
+    lon0, lat0 = georef.center_lonlat
+    lon_l, lat_l = georef.pixel_to_lonlat(0.0, h / 2)
+    lon_r, lat_r = georef.pixel_to_lonlat(float(w), h / 2)
+    lon_t, lat_t = georef.pixel_to_lonlat(w / 2, 0.0)
+    lon_b, lat_b = georef.pixel_to_lonlat(w / 2, float(h))
+    width_m = georef.distance((0.0, h / 2), (float(w), h / 2))
+    height_m = georef.distance((w / 2, 0.0), (w / 2, float(h)))
+    return {
+        "image": image_name,
+        "lat": lat0,
+        "lng": lon0,
+        "height_meter": height_m,
+        "width_meter": width_m,
+        "height_pixel": h,
+        "width_pixel": w,
+        "coorsys": 4326,
+        "lat_per_pixel": float(lat_t - lat_b) / h,
+        "lng_per_pixel": float(lon_r - lon_l) / w,
+        "latm_per_pixel": height_m / h,
+        "lngm_per_pixel": width_m / w,
+        "left_mid": [float(lat_l), float(lon_l)],
+        "right_mid": [float(lat_r), float(lon_r)],
+        "top_mid": [float(lat_t), float(lon_t)],
+        "bottom_mid": [float(lat_b), float(lon_b)],
+        "alt": alt,
+        "roll": 0.0,
+        "pitch": -90.0,
+        "yaw": 0.0,
+        "time": time,
+    }

@@ -1,0 +1,67 @@
+"""Rendering of satellite-view patches: a rotated crop that warps only the patch's pixels.
+
+The reference code rotates the whole city image for every sample and truncates the centre to
+whole pixels; here one ``cv2.warpAffine`` samples the 256x256 output directly from the city at
+the sub-pixel centre, so the cost is independent of the city size.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from bearing_data.geometry import Window, intersection_area, patch_affine, patch_corners
+
+__all__ = ["extract_patch", "footprint_fraction_invalid", "outside_fraction"]
+
+_BORDERS = {"constant": cv2.BORDER_CONSTANT, "reflect": cv2.BORDER_REFLECT_101}
+
+
+def extract_patch(
+    image: NDArray[np.uint8],
+    u: float,
+    v: float,
+    heading_deg: float,
+    size: int,
+    *,
+    border: Literal["constant", "reflect"] = "constant",
+    interpolation: int = cv2.INTER_LINEAR,
+) -> NDArray[np.uint8]:
+    """The ``size`` x ``size`` patch centred on (u, v) whose "up" points along the heading.
+
+    Equivalent to rotating the map clockwise by theta = (360 - heading) % 360 about (u, v) and
+    cropping the axis-aligned window centred there. Bilinear by default; pixels outside the
+    image are black (``constant``) or mirrored (``reflect``).
+    """
+    m = patch_affine(u, v, size, heading_deg)
+    out = cv2.warpAffine(
+        image,
+        m,
+        (size, size),
+        flags=interpolation | cv2.WARP_INVERSE_MAP,
+        borderMode=_BORDERS[border],
+        borderValue=0,
+    )
+    return np.asarray(out, dtype=np.uint8)
+
+
+def footprint_fraction_invalid(
+    valid: NDArray[np.bool_], u: float, v: float, heading_deg: float, size: int
+) -> float:
+    """Share of a patch footprint's in-image part that falls on nodata pixels."""
+    invalid = (~valid).view(np.uint8)
+    sampled = extract_patch(invalid, u, v, heading_deg, size, interpolation=cv2.INTER_NEAREST)
+    h, w = valid.shape
+    inside = intersection_area(patch_corners(u, v, size, heading_deg), Window(0, 0, w, h))
+    return min(float(sampled.sum()) / inside, 1.0) if inside > 0 else 0.0
+
+
+def outside_fraction(
+    width: int, height: int, u: float, v: float, heading_deg: float, size: int
+) -> float:
+    """Share of a patch's footprint that lies outside the city image (filled by the border)."""
+    inside = intersection_area(patch_corners(u, v, size, heading_deg), Window(0, 0, width, height))
+    return max(0.0, 1.0 - inside / (size * size))

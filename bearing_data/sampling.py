@@ -1,0 +1,288 @@
+"""Pose sampling and the ``sample`` step: poses per block, satellite-view patches, JSON, rows.
+
+Each block is one work unit with its own seed, ``SeedSequence(seed, spawn_key=(city, bx, by))``,
+so any subset of blocks, in any order or on any worker, reproduces the same samples.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from bearing_data import layout
+from bearing_data.city import CityImage, NodataPolicy
+from bearing_data.geometry import (
+    BlockIndex,
+    GridSpec,
+    Window,
+    footprint_iou,
+    heading_to_theta,
+    heading_to_vector,
+    normalize_offset,
+    patch_corners,
+    to_uccs,
+)
+from bearing_data.output import encode_image
+from bearing_data.recipes import CameraSpec, OutputOptions, SamplingOptions
+from bearing_data.rendering import extract_patch, footprint_fraction_invalid, outside_fraction
+
+__all__ = [
+    "BlockResult",
+    "Pose",
+    "SampleContext",
+    "block_seed",
+    "city_key",
+    "draw_poses",
+    "render_block",
+    "sample_id",
+]
+
+SAMPLE_SCHEMA_VERSION = "1.0"
+PoseFilter = Callable[[float, float, float], bool]
+
+
+@dataclass(frozen=True)
+class Pose:
+    """A UAV pose: centre pixel (u, v), compass heading, and how many draws it took."""
+
+    u: float
+    v: float
+    heading_deg: float
+    draws: int = 1
+
+
+def city_key(city_id: str) -> int:
+    """A stable 32-bit integer for a city id (part of every block's seed)."""
+    return int.from_bytes(hashlib.sha256(city_id.encode()).digest()[:4], "little")
+
+
+def block_seed(seed: int, city_id: str, block: BlockIndex) -> np.random.SeedSequence:
+    """The seed sequence of one block's work unit."""
+    return np.random.SeedSequence(seed, spawn_key=(city_key(city_id), block.block_x, block.block_y))
+
+
+def sample_id(city_id: str, block: BlockIndex, index: int) -> str:
+    """Stable sample id, e.g. ``34bc_b03_07_s042``."""
+    return f"{block.name(city_id)}_s{index:03d}"
+
+
+def draw_poses(
+    window: Window,
+    n: int,
+    seq: np.random.SeedSequence,
+    *,
+    accept: PoseFilter | None = None,
+    max_tries: int = 50,
+) -> tuple[list[Pose], int]:
+    """Draw ``n`` poses uniformly in ``window`` with uniform headings; return poses and drops.
+
+    A pose rejected by ``accept`` is redrawn from the same stream up to ``max_tries`` times and
+    dropped after that, so the result depends only on the seed and the filter.
+    """
+    rng = np.random.default_rng(seq)
+
+    def pose(r: np.ndarray, draws: int) -> Pose:
+        return Pose(
+            window.col_off + float(r[0]) * window.width,
+            window.row_off + float(r[1]) * window.height,
+            float(r[2]) * 360.0,
+            draws,
+        )
+
+    if accept is None:
+        return [pose(r, 1) for r in rng.random((n, 3))], 0
+    poses: list[Pose] = []
+    dropped = 0
+    for _ in range(n):
+        for t in range(1, max_tries + 1):
+            p = pose(rng.random(3), t)
+            if accept(p.u, p.v, p.heading_deg):
+                poses.append(p)
+                break
+        else:
+            dropped += 1
+    return poses, dropped
+
+
+@dataclass(frozen=True)
+class SampleContext:
+    """Everything a block work unit needs, shared read-only by all blocks of a city."""
+
+    city: CityImage
+    grid: GridSpec
+    sampling: SamplingOptions
+    output: OutputOptions
+    nodata: NodataPolicy
+    camera: CameraSpec
+    seed: int
+    tile_paths: dict[str, str]
+    view: str = "sat"
+
+
+@dataclass
+class BlockResult:
+    """Encoded files (dataset-relative path -> bytes) and metadata rows of one block."""
+
+    files: list[tuple[str, bytes]] = field(default_factory=list)
+    rows: list[dict[str, Any]] = field(default_factory=list)
+    redraws: int = 0
+    dropped: int = 0
+
+
+def _finite(x: float) -> float:
+    return float(x) if math.isfinite(x) else 0.0
+
+
+def render_block(ctx: SampleContext, block: BlockIndex) -> BlockResult:
+    """Draw a block's poses and produce each pose's patch, per-sample JSON and metadata row."""
+    city, grid, size = ctx.city, ctx.grid, ctx.sampling.patch_size
+    cid = city.city_id
+    valid = city.valid
+    max_frac = ctx.nodata.max_fraction
+
+    accept: PoseFilter | None = None
+    if valid is not None:
+
+        def accept(u: float, v: float, h: float) -> bool:
+            return footprint_fraction_invalid(valid, u, v, h, size) <= max_frac
+
+    poses, dropped = draw_poses(
+        grid.sampling_window(block),
+        ctx.sampling.per_block,
+        block_seed(ctx.seed, cid, block),
+        accept=accept,
+        max_tries=ctx.nodata.max_tries,
+    )
+    result = BlockResult(dropped=dropped, redraws=sum(p.draws - 1 for p in poses))
+    if not poses:
+        return result
+
+    geo = city.georef
+    us = np.array([p.u for p in poses])
+    vs = np.array([p.v for p in poses])
+    hs = np.array([p.heading_deg for p in poses])
+    corners = np.stack([patch_corners(p.u, p.v, size, p.heading_deg) for p in poses])
+    lon, lat = geo.pixel_to_lonlat(us, vs)
+    clon, clat = geo.pixel_to_lonlat(corners[..., 0], corners[..., 1])
+    up_az = geo.up_azimuth(us, vs)
+    m_lon, m_lat = geo.meters_per_degree(lon, lat)
+    step = geo.distances(
+        np.column_stack([us - 0.5, vs]), np.column_stack([us + 0.5, vs])
+    )
+    cx, cy = grid.block_center(block)
+    unit = grid.norm_unit
+    slots = grid.block_tiles(block)
+    slot_windows = [grid.tile_window(t) for t in slots]
+    tile_rel = [ctx.tile_paths[t.name(cid)] for t in slots]
+    block_id = block.name(cid)
+    ext = ctx.output.image_format
+    crs_name = geo.crs.to_string()
+
+    for i, p in enumerate(poses):
+        sid = sample_id(cid, block, i)
+        rel_dir = layout.sample_dir(ctx.view, cid, block_id)
+        img_rel = f"{rel_dir}/{sid}.{ext}"
+        json_rel = f"{rel_dir}/{sid}.json"
+        patch = extract_patch(city.rgb, p.u, p.v, p.heading_deg, size, border=ctx.sampling.border)
+        result.files.append((img_rel, encode_image(patch, ext, ctx.output.jpeg_quality)))
+
+        x_norm, y_norm = normalize_offset(p.u, p.v, cx, cy, unit)
+        x_uccs, y_uccs = to_uccs(x_norm, y_norm)
+        theta = heading_to_theta(p.heading_deg)
+        cosa, sina = heading_to_vector(p.heading_deg)
+        true_heading = (p.heading_deg + float(up_az[i])) % 360.0
+        ious = [footprint_iou(corners[i], w) for w in slot_windows]
+        outside = outside_fraction(city.width, city.height, p.u, p.v, p.heading_deg, size)
+        nodata_frac = (
+            footprint_fraction_invalid(valid, p.u, p.v, p.heading_deg, size)
+            if valid is not None
+            else 0.0
+        )
+        gsd = float(step[i])
+        patch_m = size * gsd
+        height_m = ctx.camera.height_for(patch_m)
+        record = {
+            "schema_version": SAMPLE_SCHEMA_VERSION,
+            "sample_id": sid,
+            "image": f"{sid}.{ext}",
+            "image_path": img_rel,
+            "city_id": cid,
+            "block_x": block.block_x,
+            "block_y": block.block_y,
+            "sample_index": i,
+            "view": "satellite",
+            "source": "satellite_crop",
+            "center_px": [p.u, p.v],
+            "center_lonlat": [float(lon[i]), float(lat[i])],
+            "crs": crs_name,
+            "meters_per_pixel": gsd,
+            "patch_size_px": size,
+            "patch_size_m": patch_m,
+            "footprint_px": corners[i].tolist(),
+            "footprint_lonlat": np.column_stack([clon[i], clat[i]]).tolist(),
+            "heading_deg": p.heading_deg,
+            "true_heading_deg": true_heading,
+            "theta_deg": theta,
+            "meridian_convergence_deg": float(up_az[i]),
+            "camera": {
+                "model": "orthographic_nadir",
+                "height_above_ground_m": height_m,
+                "tilt_deg": 0.0,
+                "fov_deg": math.degrees(2 * math.atan(patch_m / 2 / height_m)),
+            },
+            "labels": {
+                "x_norm": x_norm,
+                "y_norm": y_norm,
+                "x_uccs": x_uccs,
+                "y_uccs": y_uccs,
+                "x_cosa": float(cosa),
+                "y_sina": float(sina),
+                "norm_unit_px": unit,
+            },
+            "tiles": dict(zip(("p1", "p2", "p3", "p4"), tile_rel, strict=True)),
+            "iou": dict(zip(("p1", "p2", "p3", "p4"), ious, strict=True)),
+            "outside_fraction": outside,
+            "nodata_fraction": _finite(nodata_frac),
+            "draws": p.draws,
+            "meters_per_degree": {"lon": float(m_lon[i]), "lat": float(m_lat[i])},
+        }
+        result.files.append((json_rel, (json.dumps(record, indent=2) + "\n").encode()))
+        row: dict[str, Any] = {
+            "sample_id": sid,
+            "city_id": cid,
+            "block_x": block.block_x,
+            "block_y": block.block_y,
+            "sample_index": i,
+            "u": p.u,
+            "v": p.v,
+            "lon": float(lon[i]),
+            "lat": float(lat[i]),
+            "heading_deg": p.heading_deg,
+            "true_heading_deg": true_heading,
+            "theta": theta,
+            "x_norm": x_norm,
+            "y_norm": y_norm,
+            "x_uccs": x_uccs,
+            "y_uccs": y_uccs,
+            "x_cosa": float(cosa),
+            "y_sina": float(sina),
+        }
+        for k, rel in enumerate(tile_rel, start=1):
+            row[f"p{k}_path"] = rel
+        row["sat_path"] = img_rel
+        row["target_path"] = img_rel
+        row["json_path"] = json_rel
+        for k, iou in enumerate(ious, start=1):
+            row[f"iou_p{k}"] = iou
+        row["outside_fraction"] = outside
+        row["nodata_fraction"] = _finite(nodata_frac)
+        row["gsd_m"] = gsd
+        row["patch_size"] = size
+        result.rows.append(row)
+    return result

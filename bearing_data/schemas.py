@@ -1,0 +1,50 @@
+"""Access to the JSON Schemas in ``schemas/`` and one-line descriptions of validation errors."""
+
+from __future__ import annotations
+
+import json
+from functools import cache
+from pathlib import Path
+from typing import Any
+
+from jsonschema import Draft202012Validator
+from jsonschema.exceptions import ValidationError
+
+__all__ = ["describe_error", "load_schema", "schema_dir", "validator"]
+
+
+def schema_dir() -> Path:
+    """Folder holding the shipped schemas."""
+    return Path(__file__).resolve().parent / "_schemas"
+
+
+@cache
+def load_schema(name: str) -> dict[str, Any]:
+    """A schema by file stem, e.g. ``sample`` for ``schemas/sample.schema.json``."""
+    result: dict[str, Any] = json.loads((schema_dir() / f"{name}.schema.json").read_text())
+    return result
+
+
+@cache
+def validator(name: str) -> Draft202012Validator:
+    """A compiled validator for a shipped schema."""
+    return Draft202012Validator(load_schema(name))
+
+
+def _location(error: ValidationError) -> str:
+    parts: list[str] = []
+    for p in error.absolute_path:
+        parts.append(f"[{p}]" if isinstance(p, int) else (f".{p}" if parts else str(p)))
+    return "".join(parts) or "top level"
+
+
+def describe_error(error: ValidationError) -> str:
+    """One line naming the offending key and what is allowed."""
+    where = _location(error)
+    if error.validator == "additionalProperties":
+        allowed = sorted(error.schema.get("properties", {}))
+        extra = sorted(set(error.instance) - set(allowed)) if isinstance(error.instance, dict) else []
+        return f"unknown key '{', '.join(extra)}' at {where} (allowed: {', '.join(allowed)})"
+    if error.validator == "oneOf" and isinstance(error.instance, dict):
+        return f"{where} needs exactly one of 'image' or 'synthetic'"
+    return f"{where}: {error.message}"

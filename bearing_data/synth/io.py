@@ -1,0 +1,91 @@
+"""Synthetic cities as files: a UTM GeoTIFF, a DSM GeoTIFF and the reference sidecar JSON."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+from affine import Affine
+from pyproj import Transformer
+
+from bearing_data.city import CityImage, write_geotiff
+from bearing_data.errors import ParameterError
+from bearing_data.georef import WGS84, Georeference, utm_crs_for
+from bearing_data.reference import sidecar_from_georeference
+from bearing_data.synth.city import generate_city
+
+__all__ = ["synthetic_city", "synthetic_georeference", "write_synthetic_city"]
+
+
+def synthetic_georeference(
+    width: int, height: int, gsd: float, center: tuple[float, float]
+) -> Georeference:
+    """North-up UTM grid of ``gsd`` grid metres per pixel centred on ``center`` (lon, lat)."""
+    lon, lat = center
+    crs = utm_crs_for(lon, lat)
+    east, north = Transformer.from_crs(WGS84, crs, always_xy=True).transform(lon, lat)
+    tf = Affine(gsd, 0.0, east - width / 2 * gsd, 0.0, -gsd, north + height / 2 * gsd)
+    return Georeference(crs, tf, width, height)
+
+
+def synthetic_city(
+    city_id: str,
+    *,
+    seed: int = 0,
+    size: int = 4096,
+    gsd: float = 0.25,
+    center: tuple[float, float] = (139.6929, 35.6709),
+    height: int | None = None,
+) -> CityImage:
+    """Generate a synthetic city in memory, georeferenced in the UTM zone of ``center``."""
+    if size < 32 or (height is not None and height < 32):
+        raise ParameterError(f"synthetic city size {size} is too small", "use --size 512 or more")
+    if not gsd > 0:
+        raise ParameterError(f"gsd {gsd} must be positive", "give metres per pixel, e.g. 0.25")
+    city = generate_city(size, gsd, seed, height=height)
+    h, w = city.rgb.shape[:2]
+    georef = synthetic_georeference(w, h, gsd, center)
+    return CityImage(
+        city_id=city_id,
+        rgb=city.rgb,
+        georef=georef,
+        valid=None,
+        source=Path(f"synthetic:seed={seed}"),
+        dsm=city.dsm,
+    )
+
+
+def write_synthetic_city(
+    out: Path,
+    *,
+    seed: int = 0,
+    size: int = 4096,
+    gsd: float = 0.25,
+    center: tuple[float, float] = (139.6929, 35.6709),
+) -> tuple[Path, Path, Path]:
+    """Write ``OUT.tif`` (RGB), ``OUT.dsm.tif`` (heights, metres) and ``OUT.json`` (sidecar)."""
+    if out.suffix.lower() not in (".tif", ".tiff"):
+        raise ParameterError(f"'{out}' does not end in .tif", "name the output like city.tif")
+    if out.exists() and out.is_dir():
+        raise ParameterError(f"'{out}' is a folder", "give a file path such as city.tif")
+    city = synthetic_city("syn", seed=seed, size=size, gsd=gsd, center=center)
+    dsm_path = out.with_name(f"{out.stem}.dsm.tif")
+    sidecar_path = out.with_suffix(".json")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    written: list[Path] = []
+    try:
+        write_geotiff(out, city.rgb, city.georef)
+        written.append(out)
+        assert city.dsm is not None
+        write_geotiff(dsm_path, city.dsm, city.georef)
+        written.append(dsm_path)
+        sidecar = sidecar_from_georeference(city.georef, out.name)
+        tmp = sidecar_path.with_name(f".{sidecar_path.name}.tmp")
+        tmp.write_text(json.dumps(sidecar, indent=2) + "\n")
+        os.replace(tmp, sidecar_path)
+    except BaseException:
+        for p in written:
+            p.unlink(missing_ok=True)
+        raise
+    return out, dsm_path, sidecar_path

@@ -1,0 +1,182 @@
+"""Tiling: a city image into remote-sensing tiles (RSTs), the block (RSB) index, and the city's
+record inside the dataset (its image, sidecar, DSM and georeference)."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from bearing_data import layout
+from bearing_data.city import CityImage, FitPolicy, NodataPolicy, load_city, write_geotiff
+from bearing_data.errors import DatasetError
+from bearing_data.geometry import GridSpec
+from bearing_data.output import Stage, encode_image
+from bearing_data.recipes import GridOptions, OutputOptions
+from bearing_data.reference import sidecar_from_georeference
+
+__all__ = [
+    "load_dataset_city",
+    "read_city_record",
+    "tile_city",
+    "write_city",
+]
+
+ProgressFn = Callable[[int], None]
+
+
+def make_grid(city: CityImage, options: GridOptions) -> GridSpec:
+    """The tile/block grid of a city under the recipe's grid options."""
+    return GridSpec(
+        city.width, city.height, options.tile_size, options.stride_tiles, options.sampling_half
+    )
+
+
+def write_city(
+    stage: Stage,
+    city: CityImage,
+    grid: GridSpec,
+    *,
+    source: dict[str, Any],
+) -> dict[str, Any]:
+    """Stage the city image, its sidecar, its DSM and ``city.json``; return the record."""
+    cid = city.city_id
+    stage.replace_dir(layout.city_dir(cid))
+    write_geotiff(stage.file(layout.city_image(cid)), city.rgb, city.georef, valid=city.valid)
+    stage.add_existing(layout.city_image(cid))
+    if city.dsm is not None:
+        write_geotiff(stage.file(layout.city_dsm(cid)), city.dsm, city.georef)
+        stage.add_existing(layout.city_dsm(cid))
+    sidecar = sidecar_from_georeference(city.georef, "rsi.tif", alt=city.alt, time=city.time)
+    stage.write_json(layout.city_sidecar(cid), sidecar)
+    lon, lat = city.georef.center_lonlat
+    record = {
+        "schema_version": "1.0",
+        "city_id": cid,
+        "source": source,
+        "image": layout.city_image(cid),
+        "dsm": layout.city_dsm(cid) if city.dsm is not None else None,
+        "sidecar": layout.city_sidecar(cid),
+        "width": city.width,
+        "height": city.height,
+        "crop_offset": list(city.crop_offset),
+        "georeference": city.georef.to_record(),
+        "gsd_m": city.georef.gsd,
+        "center_lonlat": [lon, lat],
+        "meridian_convergence_deg": city.georef.meridian_convergence(
+            city.width / 2, city.height / 2
+        ),
+        "nodata_fraction": city.nodata_fraction,
+        "grid": {
+            "tile_size": grid.tile_size,
+            "stride_tiles": grid.stride_tiles,
+            "sampling_half": grid.half,
+            "norm_unit_px": grid.norm_unit,
+            "n_tile_rows": grid.n_tile_rows,
+            "n_tile_cols": grid.n_tile_cols,
+            "n_blocks_x": grid.n_blocks_x,
+            "n_blocks_y": grid.n_blocks_y,
+        },
+    }
+    stage.write_json(layout.city_record(cid), record)
+    return record
+
+
+def tile_city(
+    stage: Stage,
+    city: CityImage,
+    grid: GridSpec,
+    output: OutputOptions,
+    progress: ProgressFn | None = None,
+) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Stage every tile image of a city; return its tiles and blocks tables."""
+    cid = city.city_id
+    ext = output.image_format
+    stage.replace_dir(f"tiles/{cid}")
+    tiles = grid.tiles()
+    windows = [grid.tile_window(t) for t in tiles]
+    rows: list[dict[str, Any]] = []
+    # Centre plus four corners of every tile, converted in one vectorised call.
+    pts = np.array([[w.center, *w.corners()] for w in windows], dtype=float)  # (N, 5, 2)
+    lon, lat = city.georef.pixel_to_lonlat(pts[..., 0], pts[..., 1])
+    for i, (tile, win) in enumerate(zip(tiles, windows, strict=True)):
+        tid = tile.name(cid)
+        rel = layout.tile_path(cid, tid, ext)
+        stage.write_bytes(rel, encode_image(city.rgb[win.slices()], ext, output.jpeg_quality))
+        x0, y0, x1, y1 = win.bounds
+        row = {
+            "tile_id": tid,
+            "city_id": cid,
+            "row": tile.row,
+            "col": tile.col,
+            "x0": int(x0),
+            "y0": int(y0),
+            "x1": int(x1),
+            "y1": int(y1),
+            "path": rel,
+            "center_lon": lon[i, 0],
+            "center_lat": lat[i, 0],
+        }
+        for j, corner in enumerate(("tl", "tr", "br", "bl"), start=1):
+            row[f"{corner}_lon"] = lon[i, j]
+            row[f"{corner}_lat"] = lat[i, j]
+        if city.valid is not None:
+            row["nodata_fraction"] = float(1.0 - city.valid[win.slices()].mean())
+        else:
+            row["nodata_fraction"] = 0.0
+        rows.append(row)
+        if progress:
+            progress(1)
+    tiles_df = pd.DataFrame(rows)
+
+    blocks = grid.blocks()
+    centers = np.array([grid.block_center(b) for b in blocks], dtype=float)
+    blon, blat = city.georef.pixel_to_lonlat(centers[:, 0], centers[:, 1])
+    brows = []
+    for i, b in enumerate(blocks):
+        slots = grid.block_tiles(b)
+        brow: dict[str, Any] = {
+            "block_id": b.name(cid),
+            "city_id": cid,
+            "block_x": b.block_x,
+            "block_y": b.block_y,
+            "cx": centers[i, 0],
+            "cy": centers[i, 1],
+            "center_lon": blon[i],
+            "center_lat": blat[i],
+        }
+        for k, t in enumerate(slots, start=1):
+            brow[f"p{k}_tile"] = t.name(cid)
+        brows.append(brow)
+    return tiles_df, pd.DataFrame(brows)
+
+
+def read_city_record(root: Path, city_id: str) -> dict[str, Any]:
+    """``cities/{id}/city.json`` of a dataset, with a clear error when it is missing."""
+    path = root / layout.city_record(city_id)
+    if not path.is_file():
+        raise DatasetError(
+            f"dataset '{root}' has no city '{city_id}' ({layout.city_record(city_id)} is missing)",
+            "run 'bearing-data tile CITY --out DATASET' or 'bearing-data build' first",
+        )
+    record: dict[str, Any] = json.loads(path.read_text())
+    return record
+
+
+def load_dataset_city(root: Path, city_id: str) -> tuple[CityImage, dict[str, Any]]:
+    """Reopen a city stored in a dataset (its ingested image and DSM) with its record."""
+    record = read_city_record(root, city_id)
+    dsm = record.get("dsm")
+    city = load_city(
+        root / record["image"],
+        city_id,
+        tile_size=int(record["grid"]["tile_size"]),
+        fit=FitPolicy(),
+        nodata=NodataPolicy(),
+        dsm_path=(root / dsm) if dsm else None,
+    )
+    return city, record
