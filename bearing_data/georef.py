@@ -76,10 +76,22 @@ class Georeference:
         )  # fmt: skip
         return cls(WGS84, tf, width, height)
 
+    @classmethod
+    def north_up_utm(
+        cls, width: int, height: int, gsd: float, center: tuple[float, float]
+    ) -> Georeference:
+        """North-up grid of ``gsd`` grid metres per pixel in the UTM zone of ``center`` (lon, lat),
+        centred there."""
+        lon, lat = center
+        crs = utm_crs_for(lon, lat)
+        east, north = Transformer.from_crs(WGS84, crs, always_xy=True).transform(lon, lat)
+        tf = Affine(gsd, 0.0, east - width / 2 * gsd, 0.0, -gsd, north + height / 2 * gsd)
+        return cls(crs, tf, width, height)
+
     def cropped(self, col_off: int, row_off: int, width: int, height: int) -> Georeference:
         """Georeference of a sub-window of this image."""
         return Georeference(
-            self.crs, self.transform * Affine.translation(col_off, row_off), width, height
+            self.crs, self.transform @ Affine.translation(col_off, row_off), width, height
         )
 
     # ----------------------------------------------------------------- conversions

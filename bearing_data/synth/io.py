@@ -6,27 +6,13 @@ import json
 import os
 from pathlib import Path
 
-from affine import Affine
-from pyproj import Transformer
-
 from bearing_data.city import CityImage, write_geotiff
 from bearing_data.errors import ParameterError
-from bearing_data.georef import WGS84, Georeference, utm_crs_for
+from bearing_data.georef import Georeference
 from bearing_data.reference import sidecar_from_georeference
 from bearing_data.synth.city import generate_city
 
-__all__ = ["synthetic_city", "synthetic_georeference", "write_synthetic_city"]
-
-
-def synthetic_georeference(
-    width: int, height: int, gsd: float, center: tuple[float, float]
-) -> Georeference:
-    """North-up UTM grid of ``gsd`` grid metres per pixel centred on ``center`` (lon, lat)."""
-    lon, lat = center
-    crs = utm_crs_for(lon, lat)
-    east, north = Transformer.from_crs(WGS84, crs, always_xy=True).transform(lon, lat)
-    tf = Affine(gsd, 0.0, east - width / 2 * gsd, 0.0, -gsd, north + height / 2 * gsd)
-    return Georeference(crs, tf, width, height)
+__all__ = ["synthetic_city", "write_synthetic_city"]
 
 
 def synthetic_city(
@@ -45,7 +31,7 @@ def synthetic_city(
         raise ParameterError(f"gsd {gsd} must be positive", "give metres per pixel, e.g. 0.25")
     city = generate_city(size, gsd, seed, height=height)
     h, w = city.rgb.shape[:2]
-    georef = synthetic_georeference(w, h, gsd, center)
+    georef = Georeference.north_up_utm(w, h, gsd, center)
     return CityImage(
         city_id=city_id,
         rgb=city.rgb,
@@ -77,9 +63,9 @@ def write_synthetic_city(
     try:
         write_geotiff(out, city.rgb, city.georef)
         written.append(out)
-        assert city.dsm is not None
-        write_geotiff(dsm_path, city.dsm, city.georef)
-        written.append(dsm_path)
+        if city.dsm is not None:
+            write_geotiff(dsm_path, city.dsm, city.georef)
+            written.append(dsm_path)
         sidecar = sidecar_from_georeference(city.georef, out.name)
         tmp = sidecar_path.with_name(f".{sidecar_path.name}.tmp")
         tmp.write_text(json.dumps(sidecar, indent=2) + "\n")

@@ -1,0 +1,82 @@
+"""The rotated crop against a brute-force reference (PIL rotating the whole image)."""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+import pytest
+from PIL import Image
+
+from bearing_data.rendering import extract_patch, footprint_fraction_invalid, outside_fraction
+
+
+@pytest.fixture(scope="module")
+def city() -> np.ndarray:
+    rng = np.random.default_rng(7)
+    noise = rng.random((1024, 1024, 3)).astype(np.float32) * 255
+    return np.clip(cv2.GaussianBlur(noise, (0, 0), 2.0) * 4 - 384, 0, 255).astype(np.uint8)
+
+
+def brute_force_patch(img: np.ndarray, u: float, v: float, heading: float, size: int) -> np.ndarray:
+    """Rotate the whole image about the exact sub-pixel centre, then crop axis-aligned."""
+    big, cu, cv = int(math.floor(u)), u, v
+    cu_i, cv_i = big, int(math.floor(v))
+    rotated = Image.fromarray(img).rotate(
+        heading, resample=Image.Resampling.BILINEAR, center=(cu, cv), translate=(cu_i - cu, cv_i - cv)
+    )
+    h = size // 2
+    return np.asarray(rotated.crop((cu_i - h, cv_i - h, cu_i + h, cv_i + h)))
+
+
+def test_rotated_crop_matches_brute_force(city: np.ndarray) -> None:
+    rng = np.random.default_rng(0)
+    diffs = []
+    for _ in range(50):
+        u, v = rng.uniform(300, 724, 2)
+        heading = rng.uniform(0, 360)
+        ours = extract_patch(city, u, v, heading, 256).astype(float)
+        ref = brute_force_patch(city, u, v, heading, 256).astype(float)
+        diffs.append(np.abs(ours[8:-8, 8:-8] - ref[8:-8, 8:-8]).mean())
+    assert max(diffs) <= 1.0, max(diffs)
+
+
+def test_brute_force_comparison_detects_half_pixel_error(city: np.ndarray) -> None:
+    """The tolerance above is tight enough to catch a half-pixel convention slip."""
+    ours = extract_patch(city, 500.5, 500.0, 30.0, 256).astype(float)
+    ref = brute_force_patch(city, 500.0, 500.0, 30.0, 256).astype(float)
+    assert np.abs(ours - ref)[8:-8, 8:-8].mean() > 1.0
+
+
+def test_axis_aligned_patch_is_a_plain_crop(city: np.ndarray) -> None:
+    patch = extract_patch(city, 400.0, 300.0, 0.0, 256)
+    np.testing.assert_array_equal(patch, city[172:428, 272:528])
+
+
+def test_heading_rotated_back_matches_axis_aligned_crop(city: np.ndarray) -> None:
+    u, v = 512.0, 512.0
+    for heading in (17.0, 90.0, 133.5, 250.0):
+        big = extract_patch(city, u, v, heading, 512)
+        # Rotating the patch back by the heading (clockwise) restores north-up.
+        m = cv2.getRotationMatrix2D((255.5, 255.5), -heading, 1.0)
+        back = cv2.warpAffine(big, m, (512, 512), flags=cv2.INTER_LINEAR)
+        centre = back[128:384, 128:384].astype(float)
+        crop = city[384:640, 384:640].astype(float)
+        assert np.abs(centre - crop)[16:-16, 16:-16].mean() < 3.0, heading
+
+
+def test_heading_puts_the_right_side_up() -> None:
+    img = np.zeros((512, 512, 3), np.uint8)
+    img[:, 266:] = 255  # bright east part (the patch spans x 224..288)
+    patch = extract_patch(img, 256.0, 256.0, 90.0, 64)  # facing east: east is "up"
+    assert patch[:20].mean() > 250 and patch[-20:].mean() < 5
+
+
+def test_outside_and_nodata_fractions() -> None:
+    assert outside_fraction(1024, 1024, 512, 512, 33.0, 256) == 0.0
+    assert outside_fraction(1024, 1024, 0.0, 512, 0.0, 256) == pytest.approx(0.5)
+    valid = np.ones((1024, 1024), bool)
+    valid[:, :512] = False
+    assert footprint_fraction_invalid(valid, 512.0, 512.0, 0.0, 256) == pytest.approx(0.5)
+    assert footprint_fraction_invalid(valid, 800.0, 512.0, 45.0, 256) == 0.0
