@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import shutil
 import time
-from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -22,7 +21,7 @@ from bearing_data.errors import DatasetError, OutputPathError, ParameterError
 from bearing_data.manifest import SEED_DERIVATION, read_manifest, update_manifest
 from bearing_data.metadata import METADATA_COLUMNS, merge_city_table, read_table
 from bearing_data.output import Stage, hash_file, staged
-from bearing_data.recipes import CitySpec, Recipe, SamplingOptions
+from bearing_data.recipes import CitySpec, Recipe
 from bearing_data.sampling import SampleContext, render_block
 from bearing_data.tiling import load_dataset_city, make_grid, tile_city, write_city
 
@@ -108,9 +107,7 @@ def _tile_city(
     return CityReport(city.city_id, city.width, city.height, len(tiles_df), len(blocks_df))
 
 
-def _sample_city(
-    stage: Stage, city: CityImage, recipe: Recipe, progress: Progress
-) -> CityReport:
+def _sample_city(stage: Stage, city: CityImage, recipe: Recipe, progress: Progress) -> CityReport:
     grid = make_grid(city, recipe.grid)
     staged_tiles = stage.path / layout.TILES_TABLE
     tiles = read_table(staged_tiles if staged_tiles.is_file() else stage.root / layout.TILES_TABLE)
@@ -149,7 +146,7 @@ def _manifest_sections(recipe: Recipe, reports: list[CityReport], stage: Stage) 
     for name in (layout.TILES_TABLE, layout.BLOCKS_TABLE, layout.METADATA):
         p = stage.path / name if (stage.path / name).is_file() else stage.root / name
         if p.is_file():
-            counts[name.removesuffix(".csv")] = int(len(read_table(p)))
+            counts[name.removesuffix(".csv")] = len(read_table(p))
     resolved = recipe.to_dict()
     previous = read_manifest(stage.root).get("recipe", {}).get("cities", [])
     new_ids = {c["id"] for c in resolved["cities"]}
@@ -163,17 +160,18 @@ def _manifest_sections(recipe: Recipe, reports: list[CityReport], stage: Stage) 
                 "width": r.width,
                 "height": r.height,
                 **({"tiles": r.tiles, "blocks": r.blocks} if r.tiles else {}),
-                **({"samples": r.samples, "redraws": r.redraws, "dropped": r.dropped}
-                   if r.samples or r.dropped else {}),  # fmt: skip
+                **(
+                    {"samples": r.samples, "redraws": r.redraws, "dropped": r.dropped}
+                    if r.samples or r.dropped
+                    else {}
+                ),
             }
             for r in reports
         },
     }
 
 
-def tile_into(
-    recipe: Recipe, root: Path, progress: Progress | None = None
-) -> BuildReport:
+def tile_into(recipe: Recipe, root: Path, progress: Progress | None = None) -> BuildReport:
     """Ingest and tile every city of ``recipe`` into the dataset at ``root`` (created if new)."""
     progress = progress or Progress()
     if (root / layout.MANIFEST).is_file():
@@ -234,7 +232,8 @@ def sample_dataset(
     recipe = dataset_recipe(root)
     sampling = replace(
         recipe.sampling,
-        **{k: v for k, v in {"per_block": per_block, "patch_size": patch_size}.items() if v},
+        per_block=per_block or recipe.sampling.per_block,
+        patch_size=patch_size or recipe.sampling.patch_size,
     )
     if sampling.patch_size > 2 * recipe.grid.tile_size or sampling.patch_size < 16:
         raise ParameterError(

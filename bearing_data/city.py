@@ -89,6 +89,13 @@ class CityImage:
         return 0.0 if self.valid is None else float(1.0 - self.valid.mean())
 
 
+def _rasterio_reason(exc: RasterioError) -> str:
+    """First line of a rasterio error; GDAL's own message when rasterio only points to it."""
+    cause = exc.__cause__
+    text = str(cause) if cause is not None and "previous exception" in str(exc) else str(exc)
+    return (text.strip().splitlines() or [type(exc).__name__])[0]
+
+
 def _read_geotiff(path: Path) -> tuple[NDArray[np.uint8], NDArray[np.bool_] | None, Any, Any]:
     """Pixels, validity mask, pyproj CRS (or None) and affine transform of a GeoTIFF."""
     try:
@@ -108,7 +115,7 @@ def _read_geotiff(path: Path) -> tuple[NDArray[np.uint8], NDArray[np.bool_] | No
                 crs = CRS.from_wkt(ds.crs.to_wkt()) if ds.crs else None
                 transform = ds.transform if ds.crs else None
     except RasterioError as exc:
-        raise ImageReadError(path, str(exc).splitlines()[0]) from exc
+        raise ImageReadError(path, _rasterio_reason(exc)) from exc
     bands = data[:3] if data.shape[0] >= 3 else np.repeat(data, 3, axis=0)
     rgb = np.ascontiguousarray(np.moveaxis(bands, 0, -1))
     return rgb, (None if mask.all() else mask), crs, transform
@@ -204,9 +211,9 @@ def load_dsm(path: Path, georef: Georeference) -> NDArray[np.float32]:
                     f"{georef.width}x{georef.height} px",
                     "give a DSM on the same grid as the city image",
                 )
-            dsm = ds.read(1).astype(np.float32)
+            dsm: NDArray[np.float32] = ds.read(1).astype(np.float32)
     except RasterioError as exc:
-        raise ImageReadError(path, str(exc).splitlines()[0]) from exc
+        raise ImageReadError(path, _rasterio_reason(exc)) from exc
     return dsm
 
 

@@ -51,7 +51,8 @@ class ImageReadError(BearingDataError):
     def __init__(self, path: Path | str, reason: str, fix: str | None = None) -> None:
         super().__init__(
             f"cannot read image '{path}': {reason}",
-            fix or "check that the file is a complete GeoTIFF/JPEG/PNG and re-download or re-export it",
+            fix
+            or "check that the file is a complete GeoTIFF/JPEG/PNG and re-download or re-export it",
         )
 
 

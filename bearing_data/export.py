@@ -57,7 +57,9 @@ def export_reference(
     if meta.empty:
         raise DatasetError(f"'{dataset}' has no samples", "run 'bearing-data sample' first")
     if out.exists() and (not out.is_dir() or any(out.iterdir())):
-        raise OutputPathError(f"export folder '{out}' exists and is not empty", "choose a new folder")
+        raise OutputPathError(
+            f"export folder '{out}' exists and is not empty", "choose a new folder"
+        )
     if out.resolve().is_relative_to(dataset.resolve()):
         raise OutputPathError(
             f"export folder '{out}' is inside the dataset", "export next to the dataset instead"
@@ -88,14 +90,14 @@ def export_reference(
                 _place(dataset / src_rel, stage.file(dest_rel))
             n_files += len(mapping)
 
-            def resolve(rel: str) -> str:
-                dest = mapping[rel]
-                return str(root / dest) if paths == "absolute" else dest
-
+            final = {
+                src: str(root / dest) if paths == "absolute" else dest
+                for src, dest in mapping.items()
+            }
             ref = rows.copy()
             for col in ("p1_path", "p2_path", "p3_path", "p4_path"):
-                ref[col] = ref[col].map(resolve)
-            ref["target_path"] = ref["sat_path"].map(resolve)
+                ref[col] = ref[col].map(final)
+            ref["target_path"] = ref["sat_path"].map(final)
             ref = ref[list(REFERENCE_COLUMNS)].reset_index(drop=True)
             stage.write_text(f"{name}/metadata/metadata.csv", table_to_csv(ref))
             frames.append(ref)

@@ -214,7 +214,8 @@ class GridSpec:
         return Window(cx - h, cy - h, 2 * h, 2 * h)
 
     def block_tiles(self, block: BlockIndex) -> tuple[TileIndex, TileIndex, TileIndex, TileIndex]:
-        """The block's tiles in slot order p1..p4: top-left, top-right, bottom-left, bottom-right."""
+        """The block's tiles in slot order p1..p4: top-left, top-right, bottom-left, bottom-right.
+        """
         r0, c0 = self._block_origin(block)
         return (
             TileIndex(r0, c0),
@@ -248,9 +249,7 @@ class GridSpec:
             )
 
 
-def normalize_offset(
-    u: _Num, v: _Num, cx: float, cy: float, unit: float
-) -> tuple[_Num, _Num]:
+def normalize_offset(u: _Num, v: _Num, cx: float, cy: float, unit: float) -> tuple[_Num, _Num]:
     """Offset of (u, v) from the block centre in units of ``unit`` pixels, image frame (y down)."""
     return (u - cx) / unit, (v - cy) / unit
 
@@ -262,7 +261,7 @@ def to_uccs(x_norm: _Num, y_norm: _Num) -> tuple[_Num, _Num]:
 
 def heading_to_theta(heading_deg: _Num) -> _Num:
     """Counter-clockwise reference angle (degrees) of a clockwise compass heading."""
-    return (360.0 - heading_deg) % 360.0  # type: ignore[return-value]
+    return (360.0 - heading_deg) % 360.0
 
 
 theta_to_heading = heading_to_theta  # the map is its own inverse
@@ -271,20 +270,20 @@ theta_to_heading = heading_to_theta  # the map is its own inverse
 def heading_to_vector(heading_deg: _Num) -> tuple[_Num, _Num]:
     """Regression target (cos theta, sin theta) of a heading."""
     theta = np.deg2rad(heading_to_theta(heading_deg))
-    return np.cos(theta), np.sin(theta)  # type: ignore[return-value]
+    return np.cos(theta), np.sin(theta)
 
 
 def vector_to_heading(cos_theta: ArrayLike, sin_theta: ArrayLike) -> FloatArray:
     """Compass heading in [0, 360) of a (cos theta, sin theta) vector of any length."""
     theta = np.rad2deg(np.arctan2(np.asarray(sin_theta, float), np.asarray(cos_theta, float)))
     heading = np.asarray(heading_to_theta(theta % 360.0), dtype=np.float64)
-    return np.where(heading >= 360.0, heading - 360.0, heading)
+    return np.asarray(np.where(heading >= 360.0, heading - 360.0, heading), dtype=np.float64)
 
 
 def angle_difference(a_deg: ArrayLike, b_deg: ArrayLike) -> FloatArray:
     """Smallest absolute difference between two angles, in [0, 180] degrees."""
     d = np.abs(np.asarray(a_deg, float) - np.asarray(b_deg, float)) % 360.0
-    return np.minimum(d, 360.0 - d)
+    return np.asarray(np.minimum(d, 360.0 - d), dtype=np.float64)
 
 
 def _axes(heading_deg: float) -> tuple[FloatArray, FloatArray]:

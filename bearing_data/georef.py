@@ -172,7 +172,9 @@ class Georeference:
         """Angle from true north to the image's up direction (degrees, clockwise positive)."""
         return float(self.up_azimuth(x, y))
 
-    def meters_per_pixel(self, x: float | None = None, y: float | None = None) -> tuple[float, float]:
+    def meters_per_pixel(
+        self, x: float | None = None, y: float | None = None
+    ) -> tuple[float, float]:
         """True ground length (metres) of one pixel step along x and along y at a pixel."""
         px = self.width / 2 if x is None else x
         py = self.height / 2 if y is None else y

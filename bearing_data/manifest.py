@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from bearing_data import __version__, layout
+from bearing_data.errors import DatasetError
 from bearing_data.geometry import P_SLOT_OFFSETS
 from bearing_data.output import Stage
 
@@ -46,7 +47,15 @@ def read_manifest(root: Path) -> dict[str, Any]:
     path = root / layout.MANIFEST
     if not path.is_file():
         return {}
-    data: dict[str, Any] = json.loads(path.read_text())
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise DatasetError(
+            f"manifest '{path}' is unreadable or not valid JSON ({exc})",
+            "rebuild the dataset or restore manifest.json",
+        ) from exc
+    if not isinstance(data, dict):
+        raise DatasetError(f"manifest '{path}' is not a JSON object", "rebuild the dataset")
     return data
 
 

@@ -87,20 +87,33 @@ def check_output_root(root: Path) -> None:
             f"output path '{root}' is a file, not a folder", "choose a folder path for --out"
         )
     probe = root / f"{STAGING_PREFIX}probe-{uuid.uuid4().hex}"
-    created = not root.exists()
+    created = _first_missing(root)
     try:
         root.mkdir(parents=True, exist_ok=True)
         probe.mkdir()
         probe.rmdir()
     except OSError as exc:
-        if created and root.exists():
-            shutil.rmtree(root, ignore_errors=True)
+        if created is not None and created.exists():
+            shutil.rmtree(created, ignore_errors=True)
         raise OutputPathError(
             f"cannot write to output folder '{root}' ({exc.strerror or exc})",
             "choose a folder you can write to",
         ) from exc
-    if created:
-        root.rmdir()
+    if created is not None:
+        for p in (root, *root.parents):
+            p.rmdir()  # only the folders made above, which the probe left empty
+            if p == created:
+                break
+
+
+def _first_missing(path: Path) -> Path | None:
+    """The outermost folder of ``path`` that does not exist yet (None when ``path`` exists)."""
+    missing = None
+    for p in (path, *path.parents):
+        if p.exists():
+            break
+        missing = p
+    return missing
 
 
 @dataclass
@@ -169,7 +182,7 @@ class Stage:
 def staged(root: Path) -> Iterator[Stage]:
     """Stage writes under ``root``; commit on success, remove everything new on failure."""
     check_output_root(root)
-    created = not root.exists()
+    created = _first_missing(root)
     root.mkdir(parents=True, exist_ok=True)
     stage = Stage(root=root, path=root / f"{STAGING_PREFIX}{uuid.uuid4().hex}")
     stage.path.mkdir()
@@ -178,6 +191,6 @@ def staged(root: Path) -> Iterator[Stage]:
         stage.commit()
     except BaseException:
         shutil.rmtree(stage.path, ignore_errors=True)
-        if created:
-            shutil.rmtree(root, ignore_errors=True)
+        if created is not None:
+            shutil.rmtree(created, ignore_errors=True)
         raise

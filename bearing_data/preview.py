@@ -57,7 +57,8 @@ def block_contact_sheet(
     mosaic = np.vstack([np.hstack(tiles[:2]), np.hstack(tiles[2:])])
     scale = 2  # drawn at 2x so thin outlines stay visible
     canvas = np.ascontiguousarray(
-        cv2.resize(mosaic, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST)
+        cv2.resize(mosaic, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST),
+        dtype=np.uint8,
     )
     x0 = float(first["u"] - first["x_norm"] * t / 2) - t  # block origin (top-left) in city px
     y0 = float(first["v"] - first["y_norm"] * t / 2) - t
@@ -98,7 +99,7 @@ def block_contact_sheet(
     while len(patches) % cols:
         patches.append(np.zeros_like(patches[0]))
     grid_rows = [np.hstack(patches[i : i + cols]) for i in range(0, len(patches), cols)]
-    right = np.vstack(grid_rows)
+    right = np.asarray(np.vstack(grid_rows), dtype=np.uint8)
     height = max(canvas.shape[0], right.shape[0])
     gap = np.full((height, 16, 3), 255, np.uint8)
     return np.ascontiguousarray(np.hstack([_pad_to(canvas, height), gap, _pad_to(right, height)]))

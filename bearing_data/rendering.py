@@ -63,5 +63,8 @@ def outside_fraction(
     width: int, height: int, u: float, v: float, heading_deg: float, size: int
 ) -> float:
     """Share of a patch's footprint that lies outside the city image (filled by the border)."""
-    inside = intersection_area(patch_corners(u, v, size, heading_deg), Window(0, 0, width, height))
+    corners = patch_corners(u, v, size, heading_deg)
+    if corners.min() >= 0 and (corners[:, 0] <= width).all() and (corners[:, 1] <= height).all():
+        return 0.0  # exact; the polygon clip below works in float32
+    inside = intersection_area(corners, Window(0, 0, width, height))
     return max(0.0, 1.0 - inside / (size * size))

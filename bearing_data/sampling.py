@@ -166,15 +166,12 @@ def render_block(ctx: SampleContext, block: BlockIndex) -> BlockResult:
     geo = city.georef
     us = np.array([p.u for p in poses])
     vs = np.array([p.v for p in poses])
-    hs = np.array([p.heading_deg for p in poses])
     corners = np.stack([patch_corners(p.u, p.v, size, p.heading_deg) for p in poses])
     lon, lat = geo.pixel_to_lonlat(us, vs)
     clon, clat = geo.pixel_to_lonlat(corners[..., 0], corners[..., 1])
     up_az = geo.up_azimuth(us, vs)
     m_lon, m_lat = geo.meters_per_degree(lon, lat)
-    step = geo.distances(
-        np.column_stack([us - 0.5, vs]), np.column_stack([us + 0.5, vs])
-    )
+    step = geo.distances(np.column_stack([us - 0.5, vs]), np.column_stack([us + 0.5, vs]))
     cx, cy = grid.block_center(block)
     unit = grid.norm_unit
     slots = grid.block_tiles(block)

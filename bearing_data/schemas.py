@@ -42,8 +42,11 @@ def describe_error(error: ValidationError) -> str:
     """One line naming the offending key and what is allowed."""
     where = _location(error)
     if error.validator == "additionalProperties":
-        allowed = sorted(error.schema.get("properties", {}))
-        extra = sorted(set(error.instance) - set(allowed)) if isinstance(error.instance, dict) else []
+        schema = error.schema if isinstance(error.schema, dict) else {}
+        allowed = sorted(schema.get("properties", {}))
+        extra = (
+            sorted(set(error.instance) - set(allowed)) if isinstance(error.instance, dict) else []
+        )
         return f"unknown key '{', '.join(extra)}' at {where} (allowed: {', '.join(allowed)})"
     if error.validator == "oneOf" and isinstance(error.instance, dict):
         return f"{where} needs exactly one of 'image' or 'synthetic'"

@@ -118,7 +118,9 @@ def test_iou_exact_values() -> None:
     assert footprint_iou(patch_corners(256, 256, 256, 0.0), tile) == pytest.approx(1 / 7)
     assert footprint_iou(patch_corners(1000, 1000, 256, 0.0), tile) == 0.0
     # A 45 degree patch centred on the tile corner covers a quarter of its own area there.
-    assert intersection_area(patch_corners(256, 256, 256, 45.0), tile) == pytest.approx(16384, abs=0.05)
+    assert intersection_area(patch_corners(256, 256, 256, 45.0), tile) == pytest.approx(
+        16384, abs=0.05
+    )
 
 
 def test_window_ops() -> None:
@@ -154,9 +156,7 @@ def test_vector_to_heading_ignores_length(h: float, scale: float) -> None:
     assert float(angle_difference(vector_to_heading(c * scale, s * scale), h)) < 1e-9
 
 
-@given(
-    st.floats(-1, 1), st.floats(-1, 1), st.integers(0, 14), st.integers(0, 14)
-)
+@given(st.floats(-1, 1), st.floats(-1, 1), st.integers(0, 14), st.integers(0, 14))
 def test_offset_round_trip(xn: float, yn: float, bx: int, by: int) -> None:
     cx, cy = GRID.block_center(BlockIndex(bx, by))
     u, v = cx + xn * GRID.norm_unit, cy + yn * GRID.norm_unit

@@ -26,10 +26,14 @@ from bearing_data.reference import (
 TOKYO = (139.69289911300856, 35.67091338738739)
 
 
-def utm_georef(size: int = 4096, gsd: float = 0.25, center: tuple[float, float] = TOKYO) -> Georeference:
+def utm_georef(
+    size: int = 4096, gsd: float = 0.25, center: tuple[float, float] = TOKYO
+) -> Georeference:
     crs = utm_crs_for(*center)
     e, n = Transformer.from_crs(4326, crs, always_xy=True).transform(*center)
-    return Georeference(crs, Affine(gsd, 0, e - size / 2 * gsd, 0, -gsd, n + size / 2 * gsd), size, size)
+    return Georeference(
+        crs, Affine(gsd, 0, e - size / 2 * gsd, 0, -gsd, n + size / 2 * gsd), size, size
+    )
 
 
 @pytest.fixture(scope="module")
@@ -68,8 +72,12 @@ def test_reference_jpeg_round_trip_and_formula(reference_jpeg: Path) -> None:
     side = json.loads(reference_jpeg.with_suffix(".json").read_text())
     xs, ys = np.random.default_rng(2).uniform(0, 512, (2, 1000))
     lon, lat = city.georef.pixel_to_lonlat(xs, ys)
-    np.testing.assert_allclose(lon, side["lng"] + (xs - 256) * side["lng_per_pixel"], rtol=0, atol=1e-12)
-    np.testing.assert_allclose(lat, side["lat"] - (ys - 256) * side["lat_per_pixel"], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(
+        lon, side["lng"] + (xs - 256) * side["lng_per_pixel"], rtol=0, atol=1e-12
+    )
+    np.testing.assert_allclose(
+        lat, side["lat"] - (ys - 256) * side["lat_per_pixel"], rtol=0, atol=1e-12
+    )
     x2, y2 = city.georef.lonlat_to_pixel(lon, lat)
     assert np.abs(x2 - xs).max() < 1e-6 and np.abs(y2 - ys).max() < 1e-6
     assert city.alt == pytest.approx(0.0)
@@ -89,7 +97,9 @@ def test_reference_name_without_sidecar(tmp_path: Path) -> None:
 def test_meridian_convergence_matches_pyproj_factors() -> None:
     g = utm_georef()
     factors = Proj(g.crs).get_factors(*TOKYO)
-    assert g.meridian_convergence(2048, 2048) == pytest.approx(factors.meridian_convergence, abs=1e-5)
+    assert g.meridian_convergence(2048, 2048) == pytest.approx(
+        factors.meridian_convergence, abs=1e-5
+    )
     # Tokyo lies west of zone 54's central meridian (141 E): grid north is west of true north.
     assert g.meridian_convergence(2048, 2048) < 0
     ref = Georeference.from_reference_grid(35.0, 139.0, 1e-5, 1e-5, 100, 100)
@@ -129,7 +139,9 @@ def test_resolution_tags() -> None:
     st.floats(-170, 170), st.floats(-75, 80), st.floats(0.1, 2.0),
     st.floats(0, 4096), st.floats(0, 4096),
 )  # fmt: skip
-def test_pixel_lonlat_round_trip_anywhere(lon: float, lat: float, gsd: float, x: float, y: float) -> None:
+def test_pixel_lonlat_round_trip_anywhere(
+    lon: float, lat: float, gsd: float, x: float, y: float
+) -> None:
     g = utm_georef(4096, gsd, (lon, lat))
     lo, la = g.pixel_to_lonlat(x, y)
     x2, y2 = g.lonlat_to_pixel(lo, la)

@@ -21,10 +21,13 @@ def city() -> np.ndarray:
 
 def brute_force_patch(img: np.ndarray, u: float, v: float, heading: float, size: int) -> np.ndarray:
     """Rotate the whole image about the exact sub-pixel centre, then crop axis-aligned."""
-    big, cu, cv = int(math.floor(u)), u, v
-    cu_i, cv_i = big, int(math.floor(v))
+    cu, cv = u, v
+    cu_i, cv_i = math.floor(u), math.floor(v)
     rotated = Image.fromarray(img).rotate(
-        heading, resample=Image.Resampling.BILINEAR, center=(cu, cv), translate=(cu_i - cu, cv_i - cv)
+        heading,
+        resample=Image.Resampling.BILINEAR,
+        center=(cu, cv),
+        translate=(cu_i - cu, cv_i - cv),
     )
     h = size // 2
     return np.asarray(rotated.crop((cu_i - h, cv_i - h, cu_i + h, cv_i + h)))

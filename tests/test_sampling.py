@@ -59,7 +59,7 @@ def test_poses_inside_sampling_area() -> None:
 
 def test_redraws_are_deterministic_and_counted() -> None:
     win = Window(0, 0, 100, 100)
-    reject_left = lambda u, v, h: u >= 50  # noqa: E731
+    reject_left = lambda u, v, h: u >= 50
     a, da = draw_poses(win, 50, np.random.SeedSequence(3), accept=reject_left, max_tries=40)
     b, db = draw_poses(win, 50, np.random.SeedSequence(3), accept=reject_left, max_tries=40)
     assert a == b and da == db == 0

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Annotated
 
 import typer
@@ -42,24 +43,25 @@ def _root(
     """Build, curate, validate and publish UAV-to-satellite cross-view datasets."""
 
 
-_EXAMPLES = {
-    "build": "bearing-data build recipes/demo.yaml --out demo-dataset",
-    "synth": "bearing-data synth city.tif --seed 3 --size 4096 --gsd 0.25 --lon 121.56 --lat 25.03",
-    "tile": "bearing-data tile city.tif --out my-dataset --city-id 34bc",
-    "sample": "bearing-data sample my-dataset --per-block 100 --seed 42",
-    "export-reference": "bearing-data export-reference demo-dataset --out demo-reference",
-    "preview": "bearing-data preview demo-dataset --block 3,4 --out block.png",
-}
+_COMMANDS: list[tuple[str, Callable[..., None], str]] = [
+    ("build", build_cmd, "bearing-data build recipes/demo.yaml --out demo-dataset"),
+    (
+        "synth",
+        synth_cmd,
+        "bearing-data synth city.tif --seed 3 --size 4096 --gsd 0.25 --lon 121.56 --lat 25.03",
+    ),
+    ("tile", tile_cmd, "bearing-data tile city.tif --out my-dataset --city-id 34bc"),
+    ("sample", sample_cmd, "bearing-data sample my-dataset --per-block 100 --seed 42"),
+    (
+        "export-reference",
+        export_reference_cmd,
+        "bearing-data export-reference demo-dataset --out demo-reference",
+    ),
+    ("preview", preview_cmd, "bearing-data preview demo-dataset --block 3,4 --out block.png"),
+]
 
-for _name, _fn in {
-    "build": build_cmd,
-    "synth": synth_cmd,
-    "tile": tile_cmd,
-    "sample": sample_cmd,
-    "export-reference": export_reference_cmd,
-    "preview": preview_cmd,
-}.items():
-    app.command(_name, epilog=f"Example:  {_EXAMPLES[_name]}")(_fn)
+for _name, _fn, _example in _COMMANDS:
+    app.command(_name, epilog=f"Example:  {_example}")(_fn)
 
 
 def main() -> None:

@@ -18,7 +18,9 @@ def export_reference_cmd(
     out: OutOption,
     paths: Annotated[
         str,
-        typer.Option(help="'absolute' paths, or 'relative' to --out (run the reference code there)."),
+        typer.Option(
+            help="'absolute' paths, or 'relative' to --out (run the reference code there)."
+        ),
     ] = "absolute",
 ) -> None:
     """Write sat_{res}_{city}_b{N}_s{K} folders with tiles, patches and metadata/metadata.csv."""

@@ -31,6 +31,4 @@ def synth_cmd(
 
     t0 = time.perf_counter()
     paths = write_synthetic_city(out, seed=seed, size=size, gsd=gsd, center=(lon, lat))
-    console.print(
-        f"wrote {', '.join(str(p) for p in paths)} in {time.perf_counter() - t0:.1f} s"
-    )
+    console.print(f"wrote {', '.join(str(p) for p in paths)} in {time.perf_counter() - t0:.1f} s")
