@@ -178,8 +178,11 @@ def tile_into(recipe: Recipe, root: Path, progress: Progress | None = None) -> B
         old = dataset_recipe(root)
         if (old.grid, old.output) != (recipe.grid, recipe.output):
             raise ParameterError(
-                f"dataset '{root}' was tiled with {old.grid} and {old.output}",
-                "tile new cities with the same tile size and image format, or use a new --out",
+                f"dataset '{root}' was tiled with tile size {old.grid.tile_size}, stride "
+                f"{old.grid.stride_tiles} and {old.output.image_format} images, not tile size "
+                f"{recipe.grid.tile_size}, stride {recipe.grid.stride_tiles} and "
+                f"{recipe.output.image_format}",
+                "tile new cities with the same settings, or use a new --out",
             )
         recipe = replace(recipe, seed=old.seed, sampling=old.sampling)
     t0 = time.perf_counter()
@@ -232,8 +235,8 @@ def sample_dataset(
     recipe = dataset_recipe(root)
     sampling = replace(
         recipe.sampling,
-        per_block=per_block or recipe.sampling.per_block,
-        patch_size=patch_size or recipe.sampling.patch_size,
+        per_block=recipe.sampling.per_block if per_block is None else per_block,
+        patch_size=recipe.sampling.patch_size if patch_size is None else patch_size,
     )
     if sampling.patch_size > 2 * recipe.grid.tile_size or sampling.patch_size < 16:
         raise ParameterError(

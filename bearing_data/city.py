@@ -138,7 +138,7 @@ def _plain_georeference(path: Path, width: int, height: int) -> tuple[Georeferen
     if sidecar_path.exists():
         try:
             sidecar = json.loads(sidecar_path.read_text())
-        except (OSError, json.JSONDecodeError) as exc:
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
             raise GeoreferenceError(
                 f"sidecar '{sidecar_path}' is not valid JSON ({exc})", "fix or remove the sidecar"
             ) from exc

@@ -27,7 +27,7 @@ class BearingDataError(Exception):
 
     def __init__(self, problem: str, fix: str | None = None) -> None:
         self.problem = problem.rstrip(".")
-        self.fix = fix.rstrip(".") if fix else None
+        self.fix = (fix[:1].upper() + fix[1:]).rstrip(".") if fix else None
         super().__init__(self.problem if not self.fix else f"{self.problem}. {self.fix}.")
 
     def __str__(self) -> str:

@@ -194,9 +194,14 @@ def load_recipe(path: Path | str) -> Recipe:
     """Read, validate and resolve a YAML recipe file."""
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise RecipeError(f"cannot read recipe '{path}' ({exc.strerror})", "check the path") from exc
+    except UnicodeDecodeError as exc:
+        raise RecipeError(
+            f"recipe '{path}' is not UTF-8 text ({exc.reason} at byte {exc.start})",
+            "save the recipe as a UTF-8 YAML file",
+        ) from exc
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:

@@ -135,10 +135,6 @@ class BlockResult:
     dropped: int = 0
 
 
-def _finite(x: float) -> float:
-    return float(x) if math.isfinite(x) else 0.0
-
-
 def render_block(ctx: SampleContext, block: BlockIndex) -> BlockResult:
     """Draw a block's poses and produce each pose's patch, per-sample JSON and metadata row."""
     city, grid, size = ctx.city, ctx.grid, ctx.sampling.patch_size
@@ -193,6 +189,14 @@ def render_block(ctx: SampleContext, block: BlockIndex) -> BlockResult:
         x_uccs, y_uccs = to_uccs(x_norm, y_norm)
         theta = heading_to_theta(p.heading_deg)
         cosa, sina = heading_to_vector(p.heading_deg)
+        labels = {
+            "x_norm": x_norm,
+            "y_norm": y_norm,
+            "x_uccs": x_uccs,
+            "y_uccs": y_uccs,
+            "x_cosa": float(cosa),
+            "y_sina": float(sina),
+        }
         true_heading = (p.heading_deg + float(up_az[i])) % 360.0
         ious = [footprint_iou(corners[i], w) for w in slot_windows]
         outside = outside_fraction(city.width, city.height, p.u, p.v, p.heading_deg, size)
@@ -233,19 +237,11 @@ def render_block(ctx: SampleContext, block: BlockIndex) -> BlockResult:
                 "tilt_deg": 0.0,
                 "fov_deg": math.degrees(2 * math.atan(patch_m / 2 / height_m)),
             },
-            "labels": {
-                "x_norm": x_norm,
-                "y_norm": y_norm,
-                "x_uccs": x_uccs,
-                "y_uccs": y_uccs,
-                "x_cosa": float(cosa),
-                "y_sina": float(sina),
-                "norm_unit_px": unit,
-            },
+            "labels": {**labels, "norm_unit_px": unit},
             "tiles": dict(zip(("p1", "p2", "p3", "p4"), tile_rel, strict=True)),
             "iou": dict(zip(("p1", "p2", "p3", "p4"), ious, strict=True)),
             "outside_fraction": outside,
-            "nodata_fraction": _finite(nodata_frac),
+            "nodata_fraction": nodata_frac,
             "draws": p.draws,
             "meters_per_degree": {"lon": float(m_lon[i]), "lat": float(m_lat[i])},
         }
@@ -263,12 +259,7 @@ def render_block(ctx: SampleContext, block: BlockIndex) -> BlockResult:
             "heading_deg": p.heading_deg,
             "true_heading_deg": true_heading,
             "theta": theta,
-            "x_norm": x_norm,
-            "y_norm": y_norm,
-            "x_uccs": x_uccs,
-            "y_uccs": y_uccs,
-            "x_cosa": float(cosa),
-            "y_sina": float(sina),
+            **labels,
         }
         for k, rel in enumerate(tile_rel, start=1):
             row[f"p{k}_path"] = rel
@@ -278,7 +269,7 @@ def render_block(ctx: SampleContext, block: BlockIndex) -> BlockResult:
         for k, iou in enumerate(ious, start=1):
             row[f"iou_p{k}"] = iou
         row["outside_fraction"] = outside
-        row["nodata_fraction"] = _finite(nodata_frac)
+        row["nodata_fraction"] = nodata_frac
         row["gsd_m"] = gsd
         row["patch_size"] = size
         result.rows.append(row)

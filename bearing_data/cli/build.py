@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import Annotated
 
@@ -88,6 +89,11 @@ def tile_cmd(
     from bearing_data.build import tile_into
     from bearing_data.recipes import parse_recipe
 
+    if not re.fullmatch(r"[A-Za-z0-9]{2,4}", city_id):
+        raise ParameterError(
+            f"--city-id '{city_id}' is not 2-4 letters or digits",
+            "the reference layout needs ids like 34bc",
+        )
     city_entry: dict[str, object] = {"id": city_id, "image": str(city.resolve())}
     if dsm is not None:
         city_entry["dsm"] = str(dsm.resolve())
@@ -101,7 +107,7 @@ def tile_cmd(
             "output": {"image_format": image_format},
         },
         Path.cwd(),
-        source="options",
+        source="command-line options",
     )
     with progress_bar() as progress:
         report = tile_into(recipe, out, progress=progress)
