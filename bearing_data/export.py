@@ -69,6 +69,8 @@ def export_reference(
     sets: list[str] = []
     n_files = 0
     res_tags: set[str] = set()
+    blocks_per_side: list[int] = []
+    per_blocks: list[int] = []
     with staged(out) as stage:
         for cid, rows in meta.groupby("city_id", sort=True):
             record = read_city_record(dataset, str(cid))
@@ -76,6 +78,8 @@ def export_reference(
             res_tags.add(tag)
             n_blocks = int(record["grid"]["n_blocks_x"])
             per_block = int(rows.groupby(["block_x", "block_y"]).size().max())
+            blocks_per_side.append(n_blocks)
+            per_blocks.append(per_block)
             name = reference_set_name("sat", tag, str(cid), n_blocks, per_block)
             sets.append(name)
             mapping: dict[str, str] = {}
@@ -103,7 +107,11 @@ def export_reference(
             frames.append(ref)
         if len(frames) > 1:
             merged_name = reference_set_name(
-                f"c{len(frames)}m", "-".join(sorted(res_tags)), "all", n_blocks, per_block
+                f"c{len(frames)}m",
+                "-".join(sorted(res_tags)),
+                "all",
+                max(blocks_per_side),
+                max(per_blocks),
             )
             stage.write_text(
                 f"{merged_name}/metadata/metadata.csv",
