@@ -36,6 +36,7 @@ __all__ = [
     "theta_to_heading",
     "to_uccs",
     "vector_to_heading",
+    "wrap_degrees",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -259,9 +260,16 @@ def to_uccs(x_norm: _Num, y_norm: _Num) -> tuple[_Num, _Num]:
     return x_norm, -y_norm
 
 
+def wrap_degrees(angle_deg: _Num) -> _Num:
+    """An angle in [0, 360): ``%`` alone can return 360.0 for tiny negative inputs."""
+    wrapped = np.mod(angle_deg, 360.0)
+    out = np.where(wrapped >= 360.0, 0.0, wrapped)
+    return float(out) if np.ndim(out) == 0 else out  # type: ignore[return-value]
+
+
 def heading_to_theta(heading_deg: _Num) -> _Num:
     """Counter-clockwise reference angle (degrees) of a clockwise compass heading."""
-    return (360.0 - heading_deg) % 360.0
+    return wrap_degrees(360.0 - heading_deg)
 
 
 theta_to_heading = heading_to_theta  # the map is its own inverse
@@ -276,8 +284,7 @@ def heading_to_vector(heading_deg: _Num) -> tuple[_Num, _Num]:
 def vector_to_heading(cos_theta: ArrayLike, sin_theta: ArrayLike) -> FloatArray:
     """Compass heading in [0, 360) of a (cos theta, sin theta) vector of any length."""
     theta = np.rad2deg(np.arctan2(np.asarray(sin_theta, float), np.asarray(cos_theta, float)))
-    heading = np.asarray(heading_to_theta(theta % 360.0), dtype=np.float64)
-    return np.asarray(np.where(heading >= 360.0, heading - 360.0, heading), dtype=np.float64)
+    return np.asarray(heading_to_theta(theta), dtype=np.float64)
 
 
 def angle_difference(a_deg: ArrayLike, b_deg: ArrayLike) -> FloatArray:

@@ -58,7 +58,9 @@ def read_table(path: Path) -> pd.DataFrame:
         raise DatasetError(
             f"'{path}' is missing", "build the dataset first (bearing-data build / tile / sample)"
         )
-    return pd.read_csv(path, keep_default_na=False, na_values=[""])
+    header = pd.read_csv(path, nrows=0).columns
+    text = {c: str for c in header if c.endswith(("_id", "_path", "_tile")) or c == "path"}
+    return pd.read_csv(path, keep_default_na=False, na_values=[""], dtype=text)
 
 
 def merge_city_table(

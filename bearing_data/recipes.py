@@ -171,10 +171,11 @@ def parse_recipe(data: Any, base_dir: Path, source: str = "recipe") -> Recipe:
             f"({2 * grid.tile_size} px)",
             "use a patch_size of at most 2 * grid.tile_size",
         )
-    if grid.sampling_half is not None and grid.sampling_half > grid.tile_size:
+    if grid.sampling_half is not None and grid.sampling_half > grid.tile_size / 2:
         raise RecipeError(
-            f"{source}: grid.sampling_half {grid.sampling_half} exceeds tile_size {grid.tile_size}",
-            "pose centres must stay inside the block",
+            f"{source}: grid.sampling_half {grid.sampling_half} exceeds tile_size / 2 "
+            f"({grid.tile_size / 2:g})",
+            "labels are normalised by tile_size / 2 and must stay in [-1, 1]",
         )
     return Recipe(
         name=data["name"],

@@ -27,6 +27,7 @@ from bearing_data.geometry import (
     normalize_offset,
     patch_corners,
     to_uccs,
+    wrap_degrees,
 )
 from bearing_data.output import encode_image
 from bearing_data.recipes import CameraSpec, OutputOptions, SamplingOptions
@@ -122,7 +123,6 @@ class SampleContext:
     camera: CameraSpec
     seed: int
     tile_paths: dict[str, str]
-    view: str = "sat"
 
 
 @dataclass
@@ -179,7 +179,7 @@ def render_block(ctx: SampleContext, block: BlockIndex) -> BlockResult:
 
     for i, p in enumerate(poses):
         sid = sample_id(cid, block, i)
-        rel_dir = layout.sample_dir(ctx.view, cid, block_id)
+        rel_dir = layout.sample_dir("sat", cid, block_id)
         img_rel = f"{rel_dir}/{sid}.{ext}"
         json_rel = f"{rel_dir}/{sid}.json"
         patch = extract_patch(city.rgb, p.u, p.v, p.heading_deg, size, border=ctx.sampling.border)
@@ -197,7 +197,7 @@ def render_block(ctx: SampleContext, block: BlockIndex) -> BlockResult:
             "x_cosa": float(cosa),
             "y_sina": float(sina),
         }
-        true_heading = (p.heading_deg + float(up_az[i])) % 360.0
+        true_heading = wrap_degrees(p.heading_deg + float(up_az[i]))
         ious = [footprint_iou(corners[i], w) for w in slot_windows]
         outside = outside_fraction(city.width, city.height, p.u, p.v, p.heading_deg, size)
         nodata_frac = (
