@@ -11,6 +11,7 @@ import json
 import os
 import warnings
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import Any, Literal
 
@@ -83,6 +84,11 @@ class CityImage:
     @property
     def height(self) -> int:
         return int(self.rgb.shape[0])
+
+    @cached_property
+    def bgr(self) -> NDArray[np.uint8]:
+        """The pixels in OpenCV's channel order, made once for the many patches cut from them."""
+        return np.asarray(cv2.cvtColor(self.rgb, cv2.COLOR_RGB2BGR), dtype=np.uint8)
 
     @property
     def nodata_fraction(self) -> float:

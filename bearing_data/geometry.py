@@ -12,6 +12,7 @@ The reference angle ``theta`` measures the same direction counter-clockwise:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import TypeVar
 
@@ -27,6 +28,7 @@ __all__ = [
     "Window",
     "angle_difference",
     "footprint_iou",
+    "footprint_ious",
     "heading_to_theta",
     "heading_to_vector",
     "intersection_area",
@@ -262,9 +264,11 @@ def to_uccs(x_norm: _Num, y_norm: _Num) -> tuple[_Num, _Num]:
 
 def wrap_degrees(angle_deg: _Num) -> _Num:
     """An angle in [0, 360): ``%`` alone can return 360.0 for tiny negative inputs."""
-    wrapped = np.mod(angle_deg, 360.0)
-    out = np.where(wrapped >= 360.0, 0.0, wrapped)
-    return float(out) if np.ndim(out) == 0 else out  # type: ignore[return-value]
+    if isinstance(angle_deg, float | int):
+        wrapped = float(angle_deg) % 360.0
+        return 0.0 if wrapped >= 360.0 else wrapped
+    arr = np.mod(angle_deg, 360.0)
+    return np.where(arr >= 360.0, 0.0, arr)
 
 
 def heading_to_theta(heading_deg: _Num) -> _Num:
@@ -277,8 +281,11 @@ theta_to_heading = heading_to_theta  # the map is its own inverse
 
 def heading_to_vector(heading_deg: _Num) -> tuple[_Num, _Num]:
     """Regression target (cos theta, sin theta) of a heading."""
-    theta = np.deg2rad(heading_to_theta(heading_deg))
-    return np.cos(theta), np.sin(theta)
+    if isinstance(heading_deg, float | int):
+        theta = math.radians(heading_to_theta(float(heading_deg)))
+        return math.cos(theta), math.sin(theta)
+    rad = np.deg2rad(heading_to_theta(heading_deg))
+    return np.cos(rad), np.sin(rad)
 
 
 def vector_to_heading(cos_theta: ArrayLike, sin_theta: ArrayLike) -> FloatArray:
@@ -335,9 +342,26 @@ def intersection_area(corners: FloatArray, window: Window) -> float:
     return max(float(inter), 0.0)
 
 
+def footprint_ious(corners: FloatArray, windows: list[Window], area: float) -> FloatArray:
+    """IoU of N convex footprints (N, V, 2) of known equal ``area`` with each of K windows: (N, K).
+
+    Coordinates are shifted to the windows' common origin first so float32 clipping stays exact
+    to about 1e-4 px^2.
+    """
+    origin = np.array([min(w.col_off for w in windows), min(w.row_off for w in windows)])
+    polys = (np.asarray(corners, dtype=np.float64) - origin).astype(np.float32)
+    rects = [(w.corners() - origin).astype(np.float32).reshape(-1, 1, 2) for w in windows]
+    out = np.zeros((polys.shape[0], len(windows)), dtype=np.float64)
+    for i, poly in enumerate(polys):
+        p = poly.reshape(-1, 1, 2)
+        for k, rect in enumerate(rects):
+            inter = max(float(cv2.intersectConvexConvex(p, rect)[0]), 0.0)
+            out[i, k] = inter / (area + windows[k].area - inter)
+    return out
+
+
 def footprint_iou(corners: FloatArray, window: Window) -> float:
-    """Intersection over union of a convex footprint polygon and an axis-aligned window."""
-    inter = intersection_area(corners, window)
-    area = abs(float(cv2.contourArea(np.asarray(corners, dtype=np.float32).reshape(-1, 1, 2))))
-    union = area + window.area - inter
-    return inter / union if union > 0 else 0.0
+    """Intersection over union of one convex footprint polygon and an axis-aligned window."""
+    poly = np.asarray(corners, dtype=np.float32).reshape(-1, 1, 2)
+    area = abs(float(cv2.contourArea(poly)))
+    return float(footprint_ious(np.asarray(corners)[None], [window], area)[0, 0])

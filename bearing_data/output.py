@@ -66,13 +66,16 @@ def safe_relpath(rel: str | PurePosixPath) -> PurePosixPath:
     return p
 
 
-def encode_image(rgb: NDArray[np.uint8], fmt: str, jpeg_quality: int = 95) -> bytes:
-    """Encode an RGB array as JPEG or PNG bytes (OpenCV, deterministic)."""
-    bgr = cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)
+def encode_image(
+    image: NDArray[np.uint8], fmt: str, jpeg_quality: int = 95, *, bgr: bool = False
+) -> bytes:
+    """Encode an RGB (or, with ``bgr=True``, BGR) array as JPEG or PNG bytes (deterministic)."""
+    if not bgr:
+        image = cv2.cvtColor(image, cv2.COLOR_RGB2BGR)
     if fmt == "jpg":
-        ok, buf = cv2.imencode(".jpg", bgr, [cv2.IMWRITE_JPEG_QUALITY, jpeg_quality])
+        ok, buf = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, jpeg_quality])
     elif fmt == "png":
-        ok, buf = cv2.imencode(".png", bgr, [cv2.IMWRITE_PNG_COMPRESSION, 3])
+        ok, buf = cv2.imencode(".png", image, [cv2.IMWRITE_PNG_COMPRESSION, 3])
     else:
         raise ParameterError(f"unknown image format '{fmt}'", "use jpg or png")
     if not ok:
@@ -124,6 +127,7 @@ class Stage:
     path: Path
     records: dict[str, FileRecord] = field(default_factory=dict)
     replace_dirs: set[str] = field(default_factory=set)
+    _made: set[str] = field(default_factory=set, repr=False)
 
     def file(self, rel: str | PurePosixPath) -> Path:
         """Staged location of a dataset-relative path, parent folders created."""
@@ -133,9 +137,15 @@ class Stage:
 
     def write_bytes(self, rel: str, data: bytes) -> FileRecord:
         """Stage a file and remember its size and hash."""
-        self.file(rel).write_bytes(data)
-        rec = FileRecord(str(safe_relpath(rel)), len(data), hashlib.sha256(data).hexdigest())
-        self.records[rec.path] = rec
+        key = str(safe_relpath(rel))
+        folder = key.rpartition("/")[0]
+        if folder not in self._made:
+            (self.path / folder).mkdir(parents=True, exist_ok=True)
+            self._made.add(folder)
+        with open(self.path / key, "wb") as fh:
+            fh.write(data)
+        rec = FileRecord(key, len(data), hashlib.sha256(data).hexdigest())
+        self.records[key] = rec
         return rec
 
     def write_text(self, rel: str, text: str) -> FileRecord:

@@ -59,12 +59,10 @@ def footprint_fraction_invalid(
     return min(float(sampled.sum()) / inside, 1.0) if inside > 0 else 0.0
 
 
-def outside_fraction(
-    width: int, height: int, u: float, v: float, heading_deg: float, size: int
-) -> float:
-    """Share of a patch's footprint that lies outside the city image (filled by the border)."""
-    corners = patch_corners(u, v, size, heading_deg)
-    if corners.min() >= 0 and (corners[:, 0] <= width).all() and (corners[:, 1] <= height).all():
-        return 0.0  # exact; the polygon clip below works in float32
-    inside = intersection_area(corners, Window(0, 0, width, height))
-    return max(0.0, 1.0 - inside / (size * size))
+def outside_fraction(corners: NDArray[np.float64], image: Window, area: float) -> float:
+    """Share of a footprint (corners, own area) outside the image window (filled by the border)."""
+    x0, y0, x1, y1 = image.bounds
+    if corners[:, 0].min() >= x0 and corners[:, 1].min() >= y0:
+        if corners[:, 0].max() <= x1 and corners[:, 1].max() <= y1:
+            return 0.0  # exact; the polygon clip below works in float32
+    return max(0.0, 1.0 - intersection_area(corners, image) / area)

@@ -21,7 +21,7 @@ from bearing_data.geometry import (
     BlockIndex,
     GridSpec,
     Window,
-    footprint_iou,
+    footprint_ious,
     heading_to_theta,
     heading_to_vector,
     normalize_offset,
@@ -172,6 +172,8 @@ def render_block(ctx: SampleContext, block: BlockIndex) -> BlockResult:
     unit = grid.norm_unit
     slots = grid.block_tiles(block)
     slot_windows = [grid.tile_window(t) for t in slots]
+    full = Window(0, 0, city.width, city.height)
+    iou_table = footprint_ious(corners, slot_windows, float(size * size))
     tile_rel = [ctx.tile_paths[t.name(cid)] for t in slots]
     block_id = block.name(cid)
     ext = ctx.output.image_format
@@ -182,8 +184,8 @@ def render_block(ctx: SampleContext, block: BlockIndex) -> BlockResult:
         rel_dir = layout.sample_dir("sat", cid, block_id)
         img_rel = f"{rel_dir}/{sid}.{ext}"
         json_rel = f"{rel_dir}/{sid}.json"
-        patch = extract_patch(city.rgb, p.u, p.v, p.heading_deg, size, border=ctx.sampling.border)
-        result.files.append((img_rel, encode_image(patch, ext, ctx.output.jpeg_quality)))
+        patch = extract_patch(city.bgr, p.u, p.v, p.heading_deg, size, border=ctx.sampling.border)
+        result.files.append((img_rel, encode_image(patch, ext, ctx.output.jpeg_quality, bgr=True)))
 
         x_norm, y_norm = normalize_offset(p.u, p.v, cx, cy, unit)
         x_uccs, y_uccs = to_uccs(x_norm, y_norm)
@@ -198,8 +200,8 @@ def render_block(ctx: SampleContext, block: BlockIndex) -> BlockResult:
             "y_sina": float(sina),
         }
         true_heading = wrap_degrees(p.heading_deg + float(up_az[i]))
-        ious = [footprint_iou(corners[i], w) for w in slot_windows]
-        outside = outside_fraction(city.width, city.height, p.u, p.v, p.heading_deg, size)
+        ious = iou_table[i].tolist()
+        outside = outside_fraction(corners[i], full, size * size)
         nodata_frac = (
             footprint_fraction_invalid(valid, p.u, p.v, p.heading_deg, size)
             if valid is not None
@@ -245,7 +247,7 @@ def render_block(ctx: SampleContext, block: BlockIndex) -> BlockResult:
             "draws": p.draws,
             "meters_per_degree": {"lon": float(m_lon[i]), "lat": float(m_lat[i])},
         }
-        result.files.append((json_rel, (json.dumps(record, indent=2) + "\n").encode()))
+        result.files.append((json_rel, (json.dumps(record) + "\n").encode()))
         row: dict[str, Any] = {
             "sample_id": sid,
             "city_id": cid,

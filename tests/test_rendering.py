@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from bearing_data.geometry import Window, patch_corners
 from bearing_data.rendering import extract_patch, footprint_fraction_invalid, outside_fraction
 
 
@@ -77,8 +78,12 @@ def test_heading_puts_the_right_side_up() -> None:
 
 
 def test_outside_and_nodata_fractions() -> None:
-    assert outside_fraction(1024, 1024, 512, 512, 33.0, 256) == 0.0
-    assert outside_fraction(1024, 1024, 0.0, 512, 0.0, 256) == pytest.approx(0.5)
+    image = Window(0, 0, 1024, 1024)
+    assert outside_fraction(patch_corners(512, 512, 256, 33.0), image, 256 * 256) == 0.0
+    half_out = outside_fraction(patch_corners(0.0, 512, 256, 0.0), image, 256 * 256)
+    assert half_out == pytest.approx(0.5)
+    corner_out = outside_fraction(patch_corners(0.0, 0.0, 256, 45.0), image, 256 * 256)
+    assert corner_out == pytest.approx(0.75, abs=1e-6)
     valid = np.ones((1024, 1024), bool)
     valid[:, :512] = False
     assert footprint_fraction_invalid(valid, 512.0, 512.0, 0.0, 256) == pytest.approx(0.5)
