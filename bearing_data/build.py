@@ -21,8 +21,9 @@ from bearing_data.errors import DatasetError, OutputPathError, ParameterError
 from bearing_data.manifest import SEED_DERIVATION, read_manifest, update_manifest
 from bearing_data.metadata import METADATA_COLUMNS, merge_city_table, read_table
 from bearing_data.output import Stage, hash_file, staged
-from bearing_data.recipes import CitySpec, Recipe
+from bearing_data.recipes import CitySpec, Recipe, parse_recipe
 from bearing_data.sampling import SampleContext, render_block
+from bearing_data.synth.io import synthetic_city
 from bearing_data.tiling import load_dataset_city, make_grid, tile_city, write_city
 
 __all__ = ["BuildReport", "CityReport", "build", "ingest_city", "sample_dataset", "tile_into"]
@@ -76,8 +77,6 @@ class Progress:
 def ingest_city(spec: CitySpec, recipe: Recipe) -> tuple[CityImage, dict[str, Any]]:
     """Load (or generate) one city of a recipe; return it with its provenance record."""
     if spec.synthetic is not None:
-        from bearing_data.synth.io import synthetic_city
-
         s = spec.synthetic
         city = synthetic_city(spec.id, seed=s.seed, size=s.size, gsd=s.gsd, center=s.center)
         return city, {"kind": "synthetic", "seed": s.seed, "size": s.size, "gsd": s.gsd,
@@ -198,8 +197,6 @@ def tile_into(recipe: Recipe, root: Path, progress: Progress | None = None) -> B
 
 def dataset_recipe(root: Path) -> Recipe:
     """The recipe a dataset was tiled with (from its manifest)."""
-    from bearing_data.recipes import parse_recipe
-
     manifest = read_manifest(root)
     if "recipe" not in manifest:
         raise DatasetError(

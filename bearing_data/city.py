@@ -109,7 +109,9 @@ def _read_geotiff(path: Path) -> tuple[NDArray[np.uint8], NDArray[np.bool_] | No
             warnings.simplefilter("ignore", NotGeoreferencedWarning)
             with rasterio.open(path) as ds:
                 if ds.count not in (1, 3, 4):
-                    raise ImageReadError(path, f"{ds.count} bands; expected 1 (grey), 3 or 4 (RGB[A])")
+                    raise ImageReadError(
+                        path, f"{ds.count} bands; expected 1 (grey), 3 or 4 (RGB[A])"
+                    )
                 if ds.dtypes[0] != "uint8":
                     raise ImageReadError(
                         path,
@@ -198,9 +200,7 @@ def _black_border_mask(rgb: NDArray[np.uint8], threshold: int) -> NDArray[np.boo
     if not dark.any():
         return None
     _, labels = cv2.connectedComponents(dark, connectivity=4)
-    border = np.unique(
-        np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]])
-    )
+    border = np.unique(np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]]))
     border = border[border > 0]
     if border.size == 0:
         return None

@@ -217,8 +217,8 @@ class GridSpec:
         return Window(cx - h, cy - h, 2 * h, 2 * h)
 
     def block_tiles(self, block: BlockIndex) -> tuple[TileIndex, TileIndex, TileIndex, TileIndex]:
-        """The block's tiles in slot order p1..p4: top-left, top-right, bottom-left, bottom-right.
-        """
+        """The block's tiles in slot order p1..p4: top-left, top-right, bottom-left, bottom-right
+        (row-major)."""
         r0, c0 = self._block_origin(block)
         return (
             TileIndex(r0, c0),

@@ -71,7 +71,7 @@ def encode_image(
 ) -> bytes:
     """Encode an RGB (or, with ``bgr=True``, BGR) array as JPEG or PNG bytes (deterministic)."""
     if not bgr:
-        image = cv2.cvtColor(image, cv2.COLOR_RGB2BGR)
+        image = np.asarray(cv2.cvtColor(image, cv2.COLOR_RGB2BGR), dtype=np.uint8)
     if fmt == "jpg":
         ok, buf = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, jpeg_quality])
     elif fmt == "png":

@@ -60,8 +60,8 @@ def block_contact_sheet(
         cv2.resize(mosaic, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST),
         dtype=np.uint8,
     )
-    x0 = float(first["u"] - first["x_norm"] * t / 2) - t  # block origin (top-left) in city px
-    y0 = float(first["v"] - first["y_norm"] * t / 2) - t
+    stride = int(record["grid"]["stride_tiles"])
+    x0, y0 = block.block_x * stride * t, block.block_y * stride * t  # block's top-left, city px
     half = float(record["grid"]["sampling_half"])
     c = t - half
     area = np.array([[c, c], [t + half, c], [t + half, t + half], [c, t + half]]) * scale

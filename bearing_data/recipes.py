@@ -78,7 +78,11 @@ class CameraSpec:
 
     def height_for(self, patch_size_m: float) -> float:
         """Camera height above ground recorded for a satellite-view patch of this width."""
-        return self.height_m if self.height_m is not None else REFERENCE_HEIGHT_PER_METRE * patch_size_m
+        return (
+            self.height_m
+            if self.height_m is not None
+            else REFERENCE_HEIGHT_PER_METRE * patch_size_m
+        )
 
 
 @dataclass(frozen=True)
@@ -147,7 +151,9 @@ def parse_recipe(data: Any, base_dir: Path, source: str = "recipe") -> Recipe:
     seen: set[str] = set()
     for c in data["cities"]:
         if c["id"] in seen:
-            raise RecipeError(f"{source}: city id '{c['id']}' appears twice", "give each city its own id")
+            raise RecipeError(
+                f"{source}: city id '{c['id']}' appears twice", "give each city its own id"
+            )
         seen.add(c["id"])
         synth = c.get("synthetic")
         cities.append(
@@ -197,7 +203,9 @@ def load_recipe(path: Path | str) -> Recipe:
     try:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
-        raise RecipeError(f"cannot read recipe '{path}' ({exc.strerror})", "check the path") from exc
+        raise RecipeError(
+            f"cannot read recipe '{path}' ({exc.strerror})", "check the path"
+        ) from exc
     except UnicodeDecodeError as exc:
         raise RecipeError(
             f"recipe '{path}' is not UTF-8 text ({exc.reason} at byte {exc.start})",

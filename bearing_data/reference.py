@@ -40,7 +40,12 @@ _NAME_RE = re.compile(
 )
 
 #: Resolution tags of the reference datasets, keyed by (gsd in m/px, image size in px).
-_KNOWN_TAGS = {(0.125, 4096): "124k", (0.25, 4096): "254k", (0.5, 4096): "504k", (1.0, 4096): "1m4k"}
+_KNOWN_TAGS = {
+    (0.125, 4096): "124k",
+    (0.25, 4096): "254k",
+    (0.5, 4096): "504k",
+    (1.0, 4096): "1m4k",
+}
 
 
 @dataclass(frozen=True)

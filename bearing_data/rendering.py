@@ -62,7 +62,7 @@ def footprint_fraction_invalid(
 def outside_fraction(corners: NDArray[np.float64], image: Window, area: float) -> float:
     """Share of a footprint (corners, own area) outside the image window (filled by the border)."""
     x0, y0, x1, y1 = image.bounds
-    if corners[:, 0].min() >= x0 and corners[:, 1].min() >= y0:
-        if corners[:, 0].max() <= x1 and corners[:, 1].max() <= y1:
-            return 0.0  # exact; the polygon clip below works in float32
+    xs, ys = corners[:, 0], corners[:, 1]
+    if xs.min() >= x0 and ys.min() >= y0 and xs.max() <= x1 and ys.max() <= y1:
+        return 0.0  # exact; the polygon clip below works in float32
     return max(0.0, 1.0 - intersection_area(corners, image) / area)

@@ -40,8 +40,11 @@ def test_export_reference_layout(dataset: Path, tmp_path: Path) -> None:
     result = CliRunner().invoke(app, ["export-reference", str(dataset), "--out", str(out)])
     assert result.exit_code == 0, result.output
     assert sorted(p.name for p in out.iterdir()) == [
-        "EXPORT.txt", "c2m_25512p-25768p_all_b2_s4", "sat_25512p_38bc_b1_s4", "sat_25768p_37bc_b2_s4",
-    ]  # fmt: skip
+        "EXPORT.txt",
+        "c2m_25512p-25768p_all_b2_s4",
+        "sat_25512p_38bc_b1_s4",
+        "sat_25768p_37bc_b2_s4",
+    ]
     sets = {p.name: p for p in out.iterdir() if p.is_dir()}
     city_set = next(n for n in sets if n.startswith("sat_") and "_37bc_" in n)
     assert re.fullmatch(r"sat_\w+_37bc_b2_s4", city_set)

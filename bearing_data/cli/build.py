@@ -33,7 +33,9 @@ def _city_overrides(values: list[str]) -> dict[str, Path]:
     for v in values:
         cid, sep, path = v.partition("=")
         if not sep or not cid or not path:
-            raise ParameterError(f"--city '{v}' is not ID=PATH", "write it like --city 34bc=tokyo.jpg")
+            raise ParameterError(
+                f"--city '{v}' is not ID=PATH", "write it like --city 34bc=tokyo.jpg"
+            )
         out[cid] = Path(path)
     return out
 
@@ -121,9 +123,7 @@ def sample_cmd(
     ] = None,
     seed: Annotated[int | None, typer.Option(help="Root seed (default: the recipe's).")] = None,
     patch_size: Annotated[int | None, typer.Option(help="Patch size in pixels.")] = None,
-    city: Annotated[
-        list[str], typer.Option(help="Only these city ids (repeatable).")
-    ] = [],  # noqa: B006 - typer reads the default, it is never mutated
+    city: Annotated[list[str], typer.Option(help="Only these city ids (repeatable).")] = [],  # noqa: B006 - typer reads the default, it is never mutated
 ) -> None:
     """Draw poses in every block and write satellite-view patches, JSON and metadata.csv.
 
