@@ -1,0 +1,85 @@
+"""City ingestion: nodata from GeoTIFF values and alpha, fit policies, geographic GeoTIFFs."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rasterio
+from affine import Affine
+
+from bearing_data.city import FitPolicy, NodataPolicy, load_city
+from bearing_data.errors import ParameterError
+
+
+def write(path: Path, data: np.ndarray, crs: str, transform: Affine, **extra: object) -> Path:
+    with rasterio.open(path, "w", driver="GTiff", width=data.shape[2], height=data.shape[1],
+                       count=data.shape[0], dtype="uint8", crs=crs, transform=transform,
+                       **extra) as ds:  # fmt: skip
+        ds.write(data)
+    return path
+
+
+UTM = Affine(0.25, 0, 380000, 0, -0.25, 3950000)
+
+
+def test_nodata_value_becomes_invalid_mask(tmp_path: Path) -> None:
+    data = np.full((3, 512, 512), 120, np.uint8)
+    data[:, :, :100] = 0
+    city = load_city(write(tmp_path / "c.tif", data, "EPSG:32654", UTM, nodata=0), "34bc")
+    assert city.valid is not None
+    assert not city.valid[:, :100].any()
+    assert city.valid[:, 100:].all()
+    assert city.nodata_fraction == pytest.approx(100 / 512)
+
+
+def test_alpha_band_is_the_mask(tmp_path: Path) -> None:
+    data = np.full((4, 512, 512), 90, np.uint8)
+    data[3] = 255
+    data[3, 400:] = 0
+    city = load_city(write(tmp_path / "a.tif", data, "EPSG:32654", UTM), "34bc")
+    assert city.rgb.shape == (512, 512, 3)
+    assert city.valid is not None
+    assert city.valid[:400].all()
+    assert not city.valid[400:].any()
+
+
+def test_full_image_without_nodata_has_no_mask(tmp_path: Path) -> None:
+    data = np.full((3, 512, 512), 7, np.uint8)  # dark, but not nodata unless asked
+    city = load_city(write(tmp_path / "d.tif", data, "EPSG:32654", UTM), "34bc")
+    assert city.valid is None
+    dark = load_city(tmp_path / "d.tif", "34bc", nodata=NodataPolicy(black_border=True))
+    assert dark.valid is not None
+    assert not dark.valid.any()
+
+
+def test_crop_centred_and_square(tmp_path: Path) -> None:
+    data = np.zeros((3, 600, 900), np.uint8)
+    data[0] = np.arange(900, dtype=np.int64)[None, :] % 256
+    path = write(tmp_path / "r.tif", data, "EPSG:32654", UTM)
+    with pytest.raises(ParameterError, match="not a multiple of the tile size"):
+        load_city(path, "34bc")
+    city = load_city(path, "34bc", fit=FitPolicy(fit="crop"))
+    assert (city.width, city.height, city.crop_offset) == (768, 512, (66, 44))
+    assert city.rgb[0, 0, 0] == 66
+    x, y = city.georef.pixel_to_crs(0.0, 0.0)
+    assert (float(x), float(y)) == (380000 + 66 * 0.25, 3950000 - 44 * 0.25)
+    square = load_city(path, "34bc", fit=FitPolicy(fit="crop", shape="square"))
+    assert (square.width, square.height, square.crop_offset) == (512, 512, (194, 44))
+    with pytest.raises(ParameterError, match="not square"):
+        load_city(path, "34bc", fit=FitPolicy(fit="error", shape="square"))
+
+
+def test_geographic_geotiff(tmp_path: Path) -> None:
+    tf = Affine(2.5e-6, 0, 139.69, 0, -2.0e-6, 35.68)
+    city = load_city(
+        write(tmp_path / "g.tif", np.full((3, 512, 512), 50, np.uint8), "EPSG:4326", tf), "34bc"
+    )
+    assert city.georef.is_geographic
+    lon, lat = city.georef.pixel_to_lonlat(256.0, 256.0)
+    assert (float(lon), float(lat)) == pytest.approx((139.69 + 256 * 2.5e-6, 35.68 - 256 * 2.0e-6))
+    mx, my = city.georef.meters_per_pixel()
+    assert mx == pytest.approx(2.5e-6 * 90_540, rel=2e-3)  # metres per degree lon at 35.68 N
+    assert my == pytest.approx(2.0e-6 * 110_950, rel=2e-3)
+    assert city.georef.meridian_convergence(256, 256) == pytest.approx(0.0, abs=1e-6)
