@@ -3,14 +3,13 @@
 * :func:`validate_json` checks one document with ``jsonschema`` (plus: no NaN/Infinity, and
   top-level properties marked ``x-schema`` are checked against that schema too).
 * :func:`validate_table` checks a table against a *row* schema: the column order from its
-  ``x-columns``, then every column with vectorised pandas operations translated from the
-  column's ``type``/``minimum``/``maximum``/``exclusive*``/``enum``/``const``/``pattern``/
-  ``minLength``/``maxLength``, and ``x-unique``. A column using other keywords falls back to
-  ``jsonschema`` over its distinct values.
-* :func:`validate_sample_jsons` checks many per-sample JSON files: a checker compiled once from
-  the schema answers valid/invalid fast; only invalid files go through ``jsonschema`` for the
-  messages. Name and label consistency (file name vs ``sample_id``, ``x_uccs = x_norm`` ...)
-  is checked as well.
+  ``x-columns``, then every column with vectorised pandas operations for ``type`` number,
+  integer or string with ``minimum``/``maximum``/``exclusive*``/``pattern``, and ``x-unique``.
+  A column using other keywords is checked by ``jsonschema`` over its distinct values.
+* :func:`validate_sample_jsons` checks many per-sample JSON files: ``fastjsonschema`` (the
+  schema compiled once to Python code) answers valid/invalid fast; only rejected files go
+  through ``jsonschema`` for the messages. Name and label consistency (file name vs
+  ``sample_id``, ``x_uccs = x_norm`` ...) is checked as well.
 
 Every function returns one-line messages; an empty list means valid.
 """
@@ -25,6 +24,7 @@ from functools import cache
 from pathlib import Path
 from typing import Any
 
+import fastjsonschema
 import numpy as np
 import pandas as pd
 from jsonschema import Draft202012Validator
@@ -41,7 +41,6 @@ __all__ = [
 ]
 
 ProgressFn = Callable[[int], None]
-Check = Callable[[Any], bool]
 
 # ----------------------------------------------------------------------------- JSON documents
 
@@ -67,249 +66,100 @@ def _non_finite(obj: Any, path: tuple[str | int, ...] = ()) -> Iterator[str]:
             yield from _non_finite(v, (*path, i))
 
 
+def _nested(schema_name: str) -> dict[str, str]:
+    """Top-level properties checked against another schema too (``x-schema``), by name."""
+    props = load_schema(schema_name).get("properties", {})
+    return {k: s["x-schema"] for k, s in props.items() if isinstance(s, dict) and "x-schema" in s}
+
+
 def validate_json(schema_name: str, obj: Any) -> list[str]:
     """One-line errors of ``obj`` against ``schemas/{schema_name}.schema.json``."""
     errors = [describe_error(e) for e in validator(schema_name).iter_errors(obj)]
     errors.extend(_non_finite(obj))
-    props = load_schema(schema_name).get("properties", {})
-    if isinstance(obj, dict):
-        for key, sub in props.items():
-            inner = sub.get("x-schema") if isinstance(sub, dict) else None
-            if inner and isinstance(obj.get(key), dict):
-                for err in validator(inner).iter_errors(obj[key]):
-                    err.path.appendleft(key)
-                    errors.append(describe_error(err))
+    for key, inner in _nested(schema_name).items():
+        if isinstance(obj, dict) and isinstance(obj.get(key), dict):
+            for err in validator(inner).iter_errors(obj[key]):
+                err.path.appendleft(key)
+                errors.append(describe_error(err))
     return errors
 
 
-# ----------------------------------------------------------------------------- fast checker
+# ----------------------------------------------------------------------------- fast gate
 
-
-class _Unsupported(Exception):
-    """The schema uses a keyword the fast checker does not implement."""
-
-
-_ANNOTATIONS = frozenset(
-    {"$schema", "$id", "$comment", "$defs", "definitions", "title", "description", "default",
-     "examples", "deprecated", "readOnly", "writeOnly", "format"}
+_DRAFT7 = "http://json-schema.org/draft-07/schema#"
+_NOT_IN_DRAFT7 = frozenset(
+    {"$anchor", "$dynamicAnchor", "$dynamicRef", "dependentRequired", "dependentSchemas",
+     "unevaluatedItems", "unevaluatedProperties", "minContains", "maxContains"}
 )  # fmt: skip
+_SCHEMA_MAPS = frozenset({"properties", "patternProperties", "$defs", "definitions"})
+_PLAIN_VALUES = frozenset({"const", "enum", "default", "examples"})  # JSON values, not schemas
 
 
-def _is_number(x: Any) -> bool:
-    return isinstance(x, (int, float)) and not isinstance(x, bool)
+def _draft7(schema: Any) -> Any:
+    """``schema`` (2020-12) in the draft-7 terms fastjsonschema reads, with the same meaning.
 
-
-_TYPES: dict[str, Check] = {
-    "object": lambda x: isinstance(x, dict),
-    "array": lambda x: isinstance(x, list),
-    "string": lambda x: isinstance(x, str),
-    "boolean": lambda x: isinstance(x, bool),
-    "null": lambda x: x is None,
-    "number": lambda x: _is_number(x) and math.isfinite(x),
-    "integer": lambda x: (isinstance(x, int) and not isinstance(x, bool))
-    or (isinstance(x, float) and x.is_integer()),
-}
-
-
-def _always(x: Any) -> bool:
-    return True
-
-
-_OBJECT_MEMBERS = frozenset({"properties", "patternProperties", "additionalProperties"})
-_ARRAY_ITEMS = frozenset({"prefixItems", "items"})
-_GROUPED = _OBJECT_MEMBERS | _ARRAY_ITEMS | {"if", "then", "else"}
-_NUMERIC_OPS: dict[str, Callable[[Any, float], bool]] = {
-    "minimum": lambda x, b: bool(x >= b),
-    "maximum": lambda x, b: bool(x <= b),
-    "exclusiveMinimum": lambda x, b: bool(x > b),
-    "exclusiveMaximum": lambda x, b: bool(x < b),
-}
-
-
-def _json_equal(a: Any, b: Any) -> bool:
-    """JSON equality: 1 == 1.0, but booleans are not numbers."""
-    if isinstance(a, bool) or isinstance(b, bool):
-        return isinstance(a, bool) and isinstance(b, bool) and a is b
-    if isinstance(a, list) and isinstance(b, list):
-        return len(a) == len(b) and all(_json_equal(x, y) for x, y in zip(a, b, strict=True))
-    if isinstance(a, dict) and isinstance(b, dict):
-        return a.keys() == b.keys() and all(_json_equal(a[k], b[k]) for k in a)
-    if _is_number(a) and _is_number(b):
-        return bool(a == b)
-    return type(a) is type(b) and bool(a == b)
-
-
-def _pointer(root: Mapping[str, Any], ref: str) -> Any:
-    if not ref.startswith("#"):
-        raise _Unsupported(f"non-local $ref {ref}")
-    node: Any = root
-    for part in ref[1:].split("/")[1:]:
-        node = node[part.replace("~1", "/").replace("~0", "~")]
-    return node
-
-
-class _Compiler:
-    """Turns a schema (subset of draft 2020-12) into a predicate; unknown keywords raise."""
-
-    def __init__(self, root: Mapping[str, Any]) -> None:
-        self.root = root
-        self.refs: dict[str, Check] = {}
-
-    def ref(self, ref: str) -> Check:
-        if ref not in self.refs:
-            cell: list[Check] = []
-            self.refs[ref] = lambda x: cell[0](x)
-            cell.append(self.compile(_pointer(self.root, ref)))
-        return self.refs[ref]
-
-    def compile(self, schema: Any) -> Check:
-        if schema is True:
-            return _always
-        if schema is False:
-            return lambda x: False
-        if not isinstance(schema, dict):
-            raise _Unsupported(f"schema {schema!r}")
-        checks: list[Check] = []
-        keys = [k for k in schema if k not in _ANNOTATIONS and not k.startswith("x-")]
-        if _OBJECT_MEMBERS & set(keys):
-            checks.append(self._object_members(schema))
-        if _ARRAY_ITEMS & set(keys):
-            checks.append(self._array_items(schema))
-        if "if" in keys:
-            cond = self.compile(schema["if"])
-            then = self.compile(schema.get("then", True))
-            other = self.compile(schema.get("else", True))
-            checks.append(lambda x: then(x) if cond(x) else other(x))
-        for key in keys:
-            if key not in _GROUPED:
-                checks.append(self._keyword(key, schema[key]))
-        if len(checks) == 1:
-            return checks[0]
-
-        def all_of(x: Any) -> bool:
-            for c in checks:
-                if not c(x):
-                    return False
-            return True
-
-        return all_of
-
-    def _keyword(self, key: str, val: Any) -> Check:  # noqa: C901 - one branch per keyword
-        if key == "type":
-            names = [val] if isinstance(val, str) else list(val)
-            fns = [_TYPES[n] for n in names]
-            return fns[0] if len(fns) == 1 else (lambda x: any(f(x) for f in fns))
-        if key == "$ref":
-            return self.ref(val)
-        if key in _NUMERIC_OPS:
-            bound = float(val)
-            op = _NUMERIC_OPS[key]
-            return lambda x: not _is_number(x) or op(x, bound)
-        if key == "enum":
-            options = list(val)
-            if all(isinstance(o, str) for o in options):
-                strings = frozenset(options)
-                return lambda x: isinstance(x, str) and x in strings
-            return lambda x: any(_json_equal(x, o) for o in options)
-        if key == "const":
-            return lambda x: _json_equal(x, val)
-        if key == "pattern":
-            rx = re.compile(val)
-            return lambda x: not isinstance(x, str) or rx.search(x) is not None
-        if key == "minLength":
-            return lambda x: not isinstance(x, str) or len(x) >= val
-        if key == "maxLength":
-            return lambda x: not isinstance(x, str) or len(x) <= val
-        if key in ("allOf", "anyOf", "oneOf"):
-            subs = [self.compile(s) for s in val]
-            if key == "allOf":
-                return lambda x: all(s(x) for s in subs)
-            if key == "anyOf":
-                return lambda x: any(s(x) for s in subs)
-            return lambda x: sum(1 for s in subs if s(x)) == 1
-        if key == "not":
-            sub = self.compile(val)
-            return lambda x: not sub(x)
-        if key == "required":
-            names = list(val)
-            return lambda x: not isinstance(x, dict) or all(n in x for n in names)
-        if key == "propertyNames":
-            sub = self.compile(val)
-            return lambda x: not isinstance(x, dict) or all(sub(k) for k in x)
-        if key == "minProperties":
-            return lambda x: not isinstance(x, dict) or len(x) >= val
-        if key == "maxProperties":
-            return lambda x: not isinstance(x, dict) or len(x) <= val
-        if key == "minItems":
-            return lambda x: not isinstance(x, list) or len(x) >= val
-        if key == "maxItems":
-            return lambda x: not isinstance(x, list) or len(x) <= val
-        raise _Unsupported(key)
-
-    def _object_members(self, schema: Mapping[str, Any]) -> Check:
-        props = {k: self.compile(v) for k, v in schema.get("properties", {}).items()}
-        patterns = [
-            (re.compile(p), self.compile(v)) for p, v in schema.get("patternProperties", {}).items()
-        ]
-        extra_schema = schema.get("additionalProperties", True)
-        extra = self.compile(extra_schema)
-        any_extra_ok = extra_schema is True
-
-        def members(x: Any) -> bool:
-            if not isinstance(x, dict):
-                return True
-            for k, v in x.items():
-                check = props.get(k)
-                matched = check is not None
-                if check is not None and not check(v):
-                    return False
-                for rx, sub in patterns:
-                    if rx.search(k):
-                        matched = True
-                        if not sub(v):
-                            return False
-                if not matched and not any_extra_ok and not extra(v):
-                    return False
-            return True
-
-        return members
-
-    def _array_items(self, schema: Mapping[str, Any]) -> Check:
-        prefix = [self.compile(s) for s in schema.get("prefixItems", [])]
-        rest = self.compile(schema.get("items", True))
-        n = len(prefix)
-
-        def items(x: Any) -> bool:
-            if not isinstance(x, list):
-                return True
-            for check, v in zip(prefix, x, strict=False):
-                if not check(v):
-                    return False
-            return all(rest(v) for v in x[n:])
-
-        return items
+    2020-12 ``prefixItems`` + ``items`` are draft 7's array ``items`` + ``additionalItems``, and
+    draft 7 ignores keywords beside ``$ref``, so ``$ref`` moves into an ``allOf``. Keywords that
+    draft 7 has no form for are refused.
+    """
+    if isinstance(schema, list):
+        return [_draft7(s) for s in schema]
+    if not isinstance(schema, dict):
+        return schema
+    if _NOT_IN_DRAFT7 & schema.keys():
+        raise ValueError(f"no draft-7 form for {sorted(_NOT_IN_DRAFT7 & schema.keys())}")
+    out = {
+        k: {n: _draft7(s) for n, s in v.items()} if k in _SCHEMA_MAPS
+        else v if k in _PLAIN_VALUES else _draft7(v)
+        for k, v in schema.items()
+    }  # fmt: skip
+    if "prefixItems" in out:
+        out["additionalItems"] = out.pop("items", True)
+        out["items"] = out.pop("prefixItems")
+    if "$ref" in out and len(out) > 1:
+        ref = {"$ref": out.pop("$ref")}
+        out["allOf"] = [ref, *out.get("allOf", [])]
+    return out
 
 
 @cache
-def _fast_checker(schema_name: str) -> Check:
-    """A fast valid/invalid predicate for a shipped schema (jsonschema when it cannot compile).
+def _fast_reject(schema_name: str) -> Callable[[Any], str | None]:
+    """A fast gate: ``None`` where :func:`validate_json` finds no error, else a one-line reason.
 
-    It accepts exactly what :func:`validate_json` accepts, so only rejected documents need the
-    slower pass that explains why.
+    ``fastjsonschema`` does the schema; NaN/Infinity and ``x-schema`` properties are checked as
+    in :func:`validate_json`. One known difference: fastjsonschema reads a pattern's ``$`` as
+    the end of the string (ECMA 262), jsonschema (Python ``re``) also before a final newline.
     """
-    schema = load_schema(schema_name)
-    try:
-        if any(isinstance(s, dict) and "x-schema" in s for s in schema.get("properties", {}).values()):
-            raise _Unsupported("x-schema")
-        return _Compiler(schema).compile(schema)
-    except _Unsupported:
-        slow: Check = lambda x: not validate_json(schema_name, x)  # noqa: E731
-        return slow
+    draft7 = {**_draft7(load_schema(schema_name)), "$schema": _DRAFT7}
+    check = fastjsonschema.compile(draft7, use_default=False)  # a gate fills in no defaults
+    nested = {key: _fast_reject(inner) for key, inner in _nested(schema_name).items()}
+
+    def reject(doc: Any) -> str | None:
+        try:
+            check(doc)
+        except fastjsonschema.JsonSchemaValueException as exc:
+            return exc.message
+        bad = next(_non_finite(doc), None)
+        for key, inner in nested.items():
+            if bad is None and isinstance(doc, dict) and isinstance(doc.get(key), dict):
+                bad = inner(doc[key])
+        return bad
+
+    return reject
 
 
 # ----------------------------------------------------------------------------- sample JSONs
 
-_SUFFIX_TOL = 1e-9
+_TOL = 1e-9
+
+
+def _read_json(root: Path, rel: str) -> tuple[Any, list[str]]:
+    try:
+        return json.loads((root / rel).read_text()), []
+    except OSError as exc:
+        return None, [f"{rel}: cannot be read ({exc.strerror or exc})"]
+    except ValueError as exc:
+        return None, [f"{rel}: not valid JSON ({exc})"]
 
 
 def _sample_consistency(rel: str, doc: dict[str, Any]) -> list[str]:
@@ -324,13 +174,11 @@ def _sample_consistency(rel: str, doc: dict[str, Any]) -> list[str]:
     folder = rel.rsplit("/", 1)[0] if "/" in rel else ""
     if doc["image_path"] != (f"{folder}/{doc['image']}" if folder else doc["image"]):
         out.append(f"image_path '{doc['image_path']}' is not beside the JSON ({rel})")
-    prefix = f"{doc['city_id']}_b{doc['block_x']:02d}_{doc['block_y']:02d}_s"
-    if not sid.startswith(prefix) or int(sid[len(prefix):]) != doc["sample_index"]:
+    prefix = f"{doc['city_id']}_b{int(doc['block_x']):02d}_{int(doc['block_y']):02d}_s"
+    if not sid.startswith(prefix) or int(sid[len(prefix) :]) != doc["sample_index"]:
         out.append(f"sample_id '{sid}' disagrees with city_id/block_x/block_y/sample_index")
     lab = doc["labels"]
-    if abs(lab["x_uccs"] - lab["x_norm"]) > _SUFFIX_TOL or abs(lab["y_uccs"] + lab["y_norm"]) > (
-        _SUFFIX_TOL
-    ):
+    if abs(lab["x_uccs"] - lab["x_norm"]) > _TOL or abs(lab["y_uccs"] + lab["y_norm"]) > _TOL:
         out.append("labels.x_uccs/y_uccs are not (x_norm, -y_norm)")
     theta = (360.0 - doc["heading_deg"]) % 360.0
     d = abs(theta - doc["theta_deg"]) % 360.0
@@ -353,7 +201,7 @@ def validate_sample_jsons(
 
     ``progress`` receives the number of files checked since its last call.
     """
-    check = _fast_checker("sample")
+    reject = _fast_reject("sample")
     errors: list[str] = []
     pending = 0
     for rel in paths:
@@ -361,19 +209,15 @@ def validate_sample_jsons(
         if progress is not None and pending >= 1000:
             progress(pending)
             pending = 0
-        try:
-            doc = json.loads((root / rel).read_bytes())
-        except OSError as exc:
-            errors.append(f"{rel}: cannot be read ({exc.strerror or exc})")
-            continue
-        except ValueError as exc:
-            errors.append(f"{rel}: not valid JSON ({exc})")
-            continue
-        if check(doc):
-            found = _sample_consistency(rel, doc)
-        else:
-            found = validate_json("sample", doc) or ["invalid (no detail)"]
-        errors.extend(f"{rel}: {m}" for m in found)
+        doc, found = _read_json(root, rel)
+        if not found:
+            why = reject(doc)
+            if why is None:
+                messages = _sample_consistency(rel, doc)
+            else:  # jsonschema explains; it finds nothing only where the gate is stricter
+                messages = validate_json("sample", doc) or [f"{why} (fastjsonschema)"]
+            found = [f"{rel}: {m}" for m in messages]
+        errors += found
         if max_errors is not None and len(errors) >= max_errors:
             errors = errors[:max_errors]
             errors.append(f"stopped after {max_errors} errors")
@@ -385,140 +229,73 @@ def validate_sample_jsons(
 
 # ----------------------------------------------------------------------------- tables
 
-_COLUMN_KEYWORDS = frozenset(
-    {"type", "minimum", "maximum", "exclusiveMinimum", "exclusiveMaximum", "enum", "const",
-     "pattern", "minLength", "maxLength"}
-)  # fmt: skip
+_ANNOTATIONS = frozenset({"title", "description", "default", "examples", "$comment"})
 _BOUNDS: dict[str, tuple[Callable[[Any, float], Any], str]] = {
     "minimum": (lambda s, b: s < b, "is less than the minimum of"),
     "maximum": (lambda s, b: s > b, "is greater than the maximum of"),
     "exclusiveMinimum": (lambda s, b: s <= b, "is less than or equal to the minimum of"),
     "exclusiveMaximum": (lambda s, b: s >= b, "is greater than or equal to the maximum of"),
 }
+_NUMBER_KEYS = frozenset({"type", *_BOUNDS})
+_VECTORISED = {"number": _NUMBER_KEYS, "integer": _NUMBER_KEYS, "string": {"type", "pattern"}}
 
 
-def _flatten(root: Mapping[str, Any], schema: Mapping[str, Any]) -> dict[str, Any]:
-    """A column schema with local ``$ref`` and ``allOf`` merged in (later keys win)."""
-    out: dict[str, Any] = {}
-    if "$ref" in schema:
-        out.update(_flatten(root, _pointer(root, schema["$ref"])))
-    for sub in schema.get("allOf", []):
-        out.update(_flatten(root, sub))
-    out.update({k: v for k, v in schema.items() if k not in ("$ref", "allOf")})
+def _rows(col: str, series: pd.Series, mask: Any, problem: str) -> list[str]:
+    """One message for the rows where ``mask`` is true (named by the first of them), or none."""
+    arr = np.asarray(mask, dtype=bool)
+    if not (n := int(arr.sum())):
+        return []
+    i = int(arr.argmax())
+    value = series.iloc[i]
+    shown = repr(value.item() if isinstance(value, np.generic) else value)
+    return [f"row {i}: {col}: {shown} {problem}" + (f" (and {n - 1} more rows)" if n > 1 else "")]
+
+
+def _check_column(schema: Mapping[str, Any], col: str, series: pd.Series) -> list[str]:
+    """Vectorised checks of one column against its property schema, in jsonschema's words."""
+    sub = schema["properties"][col]
+    kind = sub.get("type")
+    keys = {k for k in sub if k not in _ANNOTATIONS and not k.startswith("x-")}
+    if not isinstance(kind, str) or not keys <= _VECTORISED.get(kind, set()):
+        return _check_column_slow(schema, col, series)
+    null = series.isna().to_numpy()
+    out = _rows(col, series, null, f"is missing (the column needs a {kind})")
+    if kind == "string":
+        codes, uniques = pd.factorize(series)  # each distinct value is looked at once
+        search = re.compile(sub.get("pattern", "")).search
+        is_str = np.array([isinstance(u, str) for u in uniques] + [True])  # code -1: missing
+        hits = np.array([not isinstance(u, str) or bool(search(u)) for u in uniques] + [True])
+        out += _rows(col, series, ~is_str[codes], "is not of type 'string'")
+        return out + _rows(col, series, ~hits[codes], f"does not match {sub.get('pattern')!r}")
+    vals = pd.to_numeric(series, errors="coerce").to_numpy(dtype=float, copy=True)
+    if series.dtype == object or pd.api.types.is_bool_dtype(series):
+        vals[series.map(lambda v: isinstance(v, (bool, np.bool_))).to_numpy(dtype=bool)] = np.nan
+    finite = np.isfinite(vals)
+    out += _rows(col, series, ~null & np.isnan(vals), f"is not of type '{kind}'")
+    out += _rows(col, series, np.isinf(vals), "is not a finite number")
+    if kind == "integer":
+        fraction = np.where(finite, vals, 0) % 1 != 0
+        out += _rows(col, series, fraction, "is not of type 'integer'")
+    for key, (bad, words) in _BOUNDS.items():
+        if key in sub:
+            out += _rows(col, series, finite & bad(vals, float(sub[key])), f"{words} {sub[key]}")
     return out
 
 
-def _semantic(sub: Mapping[str, Any]) -> set[str]:
-    return {k for k in sub if k not in _ANNOTATIONS and not k.startswith("x-")}
-
-
-def _fmt(value: Any) -> str:
-    if isinstance(value, np.generic):
-        value = value.item()
-    return repr(value)
-
-
-class _ColumnReport:
-    """Collects at most one message per failing rule of a column."""
-
-    def __init__(self, col: str, series: pd.Series) -> None:
-        self.col = col
-        self.series = series
-        self.messages: list[str] = []
-
-    def fail(self, mask: Any, problem: str, values: pd.Series | None = None) -> None:
-        arr = np.asarray(mask, dtype=bool)
-        n = int(arr.sum())
-        if not n:
-            return
-        i = int(arr.argmax())
-        shown = (values if values is not None else self.series).iloc[i]
-        more = f" (and {n - 1} more rows)" if n > 1 else ""
-        self.messages.append(f"row {i}: {self.col}: {_fmt(shown)} {problem}{more}")
-
-
-def _check_column(root: Mapping[str, Any], col: str, series: pd.Series) -> list[str]:
-    """Vectorised checks of one column against its (row-schema) property schema."""
-    sub = _flatten(root, root["properties"][col])
-    types_raw = sub.get("type")
-    types = [types_raw] if isinstance(types_raw, str) else list(types_raw or [])
-    nullable = "null" in types
-    kinds = [t for t in types if t != "null"]
-    if not _semantic(sub) <= _COLUMN_KEYWORDS or len(kinds) != 1:
-        return _check_column_slow(root, col, series, sub)
-    kind = kinds[0]
-    rep = _ColumnReport(col, series)
-    null = series.isna().to_numpy()
-    if not nullable:
-        rep.fail(null, f"is missing (the column needs a {kind})")
-    present = ~null
-    options = sub["enum"] if "enum" in sub else ([sub["const"]] if "const" in sub else None)
-    if kind in ("number", "integer"):
-        if pd.api.types.is_bool_dtype(series):
-            rep.fail(present, f"is not of type '{kind}'")
-            return rep.messages
-        num = pd.to_numeric(series, errors="coerce").astype(float)
-        vals = num.to_numpy()
-        rep.fail(present & np.isnan(vals), f"is not of type '{kind}'")
-        finite = np.isfinite(vals)
-        rep.fail(present & np.isinf(vals), "is not a finite number")
-        if kind == "integer":
-            with np.errstate(invalid="ignore"):
-                rep.fail(finite & (np.mod(vals, 1.0) != 0), "is not of type 'integer'")
-        for key, (bad, words) in _BOUNDS.items():
-            if key in sub:
-                with np.errstate(invalid="ignore"):
-                    rep.fail(finite & bad(vals, float(sub[key])), f"{words} {sub[key]}")
-        if options is not None:
-            nums = [float(o) for o in options if _is_number(o)]
-            rep.fail(finite & ~np.isin(vals, nums), f"is not one of {options!r}")
-        return rep.messages
-    if kind == "boolean":
-        ok = series.map(lambda v: isinstance(v, (bool, np.bool_)) or v in ("true", "false"))
-        rep.fail(present & ~ok.to_numpy(dtype=bool), "is not of type 'boolean'")
-        return rep.messages
-    if kind != "string":
-        return _check_column_slow(root, col, series, sub)
-    text = series.where(~series.isna(), "").astype(str)
-    if options is not None:
-        rep.fail(present & ~text.isin([o for o in options if isinstance(o, str)]).to_numpy(),
-                 f"is not one of {options!r}")  # fmt: skip
-    lengths = text.str.len().to_numpy()
-    if "minLength" in sub:
-        rep.fail(present & (lengths < sub["minLength"]), f"is shorter than {sub['minLength']}")
-    if "maxLength" in sub:
-        rep.fail(present & (lengths > sub["maxLength"]), f"is longer than {sub['maxLength']}")
-    if "pattern" in sub:
-        matches = text.str.contains(sub["pattern"], regex=True).to_numpy(dtype=bool)
-        rep.fail(present & ~matches, f"does not match {sub['pattern']!r}")
-    return rep.messages
-
-
-def _check_column_slow(
-    root: Mapping[str, Any], col: str, series: pd.Series, sub: Mapping[str, Any]
-) -> list[str]:
+def _check_column_slow(schema: Mapping[str, Any], col: str, series: pd.Series) -> list[str]:
     """jsonschema over the column's distinct values, for keywords without a vectorised form."""
-    check = Draft202012Validator({"$defs": root.get("$defs", {}), **sub})
-    values = [None if v is None or (isinstance(v, float) and math.isnan(v)) else v
-              for v in series.astype(object).tolist()]  # fmt: skip
-    rep = _ColumnReport(col, series)
-    seen: dict[str, str | None] = {}
-    first: dict[str, list[int]] = {}
-    for i, v in enumerate(values):
-        key = repr(v)
-        if key not in seen:
+    check = Draft202012Validator({"$defs": schema.get("$defs", {}), **schema["properties"][col]})
+    message: dict[str, str | None] = {}
+    rows: dict[str, list[int]] = {}
+    for i, v in enumerate(series.astype(object).tolist()):
+        v = None if isinstance(v, float) and math.isnan(v) else v
+        if repr(v) not in message:
             err = next(iter(check.iter_errors(v)), None)
-            seen[key] = err.message if err is not None else None
-        msg = seen[key]
-        if msg is not None:
-            first.setdefault(msg, []).append(i)
-    for msg, rows in first.items():
-        mask = np.zeros(len(values), dtype=bool)
-        mask[rows] = True
-        rep.messages.append(
-            f"row {rows[0]}: {col}: {msg}" + (f" (and {len(rows) - 1} more rows)" * (len(rows) > 1))
-        )
-    return rep.messages
+            message[repr(v)] = None if err is None else err.message
+        if (msg := message[repr(v)]) is not None:
+            rows.setdefault(msg, []).append(i)
+    more = {msg: f" (and {len(r) - 1} more rows)" if len(r) > 1 else "" for msg, r in rows.items()}
+    return [f"row {r[0]}: {col}: {msg}{more[msg]}" for msg, r in rows.items()]
 
 
 def validate_table(schema_name: str, df: pd.DataFrame, *, max_errors: int = 20) -> list[str]:
@@ -552,50 +329,28 @@ def validate_table(schema_name: str, df: pd.DataFrame, *, max_errors: int = 20) 
     for col in schema.get("x-unique", []):
         if col in present and col not in dupes and len(errors) <= max_errors:
             dup = df[col].duplicated(keep="first").to_numpy()
-            rep = _ColumnReport(col, df[col])
-            rep.fail(dup, "is not unique (it appears in an earlier row)")
-            errors.extend(rep.messages)
+            errors += _rows(col, df[col], dup, "is not unique (it appears in an earlier row)")
     if len(errors) > max_errors:
         errors = [*errors[:max_errors], f"... more errors not shown (max_errors={max_errors})"]
     return errors
 
 
-def _string_columns(schema: Mapping[str, Any]) -> list[str]:
-    out = []
-    for col, sub in schema.get("properties", {}).items():
-        t = _flatten(schema, sub).get("type")
-        if t == "string" or (isinstance(t, list) and "string" in t):
-            out.append(col)
-    return out
-
-
 def validate_csv(schema_name: str, path: Path, *, max_errors: int = 20) -> list[str]:
-    """Read a CSV table (string columns kept as text) and validate it with :func:`validate_table`."""
+    """Read a CSV table (string columns kept as text) and check it with :func:`validate_table`."""
     if not path.is_file():
-        return [f"{path.name}: file is missing"]
-    schema = load_schema(schema_name)
+        return [f"file is missing: {path}"]
+    types = {col: sub.get("type") for col, sub in load_schema(schema_name)["properties"].items()}
+    text = [c for c, t in types.items() if t == "string" or (isinstance(t, list) and "string" in t)]
     try:
         df = pd.read_csv(
-            path,
-            dtype=dict.fromkeys(_string_columns(schema), str),
-            keep_default_na=False,
-            na_values=[""],
+            path, dtype=dict.fromkeys(text, str), keep_default_na=False, na_values=[""]
         )
     except (ValueError, pd.errors.ParserError) as exc:
-        return [f"{path.name}: cannot be read as CSV ({exc})"]
+        return [f"cannot be read as CSV: {exc}"]
     return validate_table(schema_name, df, max_errors=max_errors)
 
 
 # ----------------------------------------------------------------------------- whole dataset
-
-
-def _read_json(root: Path, rel: str) -> tuple[Any, list[str]]:
-    try:
-        return json.loads((root / rel).read_text()), []
-    except OSError as exc:
-        return None, [f"{rel}: cannot be read ({exc.strerror or exc})"]
-    except ValueError as exc:
-        return None, [f"{rel}: not valid JSON ({exc})"]
 
 
 def validate_dataset(
@@ -621,6 +376,7 @@ def validate_dataset(
             f"{layout.METADATA}: {m}"
             for m in validate_csv("metadata", meta_path, max_errors=max_errors)
         ]
-        meta = pd.read_csv(meta_path, usecols=["json_path"], dtype=str, keep_default_na=False)
-        errors += validate_sample_jsons(root, meta["json_path"], progress=progress)
+        meta = pd.read_csv(meta_path, dtype=str, keep_default_na=False)
+        if "json_path" in meta.columns:
+            errors += validate_sample_jsons(root, meta["json_path"], progress=progress)
     return errors
