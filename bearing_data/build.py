@@ -128,8 +128,7 @@ def _sample_city(stage: Stage, city: CityImage, recipe: Recipe, progress: Progre
     progress.start(f"sampling {city.city_id}", len(blocks) * recipe.sampling.per_block)
     for block in blocks:
         result = render_block(ctx, block)
-        for rel, data in result.files:
-            stage.write_bytes(rel, data)
+        stage.write_many(result.files)
         rows.extend(result.rows)
         report.redraws += result.redraws
         report.dropped += result.dropped

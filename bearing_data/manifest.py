@@ -75,6 +75,7 @@ def update_manifest(stage: Stage, sections: dict[str, Any]) -> None:
     Files under folders the stage replaces are dropped from the list; staged files are added
     with their size and hash; the manifest itself is not listed.
     """
+    stage.flush()
     staged_manifest = stage.path / layout.MANIFEST
     old = (
         json.loads(staged_manifest.read_text())

@@ -12,8 +12,10 @@ import json
 import os
 import shutil
 import uuid
-from collections.abc import Iterator
-from contextlib import contextmanager
+from collections import deque
+from collections.abc import Iterable, Iterator
+from concurrent.futures import Future, ThreadPoolExecutor
+from contextlib import contextmanager, suppress
 from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
 from typing import Any
@@ -128,6 +130,35 @@ class Stage:
     records: dict[str, FileRecord] = field(default_factory=dict)
     replace_dirs: set[str] = field(default_factory=set)
     _made: set[str] = field(default_factory=set, repr=False)
+    _writer: ThreadPoolExecutor | None = field(default=None, repr=False)
+    _pending: deque[Future[None]] = field(default_factory=deque, repr=False)
+
+    #: Batches that may wait for the writer thread before ``write_many`` blocks (bounds memory).
+    MAX_PENDING = 4
+
+    def write_many(self, files: Iterable[tuple[str, bytes]]) -> None:
+        """Stage many files on a background thread, so disk writes and hashing overlap the
+        caller's work; :meth:`flush` (called by :meth:`commit`) waits for them."""
+        if self._writer is None:
+            self._writer = ThreadPoolExecutor(max_workers=1, thread_name_prefix="stage-writer")
+        batch = list(files)
+        self._pending.append(self._writer.submit(self._write_batch, batch))
+        while len(self._pending) > self.MAX_PENDING:
+            self._pending.popleft().result()
+
+    def _write_batch(self, batch: list[tuple[str, bytes]]) -> None:
+        for rel, data in batch:
+            self.write_bytes(rel, data)
+
+    def flush(self) -> None:
+        """Wait for background writes; re-raise the first error one of them hit."""
+        try:
+            while self._pending:
+                self._pending.popleft().result()
+        finally:
+            if self._writer is not None and not self._pending:
+                self._writer.shutdown(wait=True)
+                self._writer = None
 
     def file(self, rel: str | PurePosixPath) -> Path:
         """Staged location of a dataset-relative path, parent folders created."""
@@ -171,6 +202,7 @@ class Stage:
 
     def commit(self) -> None:
         """Move every staged file into place; replaced folders are swapped whole."""
+        self.flush()
         for rel in sorted(self.replace_dirs):
             target = self.root / rel
             if target.exists():
@@ -200,6 +232,8 @@ def staged(root: Path) -> Iterator[Stage]:
         yield stage
         stage.commit()
     except BaseException:
+        with suppress(BaseException):
+            stage.flush()
         shutil.rmtree(stage.path, ignore_errors=True)
         if created is not None:
             shutil.rmtree(created, ignore_errors=True)

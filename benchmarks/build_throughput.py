@@ -194,11 +194,13 @@ def run_real(
         a = time.perf_counter()
         result = render_block(ctx, block)
         b = time.perf_counter()
-        for rel, data in result.files:
-            stage.write_bytes(rel, data)
+        stage.write_many(result.files)  # as build._sample_city: writes overlap the next block
         rows.extend(result.rows)
         t_render += b - a
         t_write += time.perf_counter() - b
+    a = time.perf_counter()
+    stage.flush()
+    t_write += time.perf_counter() - a
     a = time.perf_counter()
     df = pd.DataFrame(rows, columns=list(METADATA_COLUMNS))
     t_df = time.perf_counter() - a

@@ -55,8 +55,10 @@ class Builder:
         self.rng = rng
         self.pal = Palette()
         self.mat = Materials.create(rng, self.pal, len(layout.districts.use))
-        self.roofs = {use: [v for c in cols for v in self.pal.variants(rng, c, 6, 0.1, 0.06)]
-                      for use, cols in ROOFS.items()}
+        self.roofs = {
+            use: [v for c in cols for v in self.pal.variants(rng, c, 6, 0.1, 0.06)]
+            for use, cols in ROOFS.items()
+        }
         self.crops = [self.pal.variants(rng, c[0], 6, 0.08, 0.07) for c in CROPS]
         self.paved = self.pal.variants(rng, (128, 126, 120), 8, 0.1, 0.08)
         self.yard = self.pal.variants(rng, (150, 140, 120), 4, 0.1, 0.09)
@@ -84,8 +86,19 @@ class Builder:
         self.bdistrict.append(district)
         return len(self.bdistrict) - 1
 
-    def box(self, blk: Block, s: float, t: float, ls: float, lt: float, h: float,
-            colour: int, roof: Roof, bid: int, period: float = 0.0) -> None:
+    def box(
+        self,
+        blk: Block,
+        s: float,
+        t: float,
+        ls: float,
+        lt: float,
+        h: float,
+        colour: int,
+        roof: Roof,
+        bid: int,
+        period: float = 0.0,
+    ) -> None:
         """Axis-aligned (in block frame) box centred at (s, t)."""
         x, y = blk.xy(s, t)
         self.boxes.append([x, y, ls, lt, blk.angle, h, colour, roof, period, bid])
@@ -100,8 +113,9 @@ class Builder:
         inside = fr.sample_nearest(self.lay.label, x, y) == blk.district
         return bool(np.all(inside) and np.all(fr.sample(self.lay.clear, x, y) > 0.5))
 
-    def fit(self, blk: Block, s0: float, s1: float, t0: float,
-            t1: float) -> tuple[float, float, float, float] | None:
+    def fit(
+        self, blk: Block, s0: float, s1: float, t0: float, t1: float
+    ) -> tuple[float, float, float, float] | None:
         """The rectangle, or the first shrunken copy anchored at its centre or a corner,
         that is ``clear``; None if none is (keeps big buildings near arterials)."""
         if self.clear(blk, s0, s1, t0, t1):
@@ -115,8 +129,9 @@ class Builder:
                     return a, a + ls, b, b + lt
         return None
 
-    def rooftop(self, blk: Block, s: float, t: float, ls: float, lt: float, h: float,
-                bid: int) -> None:
+    def rooftop(
+        self, blk: Block, s: float, t: float, ls: float, lt: float, h: float, bid: int
+    ) -> None:
         """A few HVAC units / stair houses on a flat roof."""
         for _ in range(self.rng.integers(0, 2 + int(ls * lt / 250))):
             a, b = self.rng.uniform(1.5, 5.0, 2)
@@ -125,11 +140,20 @@ class Builder:
             ds = self.rng.uniform(-(ls - a) / 2 + 1, (ls - a) / 2 - 1)
             dt = self.rng.uniform(-(lt - b) / 2 + 1, (lt - b) / 2 - 1)
             colour = self.mat.hvac[self.rng.integers(2)]
-            self.box(blk, s + ds, t + dt, a, b, h + self.rng.uniform(1.2, 3.0), colour,
-                     Roof.FLAT, bid)
+            self.box(
+                blk, s + ds, t + dt, a, b, h + self.rng.uniform(1.2, 3.0), colour, Roof.FLAT, bid
+            )
 
-    def parcel(self, blk: Block, s0: float, s1: float, t0: float, t1: float, colour: int,
-               stripe: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)) -> None:
+    def parcel(
+        self,
+        blk: Block,
+        s0: float,
+        s1: float,
+        t0: float,
+        t1: float,
+        colour: int,
+        stripe: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0),
+    ) -> None:
         """Ground polygon (field, lot, yard); stripe = (rel. angle, period, amp, line width).
 
         A line width of 0 gives a triangle-wave row texture, otherwise thin painted lines.
@@ -156,16 +180,19 @@ class Builder:
         x, y = blk.xy(s, t)
         angle = blk.angle + (0.0 if along_s else 0.5 * math.pi) + math.pi * self.rng.integers(2)
         colour = self.mat.cars[self.rng.choice(len(self.mat.cars), p=self.mat.car_p)]
-        self.cars.append([x, y, angle, self.rng.uniform(4.1, 4.9), self.rng.uniform(1.7, 1.9),
-                          colour])
+        self.cars.append(
+            [x, y, angle, self.rng.uniform(4.1, 4.9), self.rng.uniform(1.7, 1.9), colour]
+        )
 
     def edge_cars(self, blk: Block, density: float, parked: bool) -> None:
         """Cars on the roads around a block (each block fills the lane on its side)."""
         d = self.lay.districts
         hw, sw = d.hw[blk.district], d.sw[blk.district]
         lateral = sw + (1.2 if parked else 0.5 * hw)
-        for length, along_s, near, far in ((blk.ls, True, -lateral, blk.lt + lateral),
-                                           (blk.lt, False, -lateral, blk.ls + lateral)):
+        for length, along_s, near, far in (
+            (blk.ls, True, -lateral, blk.lt + lateral),
+            (blk.lt, False, -lateral, blk.ls + lateral),
+        ):
             for pos in (near, far):
                 n = self.rng.poisson(max(length - 6.0, 0.0) * density)
                 for a in self.rng.uniform(3.0, max(length - 3.0, 3.0), n):
@@ -190,8 +217,11 @@ class Builder:
         clutter = fr.sample(lay.clutter, x, y)
         dens = np.where(use == Use.PARK, np.clip(clutter + 0.8, 0.0, 1.0), 0.0)
         dens = np.where(use != Use.PARK, 0.3 * np.clip(clutter - 0.9, 0.0, 1.0), dens)
-        keep = ((draw < dens) & (fr.sample(lay.path, x, y) > r * 0.7)
-                & (fr.sample(lay.clear, x, y) > 0.0))
+        keep = (
+            (draw < dens)
+            & (fr.sample(lay.path, x, y) > r * 0.7)
+            & (fr.sample(lay.clear, x, y) > 0.0)
+        )
         for i in np.flatnonzero(keep):
             self.trees.append([x[i], y[i], r[i], h[i], self.mat.trees[colours[i]]])
 
@@ -214,8 +244,7 @@ class Builder:
         x, y = x - (d - target) * gx / g2, y - (d - target) * gy / g2
         angle = np.arctan2(gy, gx) + 0.5 * math.pi + math.pi * flip
         for i in np.flatnonzero(keep):
-            self.cars.append([x[i], y[i], angle[i], length[i], width[i],
-                              self.mat.cars[colours[i]]])
+            self.cars.append([x[i], y[i], angle[i], length[i], width[i], self.mat.cars[colours[i]]])
 
 
 def box_corners(boxes: F64) -> F64:

@@ -76,8 +76,15 @@ def _apply_stripes(frame: Frame, stripe: NDArray[np.uint16], table: F64, lum: F3
         lum_rows[idx] *= np.float32(1.0) + amp_eff[sid] * pattern
 
 
-def _shade_canopy(layout: Layout, canopy: F32, colours: NDArray[np.uint16], dsm: F32,
-                  cidx: NDArray[np.uint16], lum: F32, leaf: PixelNoise) -> None:
+def _shade_canopy(
+    layout: Layout,
+    canopy: F32,
+    colours: NDArray[np.uint16],
+    dsm: F32,
+    cidx: NDArray[np.uint16],
+    lum: F32,
+    leaf: PixelNoise,
+) -> None:
     """Where crowns top the DSM: tree colour and dome hill-shading with leaf-clump noise."""
     fr = layout.frame
     sigma = 1.0 / fr.gsd
@@ -91,8 +98,8 @@ def _shade_canopy(layout: Layout, canopy: F32, colours: NDArray[np.uint16], dsm:
             continue
         a0, b0 = max(0, a - halo), min(fr.height, b + halo)
         surf = np.asarray(cv2.GaussianBlur(canopy[a0:b0], (0, 0), sigma))
-        gx = np.asarray(cv2.Sobel(surf, cv2.CV_32F, 1, 0, ksize=3))[a - a0:b - a0] * k
-        gy = np.asarray(cv2.Sobel(surf, cv2.CV_32F, 0, 1, ksize=3))[a - a0:b - a0] * k
+        gx = np.asarray(cv2.Sobel(surf, cv2.CV_32F, 1, 0, ksize=3))[a - a0 : b - a0] * k
+        gy = np.asarray(cv2.Sobel(surf, cv2.CV_32F, 0, 1, ksize=3))[a - a0 : b - a0] * k
         lambert = (lz - gx * lx - gy * ly) / (np.sqrt(1.0 + gx * gx + gy * gy) * lz)
         shade = np.clip(0.55 + 0.45 * lambert, 0.35, 1.5) * (1.0 + 0.22 * noise)
         np.copyto(cidx[a:b], colours[a:b], where=top)
@@ -124,12 +131,11 @@ def _shadow_reach(solid: F32, layout: Layout) -> F32:
         x0, x1 = max(0, -ox), w - max(0, ox)
         for a, b in strips(max(0, -oy), h - max(0, oy), reverse=oy < 0):
             dst = reach[a:b, x0:x1]
-            np.maximum(dst, reach[a + oy:b + oy, x0 + ox:x1 + ox] - c, out=dst)
+            np.maximum(dst, reach[a + oy : b + oy, x0 + ox : x1 + ox] - c, out=dst)
     return reach
 
 
-def render(rng: np.random.Generator, layout: Layout,
-           scene: Scene) -> tuple[NDArray[np.uint8], F32]:
+def render(rng: np.random.Generator, layout: Layout, scene: Scene) -> tuple[NDArray[np.uint8], F32]:
     """Draw everything; returns (rgb uint8 (H, W, 3), dsm float32 (H, W))."""
     fr = layout.frame
     shape = (fr.height, fr.width)
@@ -141,10 +147,12 @@ def render(rng: np.random.Generator, layout: Layout,
     dsm = np.zeros(shape, np.float32)
     box_stripes = draw_boxes(layout, scene, dsm, cidx, lum, stripe, len(scene.parcels))
     draw_cars(layout, scene, sdf, dsm, cidx, lum, stripe)
-    table = np.concatenate([
-        scene.parcel_attr[:, 1:5],
-        np.array([[a, p, _CORRUGATION_AMP, 0.0] for a, p in box_stripes]).reshape(-1, 4),
-    ])
+    table = np.concatenate(
+        [
+            scene.parcel_attr[:, 1:5],
+            np.array([[a, p, _CORRUGATION_AMP, 0.0] for a, p in box_stripes]).reshape(-1, 4),
+        ]
+    )
     _apply_stripes(fr, stripe, table, lum)
     del stripe
     canopy, colours, crowns = draw_trees(layout, scene, sdf, dsm)
@@ -167,8 +175,8 @@ def render(rng: np.random.Generator, layout: Layout,
         a0, b0 = max(0, a - _SHADOW_HALO), min(fr.height, b + _SHADOW_HALO)
         surface = np.maximum(dsm[a0:b0], canopy[a0:b0])
         shaded = (reach[a0:b0] > surface + np.float32(0.3)).astype(np.float32)
-        shadow = np.asarray(cv2.GaussianBlur(shaded, (0, 0), 0.6))[a - a0:b - a0]
-        canopy[a:b] = surface[a - a0:b - a0]  # canopy becomes the output DSM
+        shadow = np.asarray(cv2.GaussianBlur(shaded, (0, 0), 0.6))[a - a0 : b - a0]
+        canopy[a:b] = surface[a - a0 : b - a0]  # canopy becomes the output DSM
 
         c = cidx[a:b]
         is_ground = c == 0
@@ -176,8 +184,9 @@ def render(rng: np.random.Generator, layout: Layout,
         np.copyto(rgb, fr.upsample(ground, rows=(a, b)), where=is_ground[..., None])
         tex = pal_tex[c]
         np.copyto(tex, fr.upsample(ground_tex, rows=(a, b)), where=is_ground)
-        factor = np.float32(1.0) + tex * (np.float32(0.6) * grain.rows(a, b)
-                                          + np.float32(0.8) * clumps.rows(a, b))
+        factor = np.float32(1.0) + tex * (
+            np.float32(0.6) * grain.rows(a, b) + np.float32(0.8) * clumps.rows(a, b)
+        )
         factor += np.float32(0.05) * patches.rows(a, b)
         factor *= lum[a:b]
         for ch in range(3):

@@ -167,8 +167,9 @@ class PixelNoise:
         self.blur = sigma_px / self.step
         self.grid: F32 | None = None
         if self.step > 1:
-            grid = rng.random((frame.height // self.step + 3, frame.width // self.step + 3),
-                              dtype=np.float32)
+            grid = rng.random(
+                (frame.height // self.step + 3, frame.width // self.step + 3), dtype=np.float32
+            )
             self.grid = _normalised(grid, self.blur)
 
     def rows(self, a: int, b: int) -> F32:
@@ -177,9 +178,13 @@ class PixelNoise:
             return _normalised(self.rng.random((b - a, self.width), dtype=np.float32), self.blur)
         k = 1.0 / self.step
         mat = np.array([[k, 0.0, 0.5 * k - 0.5], [0.0, k, (a + 0.5) * k - 0.5]])
-        out = cv2.warpAffine(self.grid, mat, (self.width, b - a),
-                             flags=cv2.INTER_CUBIC | cv2.WARP_INVERSE_MAP,
-                             borderMode=cv2.BORDER_REFLECT101)
+        out = cv2.warpAffine(
+            self.grid,
+            mat,
+            (self.width, b - a),
+            flags=cv2.INTER_CUBIC | cv2.WARP_INVERSE_MAP,
+            borderMode=cv2.BORDER_REFLECT101,
+        )
         return np.asarray(out)
 
 

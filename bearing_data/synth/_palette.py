@@ -17,16 +17,34 @@ RGB = tuple[float, float, float]
 
 ROOFS: dict[Use, tuple[RGB, ...]] = {
     Use.DOWNTOWN: (
-        (150, 150, 148), (120, 120, 122), (95, 95, 98), (175, 172, 165),
-        (135, 128, 118), (190, 190, 188), (80, 82, 85), (160, 140, 120),
+        (150, 150, 148),
+        (120, 120, 122),
+        (95, 95, 98),
+        (175, 172, 165),
+        (135, 128, 118),
+        (190, 190, 188),
+        (80, 82, 85),
+        (160, 140, 120),
     ),
     Use.RESIDENTIAL: (
-        (150, 78, 58), (168, 96, 70), (120, 62, 50), (92, 88, 90), (70, 72, 78),
-        (118, 96, 78), (160, 150, 140), (98, 110, 96), (140, 120, 100),
+        (150, 78, 58),
+        (168, 96, 70),
+        (120, 62, 50),
+        (92, 88, 90),
+        (70, 72, 78),
+        (118, 96, 78),
+        (160, 150, 140),
+        (98, 110, 96),
+        (140, 120, 100),
     ),
     Use.INDUSTRIAL: (
-        (185, 188, 190), (205, 205, 200), (150, 155, 160), (135, 150, 165),
-        (165, 160, 150), (120, 125, 128), (160, 110, 90),
+        (185, 188, 190),
+        (205, 205, 200),
+        (150, 155, 160),
+        (135, 150, 165),
+        (165, 160, 150),
+        (120, 125, 128),
+        (160, 110, 90),
     ),
 }
 # colour, row period (m), row contrast, line width (m; 0 = row texture, else e.g. tramlines)
@@ -40,16 +58,30 @@ CROPS: tuple[tuple[RGB, float, float, float], ...] = (
     ((170, 170, 92), 12.0, -0.18, 0.5),  # rapeseed-like with tramlines
 )
 TREES: tuple[RGB, ...] = (
-    (52, 78, 40), (45, 70, 38), (60, 88, 45), (70, 90, 50), (40, 62, 36), (78, 96, 55),
-    (55, 75, 52), (48, 66, 44),
+    (52, 78, 40),
+    (45, 70, 38),
+    (60, 88, 45),
+    (70, 90, 50),
+    (40, 62, 36),
+    (78, 96, 55),
+    (55, 75, 52),
+    (48, 66, 44),
 )
 CARS: tuple[tuple[RGB, float], ...] = (  # colour, probability
-    ((215, 215, 212), 0.25), ((30, 30, 33), 0.2), ((160, 162, 165), 0.2),
-    ((100, 102, 105), 0.15), ((35, 55, 115), 0.08), ((150, 35, 30), 0.07),
+    ((215, 215, 212), 0.25),
+    ((30, 30, 33), 0.2),
+    ((160, 162, 165), 0.2),
+    ((100, 102, 105), 0.15),
+    ((35, 55, 115), 0.08),
+    ((150, 35, 30), 0.07),
     ((120, 110, 80), 0.05),
 )
 CONTAINERS: tuple[RGB, ...] = (
-    (150, 60, 45), (90, 105, 118), (60, 110, 70), (190, 190, 185), (120, 120, 118),
+    (150, 60, 45),
+    (90, 105, 118),
+    (60, 110, 70),
+    (190, 190, 185),
+    (120, 120, 118),
     (200, 150, 50),
 )
 GROUND: dict[Use, tuple[RGB, RGB]] = {  # two ground covers mixed by noise
@@ -60,8 +92,11 @@ GROUND: dict[Use, tuple[RGB, RGB]] = {  # two ground covers mixed by noise
     Use.FARMLAND: ((112, 122, 70), (138, 120, 88)),
 }
 SIDEWALK: dict[Use, RGB] = {
-    Use.DOWNTOWN: (172, 168, 160), Use.RESIDENTIAL: (160, 158, 152),
-    Use.INDUSTRIAL: (140, 138, 132), Use.PARK: (165, 158, 140), Use.FARMLAND: (150, 140, 120),
+    Use.DOWNTOWN: (172, 168, 160),
+    Use.RESIDENTIAL: (160, 158, 152),
+    Use.INDUSTRIAL: (140, 138, 132),
+    Use.PARK: (165, 158, 140),
+    Use.FARMLAND: (150, 140, 120),
 }
 WATER_DEEP: RGB = (26, 54, 80)
 WATER_SHALLOW: RGB = (58, 86, 94)
@@ -88,8 +123,9 @@ class Palette:
         r, g, b = (float(np.clip(c * gain * t, 0.0, 255.0)) for c, t in zip(rgb, tint, strict=True))
         return self.add((r, g, b), tex)
 
-    def variants(self, rng: np.random.Generator, rgb: RGB, n: int, spread: float,
-                 tex: float) -> tuple[int, ...]:
+    def variants(
+        self, rng: np.random.Generator, rgb: RGB, n: int, spread: float, tex: float
+    ) -> tuple[int, ...]:
         """``n`` jittered variants of one colour (bounded palette, varied objects)."""
         return tuple(self.jittered(rng, rgb, spread, tex) for _ in range(n))
 

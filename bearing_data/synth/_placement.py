@@ -82,14 +82,32 @@ class _CityBuilder(Builder):
             ww, ext = rng.uniform(4.0, 6.5), rng.uniform(4.0, 8.0)
             if setback + hd + ext < depth - 1.5:
                 ws = sc + rng.choice([-1.0, 1.0]) * (hl - ww) / 2
-                self.box(blk, ws, t_of(setback + hd + ext / 2 - 1.0), ww, ext + 2.0, h * 0.9,
-                         colour, roof, bid)
+                self.box(
+                    blk,
+                    ws,
+                    t_of(setback + hd + ext / 2 - 1.0),
+                    ww,
+                    ext + 2.0,
+                    h * 0.9,
+                    colour,
+                    roof,
+                    bid,
+                )
         back0, back1 = setback + hd + 2.0, depth - 1.5
         if back1 - back0 > 4 and rng.random() < 0.3:
             a, b = rng.uniform(3.0, 5.0, 2)
             shed = self.building(blk.district)
-            self.box(blk, s + rng.uniform(a / 2, w - a / 2), t_of(back1 - b / 2), a, b, 2.5,
-                     self.roof_colour(Use.DOWNTOWN), Roof.FLAT, shed)
+            self.box(
+                blk,
+                s + rng.uniform(a / 2, w - a / 2),
+                t_of(back1 - b / 2),
+                a,
+                b,
+                2.5,
+                self.roof_colour(Use.DOWNTOWN),
+                Roof.FLAT,
+                shed,
+            )
         if back1 - back0 > 2:
             for _ in range(rng.poisson(1.3)):
                 x, y = blk.xy(s + rng.uniform(1.5, w - 1.5), t_of(rng.uniform(back0, back1)))
@@ -108,8 +126,17 @@ class _CityBuilder(Builder):
                 length = min(rng.uniform(30.0, 70.0), blk.ls - s - 2)
                 bid = self.building(blk.district)
                 hh = h * rng.uniform(0.85, 1.15)
-                self.box(blk, s + length / 2, t, length, d, hh, self.roof_colour(Use.DOWNTOWN),
-                         Roof.FLAT, bid)
+                self.box(
+                    blk,
+                    s + length / 2,
+                    t,
+                    length,
+                    d,
+                    hh,
+                    self.roof_colour(Use.DOWNTOWN),
+                    Roof.FLAT,
+                    bid,
+                )
                 self.rooftop(blk, s + length / 2, t, length, d, hh, bid)
                 s += length + rng.uniform(8.0, 15.0)
         mid = blk.lt / 2
@@ -140,12 +167,17 @@ class _CityBuilder(Builder):
             for s in (depth / 2, blk.ls - depth / 2):
                 self.segments(blk, depth, blk.lt - depth, s, depth, base, along_s=False)
             for _ in range(rng.integers(0, 5)):
-                x, y = blk.xy(rng.uniform(depth + 3, blk.ls - depth - 3),
-                              rng.uniform(depth + 3, blk.lt - depth - 3))
+                x, y = blk.xy(
+                    rng.uniform(depth + 3, blk.ls - depth - 3),
+                    rng.uniform(depth + 3, blk.lt - depth - 3),
+                )
                 self.tree(x, y, rng.uniform(2.5, 5.0), rng.uniform(6.0, 12.0))
         else:
-            cuts = [0.0, blk.ls] if kind == 1 else sorted(
-                [0.0, blk.ls, *rng.uniform(0.25, 0.75, rng.integers(1, 3)) * blk.ls])
+            cuts = (
+                [0.0, blk.ls]
+                if kind == 1
+                else sorted([0.0, blk.ls, *rng.uniform(0.25, 0.75, rng.integers(1, 3)) * blk.ls])
+            )
             tall = (25.0, 80.0) if kind == 1 else (12.0, 45.0)
             for s0, s1 in pairwise(cuts):
                 m = rng.uniform(0.5, 4.0)
@@ -156,8 +188,9 @@ class _CityBuilder(Builder):
             self.tree_row(blk, -sw / 2, spacing, 2.5, 10.0)
             self.tree_row(blk, blk.lt + sw / 2, spacing, 2.5, 10.0)
 
-    def segments(self, blk: Block, a0: float, a1: float, c: float, depth: float, base: float,
-                 along_s: bool) -> None:
+    def segments(
+        self, blk: Block, a0: float, a1: float, c: float, depth: float, base: float, along_s: bool
+    ) -> None:
         """A row of abutting buildings of varying height along one block edge."""
         a = a0
         while a1 - a > 6:
@@ -173,8 +206,7 @@ class _CityBuilder(Builder):
             self.rooftop(blk, s, t, ls, lt, h, bid)
             a += length
 
-    def mid_rise(self, blk: Block, s0: float, s1: float, t0: float, t1: float,
-                 h: float) -> None:
+    def mid_rise(self, blk: Block, s0: float, s1: float, t0: float, t1: float, h: float) -> None:
         """One flat-roofed building filling a parcel, sometimes L-shaped with a lower wing."""
         fitted = self.fit(blk, s0, s1, t0, t1)
         if fitted is None:
@@ -191,8 +223,7 @@ class _CityBuilder(Builder):
             wing = self.rng.uniform(0.3, 0.5) * ls
             wing_t = (1 - f) * lt
             hw = h * self.rng.uniform(0.5, 0.9)
-            self.box(blk, s0 + wing / 2, t1 - wing_t / 2, wing, wing_t, hw, colour, Roof.FLAT,
-                     bid)
+            self.box(blk, s0 + wing / 2, t1 - wing_t / 2, wing, wing_t, hw, colour, Roof.FLAT, bid)
             self.rooftop(blk, s0 + ls / 2, t0 + f * lt / 2, ls, f * lt, h, bid)
         else:
             self.box(blk, s0 + ls / 2, t0 + lt / 2, ls, lt, h, colour, Roof.FLAT, bid)
@@ -222,8 +253,9 @@ class _CityBuilder(Builder):
             period = rng.uniform(0.8, 1.6) if rng.random() < 0.7 else 0.0
             self.box(blk, sc, tc, ls, lt, h, colour, Roof.FLAT, bid, period)
             self.rooftop(blk, sc, tc, ls, lt, h, bid)
-            free0, free1 = (2.0, tc - lt / 2 - 2) if tc > blk.lt / 2 else (tc + lt / 2 + 2,
-                                                                           blk.lt - 2)
+            free0, free1 = (
+                (2.0, tc - lt / 2 - 2) if tc > blk.lt / 2 else (tc + lt / 2 + 2, blk.lt - 2)
+            )
             self.yard_fill(blk, s0 + 4, s1 - 4, free0, free1)
 
     def yard_fill(self, blk: Block, s0: float, s1: float, t0: float, t1: float) -> None:
@@ -244,9 +276,17 @@ class _CityBuilder(Builder):
             if fitted is not None:
                 bid = self.building(blk.district)
                 a0, a1, b0, b1 = fitted
-                self.box(blk, (a0 + a1) / 2, (b0 + b1) / 2, a1 - a0, b1 - b0,
-                         rng.uniform(5.0, 10.0), self.roof_colour(Use.INDUSTRIAL), Roof.FLAT,
-                         bid)
+                self.box(
+                    blk,
+                    (a0 + a1) / 2,
+                    (b0 + b1) / 2,
+                    a1 - a0,
+                    b1 - b0,
+                    rng.uniform(5.0, 10.0),
+                    self.roof_colour(Use.INDUSTRIAL),
+                    Roof.FLAT,
+                    bid,
+                )
         else:
             self.containers(blk, s0, s1, t0 + 1, t1 - 1)
 
@@ -260,8 +300,17 @@ class _CityBuilder(Builder):
             for s in np.arange(s0 + length / 2, s1 - length / 2, length + 0.4):
                 if rng.random() < 0.8:
                     bid = self.building(blk.district)
-                    self.box(blk, float(s), float(t), length, 2.44,
-                             2.6 * rng.integers(1, 4), self.pick(self.container), Roof.FLAT, bid)
+                    self.box(
+                        blk,
+                        float(s),
+                        float(t),
+                        length,
+                        2.44,
+                        2.6 * rng.integers(1, 4),
+                        self.pick(self.container),
+                        Roof.FLAT,
+                        bid,
+                    )
 
     def tanks(self, blk: Block, s0: float, s1: float, t0: float, t1: float) -> None:
         """A row of round storage tanks."""
@@ -271,8 +320,17 @@ class _CityBuilder(Builder):
         colour = self.pick(self.tank)
         for s in np.arange(s0 + r + 1, s1 - r, 2 * r + 3):
             bid = self.building(blk.district)
-            self.box(blk, float(s), (t0 + t1) / 2, 2 * r, 2 * r, self.rng.uniform(8.0, 15.0),
-                     colour, Roof.TANK, bid)
+            self.box(
+                blk,
+                float(s),
+                (t0 + t1) / 2,
+                2 * r,
+                2 * r,
+                self.rng.uniform(8.0, 15.0),
+                colour,
+                Roof.TANK,
+                bid,
+            )
 
     def farmland(self, blk: Block) -> None:
         """Strip fields with row texture, hedgerows and an occasional farmstead."""
@@ -304,11 +362,29 @@ class _CityBuilder(Builder):
             s0 = rng.uniform(5.0, max(blk.ls - 60.0, 5.0))
             self.parcel(blk, s0, s0 + 50, 2.0, 40.0, self.pick(self.yard))
             bid = self.building(blk.district)
-            self.box(blk, s0 + 10, 10.0, 12.0, 10.0, 7.0, self.roof_colour(Use.RESIDENTIAL),
-                     Roof.HIP, bid)
+            self.box(
+                blk,
+                s0 + 10,
+                10.0,
+                12.0,
+                10.0,
+                7.0,
+                self.roof_colour(Use.RESIDENTIAL),
+                Roof.HIP,
+                bid,
+            )
             barn = self.building(blk.district)
-            self.box(blk, s0 + 33, 22.0, rng.uniform(18, 30), rng.uniform(10, 18), 8.0,
-                     self.roof_colour(Use.INDUSTRIAL), Roof.GABLE, barn)
+            self.box(
+                blk,
+                s0 + 33,
+                22.0,
+                rng.uniform(18, 30),
+                rng.uniform(10, 18),
+                8.0,
+                self.roof_colour(Use.INDUSTRIAL),
+                Roof.GABLE,
+                barn,
+            )
             for _ in range(rng.integers(3, 9)):
                 x, y = blk.xy(s0 + rng.uniform(-3, 53), rng.uniform(30, 42))
                 self.tree(x, y, rng.uniform(3.0, 5.0), rng.uniform(8.0, 16.0))
@@ -369,8 +445,12 @@ def _blocks(layout: Layout, district: int, extent: F64) -> Iterator[Block]:
 def place_objects(rng: np.random.Generator, layout: Layout) -> Scene:
     """Populate every district, then drop buildings that hit arterials, water or neighbours."""
     b = _CityBuilder(layout, rng)
-    handlers = {Use.DOWNTOWN: b.downtown, Use.RESIDENTIAL: b.residential,
-                Use.INDUSTRIAL: b.industrial, Use.FARMLAND: b.farmland}
+    handlers = {
+        Use.DOWNTOWN: b.downtown,
+        Use.RESIDENTIAL: b.residential,
+        Use.INDUSTRIAL: b.industrial,
+        Use.FARMLAND: b.farmland,
+    }
     extents = _extents(layout)
     for district, use in enumerate(layout.districts.use):
         handler = handlers.get(Use(use))
@@ -391,16 +471,22 @@ def place_objects(rng: np.random.Generator, layout: Layout) -> Scene:
         corners = box_corners(boxes).reshape(-1, 2)
         owner = np.repeat(np.asarray(b.bdistrict)[boxes[:, 9].astype(np.intp)], 4)
         ok = (fr.sample_nearest(layout.label, corners[:, 0], corners[:, 1]) == owner) & (
-            fr.sample(layout.clear, corners[:, 0], corners[:, 1]) > 0.5)
+            fr.sample(layout.clear, corners[:, 0], corners[:, 1]) > 0.5
+        )
         bad = np.zeros(len(b.bdistrict), bool)
         np.logical_or.at(bad, np.repeat(boxes[:, 9].astype(np.intp), 4), ~ok)
         boxes = boxes[~bad[boxes[:, 9].astype(np.intp)]]
 
     # Ground parcels may not spill into another district.
     # Corners on arterials, highway or water are fine: those are drawn over the parcel.
-    keep = [k for k, (p, d) in enumerate(zip(b.parcels, b.pdistrict, strict=True))
-            if np.all((fr.sample_nearest(layout.label, p[:, 0], p[:, 1]) == d)
-                      | (fr.sample(layout.clear, p[:, 0], p[:, 1]) < 0.0))]
+    keep = [
+        k
+        for k, (p, d) in enumerate(zip(b.parcels, b.pdistrict, strict=True))
+        if np.all(
+            (fr.sample_nearest(layout.label, p[:, 0], p[:, 1]) == d)
+            | (fr.sample(layout.clear, p[:, 0], p[:, 1]) < 0.0)
+        )
+    ]
     parcels = [b.parcels[k] for k in keep]
     trees = np.array(b.trees, np.float64).reshape(-1, 5)
     lobe_ang = rng.uniform(0, 2 * math.pi, (len(trees), 2))

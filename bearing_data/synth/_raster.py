@@ -41,8 +41,9 @@ def _facet_shade(layout: Layout, nx: float, ny: float) -> float:
     return float(np.clip(0.6 + 0.4 * lambert, 0.45, 1.4))
 
 
-def draw_parcels(frame: Frame, scene: Scene, cidx: NDArray[np.uint16],
-                 stripe: NDArray[np.uint16]) -> None:
+def draw_parcels(
+    frame: Frame, scene: Scene, cidx: NDArray[np.uint16], stripe: NDArray[np.uint16]
+) -> None:
     """Ground polygons (fields, lots, yards); striped ones get stripe id = parcel index + 1."""
     for k, (poly, attr) in enumerate(zip(scene.parcels, scene.parcel_attr, strict=True)):
         pts = _px(frame, poly)
@@ -51,8 +52,15 @@ def draw_parcels(frame: Frame, scene: Scene, cidx: NDArray[np.uint16],
             cv2.fillPoly(stripe, [pts], k + 1, shift=_SHIFT)
 
 
-def draw_boxes(layout: Layout, scene: Scene, dsm: F32, cidx: NDArray[np.uint16], lum: F32,
-               stripe: NDArray[np.uint16], stripe_base: int) -> list[tuple[float, float]]:
+def draw_boxes(
+    layout: Layout,
+    scene: Scene,
+    dsm: F32,
+    cidx: NDArray[np.uint16],
+    lum: F32,
+    stripe: NDArray[np.uint16],
+    stripe_base: int,
+) -> list[tuple[float, float]]:
     """Fill buildings into DSM, palette and brightness rasters; returns corrugation stripes."""
     fr = layout.frame
     stripes: list[tuple[float, float]] = []
@@ -86,8 +94,9 @@ def draw_boxes(layout: Layout, scene: Scene, dsm: F32, cidx: NDArray[np.uint16],
     return stripes
 
 
-def _pitched(layout: Layout, lum: F32, c: F64, ln: float, wd: float, ang: float,
-             roof: Roof) -> None:
+def _pitched(
+    layout: Layout, lum: F32, c: F64, ln: float, wd: float, ang: float, roof: Roof
+) -> None:
     """Hip or gable roof facets shaded by the sun, with a darker ridge line."""
     a = np.array([math.cos(ang), math.sin(ang)])
     b = np.array([-a[1], a[0]])
@@ -108,8 +117,15 @@ def _pitched(layout: Layout, lum: F32, c: F64, ln: float, wd: float, ang: float,
     cv2.line(lum, (int(q1[0]), int(q1[1])), (int(q2[0]), int(q2[1])), 0.8, 1, shift=_SHIFT)
 
 
-def draw_cars(layout: Layout, scene: Scene, sdf: F32, dsm: F32, cidx: NDArray[np.uint16],
-              lum: F32, stripe: NDArray[np.uint16]) -> None:
+def draw_cars(
+    layout: Layout,
+    scene: Scene,
+    sdf: F32,
+    dsm: F32,
+    cidx: NDArray[np.uint16],
+    lum: F32,
+    stripe: NDArray[np.uint16],
+) -> None:
     """Cars (body, windscreen, rear window) on carriageways and parking lots."""
     fr = layout.frame
     lot = scene.materials.arterial
@@ -131,8 +147,9 @@ def draw_cars(layout: Layout, scene: Scene, sdf: F32, dsm: F32, cidx: NDArray[np
             cv2.fillConvexPoly(lum, _px(fr, glass), shade, shift=_SHIFT)
 
 
-def draw_trees(layout: Layout, scene: Scene, sdf: F32,
-               dsm: F32) -> tuple[F32, NDArray[np.uint16], F32]:
+def draw_trees(
+    layout: Layout, scene: Scene, sdf: F32, dsm: F32
+) -> tuple[F32, NDArray[np.uint16], F32]:
     """Crowns not rooted on buildings, roads or water: (canopy height, colour, crown shadow).
 
     Crowns are ellipsoids lifted on a trunk, so their shadows are drawn explicitly as
@@ -164,7 +181,8 @@ def draw_trees(layout: Layout, scene: Scene, sdf: F32,
         off = zc * horiz / lz * unit
         major = math.sqrt((r * lz) ** 2 + (rv * horiz) ** 2) / lz
         sc = (round(c[0] + off * ux), round(c[1] + off * uy))
-        cv2.ellipse(crowns, sc, (round(major * unit), radius), angle, 0, 360, zc - rv, -1,
-                    shift=_SHIFT)
+        cv2.ellipse(
+            crowns, sc, (round(major * unit), radius), angle, 0, 360, zc - rv, -1, shift=_SHIFT
+        )
         cv2.line(crowns, c, sc, 1.0, trunk, shift=_SHIFT)
     return canopy, colours, crowns

@@ -61,8 +61,13 @@ class _Coarse:
         }
         self.nearest = {
             name: np.ascontiguousarray(values[lab], np.float32)
-            for name, values in (("su", ds.su), ("sv", ds.sv), ("hw", ds.hw),
-                                 ("marked", ds.marked), ("crosswalk", ds.crosswalk))
+            for name, values in (
+                ("su", ds.su),
+                ("sv", ds.sv),
+                ("hw", ds.hw),
+                ("marked", ds.marked),
+                ("crosswalk", ds.crosswalk),
+            )
         }
         self.bisector = layout.bisector
         self.boundary = layout.boundary
@@ -92,25 +97,32 @@ class _Coarse:
         return out
 
 
-def paint_roads(layout: Layout, mat: Materials, cidx: NDArray[np.uint16],
-                stripe: NDArray[np.uint16], lum: F32) -> F32:
+def paint_roads(
+    layout: Layout, mat: Materials, cidx: NDArray[np.uint16], stripe: NDArray[np.uint16], lum: F32
+) -> F32:
     """Draw roads, sidewalks, paths and water cut-outs over ``cidx``; set ``lum`` to the
     paint/kerb brightness factor. Returns the road signed-distance field (m)."""
     sdf = np.empty(cidx.shape, np.float32)
     coarse = _Coarse(layout, mat)
     for a, b in strips(0, layout.frame.height):
-        sdf[a:b] = _road_rows(layout, mat, coarse.rows(a, b), cidx[a:b], stripe[a:b], lum[a:b],
-                              a)
+        sdf[a:b] = _road_rows(layout, mat, coarse.rows(a, b), cidx[a:b], stripe[a:b], lum[a:b], a)
     return sdf
 
 
-def _road_rows(layout: Layout, mat: Materials, f: dict[str, Raster],
-               cidx: NDArray[np.uint16], stripe: NDArray[np.uint16], lum: F32,
-               row0: int) -> F32:
+def _road_rows(
+    layout: Layout,
+    mat: Materials,
+    f: dict[str, Raster],
+    cidx: NDArray[np.uint16],
+    stripe: NDArray[np.uint16],
+    lum: F32,
+    row0: int,
+) -> F32:
     """Road layer for one strip of rows starting at pixel row ``row0``."""
     g = layout.frame.gsd
-    u, v, su, sv, hw, sw = (np.asarray(f[k], np.float32) for k in ("u", "v", "su", "sv", "hw",
-                                                                    "sw"))
+    u, v, su, sv, hw, sw = (
+        np.asarray(f[k], np.float32) for k in ("u", "v", "su", "sv", "hw", "sw")
+    )
     du, dv = _line_dist(u, su), _line_dist(v, sv)
     water = np.asarray(f["water"], np.float32)
 
@@ -154,8 +166,9 @@ def _road_rows(layout: Layout, mat: Materials, f: dict[str, Raster],
         px_x = ((np.arange(u.shape[1]) + 0.5) * g - curve.ox).astype(np.float32)
         px_y = ((np.arange(row0, row0 + u.shape[0]) + 0.5) * g - curve.oy).astype(np.float32)
         along = px_x[None, :] * np.float32(ca / 12.0) + px_y[:, None] * np.float32(sa / 12.0)
-        lane = _line_dist((hwy_d - np.float32(_MEDIAN)) / np.float32(_LANE_W),
-                          np.full_like(hwy_d, _LANE_W))
+        lane = _line_dist(
+            (hwy_d - np.float32(_MEDIAN)) / np.float32(_LANE_W), np.full_like(hwy_d, _LANE_W)
+        )
         dashed = coverage(lane, _LINE_W, g) * (_frac(along) < 0.3) * (hwy < -1.5)
         solid = np.maximum(
             coverage(np.abs(hwy_d - np.float32(_MEDIAN)), _LINE_W, g),
