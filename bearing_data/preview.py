@@ -3,6 +3,7 @@ beside the satellite-view patches of those poses."""
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import cv2
@@ -71,7 +72,10 @@ def block_contact_sheet(
 
     shown = rows.head(n_poses)
     size = int(shown.iloc[0]["patch_size"])
-    thumb = t  # patches drawn at tile size
+    n_rows = max(1, round(math.sqrt(len(shown))))
+    cols = math.ceil(len(shown) / n_rows)
+    # Patches at the mosaic's ground scale, shrunk only when the rows would not fit beside it.
+    thumb = min(size * scale, canvas.shape[0] // n_rows)
     patches = []
     for i, (_, r) in enumerate(shown.iterrows()):
         colour = _COLOURS[i % len(_COLOURS)]
@@ -92,10 +96,9 @@ def block_contact_sheet(
                     cv2.FONT_HERSHEY_SIMPLEX, 1.0, colour, 2, cv2.LINE_AA)  # fmt: skip
         patch = cv2.resize(_read_rgb(dataset / str(r["sat_path"])), (thumb, thumb))
         cv2.rectangle(patch, (0, 0), (thumb - 1, thumb - 1), colour, 4)
-        cv2.putText(patch, f"{i}  {h:.0f} deg", (8, 24), cv2.FONT_HERSHEY_SIMPLEX, 0.6,
+        cv2.putText(patch, f"{i}  {h:.0f} deg", (10, 34), cv2.FONT_HERSHEY_SIMPLEX, 1.0,
                     colour, 2, cv2.LINE_AA)  # fmt: skip
         patches.append(patch)
-    cols = 2
     while len(patches) % cols:
         patches.append(np.zeros_like(patches[0]))
     grid_rows = [np.hstack(patches[i : i + cols]) for i in range(0, len(patches), cols)]
