@@ -94,6 +94,16 @@ def ingest_city(spec: CitySpec, recipe: Recipe) -> tuple[CityImage, dict[str, An
     return city, {"kind": "file", "path": str(spec.image), "sha256": hash_file(spec.image)}
 
 
+def _ingest_with_progress(
+    spec: CitySpec, recipe: Recipe, progress: Progress
+) -> tuple[CityImage, dict[str, Any]]:
+    verb = "synthesising" if spec.synthetic is not None else "reading"
+    progress.start(f"{verb} {spec.id}", 1)
+    city, source = ingest_city(spec, recipe)
+    progress.advance(1)
+    return city, source
+
+
 def _tile_city(
     stage: Stage, city: CityImage, source: dict[str, Any], recipe: Recipe, progress: Progress
 ) -> CityReport:
@@ -187,7 +197,7 @@ def tile_into(recipe: Recipe, root: Path, progress: Progress | None = None) -> B
     report = BuildReport(root)
     with staged(root) as stage:
         for spec in recipe.cities:
-            city, source = ingest_city(spec, recipe)
+            city, source = _ingest_with_progress(spec, recipe, progress)
             report.cities.append(_tile_city(stage, city, source, recipe, progress))
         update_manifest(stage, _manifest_sections(recipe, report.cities, stage))
     report.seconds = time.perf_counter() - t0
@@ -281,7 +291,7 @@ def build(
             if old.is_dir() and old != stage.path:
                 stage.replace_dir(old.name)
         for spec in recipe.cities:
-            city, source = ingest_city(spec, recipe)
+            city, source = _ingest_with_progress(spec, recipe, progress)
             creport = _tile_city(stage, city, source, recipe, progress)
             sreport = _sample_city(stage, city, recipe, progress)
             creport.samples, creport.redraws = sreport.samples, sreport.redraws
