@@ -23,7 +23,7 @@ from PIL import Image, UnidentifiedImageError
 from pyproj import CRS
 from rasterio.errors import NotGeoreferencedWarning, RasterioError
 
-from bearing_data.errors import GeoreferenceError, ImageReadError, ParameterError
+from bearing_data.errors import GeoreferenceError, ImageReadError, OutputPathError, ParameterError
 from bearing_data.georef import Georeference
 from bearing_data.reference import (
     georeference_from_name,
@@ -327,5 +327,10 @@ def write_geotiff(
             if valid is not None:
                 ds.write_mask(valid.astype(np.uint8) * 255)
         os.replace(tmp, path)
+    except RasterioError as exc:
+        raise OutputPathError(
+            f"cannot write GeoTIFF '{path}' ({_rasterio_reason(exc)})",
+            "choose a folder you can write to",
+        ) from exc
     finally:
         tmp.unlink(missing_ok=True)

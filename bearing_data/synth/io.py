@@ -7,7 +7,7 @@ import os
 from pathlib import Path
 
 from bearing_data.city import CityImage, write_geotiff
-from bearing_data.errors import ParameterError
+from bearing_data.errors import OutputPathError, ParameterError
 from bearing_data.georef import Georeference
 from bearing_data.reference import sidecar_from_georeference
 from bearing_data.synth.city import generate_city
@@ -27,6 +27,8 @@ def synthetic_city(
     """Generate a synthetic city in memory, georeferenced in the UTM zone of ``center``."""
     if size < 32 or (height is not None and height < 32):
         raise ParameterError(f"synthetic city size {size} is too small", "use --size 512 or more")
+    if seed < 0:
+        raise ParameterError(f"seed {seed} is negative", "give a seed of 0 or more")
     if not gsd > 0:
         raise ParameterError(f"gsd {gsd} must be positive", "give metres per pixel, e.g. 0.25")
     city = generate_city(size, gsd, seed, height=height)
@@ -58,7 +60,13 @@ def write_synthetic_city(
     city = synthetic_city("syn", seed=seed, size=size, gsd=gsd, center=center)
     dsm_path = out.with_name(f"{out.stem}.dsm.tif")
     sidecar_path = out.with_suffix(".json")
-    out.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputPathError(
+            f"cannot write to folder '{out.parent}' ({exc.strerror or exc})",
+            "choose a folder you can write to",
+        ) from exc
     written: list[Path] = []
     try:
         write_geotiff(out, city.rgb, city.georef)

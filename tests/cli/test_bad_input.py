@@ -331,6 +331,40 @@ def _sample_missing_folder(ctx: Ctx) -> list[object]:
     return ["sample", ctx.tmp / "out" / "nothing-here", "--per-block", 5]
 
 
+def _synth(*extra: object) -> Callable[[Ctx], list[object]]:
+    def setup(ctx: Ctx) -> list[object]:
+        return ["synth", out_dir(ctx) / "city.tif", "--size", 512, *extra]
+
+    return setup
+
+
+def _synth_to(target: Path | str) -> Callable[[Ctx], list[object]]:
+    def setup(ctx: Ctx) -> list[object]:
+        path = target if isinstance(target, Path) else out_dir(ctx) / target
+        return ["synth", path, "--size", 512]
+
+    return setup
+
+
+def _export_not_dataset(ctx: Ctx) -> list[object]:
+    folder = ctx.tmp / "plain"
+    folder.mkdir()
+    return ["export-reference", folder, "--out", out_dir(ctx)]
+
+
+def _preview(*extra: object) -> Callable[[Ctx], list[object]]:
+    def setup(ctx: Ctx) -> list[object]:
+        ds = ctx.tmp / "ds"
+        tile_ok(geotiff(ctx, size=512), ds)
+        if "--out" not in extra:
+            extra_out: tuple[object, ...] = ("--out", ctx.tmp / "p.png")
+        else:
+            extra_out = ()
+        return ["preview", ds, *extra, *extra_out]
+
+    return setup
+
+
 IMAGE_READ = ("cannot read image",)
 
 CASES = [
@@ -493,6 +527,16 @@ CASES = [
         BAD_USAGE,
         ("no city 'zz9'",),
     ),
+    # ---- synth, export-reference, preview
+    Case("synth-negative-seed", _synth("--seed", -1), BAD_USAGE, ("seed -1 is negative",)),
+    Case("synth-tiny-size", _synth("--size", 10), BAD_USAGE, ("size 10 is too small",)),
+    Case("synth-zero-gsd", _synth("--gsd", 0), BAD_USAGE, ("gsd 0.0 must be positive",)),
+    Case("synth-bad-lat", _synth("--lat", 95), BAD_DATA, ("no UTM zone",)),
+    Case("synth-not-tif", _synth_to("city.png"), BAD_USAGE, ("does not end in .tif",)),
+    Case("synth-unwritable", _synth_to(PROC_OUT / "c.tif"), BAD_DATA, ("cannot write",)),
+    Case("export-not-dataset", _export_not_dataset, BAD_DATA, ("metadata.csv' is missing",)),
+    Case("preview-bad-block", _preview("--block", "x"), BAD_USAGE, ("is not X,Y",)),
+    Case("preview-not-png", _preview("--out", "p.jpg"), BAD_USAGE, ("not a .png path",)),
 ]
 
 
