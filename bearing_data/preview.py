@@ -17,7 +17,12 @@ from bearing_data.geometry import BlockIndex, patch_corners
 from bearing_data.metadata import read_table
 from bearing_data.tiling import read_city_record
 
-__all__ = ["block_contact_sheet", "write_contact_sheet"]
+__all__ = [
+    "block_contact_sheet",
+    "weather_contact_sheet",
+    "write_contact_sheet",
+    "write_weather_sheet",
+]
 
 _COLOURS = [  # RGB, readable on imagery
     (255, 64, 64), (64, 200, 255), (255, 220, 0), (200, 64, 255), (64, 255, 120), (255, 140, 0),
@@ -120,6 +125,48 @@ def write_contact_sheet(
     if out.suffix.lower() != ".png":
         raise ParameterError(f"'{out}' is not a .png path", "name the output like block.png")
     sheet = block_contact_sheet(dataset, city_id, block, n_poses)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    if not cv2.imwrite(str(out), cv2.cvtColor(sheet, cv2.COLOR_RGB2BGR)):
+        raise ImageReadError(out, "could not be written")
+    return out
+
+
+def weather_contact_sheet(
+    dataset: Path, sample_id: str | None = None, seed: int | None = None
+) -> NDArray[np.uint8]:
+    """One row: a sample's satellite-view patch, then the same patch under each weather
+    condition, labelled (default: the first sample; the dataset's augment seed)."""
+    from bearing_data.augmentation import CONDITIONS, apply_weather, dataset_weather_seed
+    from bearing_data.augmentation import weather_seed as sample_weather_seed
+
+    meta = read_table(dataset / layout.METADATA)
+    if sample_id is None:
+        sample_id = str(meta["sample_id"].iloc[0])
+    rows = meta[meta["sample_id"].astype(str) == sample_id]
+    if rows.empty:
+        raise DatasetError(f"dataset has no sample '{sample_id}'", "pick an id from metadata.csv")
+    image = _read_rgb(dataset / str(rows.iloc[0]["sat_path"]))
+    s = sample_weather_seed(dataset_weather_seed(dataset) if seed is None else seed, sample_id)
+    panels = [("original", image)] + [(c, apply_weather(image, c, s)[0]) for c in CONDITIONS]
+    side = max(256, image.shape[0])
+    labelled = []
+    for name, img in panels:
+        img = cv2.resize(img, (side, side), interpolation=cv2.INTER_NEAREST)
+        bar = np.full((36, side, 3), 32, np.uint8)
+        cv2.putText(bar, name, (8, 26), cv2.FONT_HERSHEY_SIMPLEX, 0.8, (255, 255, 255), 2,
+                    cv2.LINE_AA)  # fmt: skip
+        labelled.append(np.vstack([bar, img]))
+        labelled.append(np.full((side + 36, 8, 3), 255, np.uint8))
+    return np.ascontiguousarray(np.hstack(labelled[:-1]))
+
+
+def write_weather_sheet(
+    dataset: Path, out: Path, sample_id: str | None = None, seed: int | None = None
+) -> Path:
+    """Write a sample's weather contact sheet as PNG."""
+    if out.suffix.lower() != ".png":
+        raise ParameterError(f"'{out}' is not a .png path", "name the output like weather.png")
+    sheet = weather_contact_sheet(dataset, sample_id, seed)
     out.parent.mkdir(parents=True, exist_ok=True)
     if not cv2.imwrite(str(out), cv2.cvtColor(sheet, cv2.COLOR_RGB2BGR)):
         raise ImageReadError(out, "could not be written")

@@ -25,6 +25,10 @@ __all__ = [
     "Recipe",
     "SamplingOptions",
     "SyntheticSpec",
+    "UavHaze",
+    "UavPhotometric",
+    "UavShadow",
+    "UavSpec",
     "load_recipe",
     "parse_recipe",
 ]
@@ -86,6 +90,73 @@ class CameraSpec:
 
 
 @dataclass(frozen=True)
+class UavPhotometric:
+    """Exposure, white-balance and gamma shift of a UVP; each range is drawn per sample."""
+
+    enabled: bool = True
+    exposure: tuple[float, float] = (0.8, 1.2)
+    white_balance: tuple[float, float] = (-0.08, 0.08)
+    gamma: tuple[float, float] = (0.8, 1.25)
+
+
+@dataclass(frozen=True)
+class UavHaze:
+    """Haze that grows with the distance from the camera (extinction per km, drawn per sample)."""
+
+    enabled: bool = True
+    density_per_km: tuple[float, float] = (0.0, 1.2)
+    colour: tuple[int, int, int] = (200, 206, 216)
+
+
+@dataclass(frozen=True)
+class UavShadow:
+    """Extra cast shadows from the DSM under a sun drawn per sample (a different direction)."""
+
+    enabled: bool = True
+    probability: float = 0.5
+    strength: tuple[float, float] = (0.25, 0.5)
+    sun_elevation_deg: tuple[float, float] = (35.0, 65.0)
+
+
+@dataclass(frozen=True)
+class UavSpec:
+    """The rendered UAV view (UVP): camera height and tilt range, photometric gap, seeds.
+
+    ``height_m`` None means the reference's 204.5 m per 64 m of patch (see :class:`CameraSpec`);
+    ``per_block`` None renders every sample, else the first ``per_block`` of each block;
+    ``attach_fit`` is how ``attach-uav`` fits images of another size to the patch size.
+    """
+
+    height_m: float | None = None
+    tilt_deg: tuple[float, float] = (0.0, 30.0)
+    per_block: int | None = None
+    photometric: UavPhotometric = field(default_factory=UavPhotometric)
+    haze: UavHaze = field(default_factory=UavHaze)
+    shadow: UavShadow = field(default_factory=UavShadow)
+    seed_offset: int = 0
+    attach_fit: Literal["crop", "resize", "error"] = "crop"
+
+    def height_for(self, patch_size_m: float) -> float:
+        """Camera height above ground for a UVP whose nadir footprint is this wide."""
+        return CameraSpec(self.height_m).height_for(patch_size_m)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> UavSpec:
+        """A spec from the recipe's ``uav:`` mapping (already schema-checked)."""
+
+        def tup(d: dict[str, Any]) -> dict[str, Any]:
+            return {k: tuple(v) if isinstance(v, list) else v for k, v in d.items()}
+
+        d = tup(data)
+        return cls(
+            **{k: v for k, v in d.items() if k not in ("photometric", "haze", "shadow")},
+            photometric=UavPhotometric(**tup(data.get("photometric", {}))),
+            haze=UavHaze(**tup(data.get("haze", {}))),
+            shadow=UavShadow(**tup(data.get("shadow", {}))),
+        )
+
+
+@dataclass(frozen=True)
 class Recipe:
     """A resolved build recipe."""
 
@@ -99,6 +170,7 @@ class Recipe:
     fit: FitPolicy = field(default_factory=FitPolicy)
     nodata: NodataPolicy = field(default_factory=NodataPolicy)
     camera: CameraSpec = field(default_factory=CameraSpec)
+    uav: UavSpec | None = None
     source: Path | None = None
 
     def to_dict(self) -> dict[str, Any]:
@@ -194,6 +266,7 @@ def parse_recipe(data: Any, base_dir: Path, source: str = "recipe") -> Recipe:
         fit=FitPolicy(**data.get("fit", {})),
         nodata=NodataPolicy(**data.get("nodata", {})),
         camera=CameraSpec(**data.get("camera", {})),
+        uav=None if data.get("uav") is None else UavSpec.from_dict(data["uav"]),
     )
 
 

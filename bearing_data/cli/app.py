@@ -9,9 +9,18 @@ import typer
 
 from bearing_data import __version__
 from bearing_data.cli._common import BearingGroup
+from bearing_data.cli.augment import augment_cmd
 from bearing_data.cli.build import build_cmd, sample_cmd, tile_cmd
+from bearing_data.cli.evaluate import (
+    baseline_cmd,
+    benchmark_cmd,
+    evaluate_cmd,
+    navigate_cmd,
+    routes_cmd,
+)
 from bearing_data.cli.export import export_reference_cmd
 from bearing_data.cli.preview import preview_cmd
+from bearing_data.cli.split import split_cmd
 from bearing_data.cli.synth import synth_cmd
 
 __all__ = ["app", "main"]
@@ -58,6 +67,30 @@ _COMMANDS: list[tuple[str, Callable[..., None], str]] = [
         "bearing-data export-reference demo-dataset --out demo-reference",
     ),
     ("preview", preview_cmd, "bearing-data preview demo-dataset --block 3,4 --out block.png"),
+    (
+        "evaluate",
+        evaluate_cmd,
+        "bearing-data evaluate demo-dataset pred.csv --split test --out eval --plots eval/plots",
+    ),
+    (
+        "baseline",
+        baseline_cmd,
+        "bearing-data baseline feature-matching demo-dataset --split test --out pred.csv",
+    ),
+    (
+        "routes",
+        routes_cmd,
+        "bearing-data routes demo-dataset --city d1bc --n 2 --out routes.geojson",
+    ),
+    (
+        "navigate",
+        navigate_cmd,
+        "bearing-data navigate demo-dataset --localizer oracle+noise --param sigma_m=5 "
+        "--routes routes.geojson --out nav --plots nav/plots",
+    ),
+    ("benchmark", benchmark_cmd, "bearing-data benchmark demo-dataset --split test --out bench"),
+    ("augment", augment_cmd, "bearing-data augment demo-dataset --condition rain --split test"),
+    ("split", split_cmd, "bearing-data split demo-dataset --strategy region --cell 2"),
 ]
 
 for _name, _fn, _example in _COMMANDS:

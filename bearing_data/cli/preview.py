@@ -28,9 +28,20 @@ def preview_cmd(
     city: Annotated[str | None, typer.Option(help="City id (default: the first).")] = None,
     poses: Annotated[int, typer.Option(help="How many poses to draw.")] = 6,
     out: Annotated[Path, typer.Option("--out", "-o", help="PNG to write.")] = Path("preview.png"),
+    weather: Annotated[
+        bool, typer.Option(help="Instead: one sample under every weather condition.")
+    ] = False,
+    sample: Annotated[str | None, typer.Option(help="Sample id for --weather.")] = None,
 ) -> None:
-    """Draw a block's four tiles with poses as rotated squares and heading arrows, plus patches."""
-    from bearing_data.preview import write_contact_sheet
+    """Draw a block's four tiles with poses as rotated squares and heading arrows, plus patches.
 
+    With --weather: one sample's patch, then the same patch under illumination, fog, rain and
+    snow, as 'bearing-data augment' makes them.
+    """
+    from bearing_data.preview import write_contact_sheet, write_weather_sheet
+
+    if weather:
+        console.print(f"wrote {write_weather_sheet(dataset, out, sample)}")
+        return
     path = write_contact_sheet(dataset, out, city, _parse_block(block), poses)
     console.print(f"wrote {path}")

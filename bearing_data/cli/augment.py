@@ -1,0 +1,77 @@
+"""``augment``: weather augmentation of the query images (paper protocol or a test variant)."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+import typer
+
+from bearing_data.cli._common import DatasetArg, console, progress_bar
+from bearing_data.errors import ParameterError
+
+__all__ = ["augment_cmd"]
+
+_CONDITIONS = ("illumination", "fog", "rain", "snow", "mixed", "normal")
+
+
+def augment_cmd(
+    dataset: DatasetArg,
+    condition: Annotated[
+        str | None,
+        typer.Option(
+            help="Evaluation variant: every query of --split under rain, snow, fog, "
+            "illumination, mixed (one of the four per sample) or normal, written to "
+            "weather/CONDITION/metadata.csv. Without it: the paper's training protocol."
+        ),
+    ] = None,
+    split: Annotated[
+        str | None,
+        typer.Option(
+            help="Samples to augment: a value of metadata.csv's split column, or 'all' "
+            "(default: train for the protocol, test for a variant)."
+        ),
+    ] = None,
+    view: Annotated[str, typer.Option(help="Query images to augment: sat or uav.")] = "sat",
+    protocol: Annotated[
+        str,
+        typer.Option(help="Training recipe: paper (each condition on its own share, disjoint)."),
+    ] = "paper",
+    fraction: Annotated[
+        float, typer.Option(help="Share of the split per condition (paper: 0.2).")
+    ] = 0.2,
+    seed: Annotated[
+        int | None, typer.Option(help="Recipe seed (default: the dataset's root seed).")
+    ] = None,
+    workers: Annotated[int, typer.Option(help="Worker processes (output is the same).")] = 1,
+) -> None:
+    """Add weather (rain, snow, fog, illumination) to query images; tiles are never changed.
+
+    The paper protocol gives 20% of the training samples each one of illumination, fog, rain
+    and snow: the augmented image is written beside the original as SAMPLE.CONDITION.jpg and
+    metadata.csv gains weather, weather_params and weather_path. Each sample's result depends
+    only on its id and the seed. Needs albumentations (pip install 'bearing-data[augment]').
+    """
+    from bearing_data.augmentation import augment_dataset
+
+    if condition is not None and condition not in _CONDITIONS:
+        raise ParameterError(
+            f"--condition '{condition}' is not a weather condition",
+            f"choose from {', '.join(_CONDITIONS)}",
+        )
+    with progress_bar() as progress:
+        report = augment_dataset(
+            dataset,
+            protocol=protocol,
+            split=split,
+            view=view,
+            condition=condition,
+            seed=seed,
+            fraction=fraction,
+            workers=workers,
+            progress=progress,
+        )
+    counts = ", ".join(f"{k} {v}" for k, v in report.counts.items())
+    console.print(
+        f"augmented {report.root}: {report.images} images in {report.seconds:.1f} s "
+        f"({counts}); table {report.table}"
+    )

@@ -1,0 +1,164 @@
+"""``bearing-data benchmark``: every baseline on one split and on the same routes, one table.
+
+Each method predicts the same samples (the whole split, or the same even subsample with
+``limit``), is scored by :func:`~bearing_data.evaluation.metrics.evaluate`, then flies the
+same routes (``n_routes`` generated per city with a fixed seed, or a routes file). The table
+has the paper's columns: R@1, LSR@15, HSR@15, MLE, MHE, SR@20, SPL, NE.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from bearing_data import __version__
+from bearing_data.output import staged
+
+from ._io import csv_text, json_text
+from .baselines import BASELINES, RunStats, predict_rows, subsample
+from .dataset import EvalDataset
+from .localizer import make_localizer
+from .metrics import DASH, EvaluationReport, evaluate
+from .navigation import NavigationConfig, NavigationReport, navigate
+from .routes import Route, generate_routes, routes_to_geojson
+
+__all__ = ["BenchmarkReport", "BenchmarkRow", "run_benchmark"]
+
+
+@dataclass
+class BenchmarkRow:
+    """One method's localization and navigation results."""
+
+    method: str
+    evaluation: EvaluationReport
+    run: RunStats
+    navigation: NavigationReport | None
+
+    def to_dict(self) -> dict[str, Any]:
+        nav = self.navigation.summary if self.navigation else None
+        return {
+            "method": self.method,
+            "localization": self.evaluation.overall.to_dict(),
+            "failures": self.run.failures,
+            "queries_per_second": self.run.queries_per_second,
+            "predict_seconds": self.run.predict_seconds,
+            "navigation": nav,
+            "navigation_seconds": self.navigation.seconds if self.navigation else None,
+        }
+
+
+@dataclass
+class BenchmarkReport:
+    """All methods of one benchmark run."""
+
+    dataset: str
+    split: str
+    n_samples: int
+    routes: list[Route]
+    rows: list[BenchmarkRow] = field(default_factory=list)
+    seconds: float = 0.0
+    notes: list[str] = field(default_factory=list)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON form (``schemas/evaluation.schema.json``, kind ``benchmark``)."""
+        return {
+            "schema_version": "1.0",
+            "kind": "benchmark",
+            "bearing_data_version": __version__,
+            "dataset": self.dataset,
+            "split": self.split,
+            "n_samples": self.n_samples,
+            "routes": [r.route_id for r in self.routes],
+            "methods": [r.to_dict() for r in self.rows],
+            "seconds": self.seconds,
+            "notes": self.notes,
+        }
+
+    def to_markdown(self) -> str:
+        """The paper-style table (rows: methods)."""
+
+        def f(v: float | None) -> str:
+            return DASH if v is None else f"{v:.2f}"
+
+        lines = [
+            "| Method | R@1 | LSR@15 | HSR@15 | MLE (m) | MHE (°) | SR@20 | SPL | NE (m) |",
+            "|---|---|---|---|---|---|---|---|---|",
+        ]
+        for r in self.rows:
+            m = r.evaluation.overall
+            nav = r.navigation.summary if r.navigation else None
+            lines.append(
+                "| "
+                + " | ".join(
+                    [
+                        r.method,
+                        f(m.recall_at_1),
+                        f(m.lsr[15]),
+                        f(None if m.hsr is None else m.hsr[15]),
+                        f(m.mle),
+                        f(m.mhe),
+                        f(None if nav is None else float(nav["sr"])),
+                        f(None if nav is None else float(nav["spl"])),
+                        f(None if nav is None else float(nav["ne_m"])),
+                    ]
+                )
+                + " |"
+            )
+        return "\n".join(lines) + "\n"
+
+
+def run_benchmark(
+    dataset: EvalDataset | Path,
+    split: str = "test",
+    *,
+    methods: Sequence[str] = BASELINES,
+    params: dict[str, dict[str, Any]] | None = None,
+    routes: list[Route] | None = None,
+    n_routes: int = 2,
+    route_seed: int = 0,
+    limit: int | None = None,
+    nav_config: NavigationConfig | None = None,
+    out_dir: Path | None = None,
+    log: Callable[[str], None] | None = None,
+) -> BenchmarkReport:
+    """Run every method on a split and on the routes; write everything under ``out_dir``."""
+    t0 = time.perf_counter()
+    ds = dataset if isinstance(dataset, EvalDataset) else EvalDataset(Path(dataset))
+    rows = subsample(ds.split(split), limit)
+    if routes is None:
+        routes = []
+        for cid in sorted(rows["city_id"].astype(str).unique()):
+            routes.extend(generate_routes(ds, cid, n_routes, seed=route_seed))
+    report = BenchmarkReport(str(ds.root), split, len(rows), routes)
+    if limit is not None and limit < len(ds.split(split)):
+        report.notes.append(f"every method scored on the same {len(rows)} evenly spaced samples")
+    outputs: dict[str, str] = {}
+    for name in methods:
+        localizer = make_localizer(name, **(params or {}).get(name, {}))
+        preds, stats = predict_rows(localizer, ds, rows)
+        ev = evaluate(ds, preds, split, method=name, partial=limit is not None)
+        nav = None
+        if routes:
+            nav = navigate(ds, make_localizer(name, **(params or {}).get(name, {})), routes,
+                           nav_config)  # fmt: skip
+        report.rows.append(BenchmarkRow(name, ev, stats, nav))
+        if log:
+            log(f"{name}: {stats.n} samples at {stats.queries_per_second:.1f} queries/s")
+        safe = name.replace("+", "_").replace(":", "_").replace("/", "_")
+        outputs[f"predictions_{safe}.csv"] = csv_text(preds)
+        outputs[f"evaluation_{safe}.json"] = json_text(ev.to_dict())
+        if nav is not None:
+            outputs[f"navigation_{safe}.json"] = json_text(nav.to_dict())
+            outputs[f"steps_{safe}.csv"] = csv_text(nav.steps_frame())
+    report.seconds = time.perf_counter() - t0
+    if out_dir is not None:
+        with staged(out_dir) as stage:
+            for rel, text in outputs.items():
+                stage.write_text(rel, text)
+            stage.write_text("routes.geojson", json_text(routes_to_geojson(routes)))
+            stage.write_text("benchmark.json", json_text(report.to_dict()))
+            stage.write_text("benchmark.md", report.to_markdown())
+    return report

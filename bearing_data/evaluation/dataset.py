@@ -1,0 +1,211 @@
+"""A built dataset as the evaluator sees it: metadata, splits, georeferences, grids, tiles.
+
+Everything is read lazily and cached: the metadata table once, each city's record and
+georeference once, each block's four tiles (BGR) on first use, the city image only when a plot
+or the navigation loop needs it.
+"""
+
+from __future__ import annotations
+
+from collections import OrderedDict
+from dataclasses import dataclass
+from functools import cached_property
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+import pandas as pd
+from numpy.typing import NDArray
+
+from bearing_data import layout
+from bearing_data.city import CityImage
+from bearing_data.errors import DatasetError, ImageReadError, ParameterError
+from bearing_data.geometry import BlockIndex, GridSpec
+from bearing_data.georef import Georeference
+from bearing_data.metadata import read_table
+from bearing_data.tiling import load_dataset_city, read_city_record
+
+from .localizer import BlockContext, Pose, Tiles
+
+__all__ = ["SPLITS", "CityInfo", "EvalDataset", "read_bgr", "select_split"]
+
+#: Split names ``--split`` accepts; ``all`` takes every sample whether or not it has a split.
+SPLITS = ("train", "val", "test", "excluded", "all")
+
+
+def read_bgr(path: Path) -> NDArray[np.uint8]:
+    """An image file as a BGR uint8 array, with a clear error when it cannot be read."""
+    img = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if img is None:
+        raise ImageReadError(path, "OpenCV could not decode it")
+    return np.asarray(img, dtype=np.uint8)
+
+
+def select_split(meta: pd.DataFrame, split: str) -> pd.DataFrame:
+    """Rows of ``metadata.csv`` in a split; ``all`` keeps every row."""
+    if split not in SPLITS:
+        raise ParameterError(f"--split '{split}' is not a split", f"use one of {', '.join(SPLITS)}")
+    if split == "all":
+        return meta
+    if "split" not in meta.columns:
+        raise DatasetError(
+            "metadata.csv has no 'split' column",
+            "run 'bearing-data split DATASET' first, or pass --split all to use every sample",
+        )
+    rows = meta[meta["split"].astype(str) == split]
+    if rows.empty:
+        raise DatasetError(
+            f"the dataset has no samples in split '{split}'",
+            f"choose from {', '.join(sorted(meta['split'].astype(str).unique()))} or --split all",
+        )
+    return rows
+
+
+@dataclass(frozen=True)
+class CityInfo:
+    """One city's record, georeference and grid."""
+
+    city_id: str
+    record: dict[str, Any]
+    georef: Georeference
+    grid: GridSpec
+
+    @property
+    def norm_unit(self) -> float:
+        return float(self.record["grid"].get("norm_unit_px", self.grid.norm_unit))
+
+    @property
+    def gsd_m(self) -> float:
+        return float(self.record.get("gsd_m", self.georef.gsd))
+
+    def block_centers(
+        self, block_x: NDArray[np.int64], block_y: NDArray[np.int64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Block centre pixels for arrays of block indices (vectorised)."""
+        t, s = self.grid.tile_size, self.grid.stride_tiles
+        bx = np.asarray(block_x, dtype=np.float64)
+        by = np.asarray(block_y, dtype=np.float64)
+        return t * (bx * s + 1.0), t * (by * s + 1.0)
+
+
+class EvalDataset:
+    """Read-only access to a built dataset for evaluation and navigation."""
+
+    TILE_CACHE_BLOCKS = 64
+
+    def __init__(self, root: Path) -> None:
+        self.root = Path(root)
+        if not (self.root / layout.METADATA).is_file() and not (self.root / "cities").is_dir():
+            raise DatasetError(
+                f"'{self.root}' is not a bearing-data dataset (no metadata.csv, no cities/)",
+                "build one with 'bearing-data build RECIPE --out DATASET'",
+            )
+        self._cities: dict[str, CityInfo] = {}
+        self._images: dict[str, CityImage] = {}
+        self._tiles: OrderedDict[tuple[str, int, int], Tiles] = OrderedDict()
+
+    # ------------------------------------------------------------------ tables
+    @cached_property
+    def metadata(self) -> pd.DataFrame:
+        """``metadata.csv`` (ids and paths as text)."""
+        return read_table(self.root / layout.METADATA)
+
+    @cached_property
+    def tile_paths(self) -> dict[str, str]:
+        """Tile id -> dataset-relative path, from ``tiles.csv``."""
+        tiles = read_table(self.root / layout.TILES_TABLE)
+        return dict(zip(tiles["tile_id"].astype(str), tiles["path"].astype(str), strict=True))
+
+    @property
+    def city_ids(self) -> list[str]:
+        """Cities that have a record under ``cities/``."""
+        return sorted(p.parent.name for p in (self.root / "cities").glob("*/city.json"))
+
+    def split(self, split: str) -> pd.DataFrame:
+        """Metadata rows of a split (see :func:`select_split`)."""
+        return select_split(self.metadata, split)
+
+    # ------------------------------------------------------------------ cities
+    def city(self, city_id: str) -> CityInfo:
+        """A city's record, georeference and grid (cached)."""
+        info = self._cities.get(city_id)
+        if info is None:
+            record = read_city_record(self.root, city_id)
+            g = record["grid"]
+            grid = GridSpec(
+                int(record["width"]),
+                int(record["height"]),
+                int(g["tile_size"]),
+                int(g["stride_tiles"]),
+                float(g["sampling_half"]),
+            )
+            info = CityInfo(city_id, record, Georeference.from_record(record["georeference"]), grid)
+            self._cities[city_id] = info
+        return info
+
+    def city_image(self, city_id: str) -> CityImage:
+        """The city image as ingested (cached; large)."""
+        img = self._images.get(city_id)
+        if img is None:
+            img, _ = load_dataset_city(self.root, city_id)
+            self._images[city_id] = img
+        return img
+
+    def patch_size(self, city_id: str | None = None) -> int:
+        """The dataset's patch size in pixels (from metadata, else the tile size)."""
+        meta = self.metadata if (self.root / layout.METADATA).is_file() else None
+        if meta is not None and len(meta) and "patch_size" in meta.columns:
+            rows = meta if city_id is None else meta[meta["city_id"].astype(str) == city_id]
+            if len(rows):
+                return int(rows["patch_size"].iloc[0])
+        return self.city(city_id or self.city_ids[0]).grid.tile_size
+
+    # ------------------------------------------------------------------ blocks
+    def block_tiles(self, city_id: str, block: BlockIndex) -> Tiles:
+        """The block's four tiles p1..p4 as BGR arrays (LRU-cached per block)."""
+        key = (city_id, block.block_x, block.block_y)
+        hit = self._tiles.get(key)
+        if hit is not None:
+            self._tiles.move_to_end(key)
+            return hit
+        info = self.city(city_id)
+        paths = []
+        for t in info.grid.block_tiles(block):
+            tid = t.name(city_id)
+            rel = self.tile_paths.get(tid)
+            if rel is None:
+                raise DatasetError(f"tiles.csv has no tile '{tid}'", "re-run 'bearing-data tile'")
+            paths.append(self.root / rel)
+        tiles: Tiles = (
+            read_bgr(paths[0]),
+            read_bgr(paths[1]),
+            read_bgr(paths[2]),
+            read_bgr(paths[3]),
+        )
+        self._tiles[key] = tiles
+        while len(self._tiles) > self.TILE_CACHE_BLOCKS:
+            self._tiles.popitem(last=False)
+        return tiles
+
+    def block_context(
+        self,
+        city_id: str,
+        block: BlockIndex,
+        *,
+        with_tiles: bool = True,
+        truth: Pose | None = None,
+    ) -> BlockContext:
+        """The :class:`BlockContext` of a block, with its tiles when asked."""
+        info = self.city(city_id)
+        tiles = self.block_tiles(city_id, block) if with_tiles else None
+        return BlockContext(
+            city_id=city_id,
+            block=block,
+            center=info.grid.block_center(block),
+            norm_unit=info.norm_unit,
+            tile_size=info.grid.tile_size,
+            gsd_m=info.gsd_m,
+            tiles=tiles,
+            truth=truth,
+        )

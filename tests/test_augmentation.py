@@ -1,0 +1,372 @@
+"""Weather augmentation: conditions, per-sample determinism, the paper protocol, test variants."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+import pandas as pd
+import pytest
+from typer.testing import CliRunner
+
+from bearing_data.augmentation import (
+    CONDITIONS,
+    SPECS,
+    add_fog_local,
+    apply_weather,
+    augment_dataset,
+    import_albumentations,
+    mixed_condition,
+    weather_seed,
+)
+from bearing_data.build import build
+from bearing_data.cli import app
+from bearing_data.errors import MissingDependencyError, ParameterError
+from bearing_data.manifest import update_manifest
+from bearing_data.metadata import read_table, table_to_csv
+from bearing_data.output import staged
+from bearing_data.recipes import parse_recipe
+
+A = import_albumentations()
+
+
+def digest_tree(root: Path) -> dict[str, str]:
+    return {
+        str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(root.rglob("*"))
+        if p.is_file()
+    }
+
+
+def texture(size: int, width: int | None = None, seed: int = 0) -> np.ndarray:
+    """Smooth random RGB texture with some dark and bright areas (like imagery)."""
+    rng = np.random.default_rng(seed)
+    width = width or size
+    coarse = rng.integers(20, 236, (max(2, size // 8), max(2, width // 8), 3), np.uint8)
+    return np.ascontiguousarray(cv2.resize(coarse, (width, size), interpolation=cv2.INTER_CUBIC))
+
+
+def add_split(root: Path) -> None:
+    """A split column (70/20/10 by sample index), written the way a command would."""
+    meta = read_table(root / "metadata.csv")
+    idx = meta["sample_index"] % 10
+    meta["split"] = np.where(idx < 7, "train", np.where(idx < 9, "val", "test"))
+    with staged(root) as stage:
+        stage.write_text("metadata.csv", table_to_csv(meta))
+        update_manifest(stage, {})
+
+
+def make_dataset(parent: Path, *, per_block: int, patch_size: int = 256) -> Path:
+    recipe = parse_recipe(
+        {
+            "name": "aug",
+            "seed": 5,
+            "sampling": {"per_block": per_block, "patch_size": patch_size},
+            "cities": [{"id": "a1bc", "synthetic": {"seed": 2, "size": 512}}],
+        },
+        parent,
+    )
+    root = parent / "ds"
+    build(recipe, root)
+    return root
+
+
+@pytest.fixture(scope="module")
+def base_dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """One 512 px synthetic city, one block, 50 samples of 256 px (no split column)."""
+    return make_dataset(tmp_path_factory.mktemp("aug"), per_block=50)
+
+
+@pytest.fixture
+def plain(base_dataset: Path, tmp_path: Path) -> Path:
+    """A fresh copy of the base dataset without a split column."""
+    root = tmp_path / "plain"
+    shutil.copytree(base_dataset, root)
+    return root
+
+
+@pytest.fixture
+def dataset(plain: Path) -> Path:
+    """A fresh copy with a split column: 35 train, 10 val, 5 test."""
+    add_split(plain)
+    return plain
+
+
+def invoke(*args: object) -> Any:
+    return CliRunner().invoke(app, [str(a) for a in args])
+
+
+# ------------------------------------------------------------------------ conditions
+@pytest.mark.parametrize("condition", [*CONDITIONS, "mixed"])
+def test_same_seed_same_bytes_other_seed_differs(condition: str) -> None:
+    img = texture(256)
+    a, pa = apply_weather(img, condition, 123)
+    b, pb = apply_weather(img, condition, 123)
+    assert a.tobytes() == b.tobytes() and pa == pb
+    c, _ = apply_weather(img, condition, weather_seed(5, "other_sample"))
+    assert a.tobytes() != c.tobytes()
+    assert img.tobytes() == texture(256).tobytes()  # the input is not modified
+
+
+@pytest.mark.parametrize("size", [(64, 64), (256, 256), (16, 16), (24, 40)])
+@pytest.mark.parametrize("condition", CONDITIONS)
+def test_every_condition_changes_the_image(condition: str, size: tuple[int, int]) -> None:
+    img = texture(*size, seed=3)
+    for seed in range(3):
+        out, params = apply_weather(img, condition, seed)
+        assert out.shape == img.shape and out.dtype == np.uint8
+        assert np.abs(out.astype(int) - img).mean() > 0.5
+        assert [t.name for t in SPECS[condition].transforms] == list(params)
+        json.dumps(params)
+        for values in params.values():
+            assert all(isinstance(v, bool | int | float | str) for v in values.values())
+
+
+def test_rain_guard_on_images_smaller_than_the_drop() -> None:
+    img = texture(16)
+    stock = A.Compose([A.RandomRain(drop_length=20, p=1)], seed=0)
+    with pytest.raises(ValueError, match="high"):
+        stock(image=img)  # the known albumentations crash the spec guards against
+    _, params = apply_weather(img, "rain", 0)
+    assert 1 <= params["RandomRain"]["drop_length"] < 16
+    _, params = apply_weather(texture(256), "rain", 0)
+    assert params["RandomRain"]["drop_length"] == 20
+
+
+def test_too_small_or_unknown_is_refused() -> None:
+    with pytest.raises(ParameterError, match="too small"):
+        apply_weather(texture(4), "fog", 0)
+    with pytest.raises(ParameterError, match="unknown weather condition"):
+        apply_weather(texture(32), "hail", 0)
+
+
+@pytest.mark.parametrize("size", [(256, 256), (64, 64), (13, 29)])
+def test_local_fog_is_byte_identical_to_albumentations(size: tuple[int, int]) -> None:
+    img = texture(*size, seed=1)
+    for seed in range(4):
+        stock = A.Compose([A.RandomFog(fog_coef_range=(0.3, 0.6), alpha_coef=0.1, p=1)], seed=seed)
+        want = stock(image=img)["image"]
+        params = stock.transforms[0].params
+        got = add_fog_local(img, params["intensity"], 0.1, params["particle_positions"],
+                            params["radiuses"])  # fmt: skip
+        assert got.tobytes() == want.tobytes()
+
+
+def test_mixed_is_one_of_the_four_per_seed() -> None:
+    img = texture(64)
+    picks = {mixed_condition(weather_seed(1, f"s{i}")) for i in range(40)}
+    assert picks == set(CONDITIONS)
+    s = weather_seed(1, "s0")
+    assert apply_weather(img, "mixed", s)[0].tobytes() == (
+        apply_weather(img, mixed_condition(s), s)[0].tobytes()
+    )
+
+
+def test_seed_derivation_is_pinned() -> None:
+    # numpy's SeedSequence and sha256 are stable: a change here changes every dataset.
+    assert weather_seed(42, "34bc_b03_07_s042") == 8127277393887551479
+    assert weather_seed(42, "34bc_b03_07_s043") != weather_seed(42, "34bc_b03_07_s042")
+    assert weather_seed(43, "34bc_b03_07_s042") != weather_seed(42, "34bc_b03_07_s042")
+
+
+def test_missing_albumentations_names_the_extra(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setitem(sys.modules, "albumentations", None)
+    with pytest.raises(MissingDependencyError, match=r"bearing-data\[augment\]"):
+        import_albumentations()
+
+
+def test_core_modules_do_not_import_albumentations() -> None:
+    code = (
+        "import sys, bearing_data.cli.app, bearing_data.preview, bearing_data.augmentation; "
+        "sys.exit('albumentations' in sys.modules)"
+    )
+    assert subprocess.run([sys.executable, "-c", code], check=False).returncode == 0
+
+
+# --------------------------------------------------------------------- paper protocol
+def test_paper_protocol(dataset: Path) -> None:
+    before = digest_tree(dataset)
+    report = augment_dataset(dataset)
+    meta = read_table(dataset / "metadata.csv")
+    train = meta[meta["split"] == "train"]
+    assert len(train) == 35
+    for c in CONDITIONS:
+        assert abs((train["weather"] == c).sum() - 0.2 * 35) <= 1
+    assert set(meta.loc[meta["split"] != "train", "weather"]) == {"none"}
+    assert report.images == (meta["weather"] != "none").sum() == 28
+    after = digest_tree(dataset)
+    # Originals (tiles, patches) untouched; one new image per augmented sample, beside it.
+    for rel, digest in before.items():
+        if rel.endswith(".jpg"):
+            assert after[rel] == digest, rel
+    new = sorted(set(after) - set(before))
+    assert len(new) == 28
+    augmented = meta[meta["weather"] != "none"]
+    assert sorted(augmented["weather_path"]) == new
+    for _, row in augmented.iterrows():
+        assert row["weather_path"] == row["sat_path"].replace(".jpg", f".{row['weather']}.jpg")
+        params = json.loads(row["weather_params"])
+        assert list(params) == [t.name for t in SPECS[row["weather"]].transforms]
+        record = json.loads((dataset / row["json_path"]).read_text())
+        assert record["weather"]["condition"] == row["weather"]
+        assert record["weather"]["params"] == params
+        assert record["weather"]["image_path"] == row["weather_path"]
+        assert record["weather"]["seed"] == weather_seed(5, row["sample_id"])
+    # Each sample has at most one augmented image.
+    stems = [Path(p).name.split(".")[0] for p in new]
+    assert len(stems) == len(set(stems))
+    none = meta[meta["weather"] == "none"].iloc[0]
+    assert json.loads((dataset / none["json_path"]).read_text())["weather"]["condition"] == "none"
+    assert pd.isna(none["weather_path"]) and pd.isna(none["weather_params"])
+    manifest = json.loads((dataset / "manifest.json").read_text())
+    assert manifest["augment"]["seed"] == 5
+    assert manifest["augment"]["paper"]["counts"] == {
+        "illumination": 7, "fog": 7, "rain": 7, "snow": 7, "none": 22,
+    }  # fmt: skip
+    on_disk = digest_tree(dataset)
+    del on_disk["manifest.json"]
+    assert {k: v["sha256"] for k, v in manifest["files"].items()} == on_disk
+
+
+def test_paper_protocol_is_order_and_worker_independent(dataset: Path, tmp_path: Path) -> None:
+    other = tmp_path / "other"
+    shutil.copytree(dataset, other)
+    meta = read_table(other / "metadata.csv")
+    with staged(other) as stage:  # same samples, rows in reverse order
+        stage.write_text("metadata.csv", table_to_csv(meta.iloc[::-1]))
+    augment_dataset(dataset, workers=1)
+    augment_dataset(other, workers=2)
+    a = read_table(dataset / "metadata.csv").set_index("sample_id")
+    b = read_table(other / "metadata.csv").set_index("sample_id").loc[a.index]
+    assert a["weather"].tolist() == b["weather"].tolist()
+    assert a["weather_params"].fillna("").tolist() == b["weather_params"].fillna("").tolist()
+    da, db = digest_tree(dataset), digest_tree(other)
+    images = [k for k in da if k.endswith(".jpg") or (k.endswith(".json") and k != "manifest.json")]
+    assert {k: da[k] for k in images} == {k: db[k] for k in images}
+
+
+def test_rerun_is_byte_identical_and_drops_stale_images(dataset: Path) -> None:
+    augment_dataset(dataset)
+    first = digest_tree(dataset)
+    augment_dataset(dataset)
+    assert digest_tree(dataset) == first
+    augment_dataset(dataset, fraction=0.1)
+    meta = read_table(dataset / "metadata.csv")
+    listed = set(json.loads((dataset / "manifest.json").read_text())["files"])
+    on_disk = {str(p.relative_to(dataset)) for p in dataset.rglob("*.*.jpg")}
+    assert on_disk == set(meta["weather_path"].dropna())
+    assert on_disk <= listed
+    stale = {k for k in first if k.endswith(".jpg") and k.count(".") == 2} - on_disk
+    assert stale
+    assert not stale & listed
+    assert not any((dataset / k).exists() for k in stale)
+
+
+def test_small_images(tmp_path: Path) -> None:
+    root = make_dataset(tmp_path, per_block=20, patch_size=64)
+    augment_dataset(root, split="all")
+    meta = read_table(root / "metadata.csv")
+    assert (meta["weather"] != "none").sum() == 16
+    img = cv2.imread(str(root / meta.loc[meta["weather"] == "rain", "weather_path"].iloc[0]))
+    assert img.shape == (64, 64, 3)
+
+
+# ------------------------------------------------------------------- test variants
+@pytest.mark.parametrize("condition", ["rain", "mixed", "normal"])
+def test_evaluation_variant(dataset: Path, condition: str) -> None:
+    meta_bytes = (dataset / "metadata.csv").read_bytes()
+    report = augment_dataset(dataset, condition=condition, split="test")
+    assert report.table == f"weather/{condition}/metadata.csv"
+    assert (dataset / "metadata.csv").read_bytes() == meta_bytes
+    variant = read_table(dataset / report.table)
+    assert len(variant) == 5 and set(variant["split"]) == {"test"}
+    for _, row in variant.iterrows():
+        assert (dataset / row["target_path"]).is_file()
+        if condition == "normal":
+            assert row["weather"] == "none" and row["target_path"] == row["sat_path"]
+        else:
+            assert row["weather"] in CONDITIONS
+            assert row["target_path"] == row["weather_path"]
+            assert row["target_path"].endswith(f".{row['weather']}.jpg")
+            if condition != "mixed":
+                assert row["weather"] == condition
+    manifest = json.loads((dataset / "manifest.json").read_text())
+    assert manifest["augment"]["variants"][condition]["counts"]["none"] == (
+        5 if condition == "normal" else 0
+    )
+
+
+def test_variant_images_match_the_training_images(dataset: Path) -> None:
+    # A sample's rain image depends on its id and the seed only, whichever run made it.
+    augment_dataset(dataset, split="all")
+    meta = read_table(dataset / "metadata.csv")
+    rain = meta[meta["weather"] == "rain"]
+    first = {p: (dataset / p).read_bytes() for p in rain["weather_path"]}
+    augment_dataset(dataset, condition="rain", split="all")
+    assert all((dataset / p).read_bytes() == data for p, data in first.items())
+
+
+# ---------------------------------------------------------------------------- CLI
+def test_cli_paper_protocol_and_variant(dataset: Path) -> None:
+    result = invoke("augment", dataset)
+    assert result.exit_code == 0, result.output
+    assert "illumination 7" in " ".join(result.output.split())
+    result = invoke("augment", dataset, "--condition", "fog", "--split", "test")
+    assert result.exit_code == 0, result.output
+    assert (dataset / "weather/fog/metadata.csv").is_file()
+
+
+def test_cli_missing_split_column_is_one_line(plain: Path) -> None:
+    result = invoke("augment", plain)
+    assert result.exit_code == 1
+    assert len(result.output.strip().splitlines()) == 1
+    assert "no 'split' column" in result.output and "bearing-data split" in result.output
+    assert invoke("augment", plain, "--split", "all").exit_code == 0
+
+
+@pytest.mark.parametrize(
+    ("args", "code", "text"),
+    [
+        (["--condition", "gif"], 2, "not a weather condition"),
+        (["--view", "uav", "--split", "all"], 1, "no 'uav_path' column"),
+        (["--view", "side", "--split", "all"], 2, "unknown view"),
+        (["--fraction", "0.3", "--split", "all"], 2, "--fraction 0.3"),
+        (["--split", "holdout"], 1, "no samples in split 'holdout'"),
+        (["--workers", "0"], 2, "--workers is 0"),
+    ],
+)
+def test_cli_bad_usage_is_one_line(dataset: Path, args: list[str], code: int, text: str) -> None:
+    result = invoke("augment", dataset, *args)
+    assert result.exit_code == code, result.output
+    assert len(result.output.strip().splitlines()) == 1
+    assert text in result.output
+
+
+def test_cli_refuses_a_second_seed(dataset: Path) -> None:
+    assert invoke("augment", dataset).exit_code == 0
+    result = invoke("augment", dataset, "--seed", "6", "--condition", "rain")
+    assert result.exit_code == 2 and "augmented with seed 5" in result.output
+    assert invoke("augment", dataset, "--seed", "5", "--condition", "rain").exit_code == 0
+
+
+def test_preview_weather_sheet(dataset: Path, tmp_path: Path) -> None:
+    out = tmp_path / "weather.png"
+    result = invoke("preview", dataset, "--weather", "--out", out)
+    assert result.exit_code == 0, result.output
+    sheet = cv2.imread(str(out))
+    assert sheet.shape[1] == 5 * 256 + 4 * 8 and sheet.shape[0] == 256 + 36
+    # The panels are what augment writes (before JPEG): the rain panel matches.
+    augment_dataset(dataset, condition="rain", split="all")
+    row = read_table(dataset / "weather/rain/metadata.csv").iloc[0]
+    written = cv2.imread(str(dataset / row["target_path"])).astype(int)
+    panel = sheet[36:, 3 * (256 + 8) : 3 * (256 + 8) + 256].astype(int)
+    assert np.abs(written - panel).mean() < 3
+    bad = invoke("preview", dataset, "--weather", "--sample", "nope", "--out", out)
+    assert bad.exit_code == 1 and "no sample 'nope'" in bad.output
