@@ -10,7 +10,7 @@ it actually drew (``save_applied_params=True``) come back as JSON-ready scalars.
 :func:`augment_dataset` writes the paper's training protocol (20 % of the training samples each
 for illumination, fog, rain and snow, at most one per sample) or an evaluation variant of a split
 with every query under one condition. Seeds are per sample, ``SeedSequence(seed,
-spawn_key=(sample_key,))``, so the result does not depend on sample order or worker count.
+spawn_key=(key(sample_id), 0))``, so the result does not depend on sample order or worker count.
 
 albumentations is optional (``pip install 'bearing-data[augment]'``) and imported only when an
 image is augmented.
@@ -39,6 +39,7 @@ from numpy.typing import NDArray
 from bearing_data import layout
 from bearing_data.build import Progress
 from bearing_data.errors import (
+    BearingDataError,
     DatasetError,
     ImageReadError,
     MissingDependencyError,
@@ -178,7 +179,7 @@ class ConditionSpec:
 SPECS: dict[str, ConditionSpec] = {
     "illumination": ConditionSpec(
         "illumination",
-        "brightness/contrast, exposure (gamma) and a soft cast shadow",
+        "brightness/contrast, exposure (gamma) and one or two cast-shadow polygons",
         (
             TransformSpec(
                 "RandomBrightnessContrast",
@@ -222,7 +223,7 @@ SPECS: dict[str, ConditionSpec] = {
     ),
     "snow": ConditionSpec(
         "snow",
-        "snow cover: lightness raised to white below a drawn threshold (bleach)",
+        "snow cover: HLS lightness doubled where it is below a drawn threshold (bleach)",
         (
             TransformSpec(
                 "RandomSnow",
@@ -413,22 +414,36 @@ def _read_rgb(path: Path) -> NDArray[np.uint8]:
 
 
 def _run_task(root: Path, quality: int, task: _Task) -> tuple[bytes, dict[str, Any]]:
-    """Read, augment and encode one image (runs in a worker process when workers > 1)."""
+    """Read, augment and encode one image."""
     image, params = apply_weather(_read_rgb(root / task.src), task.condition, task.seed)
     fmt = PurePosixPath(task.dst).suffix.lstrip(".").lower().replace("jpeg", "jpg")
     return encode_image(image, fmt, quality), params
 
 
+def _run_task_in_worker(root: Path, quality: int, task: _Task) -> tuple[bytes, dict[str, Any]]:
+    """:func:`_run_task` in a worker process: a user error comes back as its message (the
+    error classes do not pickle) and is raised again in the parent."""
+    try:
+        return _run_task(root, quality, task)
+    except BearingDataError as exc:
+        return b"", {"__error__": str(exc), "__exit_code__": exc.exit_code}
+
+
 def _run_tasks(
     root: Path, quality: int, tasks: list[_Task], workers: int
 ) -> Iterator[tuple[bytes, dict[str, Any]]]:
-    fn = partial(_run_task, root, quality)
     if workers <= 1 or len(tasks) < 2:
-        yield from map(fn, tasks)
+        yield from map(partial(_run_task, root, quality), tasks)
         return
+    fn = partial(_run_task_in_worker, root, quality)
+    chunk = max(1, min(64, len(tasks) // (4 * workers)))
     # spawn, not fork: the stage's writer thread may be running when workers start.
     with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
-        yield from pool.map(fn, tasks, chunksize=max(1, min(64, len(tasks) // (4 * workers))))
+        for data, params in pool.map(fn, tasks, chunksize=chunk):
+            if "__error__" in params:
+                error = DatasetError if params["__exit_code__"] == 1 else ParameterError
+                raise error(params["__error__"])
+            yield data, params
 
 
 def _params_text(params: dict[str, Any]) -> str:

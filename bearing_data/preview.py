@@ -136,8 +136,12 @@ def weather_contact_sheet(
 ) -> NDArray[np.uint8]:
     """One row: a sample's satellite-view patch, then the same patch under each weather
     condition, labelled (default: the first sample; the dataset's augment seed)."""
-    from bearing_data.augmentation import CONDITIONS, apply_weather, dataset_weather_seed
-    from bearing_data.augmentation import weather_seed as sample_weather_seed
+    from bearing_data.augmentation import (
+        CONDITIONS,
+        apply_weather,
+        dataset_weather_seed,
+        weather_seed,
+    )
 
     meta = read_table(dataset / layout.METADATA)
     if sample_id is None:
@@ -146,12 +150,14 @@ def weather_contact_sheet(
     if rows.empty:
         raise DatasetError(f"dataset has no sample '{sample_id}'", "pick an id from metadata.csv")
     image = _read_rgb(dataset / str(rows.iloc[0]["sat_path"]))
-    s = sample_weather_seed(dataset_weather_seed(dataset) if seed is None else seed, sample_id)
-    panels = [("original", image)] + [(c, apply_weather(image, c, s)[0]) for c in CONDITIONS]
+    s = weather_seed(dataset_weather_seed(dataset) if seed is None else seed, sample_id)
+    panels = [("original", image), *((c, apply_weather(image, c, s)[0]) for c in CONDITIONS)]
     side = max(256, image.shape[0])
-    labelled = []
-    for name, img in panels:
-        img = cv2.resize(img, (side, side), interpolation=cv2.INTER_NEAREST)
+    labelled: list[NDArray[np.uint8]] = []
+    for name, panel in panels:
+        img = np.asarray(
+            cv2.resize(panel, (side, side), interpolation=cv2.INTER_NEAREST), dtype=np.uint8
+        )
         bar = np.full((36, side, 3), 32, np.uint8)
         cv2.putText(bar, name, (8, 26), cv2.FONT_HERSHEY_SIMPLEX, 0.8, (255, 255, 255), 2,
                     cv2.LINE_AA)  # fmt: skip

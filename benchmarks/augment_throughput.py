@@ -13,6 +13,7 @@ per-sample JSON and manifest updated).
 from __future__ import annotations
 
 import argparse
+import shutil
 import statistics
 import tempfile
 import time
@@ -123,9 +124,11 @@ def main() -> None:
             Path.cwd(),
         )
         with tempfile.TemporaryDirectory() as tmp:
-            root = Path(tmp) / "ds"
-            build(recipe, root)
+            built = Path(tmp) / "built"
+            build(recipe, built)
             for workers in (1, 2):
+                root = Path(tmp) / f"ds{workers}"  # a fresh copy each: not a re-run
+                shutil.copytree(built, root)
                 report = augment_dataset(root, split="all", workers=workers)
                 print(
                     f"augment_dataset, paper protocol on {49 * per_block} samples, "

@@ -370,3 +370,16 @@ def test_preview_weather_sheet(dataset: Path, tmp_path: Path) -> None:
     assert np.abs(written - panel).mean() < 3
     bad = invoke("preview", dataset, "--weather", "--sample", "nope", "--out", out)
     assert bad.exit_code == 1 and "no sample 'nope'" in bad.output
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_unreadable_image_is_one_line_and_changes_nothing(dataset: Path, workers: int) -> None:
+    meta = read_table(dataset / "metadata.csv")
+    for rel in meta["sat_path"]:
+        (dataset / rel).write_bytes(b"not a jpeg")
+    before = digest_tree(dataset)
+    result = invoke("augment", dataset, "--split", "all", "--workers", workers)
+    assert result.exit_code == 1, result.output
+    assert len(result.output.strip().splitlines()) == 1
+    assert "cannot read image" in result.output
+    assert digest_tree(dataset) == before
