@@ -41,6 +41,8 @@ class CityReport:
     samples: int = 0
     redraws: int = 0
     dropped: int = 0
+    uav: int = 0
+    uav_dsm: bool = False
 
 
 @dataclass
@@ -132,21 +134,42 @@ def _sample_city(stage: Stage, city: CityImage, recipe: Recipe, progress: Progre
         tile_paths=dict(zip(tiles["tile_id"], tiles["path"], strict=True)),
     )
     stage.replace_dir(f"sat/{city.city_id}")
+    stage.replace_dir(f"uav/{city.city_id}")  # UAV views of the old samples are stale
+    uav = None if recipe.uav is None else _uav_renderer(city, recipe)
     blocks = grid.blocks()
     report = CityReport(city.city_id, city.width, city.height, blocks=len(blocks))
     rows: list[dict[str, Any]] = []
     progress.start(f"sampling {city.city_id}", len(blocks) * recipe.sampling.per_block)
     for block in blocks:
         result = render_block(ctx, block)
+        if uav is not None:
+            report.uav += uav.extend_block(result)
+            report.uav_dsm = city.dsm is not None
         stage.write_many(result.files)
         rows.extend(result.rows)
         report.redraws += result.redraws
         report.dropped += result.dropped
         progress.advance(recipe.sampling.per_block)
     report.samples = len(rows)
-    df = pd.DataFrame(rows, columns=list(METADATA_COLUMNS))
+    df = pd.DataFrame(rows, columns=list(METADATA_COLUMNS) + ["uav_path"] * (uav is not None))
     merge_city_table(stage, layout.METADATA, city.city_id, df)
     return report
+
+
+def _uav_renderer(city: CityImage, recipe: Recipe) -> Any:
+    """The UAV view renderer of a city (recipes with a ``uav`` section)."""
+    from bearing_data.uav.dataset import UavRenderer
+
+    assert recipe.uav is not None
+    return UavRenderer(
+        city,
+        recipe.uav,
+        recipe.sampling.patch_size,
+        recipe.seed,
+        recipe.output.image_format,
+        recipe.output.jpeg_quality,
+        layout.city_dsm(city.city_id) if city.dsm is not None else None,
+    )
 
 
 def _manifest_sections(recipe: Recipe, reports: list[CityReport], stage: Stage) -> dict[str, Any]:
@@ -159,7 +182,16 @@ def _manifest_sections(recipe: Recipe, reports: list[CityReport], stage: Stage) 
     previous = read_manifest(stage.root).get("recipe", {}).get("cities", [])
     new_ids = {c["id"] for c in resolved["cities"]}
     resolved["cities"] = [c for c in previous if c["id"] not in new_ids] + resolved["cities"]
+    uav: dict[str, Any] = {}
+    if recipe.uav is not None and any(r.samples for r in reports):
+        from bearing_data.uav.dataset import manifest_section, spec_record
+
+        resolved["uav"] = spec_record(recipe.uav)
+        uav["uav"] = manifest_section(recipe.uav, {
+            r.city_id: {"rendered": r.uav, "captured": 0, "dsm": r.uav_dsm} for r in reports
+        })  # fmt: skip
     return {
+        **uav,
         "recipe": resolved,
         "seeds": {"root_seed": recipe.seed, "block_seed": SEED_DERIVATION},
         "counts": counts,
@@ -296,6 +328,7 @@ def build(
             sreport = _sample_city(stage, city, recipe, progress)
             creport.samples, creport.redraws = sreport.samples, sreport.redraws
             creport.dropped = sreport.dropped
+            creport.uav, creport.uav_dsm = sreport.uav, sreport.uav_dsm
             report.cities.append(creport)
             del city
         update_manifest(stage, _manifest_sections(recipe, report.cities, stage))

@@ -5,12 +5,15 @@ the satellite-view patches with their JSON (``patches/``) and ``metadata/metadat
 several cities a merged ``c{n}m_{res}_{ids}_b{blocks}_s{per_block}/metadata/metadata.csv``
 lists them all. The reference loader opens paths with ``cv2.imread`` as written, so paths are
 absolute by default, or relative to the export root (run the reference code from there).
+With ``view="uav"`` each city also gets ``uav_{res}_{city}_b{blocks}_s{K}`` (UVPs + sample JSON)
+and a merged ``..._v3d`` set (the UAV cross-view set) whose target_path points at the UVPs.
 """
 
 from __future__ import annotations
 
 import os
 import shutil
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
@@ -20,7 +23,7 @@ import pandas as pd
 from bearing_data import layout
 from bearing_data.errors import DatasetError, OutputPathError
 from bearing_data.metadata import REFERENCE_COLUMNS, read_table, table_to_csv
-from bearing_data.output import staged
+from bearing_data.output import Stage, staged
 from bearing_data.reference import resolution_tag
 from bearing_data.tiling import read_city_record
 
@@ -49,13 +52,46 @@ def _place(src: Path, dest: Path) -> None:
         shutil.copyfile(src, dest)
 
 
+def _uav_set(
+    dataset: Path, stage: Stage, rows: pd.DataFrame, name: str, final: dict[str, str],
+    resolve: Callable[[str], str],
+) -> tuple[pd.DataFrame, int]:  # fmt: skip
+    """Stage a city's ``uav_...`` set (UVPs + sample JSON in ``patches/``, metadata whose
+    target_path is the UVP and whose p1..p4 are the sat set's tiles); return its table."""
+    rows = rows[rows["uav_path"].fillna("").astype(str) != ""]
+    for col in ("uav_path", "json_path"):
+        for rel in rows[col]:
+            _place(dataset / rel, stage.file(f"{name}/patches/{Path(rel).name}"))
+    ref = rows.copy()
+    for col in ("p1_path", "p2_path", "p3_path", "p4_path"):
+        ref[col] = ref[col].map(final)
+    ref["target_path"] = [resolve(f"{name}/patches/{Path(r).name}") for r in rows["uav_path"]]
+    ref = ref[list(REFERENCE_COLUMNS)].reset_index(drop=True)
+    stage.write_text(f"{name}/metadata/metadata.csv", table_to_csv(ref))
+    return ref, 2 * len(rows)
+
+
 def export_reference(
-    dataset: Path, out: Path, *, paths: Literal["absolute", "relative"] = "absolute"
+    dataset: Path,
+    out: Path,
+    *,
+    paths: Literal["absolute", "relative"] = "absolute",
+    view: Literal["sat", "uav"] = "sat",
 ) -> ExportReport:
-    """Write the reference folders and metadata for every city of a built dataset."""
+    """Write the reference folders and metadata for every city of a built dataset.
+
+    ``view="uav"`` adds, per city, ``uav_{res}_{city}_b{N}_s{K}`` (UVPs and sample JSON, K the
+    most UVPs of a block) and the merged ``..._v3d`` set whose target_path points at the UVPs.
+    """
     meta = read_table(dataset / layout.METADATA)
     if meta.empty:
         raise DatasetError(f"'{dataset}' has no samples", "run 'bearing-data sample' first")
+    if view == "uav" and (
+        "uav_path" not in meta.columns or not (meta["uav_path"].fillna("") != "").any()
+    ):
+        raise DatasetError(
+            f"'{dataset}' has no UAV views", "run 'bearing-data render DATASET --view uav' first"
+        )
     if out.exists() and (not out.is_dir() or any(out.iterdir())):
         raise OutputPathError(
             f"export folder '{out}' exists and is not empty", "choose a new folder"
@@ -71,6 +107,8 @@ def export_reference(
     res_tags: set[str] = set()
     blocks_per_side: list[int] = []
     per_blocks: list[int] = []
+    uav_frames: list[pd.DataFrame] = []
+    uav_per_blocks: list[int] = []
     with staged(out) as stage:
         for cid, rows in meta.groupby("city_id", sort=True):
             record = read_city_record(dataset, str(cid))
@@ -105,6 +143,30 @@ def export_reference(
             ref = ref[list(REFERENCE_COLUMNS)].reset_index(drop=True)
             stage.write_text(f"{name}/metadata/metadata.csv", table_to_csv(ref))
             frames.append(ref)
+            with_uav = rows.iloc[:0]
+            if view == "uav":
+                with_uav = rows[rows["uav_path"].fillna("").astype(str) != ""]
+            if not with_uav.empty:
+                k = int(with_uav.groupby(["block_x", "block_y"]).size().max())
+                uav_name = reference_set_name("uav", tag, str(cid), n_blocks, k)
+                frame, n = _uav_set(
+                    dataset, stage, rows, uav_name, final,
+                    lambda d: str(root / d) if paths == "absolute" else d,
+                )  # fmt: skip
+                sets.append(uav_name)
+                uav_frames.append(frame)
+                uav_per_blocks.append(k)
+                n_files += n
+        if uav_frames:
+            v3d = reference_set_name(
+                f"c{len(uav_frames)}m", "-".join(sorted(res_tags)), "all",
+                max(blocks_per_side), max(uav_per_blocks),
+            ) + "_v3d"  # fmt: skip
+            stage.write_text(
+                f"{v3d}/metadata/metadata.csv",
+                table_to_csv(pd.concat(uav_frames, ignore_index=True)),
+            )
+            sets.append(v3d)
         if len(frames) > 1:
             merged_name = reference_set_name(
                 f"c{len(frames)}m",

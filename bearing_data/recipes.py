@@ -140,6 +140,19 @@ class UavSpec:
         """Camera height above ground for a UVP whose nadir footprint is this wide."""
         return CameraSpec(self.height_m).height_for(patch_size_m)
 
+    def reversed_range(self) -> str | None:
+        """Name of the first ``[min, max]`` range whose min exceeds its max, else None."""
+        ranges = {
+            "tilt_deg": self.tilt_deg,
+            "photometric.exposure": self.photometric.exposure,
+            "photometric.white_balance": self.photometric.white_balance,
+            "photometric.gamma": self.photometric.gamma,
+            "haze.density_per_km": self.haze.density_per_km,
+            "shadow.strength": self.shadow.strength,
+            "shadow.sun_elevation_deg": self.shadow.sun_elevation_deg,
+        }
+        return next((k for k, (lo, hi) in ranges.items() if lo > hi), None)
+
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> UavSpec:
         """A spec from the recipe's ``uav:`` mapping (already schema-checked)."""
@@ -255,6 +268,11 @@ def parse_recipe(data: Any, base_dir: Path, source: str = "recipe") -> Recipe:
             f"({grid.tile_size / 2:g})",
             "labels are normalised by tile_size / 2 and must stay in [-1, 1]",
         )
+    uav = None if data.get("uav") is None else UavSpec.from_dict(data["uav"])
+    bad = None if uav is None else uav.reversed_range()
+    if bad is not None:
+        raise RecipeError(f"{source}: uav.{bad} has its minimum above its maximum",
+                          "write ranges as [min, max]")  # fmt: skip
     return Recipe(
         name=data["name"],
         description=data.get("description", ""),
@@ -266,7 +284,7 @@ def parse_recipe(data: Any, base_dir: Path, source: str = "recipe") -> Recipe:
         fit=FitPolicy(**data.get("fit", {})),
         nodata=NodataPolicy(**data.get("nodata", {})),
         camera=CameraSpec(**data.get("camera", {})),
-        uav=None if data.get("uav") is None else UavSpec.from_dict(data["uav"]),
+        uav=uav,
     )
 
 

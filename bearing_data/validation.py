@@ -34,7 +34,7 @@ from collections import Counter
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from functools import cache
 from pathlib import Path
 from typing import Any, Protocol
@@ -48,7 +48,14 @@ from numpy.typing import NDArray
 
 from bearing_data import layout
 from bearing_data.errors import BearingDataError, DatasetError, OutputPathError
-from bearing_data.geometry import BlockIndex, GridSpec, TileIndex, heading_to_theta, wrap_degrees
+from bearing_data.geometry import (
+    BlockIndex,
+    GridSpec,
+    TileIndex,
+    angle_difference,
+    heading_to_theta,
+    wrap_degrees,
+)
 from bearing_data.georef import Georeference
 from bearing_data.output import STAGING_PREFIX, safe_relpath
 from bearing_data.schemas import describe_error, load_schema, validator
@@ -643,21 +650,15 @@ CHECKS: dict[str, str] = {
     "internal": "a check that could not run to completion (a bug or unreadable input)",
 }
 
-_DEEP_CHECKS = frozenset({"files.decode"})
 _SPLIT_CHECKS = ("splits.disjoint", "splits.complete", "splits.consistent")
 _SPLITS_DIR = "splits"
 _SPLIT_NAMES = ("train", "val", "test")
+_VARIANT_TABLES = "weather/*/metadata.csv"
+#: metadata.csv columns that name files (the last two optional).
 _PATH_COLUMNS = (
-    "p1_path",
-    "p2_path",
-    "p3_path",
-    "p4_path",
-    "sat_path",
-    "target_path",
-    "json_path",
-    "uav_path",
-    "weather_path",
-)
+    "p1_path", "p2_path", "p3_path", "p4_path", "sat_path", "target_path", "json_path",
+    "uav_path", "weather_path",
+)  # fmt: skip
 _LONLAT_TOL = 1e-6
 _HEADING_TOL = 1e-6
 
@@ -685,12 +686,7 @@ class Finding:
         return f"{self.location}: {self.check}: found {self.found}; expected {self.expected}"
 
     def to_dict(self) -> dict[str, str]:
-        return {
-            "check": self.check,
-            "location": self.location,
-            "found": self.found,
-            "expected": self.expected,
-        }
+        return asdict(self)
 
 
 @dataclass(frozen=True)
@@ -736,7 +732,12 @@ class ValidationReport:
             "max_errors": self.max_errors,
             "stats": dict(self.stats),
             "checks": [
-                {"check": c, "status": self.status(c), "count": self.counts.get(c, 0)}
+                {
+                    "check": c,
+                    "status": self.status(c),
+                    "count": self.counts.get(c, 0),
+                    "what": CHECKS.get(c, ""),
+                }
                 for c in names
                 if c != "internal" or self.counts.get(c)
             ],
@@ -826,11 +827,6 @@ def _text(df: pd.DataFrame, col: str) -> NDArray[np.object_]:
     return np.asarray(df[col].astype(object).where(df[col].notna(), None), dtype=object)
 
 
-def _angle_gap(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
-    d = np.abs(a - b) % 360.0
-    return np.asarray(np.minimum(d, 360.0 - d), dtype=np.float64)
-
-
 def _ext_of(manifest: Mapping[str, Any] | None) -> str:
     """The dataset's image format from its recipe (jpg when unknown)."""
     recipe = manifest.get("recipe") if isinstance(manifest, dict) else None
@@ -846,7 +842,7 @@ class _Rows:
         self, col: _Collector, table: str, df: pd.DataFrame, id_column: str | None = None
     ) -> None:
         self.col, self.table, self.df = col, table, df
-        self.ids = _text(df, id_column) if id_column in df.columns else None
+        self.ids = _text(df, id_column) if id_column and id_column in df.columns else None
         self._nums: dict[str, NDArray[np.float64]] = {}
         self._texts: dict[str, NDArray[np.object_]] = {}
 
@@ -890,7 +886,7 @@ class _Rows:
             bad = np.flatnonzero([g is not None and g != w for g, w in zip(got, want, strict=True)])
         else:
             g, w = np.asarray(got, float), want
-            gap = _angle_gap(g, w) if angle else np.abs(g - w)
+            gap = angle_difference(g, w) if angle else np.abs(g - w)
             bad = np.flatnonzero(np.isfinite(g) & np.isfinite(w) & ~(gap <= tol))
         self.col.add_rows(
             check,
@@ -980,14 +976,11 @@ def _check_cities(root: Path, col: _Collector, refs: dict[str, str]) -> dict[str
 _ID_COLUMN = {"metadata": "sample_id", "tiles": "tile_id", "blocks": "block_id"}
 
 
-def _check_table(
-    root: Path, col: _Collector, name: str, schema: str, *, required: bool
-) -> pd.DataFrame | None:
-    """One CSV table against its row schema: ``columns``, ``schema.{schema}``, ``ids.unique``."""
+def _check_table(root: Path, col: _Collector, name: str, schema: str) -> pd.DataFrame | None:
+    """One CSV table against its row schema: ``columns``, ``schema.{schema}``, ``ids.unique``
+    (None when it is missing: the file checks report that)."""
     path = root / name
     if not path.is_file():
-        if required:
-            col.add("files.exist", name, "no such file", "the table the dataset layout names")
         return None
     try:
         df = read_csv_table(schema, path)
@@ -1085,7 +1078,8 @@ def _check_city_ids(
     city = _text(df, "city_id")
     unknown = np.flatnonzero([c is not None and c not in cities for c in city])
     known = ", ".join(sorted(cities)) or "none"
-    _Rows(col, name, df, "sample_id").flag(
+    id_column = next((c for c in ("sample_id", "tile_id", "block_id") if c in df.columns), None)
+    _Rows(col, name, df, id_column).flag(
         "ids.city",
         unknown,
         lambda i: f"city_id = {city[i]!r}",
@@ -1130,6 +1124,18 @@ def _check_metadata_rows(
             _check_city_rows(rows, cid, cty, np.flatnonzero(city == cid), tile_paths, ext)
     with col.guard("metadata.csv cities", "ids.city"):
         _check_city_ids(col, layout.METADATA, meta, cities)
+
+
+def _flag_outside(rows: _Rows, idx: NDArray[np.intp], name: str, lim: float) -> None:
+    """``labels.norm``: rows whose offset lies outside the block's sampling area."""
+    got = rows.num(name)
+    out = idx[np.isfinite(got[idx]) & (np.abs(got[idx]) > lim + _TOL)]
+    rows.flag(
+        "labels.norm",
+        out,
+        lambda i: f"{name} = {got[i]!r}",
+        f"within +-{lim} (the block's sampling area)",
+    )
 
 
 def _check_city_rows(
@@ -1180,14 +1186,7 @@ def _check_city_rows(
     )
     lim = g.half / unit
     for name in ("x_norm", "y_norm"):
-        got = rows.num(name)
-        out = idx[np.isfinite(got[idx]) & (np.abs(got[idx]) > lim + _TOL)]
-        rows.flag(
-            "labels.norm",
-            out,
-            lambda i, got=got, n=name: f"{n} = {got[i]!r}",
-            f"within +-{lim} (the block's sampling area)",
-        )
+        _flag_outside(rows, idx, name, lim)
     # ids and file names
     si = rows.num("sample_index")[idx]
     has = np.isfinite(si)
@@ -1255,6 +1254,8 @@ _MATCH: tuple[tuple[str, str, Callable[[dict[str, Any]], Any]], ...] = (
     ("nodata_fraction", "nodata_fraction", lambda d: d["nodata_fraction"]),
     ("meters_per_pixel", "gsd_m", lambda d: d["meters_per_pixel"]),
     ("patch_size_px", "patch_size", lambda d: d["patch_size_px"]),
+    ("uav.image_path", "uav_path", lambda d: (d.get("uav") or {}).get("image_path")),
+    ("weather.image_path", "weather_path", lambda d: (d.get("weather") or {}).get("image_path")),
 )
 
 _Raw = tuple[str, str, str, str]  # check, location, found, expected
@@ -1362,23 +1363,36 @@ def _check_sample_match(
     rows = np.array([r for r, _, _ in found], dtype=np.intp)
     rels = [rel for _, rel, _ in found]
     for k, (label, column, _) in enumerate(_MATCH):
-        if column not in meta.columns:
-            continue
-        got = [values[k] for _, _, values in found]
-        if column in ("sample_id", "city_id") or column.endswith("_path"):
-            want: NDArray[Any] = _text(meta, column)[rows]
-            bad = np.flatnonzero([w is not None and g != w for g, w in zip(got, want, strict=True)])
-        else:
-            want = _num(meta, column)[rows]
-            gap = np.abs(np.asarray(got, dtype=float) - want)
-            bad = np.flatnonzero(np.isfinite(want) & ~(gap <= _TOL * np.maximum(1.0, np.abs(want))))
-        col.add_rows(
-            "samples.match",
-            bad,
-            lambda i: rels[i],
-            lambda i, g=got, n=label: f"{n} = {g[i]!r}",
-            lambda i, w=want, c=column: f"{_shown(w[i])} (metadata.csv row {rows[i]}, {c})",
-        )
+        if column in meta.columns:
+            got = [values[k] for _, _, values in found]
+            _match_column(col, meta, rows, rels, label, column, got)
+
+
+def _match_column(
+    col: _Collector,
+    meta: pd.DataFrame,
+    rows: NDArray[np.intp],
+    rels: Sequence[str],
+    label: str,
+    column: str,
+    got: Sequence[Any],
+) -> None:
+    """One JSON field of every sample against its metadata column (numbers within 1e-9)."""
+    want: NDArray[Any]
+    if column in ("sample_id", "city_id") or column.endswith("_path"):
+        want = _text(meta, column)[rows]
+        bad = np.flatnonzero([w is not None and g != w for g, w in zip(got, want, strict=True)])
+    else:
+        want = _num(meta, column)[rows]
+        gap = np.abs(np.asarray(got, dtype=float) - want)
+        bad = np.flatnonzero(np.isfinite(want) & ~(gap <= _TOL * np.maximum(1.0, np.abs(want))))
+    col.add_rows(
+        "samples.match",
+        bad,
+        lambda i: rels[i],
+        lambda i: f"{label} = {got[i]!r}",
+        lambda i: f"{_shown(want[i])} (metadata.csv row {rows[i]}, {column})",
+    )
 
 
 def _walk(root: Path) -> tuple[set[str], list[str]]:
@@ -1538,7 +1552,8 @@ def _check_counts(
     """``manifest.counts``: table row counts and per-city sizes and counts."""
     if not isinstance(manifest, dict):
         return
-    counts = manifest.get("counts") if isinstance(manifest.get("counts"), dict) else {}
+    raw_counts, raw_cities = manifest.get("counts"), manifest.get("cities")
+    counts: dict[str, Any] = raw_counts if isinstance(raw_counts, dict) else {}
     for key, name in (
         ("tiles", layout.TILES_TABLE),
         ("blocks", layout.BLOCKS_TABLE),
@@ -1552,7 +1567,7 @@ def _check_counts(
                 repr(counts.get(key)),
                 f"{len(df)} (rows of {name})",
             )
-    per_city = manifest.get("cities") if isinstance(manifest.get("cities"), dict) else {}
+    per_city: dict[str, Any] = raw_cities if isinstance(raw_cities, dict) else {}
     groups = {
         key: df["city_id"].astype(str).value_counts().to_dict()
         for key, df in (
@@ -1602,42 +1617,37 @@ def _split_files(root: Path) -> dict[str, Path]:
     return {n: folder / f"{n}.csv" for n in _SPLIT_NAMES if (folder / f"{n}.csv").is_file()}
 
 
+def _split_ids(col: _Collector, rel: str, path: Path) -> list[str] | None:
+    """The sample ids of one split file (``ids.unique`` for repeats), or None without any."""
+    df = pd.read_csv(path, dtype=str, keep_default_na=False)
+    if "sample_id" not in df.columns:
+        col.add("columns", rel, f"columns {', '.join(map(str, df.columns))}", "a sample_id column")
+        return None
+    sids: list[str] = df["sample_id"].tolist()
+    dup = np.flatnonzero(df["sample_id"].duplicated().to_numpy())
+    col.add_rows(
+        "ids.unique",
+        dup,
+        lambda i: f"{rel} row {i}",
+        lambda i: f"sample_id = {sids[i]!r} again",
+        lambda _i: "each id once",
+    )
+    return sids
+
+
 def _check_splits(col: _Collector, files: Mapping[str, Path], meta: pd.DataFrame | None) -> None:
     """splits/{train,val,test}.csv: disjoint, all non-excluded samples, as the split column says."""
     ids = _text(meta, "sample_id") if meta is not None else np.array([], dtype=object)
     known = set(ids.tolist())
-    column = (
-        dict(zip(ids, _text(meta, "split"), strict=False))
-        if meta is not None and "split" in meta
-        else None
-    )
+    split = _text(meta, "split") if meta is not None and "split" in meta.columns else None
+    column = dict(zip(ids, split, strict=True)) if split is not None else {}
     member: dict[str, list[str]] = {}
     for name, path in files.items():
         rel = f"{_SPLITS_DIR}/{name}.csv"
-        df = pd.read_csv(path, dtype=str, keep_default_na=False)
-        if "sample_id" not in df.columns:
-            col.add(
-                "columns", rel, f"columns {', '.join(map(str, df.columns))}", "a sample_id column"
-            )
-            continue
-        sids = df["sample_id"].tolist()
-        dup = np.flatnonzero(df["sample_id"].duplicated().to_numpy())
-        col.add_rows(
-            "ids.unique",
-            dup,
-            lambda i, r=rel: f"{r} row {i}",
-            lambda i, s=sids: f"sample_id = {s[i]!r} again",
-            lambda _i: "each id once",
-        )
-        for i, sid in enumerate(sids):
+        for i, sid in enumerate(_split_ids(col, rel, path) or []):
             if sid not in known:
-                col.add(
-                    "splits.complete",
-                    f"{rel} row {i}",
-                    f"sample_id = {sid!r}",
-                    "a sample of metadata.csv",
-                )
-            elif column is not None and column[sid] != name:
+                col.add("splits.complete", f"{rel} row {i}", repr(sid), "a metadata.csv sample")
+            elif split is not None and column[sid] != name:
                 col.add(
                     "splits.consistent",
                     f"{rel} row {i}",
@@ -1650,16 +1660,12 @@ def _check_splits(col: _Collector, files: Mapping[str, Path], meta: pd.DataFrame
     for sid, names in member.items():
         if len(names) > 1:
             where = ", ".join(f"{_SPLITS_DIR}/{n}.csv" for n in names)
-            col.add("splits.disjoint", where, f"{sid} in {' and '.join(names)}", "one split only")
+            col.add("splits.disjoint", where, f"{sid} in {' and '.join(names)}", "one split")
     for i, sid in enumerate(ids):
-        want = column.get(sid) if column is not None else None
+        want = column.get(sid)
         if sid not in member and want != "excluded":
-            col.add(
-                "splits.complete",
-                f"metadata.csv row {i} ({sid})",
-                "in no split file",
-                f"in {_SPLITS_DIR}/{want}.csv" if want else "in train, val or test",
-            )
+            expected = f"in {_SPLITS_DIR}/{want}.csv" if want else "in train, val or test"
+            col.add("splits.complete", f"metadata.csv row {i} ({sid})", "in no split", expected)
 
 
 # ----------------------------------------------------------------------------- the whole check
@@ -1716,12 +1722,20 @@ def check_dataset(
     ):
         tables[name] = None
         with col.guard(name, "columns", f"schema.{schema}", "ids.unique"):
-            tables[name] = _check_table(root, col, name, schema, required=name != layout.METADATA)
+            tables[name] = _check_table(root, col, name, schema)
     tiles, blocks, meta = (
         tables[n] for n in (layout.TILES_TABLE, layout.BLOCKS_TABLE, layout.METADATA)
     )
     if meta is not None:
         refs[layout.METADATA] = "the dataset layout"
+    variants: dict[
+        str, pd.DataFrame
+    ] = {}  # weather/{condition}/metadata.csv (bearing-data augment)
+    for path in sorted(root.glob(_VARIANT_TABLES)):
+        rel = path.relative_to(root).as_posix()
+        with col.guard(rel, "columns", "schema.metadata", "ids.unique"):
+            if (df := _check_table(root, col, rel, "metadata")) is not None:
+                variants[rel] = df
     with col.guard("tiles.csv and blocks.csv", "tiles.grid", "tiles.block", "ids.city"):
         for name, df, check_rows in (
             (layout.TILES_TABLE, tiles, _check_tiles_rows),
@@ -1754,6 +1768,8 @@ def check_dataset(
             _table_refs(refs, layout.TILES_TABLE, tiles, ["path"])
         if meta is not None:
             _table_refs(refs, layout.METADATA, meta, _PATH_COLUMNS)
+        for rel, df in variants.items():
+            _table_refs(refs, rel, df, _PATH_COLUMNS)
         shapes = _image_shapes(meta, tiles, cities) if deep else {}
         done = _check_files(
             root, col, listed, refs, _sample_rows(meta), shapes, deep, threads, sink

@@ -11,6 +11,7 @@ from bearing_data import __version__
 from bearing_data.cli._common import BearingGroup
 from bearing_data.cli.augment import augment_cmd
 from bearing_data.cli.build import build_cmd, sample_cmd, tile_cmd
+from bearing_data.cli.curate import curate_cmd, score_cmd
 from bearing_data.cli.evaluate import (
     baseline_cmd,
     benchmark_cmd,
@@ -19,9 +20,13 @@ from bearing_data.cli.evaluate import (
     routes_cmd,
 )
 from bearing_data.cli.export import export_reference_cmd
+from bearing_data.cli.model import features_cmd, model_info_cmd, predict_cmd, train_cmd
 from bearing_data.cli.preview import preview_cmd
+from bearing_data.cli.publish import publish_cmd
 from bearing_data.cli.split import split_cmd
 from bearing_data.cli.synth import synth_cmd
+from bearing_data.cli.uav import attach_uav_cmd, export_poses_cmd, preview_uav_cmd, render_cmd
+from bearing_data.cli.validate import validate_cmd
 
 __all__ = ["app", "main"]
 
@@ -91,6 +96,42 @@ _COMMANDS: list[tuple[str, Callable[..., None], str]] = [
     ("benchmark", benchmark_cmd, "bearing-data benchmark demo-dataset --split test --out bench"),
     ("augment", augment_cmd, "bearing-data augment demo-dataset --condition rain --split test"),
     ("split", split_cmd, "bearing-data split demo-dataset --strategy region --cell 2"),
+    ("validate", validate_cmd, "bearing-data validate demo-dataset --deep --json report.json"),
+    ("score", score_cmd, "bearing-data score demo-dataset --dup-distance 16 --dup-heading 10"),
+    (
+        "curate",
+        curate_cmd,
+        "bearing-data curate demo-dataset --min-texture 2.5 --max-nodata 0.05 --report blocks.csv",
+    ),
+    (
+        "publish",
+        publish_cmd,
+        "bearing-data publish demo-dataset --repo-id my-org/bearing-demo --dry-run",
+    ),
+    (
+        "train",
+        train_cmd,
+        "bearing-data train demo-dataset --config recipes/model-tiny.yaml --out run",
+    ),
+    (
+        "predict",
+        predict_cmd,
+        "bearing-data predict run demo-dataset --split test --out run/pred_test.csv",
+    ),
+    ("features", features_cmd, "bearing-data features run demo-dataset --out run/features.npz"),
+    ("model-info", model_info_cmd, "bearing-data model-info --config recipes/model-vgg16.yaml"),
+    ("render", render_cmd, "bearing-data render demo-dataset --view uav --tilt 0,30"),
+    (
+        "attach-uav",
+        attach_uav_cmd,
+        "bearing-data attach-uav demo-dataset --from captures/ --poses poses.csv --tolerance-m 5",
+    ),
+    (
+        "export-poses",
+        export_poses_cmd,
+        "bearing-data export-poses demo-dataset --format kml --out poses.kml",
+    ),
+    ("preview-uav", preview_uav_cmd, "bearing-data preview-uav demo-dataset --out uav.png"),
 ]
 
 for _name, _fn, _example in _COMMANDS:

@@ -22,13 +22,18 @@ def export_reference_cmd(
             help="'absolute' paths, or 'relative' to --out (run the reference code there)."
         ),
     ] = "absolute",
+    view: Annotated[
+        str, typer.Option(help="'sat', or 'uav': also uav_... sets and the merged _v3d set.")
+    ] = "sat",
 ) -> None:
     """Write sat_{res}_{city}_b{N}_s{K} folders with tiles, patches and metadata/metadata.csv."""
     from bearing_data.export import export_reference
 
     if paths not in ("absolute", "relative"):
         raise ParameterError(f"--paths is '{paths}'", "use 'absolute' or 'relative'")
-    report = export_reference(dataset, out, paths=paths)  # type: ignore[arg-type]
+    if view not in ("sat", "uav"):
+        raise ParameterError(f"--view is '{view}'", "use 'sat' or 'uav'")
+    report = export_reference(dataset, out, paths=paths, view=view)  # type: ignore[arg-type]
     console.print(
         f"exported {report.samples} samples ({report.files} files) to {Path(report.root)}: "
         + ", ".join(report.sets)

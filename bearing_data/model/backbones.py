@@ -125,7 +125,12 @@ def _make_divisible(v: float, divisor: int = 8) -> int:
 
 
 def _conv_bn_act(
-    cin: int, cout: int, k: int, stride: int = 1, groups: int = 1, act: type[nn.Module] | None = None
+    cin: int,
+    cout: int,
+    k: int,
+    stride: int = 1,
+    groups: int = 1,
+    act: type[nn.Module] | None = None,
 ) -> nn.Sequential:
     """torchvision's Conv2dNormActivation: keys ``.0`` (conv, no bias) and ``.1`` (BN)."""
     layers: list[nn.Module] = [

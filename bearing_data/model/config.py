@@ -194,9 +194,9 @@ def _validate(cfg: Config) -> None:
         "train.log_every": t.log_every,
         "train.threads": t.threads,
     }
-    for key, value in positive.items():
-        if value < 1:
-            raise _fail(key, f"is {value}", "give a whole number of at least 1")
+    for key, count in positive.items():
+        if count < 1:
+            raise _fail(key, f"is {count}", "give a whole number of at least 1")
     if m.image_size < 16:
         raise _fail("model.image_size", f"is {m.image_size}", "give at least 16 px")
     if m.gluf_dim % m.attention_reduction:
@@ -228,9 +228,11 @@ def _validate(cfg: Config) -> None:
         raise _fail("train.plateau_factor", f"is {t.plateau_factor}", "give a value below 1")
     if len(t.loss_weights) != 2 or any(w < 0 for w in t.loss_weights) or sum(t.loss_weights) <= 0:
         raise _fail(
-            "train.loss_weights", f"is {t.loss_weights}", "give [position, heading], e.g. [0.8, 0.2]"
+            "train.loss_weights",
+            f"is {t.loss_weights}",
+            "give [position, heading], e.g. [0.8, 0.2]",
         )
-    for key, value in (
+    limits: tuple[tuple[str, float], ...] = (
         ("train.weight_decay", t.weight_decay),
         ("train.min_lr", t.min_lr),
         ("train.val_every", t.val_every),
@@ -238,9 +240,10 @@ def _validate(cfg: Config) -> None:
         ("train.max_minutes", t.max_minutes),
         ("train.max_steps", t.max_steps),
         ("train.plateau_patience", t.plateau_patience),
-    ):
-        if value < 0:
-            raise _fail(key, f"is {value}", "give 0 or more")
+    )
+    for key, limit in limits:
+        if limit < 0:
+            raise _fail(key, f"is {limit}", "give 0 or more")
     if not (t.device == "cpu" or t.device.startswith("cuda")):
         raise _fail("train.device", f"is '{t.device}'", "use cpu or cuda (cuda:N)")
 
@@ -294,9 +297,8 @@ def _coerce(key: str, value: Any, tp: Any) -> Any:
                 return float(value)
             except ValueError:
                 pass
-    elif tp is str:
-        if isinstance(value, str):
-            return value
+    elif tp is str and isinstance(value, str):
+        return value
     raise _fail(key, f"is {value!r}", f"give {_type_name(tp)}")
 
 
@@ -309,7 +311,9 @@ def _section(cls: type[Any], name: str, raw: Any) -> Any:
     known = {f.name for f in fields(cls)}
     unknown = sorted(set(raw) - known)
     if unknown:
-        raise _fail(f"{name}.{unknown[0]}", "is unknown", f"allowed keys: {', '.join(sorted(known))}")
+        raise _fail(
+            f"{name}.{unknown[0]}", "is unknown", f"allowed keys: {', '.join(sorted(known))}"
+        )
     return cls(**{k: _coerce(f"{name}.{k}", v, hints[k]) for k, v in raw.items()})
 
 

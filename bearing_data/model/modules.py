@@ -17,12 +17,13 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Sequence
 
 import torch
-import torch.nn.functional as F
 from torch import Tensor, nn
+from torch.nn import functional as F  # noqa: N812
 
 __all__ = ["GLUF", "MLP", "PSG", "RCE", "CrossAttention", "GlobalPool", "NonLocalBlock"]
 
@@ -36,9 +37,10 @@ class NonLocalBlock(nn.Module):
         self.theta = nn.Conv2d(channels, inner, 1)
         self.phi = nn.Conv2d(channels, inner, 1)
         self.g = nn.Conv2d(channels, inner, 1)
-        self.out = nn.Sequential(nn.Conv2d(inner, channels, 1), nn.BatchNorm2d(channels))
-        nn.init.zeros_(self.out[1].weight)  # starts as the identity
-        nn.init.zeros_(self.out[1].bias)
+        bn = nn.BatchNorm2d(channels)
+        nn.init.zeros_(bn.weight)  # starts as the identity
+        nn.init.zeros_(bn.bias)
+        self.out = nn.Sequential(nn.Conv2d(inner, channels, 1), bn)
 
     def forward(self, x: Tensor) -> Tensor:
         n, _, h, w = x.shape
@@ -99,7 +101,7 @@ class MLP(nn.Module):
     def __init__(self, dims: Sequence[int], final_relu: bool = False) -> None:
         super().__init__()
         layers: list[nn.Module] = []
-        for i, (a, b) in enumerate(zip(dims[:-1], dims[1:], strict=True)):
+        for i, (a, b) in enumerate(itertools.pairwise(dims)):
             layers.append(nn.Linear(a, b))
             if final_relu or i < len(dims) - 2:
                 layers.append(nn.ReLU(inplace=True))
@@ -118,7 +120,8 @@ class RCE(nn.Module):
         self.mlp = MLP(dims, final_relu=True)  # sigma on every layer, e_j = y^(L)
 
     def forward(self, coords: Tensor) -> Tensor:
-        return self.mlp(coords)
+        out: Tensor = self.mlp(coords)
+        return out
 
 
 class PSG(nn.Module):

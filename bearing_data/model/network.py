@@ -63,9 +63,7 @@ class BearingUAV(nn.Module):
         self.register_buffer(
             "slot_coords", torch.tensor(P_SLOT_OFFSETS, dtype=torch.float32), persistent=False
         )
-        self.register_buffer(
-            "mean", torch.tensor(IMAGENET_MEAN).view(1, 3, 1, 1), persistent=False
-        )
+        self.register_buffer("mean", torch.tensor(IMAGENET_MEAN).view(1, 3, 1, 1), persistent=False)
         self.register_buffer("std", torch.tensor(IMAGENET_STD).view(1, 3, 1, 1), persistent=False)
         if config.freeze_backbone:
             for p in self.backbone.parameters():
@@ -85,7 +83,8 @@ class BearingUAV(nn.Module):
     # ------------------------------------------------------------------ stages
     def encode(self, images: Tensor) -> Tensor:
         """GLUF vectors ``(N, K*D)`` of RGB images in [0, 1], ``(N, 3, S, S)``."""
-        x = (images - self.mean) / self.std
+        mean, std = self.get_buffer("mean"), self.get_buffer("std")
+        x = (images - mean) / std
         if self.frozen_backbone:
             with torch.no_grad():
                 fmap = self.backbone(x)
@@ -95,8 +94,9 @@ class BearingUAV(nn.Module):
         return out
 
     def fuse(self, u: Tensor, tiles: Tensor) -> FusionOutput:
-        """Heads' outputs from the UVP vector ``u`` (B, KD) and tile vectors ``tiles`` (B, 4, KD)."""
-        coords = self.slot_coords.to(u.dtype)
+        """Heads' outputs from the UVP vector ``u`` (B, KD) and tile vectors ``tiles``
+        (B, 4, KD)."""
+        coords = self.get_buffer("slot_coords").to(u.dtype)
         embedded = tiles + self.rce(coords).unsqueeze(0) if self.rce is not None else tiles
         q = alpha = None
         if self.psg is not None:

@@ -465,12 +465,66 @@ def test_csv_missing_column(dataset: Path, tmp_path: Path) -> None:
 
 def test_table_extra_and_reordered_columns(dataset: Path) -> None:
     df = _metadata(dataset)
-    df["weather"] = "fog"
+    df["colour"] = "red"
     cols = list(df.columns)
     cols[0], cols[1] = cols[1], cols[0]
     errors = validate_table("metadata", df[cols])
-    assert any("unknown column(s) weather" in e for e in errors), errors
+    assert any("unknown column(s) colour" in e for e in errors), errors
     assert any(e.startswith("columns out of order") and "city_id, sample_id" in e for e in errors)
+
+
+def _with_optional_columns(df: pd.DataFrame) -> pd.DataFrame:
+    """metadata rows with every optional column the later steps add, in a shuffled order."""
+    n = len(df)
+    df = df.copy()
+    df["flag"] = ["", "low_texture", "low_texture;nodata", *[""] * (n - 3)]
+    df["split"] = (["train", "val", "test", "excluded"] * n)[:n]
+    df["texture"] = 4.5
+    df["weather"] = (["none", "fog", "rain", "snow", "illumination"] * n)[:n]
+    df["weather_params"] = ["", '{"fog":{"alpha":0.3}}', *[""] * (n - 2)]
+    df["weather_path"] = ["", df["sat_path"][1].replace(".jpg", ".fog.jpg"), *[""] * (n - 2)]
+    df["uav_path"] = ""
+    df["dup_group"] = -1
+    return df
+
+
+def test_optional_columns_validate_in_any_order_after_the_core(
+    dataset: Path, tmp_path: Path
+) -> None:
+    df = _with_optional_columns(_metadata(dataset))
+    assert validate_table("metadata", df) == []
+    path = tmp_path / "metadata.csv"
+    df.to_csv(path, index=False)  # empty strings become empty cells
+    assert validate_csv("metadata", path) == []
+    cols = list(df.columns)
+    cols.insert(3, cols.pop(cols.index("texture")))
+    errors = validate_table("metadata", df[cols])
+    expected = "columns out of order: optional column(s) texture before the core columns"
+    assert errors == [expected], errors
+
+
+@pytest.mark.parametrize(
+    ("column", "value", "words"),
+    [
+        ("split", "holdout", "is not one of"),
+        ("weather", "hail", "is not one of"),
+        ("weather_params", "{not json", "is not JSON text"),
+        ("weather_path", "../fog.jpg", "does not match"),
+        ("uav_path", "/abs/uav.jpg", "does not match"),
+        ("texture", -1.0, "less than the minimum of 0"),
+        ("dup_group", 1.5, "is not of type 'integer'"),
+        ("flag", "Low Texture", "does not match"),
+    ],
+)
+def test_optional_columns_reject_bad_cells(
+    dataset: Path, column: str, value: Any, words: str
+) -> None:
+    df = _with_optional_columns(_metadata(dataset))
+    df[column] = df[column].astype(object)
+    df.loc[2, column] = value
+    errors = validate_table("metadata", df)
+    assert len(errors) == 1 and errors[0].startswith(f"row 2: {column}: "), errors
+    assert words in errors[0], errors
 
 
 def test_table_row_with_iou_above_one(dataset: Path) -> None:

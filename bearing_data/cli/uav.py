@@ -1,0 +1,215 @@
+"""``render``, ``attach-uav``, ``export-poses`` and ``preview-uav``: the UAV view commands.
+
+Thin layers over :mod:`bearing_data.uav` and :mod:`bearing_data.uav_preview`; libraries are
+imported inside each command so that ``bearing-data --help`` stays fast.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from pathlib import Path
+from typing import Annotated, Literal, cast
+
+import typer
+
+from bearing_data.cli._common import DatasetArg, console, progress_bar
+from bearing_data.errors import ParameterError
+
+__all__ = ["attach_uav_cmd", "export_poses_cmd", "preview_uav_cmd", "render_cmd"]
+
+
+def _range(text: str, name: str) -> tuple[float, float]:
+    try:
+        lo, hi = (float(p) for p in text.split(","))
+    except ValueError:
+        raise ParameterError(
+            f"{name} '{text}' is not MIN,MAX", f"write it like {name} 0,30"
+        ) from None
+    if lo > hi:
+        raise ParameterError(f"{name} '{text}' has MIN above MAX", "write it as MIN,MAX")
+    return lo, hi
+
+
+def _dsm_args(items: list[str], cities: list[str]) -> dict[str, Path]:
+    out: dict[str, Path] = {}
+    for item in items:
+        if "=" in item:
+            cid, _, path = item.partition("=")
+            out[cid] = Path(path)
+        elif len(cities) == 1:
+            out[cities[0]] = Path(item)
+        else:
+            raise ParameterError(
+                f"--dsm '{item}' does not name its city", "write --dsm ID=PATH (or pass one --city)"
+            )
+    return out
+
+
+def render_cmd(
+    dataset: DatasetArg,
+    view: Annotated[str, typer.Option(help="View to render (only 'uav').")] = "uav",
+    city: Annotated[
+        list[str], typer.Option("--city", help="City id to render (repeatable; default: all).")
+    ] = [],  # noqa: B006 - typer reads the default, it is never mutated
+    dsm: Annotated[
+        list[str],
+        typer.Option(
+            "--dsm",
+            help="DSM GeoTIFF on the city grid, heights in metres, as ID=PATH (or PATH with one "
+            "--city); copied into the dataset. Without one a city renders over its own DSM, "
+            "else flat ground.",
+        ),
+    ] = [],  # noqa: B006
+    tilt: Annotated[
+        str | None, typer.Option(help="Tilt range from nadir MIN,MAX in degrees (recipe: 0,30).")
+    ] = None,
+    height: Annotated[
+        float | None, typer.Option(help="Camera height above ground, m (default 204.5 per 64 m).")
+    ] = None,
+    seed_offset: Annotated[
+        int | None, typer.Option(help="Redraw tilts and photometry without moving the poses.")
+    ] = None,
+    photometric: Annotated[
+        bool, typer.Option(help="Exposure/white-balance/gamma shift, haze and extra shadows.")
+    ] = True,
+) -> None:
+    """Render a UAV view (UVP) for every sample: a tilted pinhole camera ray-cast into the DSM.
+
+    Writes uav/{city}/{block}/{sample}.jpg, adds a 'uav' object (camera model, footprint,
+    photometry) to each sample JSON and a uav_path column to metadata.csv. Settings come from
+    the recipe's uav section; the options override them and are recorded in the manifest.
+    """
+    from bearing_data.uav.dataset import dataset_spec, render_dataset
+
+    if view != "uav":
+        raise ParameterError(f"--view '{view}' cannot be rendered", "use --view uav")
+    spec = dataset_spec(dataset) if (dataset / "manifest.json").is_file() else None
+    if spec is not None:
+        if tilt is not None:
+            spec = replace(spec, tilt_deg=_range(tilt, "--tilt"))
+            if spec.tilt_deg[0] < 0 or spec.tilt_deg[1] > 60:
+                raise ParameterError(f"--tilt {tilt} must lie in [0, 60] degrees")
+        if height is not None:
+            if height <= 0:
+                raise ParameterError(f"--height {height} must be positive")
+            spec = replace(spec, height_m=height)
+        if seed_offset is not None:
+            if seed_offset < 0:
+                raise ParameterError(f"--seed-offset {seed_offset} must be 0 or more")
+            spec = replace(spec, seed_offset=seed_offset)
+        if not photometric:
+            spec = replace(
+                spec,
+                photometric=replace(spec.photometric, enabled=False),
+                haze=replace(spec.haze, enabled=False),
+                shadow=replace(spec.shadow, enabled=False),
+            )
+    with progress_bar() as progress:
+        report = render_dataset(
+            dataset,
+            cities=city or None,
+            dsm=_dsm_args(dsm, city),
+            spec=spec,
+            progress=progress,
+        )
+    kinds = ", ".join(
+        f"{cid}: {n} ({'DSM' if report.with_dsm[cid] else 'flat ground'})"
+        for cid, n in report.views.items()
+    )
+    console.print(
+        f"rendered {report.total} UAV views in {report.seconds:.1f} s "
+        f"({report.views_per_second:.0f} views/s rendering) - {kinds}"
+    )
+
+
+def attach_uav_cmd(
+    dataset: DatasetArg,
+    src: Annotated[
+        Path, typer.Option("--from", help="Folder of UAV images (searched recursively).")
+    ],
+    poses: Annotated[
+        Path | None,
+        typer.Option(
+            help="CSV/JSON of poses (file, lon, lat, heading from true north, optional tilt, "
+            "altitude or target_lon/target_lat); without it files are named {sample_id}.jpg."
+        ),
+    ] = None,
+    tolerance_m: Annotated[float, typer.Option(help="Largest pose-to-sample distance, m.")] = 5.0,
+    tolerance_deg: Annotated[float, typer.Option(help="Largest heading difference, deg.")] = 10.0,
+    fit: Annotated[
+        str | None,
+        typer.Option(help="Images not patch-size square: crop, resize or error (recipe: crop)."),
+    ] = None,
+    report: Annotated[
+        Path | None, typer.Option(help="Also write the report (unmatched, rejected) as JSON.")
+    ] = None,
+) -> None:
+    """Attach captured or externally rendered UAV images to samples (by id or by pose)."""
+    from bearing_data.uav.attach import attach_uav
+
+    if fit is not None and fit not in ("crop", "resize", "error"):
+        raise ParameterError(f"--fit '{fit}' is unknown", "use crop, resize or error")
+    result = attach_uav(
+        dataset,
+        src,
+        poses=poses,
+        tolerance_m=tolerance_m,
+        tolerance_deg=tolerance_deg,
+        fit=cast(Literal["crop", "resize", "error"] | None, fit),
+    )
+    console.print(
+        f"attached {len(result.attached)} UAV images; {len(result.unmatched)} files matched no "
+        f"sample, {len(result.rejected)} were rejected; {result.without_uav} samples of those "
+        "cities have no UAV view"
+    )
+    for name in result.unmatched[:10]:
+        console.print(f"  unmatched: {name}")
+    for name, why in list(result.rejected.items())[:10]:
+        console.print(f"  rejected: {name}: {why}")
+    if report is not None:
+        report.parent.mkdir(parents=True, exist_ok=True)
+        report.write_text(json.dumps(result.to_dict(), indent=2) + "\n")
+        console.print(f"wrote {report}")
+
+
+def export_poses_cmd(
+    dataset: DatasetArg,
+    fmt: Annotated[str, typer.Option("--format", help="kml (Google Earth), csv or json.")] = "kml",
+    out: Annotated[Path | None, typer.Option("--out", "-o", help="File to write.")] = None,
+    altitude_mode: Annotated[
+        str,
+        typer.Option(help="relativeToGround (height above ground) or absolute (+ DSM ground)."),
+    ] = "relativeToGround",
+    city: Annotated[list[str], typer.Option("--city", help="Only this city (repeatable).")] = [],  # noqa: B006
+    split: Annotated[str | None, typer.Option(help="Only this split (train, val, test).")] = None,
+) -> None:
+    """Export every sample's UAV camera (position, altitude, heading, tilt, roll) for Google
+    Earth (KML 2.2 <Camera> per sample) or other renderers (CSV/JSON, same fields)."""
+    from bearing_data.uav.poses import export_poses
+
+    path = out or Path(f"poses.{fmt}")
+    result = export_poses(
+        dataset,
+        path,
+        cast(Literal["kml", "csv", "json"], fmt),
+        altitude_mode=cast(Literal["relativeToGround", "absolute"], altitude_mode),
+        cities=city or None,
+        split=split,
+    )
+    console.print(f"wrote {result.poses} poses to {result.path}")
+
+
+def preview_uav_cmd(
+    dataset: DatasetArg,
+    out: Annotated[Path, typer.Option("--out", "-o", help="PNG to write.")] = Path("uav.png"),
+    n: Annotated[int, typer.Option("--n", help="How many samples (rows).")] = 4,
+    sample: Annotated[
+        list[str], typer.Option("--sample", help="Sample id to show (repeatable).")
+    ] = [],  # noqa: B006
+) -> None:
+    """Contact sheet: map with both footprints, satellite-view patch and UVP per sample (the
+    most leaning view first, so a tall building is in it)."""
+    from bearing_data.uav_preview import write_uav_sheet
+
+    console.print(f"wrote {write_uav_sheet(dataset, out, n, sample or None)}")

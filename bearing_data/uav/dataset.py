@@ -1,0 +1,394 @@
+"""UAV views inside a dataset: per-sample seeds, rendering a block or a whole dataset, the
+``uav`` section of the sample JSON, the ``uav_path`` column and the manifest's ``uav`` section.
+
+UVPs live at ``uav/{city}/{block}/{sample_id}.{jpg|png}``; the sample's JSON beside its
+satellite-view patch gains a ``uav`` object (schemas/uav-camera.schema.json).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import rasterio
+from numpy.typing import NDArray
+from rasterio.errors import RasterioError
+
+from bearing_data import layout
+from bearing_data.city import CityImage, write_geotiff
+from bearing_data.errors import DatasetError, GeoreferenceError, ImageReadError, ParameterError
+from bearing_data.geometry import patch_corners
+from bearing_data.manifest import read_manifest, update_manifest
+from bearing_data.metadata import read_table, table_to_csv
+from bearing_data.output import Stage, encode_image, staged
+from bearing_data.recipes import UavSpec
+from bearing_data.sampling import BlockResult, city_key
+from bearing_data.uav.camera import UavCamera
+from bearing_data.uav.render import (
+    BISECTIONS,
+    MARCH_DZ_M,
+    MARCH_STEP_PX,
+    ViewParams,
+    draw_view_params,
+    ground_height,
+    render_view,
+)
+
+__all__ = [
+    "SEED_DERIVATION",
+    "UAV_SCHEMA_VERSION",
+    "UavRenderer",
+    "UavReport",
+    "dataset_spec",
+    "manifest_section",
+    "render_dataset",
+    "sample_camera",
+    "sample_params",
+    "spec_record",
+    "uav_seed",
+    "write_uav_paths",
+]
+
+UAV_SCHEMA_VERSION = "1.0"
+#: Spawn-key word that separates a sample's UAV stream from its block's pose stream.
+UAV_STREAM = 0x55415600
+SEED_DERIVATION = (
+    "per sample: numpy.random.SeedSequence(seed, spawn_key=(city_key, block_x, block_y, "
+    "0x55415600 + uav.seed_offset, sample_index)); nine uniforms in order: tilt, exposure, "
+    "white balance, gamma, haze density, shadow draw, sun azimuth, sun elevation, shadow strength"
+)
+FRAMES = (
+    "local_grid_enu: metres, origin at the pose centre (u, v) at DSM height 0, x = grid east "
+    "(image +x), y = grid north (image -y), z up; city pixel = (u + x/gsd, v - y/gsd). Camera "
+    "(OpenCV): x image right, y image down, z optical axis; X_cam = R X_local + t; continuous "
+    "UVP pixel = (fx X/Z + cx, fy Y/Z + cy), OpenCV index = continuous - 0.5"
+)
+
+
+def uav_seed(
+    seed: int, city_id: str, block_x: int, block_y: int, index: int, offset: int = 0
+) -> np.random.SeedSequence:
+    """The seed of one sample's UAV view: independent of sample order, blocks and workers."""
+    return np.random.SeedSequence(
+        seed, spawn_key=(city_key(city_id), block_x, block_y, UAV_STREAM + offset, index)
+    )
+
+
+def spec_record(spec: UavSpec) -> dict[str, Any]:
+    """The spec as JSON (ranges as lists, nulls kept so a merge cannot leave stale values)."""
+
+    def lists(obj: Any) -> Any:
+        if isinstance(obj, dict):
+            return {k: lists(v) for k, v in obj.items()}
+        if isinstance(obj, tuple | list):
+            return [lists(v) for v in obj]
+        return obj
+
+    out: dict[str, Any] = lists(asdict(spec))
+    return out
+
+
+def sample_params(record: dict[str, Any], spec: UavSpec, seed: int) -> ViewParams:
+    """The values drawn for a sample (its JSON record) from its own seed."""
+    seq = uav_seed(
+        seed,
+        str(record["city_id"]),
+        int(record["block_x"]),
+        int(record["block_y"]),
+        int(record["sample_index"]),
+        spec.seed_offset,
+    )
+    return draw_view_params(np.random.default_rng(seq), spec)
+
+
+def sample_camera(
+    record: dict[str, Any],
+    spec: UavSpec,
+    seed: int,
+    dsm: NDArray[np.float32] | None,
+    size: int | None = None,
+) -> tuple[UavCamera, ViewParams]:
+    """The camera a sample's UVP is rendered with: the drawn tilt, the spec's height, the
+    ground height from the DSM under its patch."""
+    p = sample_params(record, spec, seed)
+    size = int(record["patch_size_px"]) if size is None else size
+    u, v = (float(c) for c in record["center_px"])
+    heading = float(record["heading_deg"])
+    gsd = float(record["meters_per_pixel"])
+    ground = ground_height(dsm, patch_corners(u, v, size, heading))
+    height = spec.height_for(size * gsd)
+    return UavCamera(u, v, gsd, size, heading, p.tilt_deg, height, ground), p
+
+
+@dataclass
+class UavRenderer:
+    """Renders the UVPs of one city: its pixels, DSM (or none), the spec and the root seed."""
+
+    city: CityImage
+    spec: UavSpec
+    size: int
+    seed: int
+    image_format: str = "jpg"
+    jpeg_quality: int = 95
+    dsm_path: str | None = None
+    _dsm_max: float = field(init=False, default=0.0)
+
+    def __post_init__(self) -> None:
+        dsm = self.city.dsm
+        self._dsm_max = float(dsm.max()) if dsm is not None else 0.0
+
+    # ----------------------------------------------------------------- one sample
+    def render(self, record: dict[str, Any]) -> tuple[NDArray[np.uint8], dict[str, Any]]:
+        """A sample's UVP (BGR) and the ``uav`` object of its JSON."""
+        cam, p = sample_camera(record, self.spec, self.seed, self.city.dsm, self.size)
+        img = render_view(self.city.bgr, self.city.dsm, cam, p, self.spec, dsm_max=self._dsm_max)
+        sid, cid = str(record["sample_id"]), str(record["city_id"])
+        block_id = f"{cid}_b{int(record['block_x']):02d}_{int(record['block_y']):02d}"
+        rel = f"{layout.sample_dir('uav', cid, block_id)}/{sid}.{self.image_format}"
+        has_dsm = self.city.dsm is not None
+        uav = {
+            "schema_version": UAV_SCHEMA_VERSION,
+            "image": f"{sid}.{self.image_format}",
+            "image_path": rel,
+            "source": "rendered",
+            "size_px": self.size,
+            "camera": cam.to_record(self.city.georef, float(record["true_heading_deg"])),
+            "photometric": p.record(self.spec, has_dsm),
+            "renderer": {
+                "method": "dsm_ray_march" if has_dsm else "flat_ground",
+                "dsm": self.dsm_path if has_dsm else None,
+                "march_dz_m": MARCH_DZ_M,
+                "march_step_px": MARCH_STEP_PX,
+                "bisections": BISECTIONS,
+                "seed_offset": self.spec.seed_offset,
+            },
+            "capture": None,
+        }
+        return img, uav
+
+    def wanted(self, record: dict[str, Any]) -> bool:
+        """Whether the spec renders this sample (``per_block``)."""
+        n = self.spec.per_block
+        return n is None or int(record["sample_index"]) < n
+
+    def encode(self, img: NDArray[np.uint8]) -> bytes:
+        return encode_image(img, self.image_format, self.jpeg_quality, bgr=True)
+
+    # ----------------------------------------------------------------- a block
+    def extend_block(self, result: BlockResult) -> int:
+        """Render the UVPs of a freshly sampled block in place: UVP files added, JSON files
+        extended with their ``uav`` object, rows given ``uav_path``. Returns the UVP count."""
+        paths: dict[str, str] = {}
+        files: list[tuple[str, bytes]] = []
+        for rel, data in result.files:
+            if not rel.endswith(".json"):
+                files.append((rel, data))
+                continue
+            record = json.loads(data)
+            if not self.wanted(record):
+                files.append((rel, data))
+                continue
+            img, uav = self.render(record)
+            record["uav"] = uav
+            files.append((rel, (json.dumps(record) + "\n").encode()))
+            files.append((uav["image_path"], self.encode(img)))
+            paths[str(record["sample_id"])] = uav["image_path"]
+        result.files = files
+        for row in result.rows:
+            row["uav_path"] = paths.get(str(row["sample_id"]), "")
+        return len(paths)
+
+
+# --------------------------------------------------------------------------- tables, manifest
+def write_uav_paths(stage: Stage, paths: dict[str, str], cities: set[str]) -> pd.DataFrame:
+    """Stage metadata.csv with ``uav_path`` set from ``paths`` for the rows of ``cities``
+    (empty for their other samples); other cities' rows keep their values."""
+    staged_meta = stage.path / layout.METADATA
+    meta = read_table(staged_meta if staged_meta.is_file() else stage.root / layout.METADATA)
+    if "uav_path" not in meta.columns:
+        meta["uav_path"] = ""
+    old = meta["uav_path"].fillna("").astype(str)
+    ids = meta["sample_id"].astype(str)
+    mine = meta["city_id"].astype(str).isin(cities)
+    meta["uav_path"] = np.where(mine, ids.map(paths).fillna(""), old)
+    stage.write_text(layout.METADATA, table_to_csv(meta))
+    return meta
+
+
+def manifest_section(spec: UavSpec, per_city: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    """The manifest's ``uav`` section."""
+    return {
+        "spec": spec_record(spec),
+        "seed_derivation": SEED_DERIVATION,
+        "frames": FRAMES,
+        "camera": "pinhole above the pose, tilted forward along the heading; optical axis "
+        "through the pose centre; focal length H/gsd so the nadir footprint is the patch",
+        "layout": "uav/{city}/{block}/{sample_id}.{ext}; sample JSON key 'uav' "
+        "(schemas/uav-camera.schema.json); metadata.csv column uav_path",
+        "cities": per_city,
+    }
+
+
+# --------------------------------------------------------------------------- DSM override
+def _read_dsm(path: Path, city: CityImage, record: dict[str, Any]) -> NDArray[np.float32]:
+    """A user DSM for a dataset city: the city's size, or the original image's size (then
+    cropped by the city's recorded crop offset)."""
+    try:
+        with rasterio.open(path) as ds:
+            dsm = ds.read(1).astype(np.float32)
+            nodata = ds.nodata
+    except RasterioError as exc:
+        raise ImageReadError(path, str(exc).splitlines()[0]) from exc
+    if nodata is not None:
+        bad = dsm == np.float32(nodata)
+        if bad.any():
+            dsm[bad] = float(np.min(dsm[~bad])) if (~bad).any() else 0.0
+    h, w = city.height, city.width
+    if dsm.shape == (h, w):
+        return np.ascontiguousarray(dsm)
+    col, row = (int(c) for c in record.get("crop_offset", [0, 0]))
+    if dsm.shape[0] >= row + h and dsm.shape[1] >= col + w and (col or row):
+        return np.ascontiguousarray(dsm[row : row + h, col : col + w])
+    raise GeoreferenceError(
+        f"DSM '{path}' is {dsm.shape[1]}x{dsm.shape[0]} px but city '{city.city_id}' is {w}x{h} px",
+        "give a DSM on the city image's pixel grid",
+    )
+
+
+def _parse_dsm_args(dsm: dict[str, Path] | None, ids: list[str]) -> dict[str, Path]:
+    out = dict(dsm or {})
+    for cid, path in out.items():
+        if cid not in ids:
+            raise ParameterError(f"--dsm names unknown city '{cid}'", f"cities: {', '.join(ids)}")
+        if not Path(path).is_file():
+            raise ImageReadError(path, "no such file", "check the --dsm path")
+    return out
+
+
+# --------------------------------------------------------------------------- the render step
+@dataclass
+class UavReport:
+    """What ``render_dataset`` did."""
+
+    root: Path
+    views: dict[str, int]
+    with_dsm: dict[str, bool]
+    seconds: float
+    render_seconds: float
+
+    @property
+    def total(self) -> int:
+        return sum(self.views.values())
+
+    @property
+    def views_per_second(self) -> float:
+        return self.total / self.render_seconds if self.render_seconds > 0 else float("inf")
+
+
+def dataset_spec(root: Path) -> UavSpec:
+    """The UAV spec of a dataset: its recipe's ``uav`` section, else the defaults."""
+    data = read_manifest(root).get("recipe", {}).get("uav")
+    return UavSpec() if not data else UavSpec.from_dict(data)
+
+
+def render_dataset(
+    root: Path,
+    *,
+    cities: list[str] | None = None,
+    dsm: dict[str, Path] | None = None,
+    spec: UavSpec | None = None,
+    progress: Any = None,
+) -> UavReport:
+    """Render (or re-render) the UVPs of a built dataset's cities, staged.
+
+    The spec defaults to the recipe's ``uav`` section (else the defaults) and is recorded in
+    the manifest's recipe. ``dsm`` maps city ids to DSM GeoTIFFs (same grid) that replace or
+    add the city's DSM; it is copied to ``cities/{city}/dsm.tif``. A city's previous UVPs,
+    attached ones included, are replaced.
+    """
+    from bearing_data.build import dataset_recipe
+    from bearing_data.tiling import load_dataset_city
+
+    if not (root / layout.MANIFEST).is_file():
+        raise DatasetError(
+            f"'{root}' is not a bearing-data dataset (no manifest.json)",
+            "build one first: bearing-data build recipes/demo.yaml --out DATASET",
+        )
+    recipe = dataset_recipe(root)
+    spec = spec or dataset_spec(root)
+    meta = read_table(root / layout.METADATA)
+    if meta.empty:
+        raise DatasetError(f"'{root}' has no samples", "run 'bearing-data sample' first")
+    ids = sorted(meta["city_id"].astype(str).unique())
+    chosen = cities or ids
+    for cid in chosen:
+        if cid not in ids:
+            raise ParameterError(f"dataset has no samples of city '{cid}'", f"cities: {ids}")
+    dsm_args = _parse_dsm_args(dsm, ids)
+    t0 = time.perf_counter()
+    spent = 0.0
+    views: dict[str, int] = {}
+    with_dsm: dict[str, bool] = {}
+    paths: dict[str, str] = {}
+    with staged(root) as stage:
+        for cid in chosen:
+            city, record = load_dataset_city(root, cid)
+            if cid in dsm_args:
+                arr = _read_dsm(dsm_args[cid], city, record)
+                city = replace(city, dsm=arr)
+                write_geotiff(stage.file(layout.city_dsm(cid)), arr, city.georef)
+                stage.add_existing(layout.city_dsm(cid))
+                stage.write_json(layout.city_record(cid), {**record, "dsm": layout.city_dsm(cid)})
+            rows = meta[meta["city_id"].astype(str) == cid]
+            renderer = UavRenderer(
+                city,
+                spec,
+                int(rows["patch_size"].iloc[0]),
+                recipe.seed,
+                recipe.output.image_format,
+                recipe.output.jpeg_quality,
+                layout.city_dsm(cid) if city.dsm is not None else None,
+            )
+            stage.replace_dir(f"uav/{cid}")
+            if progress is not None:
+                progress.start(f"rendering {cid}", len(rows))
+            batch: list[tuple[str, bytes]] = []
+            n = 0
+            for json_rel in rows["json_path"].astype(str):
+                doc = json.loads((root / json_rel).read_text())
+                doc.pop("uav", None)
+                if renderer.wanted(doc):
+                    t1 = time.perf_counter()
+                    img, uav = renderer.render(doc)
+                    spent += time.perf_counter() - t1
+                    doc["uav"] = uav
+                    batch.append((uav["image_path"], renderer.encode(img)))
+                    paths[str(doc["sample_id"])] = uav["image_path"]
+                    n += 1
+                batch.append((json_rel, (json.dumps(doc) + "\n").encode()))
+                if len(batch) >= 256:
+                    stage.write_many(batch)
+                    batch = []
+                if progress is not None:
+                    progress.advance(1)
+            stage.write_many(batch)
+            views[cid] = n
+            with_dsm[cid] = city.dsm is not None
+            del city
+        write_uav_paths(stage, paths, set(chosen))
+        per_city = {
+            cid: {"rendered": views[cid], "captured": 0, "dsm": with_dsm[cid]} for cid in chosen
+        }
+        update_manifest(
+            stage,
+            {
+                "recipe": {"uav": spec_record(spec)},
+                "uav": manifest_section(spec, per_city),
+            },
+        )
+    return UavReport(root, views, with_dsm, time.perf_counter() - t0, spent)

@@ -1,0 +1,60 @@
+"""Fixtures of the model tests: a tiny satellite-view dataset with a block split and a tiny
+model config (32 px inputs), so that every test runs in well under a second of CPU.
+
+The dataset: one 768 px synthetic city (3 x 3 tiles, 2 x 2 blocks), 6 poses per block, split
+by whole blocks (``bearing-data split --strategy block``).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+pytest.importorskip("torch")
+
+from bearing_data.build import build
+from bearing_data.recipes import parse_recipe
+from bearing_data.splits import parse_ratios, split_dataset
+
+#: A model small enough for unit tests (the architecture of recipes/model-tiny.yaml, narrower).
+TINY: dict[str, Any] = {
+    "model": {
+        "backbone": "tiny",
+        "freeze_backbone": False,
+        "tiny_channels": [8, 16],
+        "tiny_strides": [2, 2],
+        "image_size": 32,
+        "clusters": 2,
+        "dim": 16,
+        "rce_hidden": [8, 16],
+        "head_hidden": [32, 16],
+    },
+    "data": {"samples_per_block": 2},
+    "train": {"batch_size": 4, "lr": 1.0e-3, "log_every": 1, "threads": 2, "epochs": 1},
+}
+
+
+@pytest.fixture(scope="session")
+def tiny_dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """24 samples on a 768 px city; blocks split 2 / 1 / 1 into train / val / test."""
+    root = tmp_path_factory.mktemp("model") / "ds"
+    recipe = parse_recipe(
+        {
+            "name": "model-test",
+            "seed": 5,
+            "sampling": {"per_block": 6},
+            "cities": [{"id": "m1bc", "synthetic": {"seed": 11, "size": 768}}],
+        },
+        root.parent,
+    )
+    build(recipe, root)
+    split_dataset(root, strategy="block", ratios=parse_ratios("0.5,0.25,0.25"), seed=1)
+    return root
+
+
+@pytest.fixture
+def tiny_config() -> dict[str, Any]:
+    """A fresh copy of the tiny config as a mapping (tests may edit it)."""
+    return {k: dict(v) for k, v in TINY.items()}
