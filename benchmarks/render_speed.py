@@ -137,8 +137,8 @@ def main() -> int:
     verdict = "PASS" if rate >= TARGET else "FAIL"
     print(f"target >= {TARGET:.0f} views/s with DSM parallax: {rate:.1f} -> {verdict}")
     if args.json is not None:
-        args.json.write_text(json.dumps({"args": {k: str(v) for k, v in vars(args).items()},
-                                         "load": list(load), "results": results}, indent=2))  # fmt: skip
+        saved = {"args": {k: str(v) for k, v in vars(args).items()}, "load": list(load)}
+        args.json.write_text(json.dumps({**saved, "results": results}, indent=2))
     return 0
 
 

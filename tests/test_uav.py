@@ -28,6 +28,7 @@ from bearing_data.build import build
 from bearing_data.cli import app
 from bearing_data.errors import DatasetError, RecipeError
 from bearing_data.export import export_reference
+from bearing_data.geometry import patch_corners
 from bearing_data.georef import Georeference
 from bearing_data.recipes import UavHaze, UavPhotometric, UavShadow, UavSpec, parse_recipe
 from bearing_data.rendering import extract_patch
@@ -84,13 +85,7 @@ def test_nadir_camera_over_flat_ground_is_the_satellite_patch(heading: float) ->
         assert uvp.shape == (256, 256, 3)
         assert psnr(uvp[8:-8, 8:-8], sat[8:-8, 8:-8]) >= 35.0
     assert cam.fov_deg == pytest.approx(math.degrees(2 * math.atan(32 / HEIGHT)))
-    assert np.allclose(cam.footprint_city(), _sat_corners(u, v, heading), atol=1e-9)
-
-
-def _sat_corners(u: float, v: float, heading: float) -> NDArray[np.float64]:
-    from bearing_data.geometry import patch_corners
-
-    return patch_corners(u, v, 256, heading)
+    assert np.allclose(cam.footprint_city(), patch_corners(u, v, 256, heading), atol=1e-9)
 
 
 def _box_scene(
@@ -120,7 +115,9 @@ def _roof_centroid(uvp: NDArray[np.uint8]) -> tuple[float, float, int]:
 
 
 @pytest.mark.parametrize(("tilt", "heading", "h_m"), [(25.0, 30.0, 20.0), (15.0, 250.0, 30.0)])
-def test_box_building_appears_displaced_by_h_tan_tilt(tilt: float, heading: float, h_m: float) -> None:
+def test_box_building_appears_displaced_by_h_tan_tilt(
+    tilt: float, heading: float, h_m: float
+) -> None:
     img, dsm, p = _box_scene(h_m)
     f = forward(heading)
     shift_px = h_m * math.tan(math.radians(tilt)) / GSD
@@ -265,38 +262,52 @@ def test_build_renders_uav_views(uav_ds: Path) -> None:
         assert uav["photometric"]["shadow"] is not None  # probability 1 with a DSM
 
 
+def _kinv(cam: dict[str, Any]) -> NDArray[np.float64]:
+    k = cam["intrinsics"]
+    return np.linalg.inv(np.array([[k["fx"], 0, k["cx"]], [0, k["fy"], k["cy"]], [0, 0, 1]]))
+
+
+def _centre(cam: dict[str, Any]) -> NDArray[np.float64]:
+    return np.asarray(-np.array(cam["extrinsics"]["R"]).T @ np.array(cam["extrinsics"]["t"]))
+
+
+def _rays_to_city(
+    doc: dict[str, Any], px: NDArray[np.float64], py: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """City pixels where the rays of UVP pixels meet the ground, from the JSON record alone."""
+    cam = doc["uav"]["camera"]
+    rot, c = np.array(cam["extrinsics"]["R"]), _centre(cam)
+    d = (rot.T @ (_kinv(cam) @ np.vstack([px, py, np.ones_like(px)]))).T
+    s = (cam["ground_height_m"] - c[2]) / d[:, 2]
+    hit = c + s[:, None] * d
+    u, v = doc["center_px"]
+    gsd = cam["meters_per_pixel"]
+    return np.column_stack([u + hit[:, 0] / gsd, v - hit[:, 1] / gsd])
+
+
 def test_footprint_in_the_json_is_where_pixel_rays_land(uav_ds: Path) -> None:
     record = json.loads((uav_ds / "cities/u1bc/city.json").read_text())
     georef = Georeference.from_record(record["georeference"])
     rng = np.random.default_rng(0)
     for doc in sample_docs(uav_ds)[:6]:
         cam = doc["uav"]["camera"]
-        k = cam["intrinsics"]
-        kinv = np.linalg.inv(np.array([[k["fx"], 0, k["cx"]], [0, k["fy"], k["cy"]], [0, 0, 1]]))
-        rot = np.array(cam["extrinsics"]["R"])
-        centre = -rot.T @ np.array(cam["extrinsics"]["t"])
+        centre = _centre(cam)
         assert np.allclose(centre, cam["position_local_m"], atol=1e-6)
         u, v = doc["center_px"]
         gsd = cam["meters_per_pixel"]
 
-        def to_city(px: NDArray[np.float64], py: NDArray[np.float64], cam: Any = cam) -> Any:
-            d = (rot.T @ (kinv @ np.vstack([px, py, np.ones_like(px)]))).T
-            s = (cam["ground_height_m"] - centre[2]) / d[:, 2]
-            hit = centre + s[:, None] * d
-            return np.column_stack([u + hit[:, 0] / gsd, v - hit[:, 1] / gsd])
-
         poly = np.array(cam["footprint_px"], dtype=np.float64)
         n = 256.0
-        corners = to_city(np.array([0.0, n, n, 0.0]), np.array([0.0, 0.0, n, n]))
+        corners = _rays_to_city(doc, np.array([0.0, n, n, 0.0]), np.array([0.0, 0.0, n, n]))
         assert np.allclose(corners, poly, atol=1e-6)
         t = rng.uniform(0, n, 8)
         edges = [(t, 0 * t), (n + 0 * t, t), (t, n + 0 * t), (0 * t, t)]
         contour = poly.astype(np.float32).reshape(-1, 1, 2)
         for px, py in edges:
-            for x, y in to_city(px, py):
+            for x, y in _rays_to_city(doc, px, py):
                 dist = cv2.pointPolygonTest(contour, (float(x), float(y)), True)
                 assert abs(dist) < 1e-2  # on the polygon (float32 contour)
-        for x, y in to_city(rng.uniform(2, n - 2, 8), rng.uniform(2, n - 2, 8)):
+        for x, y in _rays_to_city(doc, rng.uniform(2, n - 2, 8), rng.uniform(2, n - 2, 8)):
             assert cv2.pointPolygonTest(contour, (float(x), float(y)), False) > 0
         lon, lat = georef.pixel_to_lonlat(poly[:, 0], poly[:, 1])
         assert np.allclose(np.column_stack([lon, lat]), cam["footprint_lonlat"], atol=1e-9)
@@ -351,6 +362,30 @@ def test_render_with_a_user_dsm_and_flat_ground(ds_copy: Path, tmp_path: Path) -
     write_geotiff(small, np.zeros((10, 10), np.float32), replace(georef, width=10, height=10))
     with pytest.raises(Exception, match="10x10 px but city 'u1bc' is 768x768"):
         render_dataset(ds_copy, dsm={"u1bc": small})
+
+
+def test_render_a_real_image_without_dsm_over_flat_ground(
+    small_geotiff: Path, reference_city: Any, tmp_path: Path
+) -> None:
+    recipe = {
+        "name": "files",
+        "sampling": {"per_block": 2},
+        "uav": {"tilt_deg": [0, 0], "photometric": {"enabled": False},
+                "haze": {"enabled": False}, "shadow": {"enabled": False}},
+        "cities": [{"id": "g1bc", "image": str(small_geotiff)},
+                   {"id": "j1bc", "image": str(reference_city.image)}],
+    }  # fmt: skip
+    root = tmp_path / "files"
+    build(parse_recipe(recipe, tmp_path), root)
+    manifest = json.loads((root / "manifest.json").read_text())
+    assert manifest["uav"]["cities"]["g1bc"] == {"rendered": 8, "captured": 0, "dsm": False}
+    for doc in sample_docs(root):
+        assert doc["uav"]["renderer"]["method"] == "flat_ground"
+        sat = cv2.imread(str(root / doc["image_path"]))
+        uvp = cv2.imread(str(root / doc["uav"]["image_path"]))
+        inner = (slice(16, -16), slice(16, -16))
+        if doc["outside_fraction"] == 0:
+            assert psnr(uvp[inner], sat[inner]) > 30  # nadir over flat ground (both JPEG)
 
 
 # ----------------------------------------------------------------------------- poses
@@ -437,9 +472,10 @@ def test_attach_by_sample_id(ds_copy: Path, tmp_path: Path) -> None:
     assert img.shape == (256, 256, 3) and abs(int(img.mean()) - 80) <= 2
     manifest = json.loads((ds_copy / "manifest.json").read_text())
     assert manifest["uav"]["cities"]["u1bc"]["captured"] == 3
-    assert manifest["files"][uav["image_path"]]["sha256"] == hashlib.sha256(
-        (ds_copy / uav["image_path"]).read_bytes()
-    ).hexdigest()
+    assert (
+        manifest["files"][uav["image_path"]]["sha256"]
+        == hashlib.sha256((ds_copy / uav["image_path"]).read_bytes()).hexdigest()
+    )
 
 
 def test_attach_by_poses(ds_copy: Path, tmp_path: Path) -> None:

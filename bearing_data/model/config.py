@@ -147,6 +147,10 @@ class TrainConfig:
     #: Weights of the position and heading losses.
     loss_weights: list[float] = field(default_factory=lambda: [0.8, 0.2])
     smooth_l1_beta: float = 1.0
+    #: Optimiser steps at the start that use ``warmup_loss_weights`` instead (0: none). A
+    #: heading-only warm-up gets the heading head off its plateau (README "Reference model").
+    warmup_steps: int = 0
+    warmup_loss_weights: list[float] = field(default_factory=lambda: [0.0, 1.0])
     plateau_factor: float = 0.5
     plateau_patience: int = 3
     min_lr: float = 0.0
@@ -226,12 +230,12 @@ def _validate(cfg: Config) -> None:
             raise _fail(key, f"is {value}", "give a positive number")
     if t.plateau_factor >= 1:
         raise _fail("train.plateau_factor", f"is {t.plateau_factor}", "give a value below 1")
-    if len(t.loss_weights) != 2 or any(w < 0 for w in t.loss_weights) or sum(t.loss_weights) <= 0:
-        raise _fail(
-            "train.loss_weights",
-            f"is {t.loss_weights}",
-            "give [position, heading], e.g. [0.8, 0.2]",
-        )
+    for key, weights in (
+        ("train.loss_weights", t.loss_weights),
+        ("train.warmup_loss_weights", t.warmup_loss_weights),
+    ):
+        if len(weights) != 2 or any(w < 0 for w in weights) or sum(weights) <= 0:
+            raise _fail(key, f"is {weights}", "give [position, heading], e.g. [0.8, 0.2]")
     limits: tuple[tuple[str, float], ...] = (
         ("train.weight_decay", t.weight_decay),
         ("train.min_lr", t.min_lr),
@@ -239,6 +243,7 @@ def _validate(cfg: Config) -> None:
         ("train.val_limit", t.val_limit),
         ("train.max_minutes", t.max_minutes),
         ("train.max_steps", t.max_steps),
+        ("train.warmup_steps", t.warmup_steps),
         ("train.plateau_patience", t.plateau_patience),
     )
     for key, limit in limits:

@@ -416,7 +416,8 @@ def train(
                "lr": opt.param_groups[0]["lr"], **vm.to_dict()}  # fmt: skip
         rec.pop("n", None)
         history.append(rec)
-        sched.step(vm.loss)
+        if step > cfg_t.warmup_steps:  # the warm-up's loss is not the one scheduled
+            sched.step(vm.loss)
         improved = vm.loss < best_loss
         if improved:
             best_loss, best_step, best_metrics = vm.loss, step, vm.to_dict()
@@ -450,8 +451,9 @@ def train(
             if cfg_d.augment == "gentle":
                 query, tiles = _gentle(query, gen), _gentle(tiles, gen)
             pos, head = model(query.to(device), tiles.to(device), batch["tile_index"].to(device))
+            w_step = cfg_t.warmup_loss_weights if step < cfg_t.warmup_steps else weights
             loss, lp, lh = bearing_loss(
-                pos, head, batch["position"].to(device), batch["heading"].to(device), weights, beta
+                pos, head, batch["position"].to(device), batch["heading"].to(device), w_step, beta
             )
             opt.zero_grad(set_to_none=True)
             loss.backward()  # type: ignore[no-untyped-call]

@@ -318,9 +318,7 @@ def _cast(
     if dsm is None:
         return np.full((size, size), np.float32(cam.ground_m)), cam.ground_m, cam.ground_m, none
     z_bot, z_top, _ = _height_range(dsm, rays, cam.ground_m, max(dsm_max, cam.ground_m))
-    z_bot, z_top, (bx0, by0, bx1, by1) = _height_range(
-        dsm, rays, min(z_bot, cam.ground_m), z_top
-    )
+    z_bot, z_top, (bx0, by0, bx1, by1) = _height_range(dsm, rays, min(z_bot, cam.ground_m), z_top)
     if z_top - z_bot < FLAT_M:
         return np.full((size, size), np.float32(z_bot)), z_bot, z_top, none
     # Ground distance per metre of height at the most oblique ray (a corner).
@@ -421,7 +419,6 @@ def _shadow_mask(dsm: F32, hx: F32, hy: F32, z_hit: F32, p: ViewParams, gsd: flo
     return np.asarray(cv2.blur(mask, (3, 3)), dtype=np.float32)
 
 
-@cache
 def _lut(exposure: float, white_balance: float, gamma: float) -> U8:
     """A (1, 256, 3) BGR lookup table: per-channel gain, then the gamma curve."""
     i = np.arange(256, dtype=np.float64) / 255.0
@@ -474,7 +471,6 @@ def render_view(
         air[...] = np.array(spec.haze.colour[::-1], np.uint8)  # RGB -> BGR
         img = np.asarray(cv2.blendLinear(img, air, trans, 1.0 - trans), dtype=np.uint8)
     if (params.exposure, params.white_balance, params.gamma) != (1.0, 0.0, 1.0):
-        lut = _lut(round(params.exposure, 6), round(params.white_balance, 6),
-                   round(params.gamma, 6))  # fmt: skip
+        lut = _lut(params.exposure, params.white_balance, params.gamma)
         img = np.asarray(cv2.LUT(img, lut), dtype=np.uint8)
     return img
