@@ -19,7 +19,7 @@ from bearing_data import layout
 from bearing_data.city import CityImage, load_city
 from bearing_data.errors import DatasetError, OutputPathError, ParameterError
 from bearing_data.manifest import SEED_DERIVATION, read_manifest, update_manifest
-from bearing_data.metadata import METADATA_COLUMNS, merge_city_table, read_table
+from bearing_data.metadata import METADATA_COLUMNS, merge_city_table, read_table, table_to_csv
 from bearing_data.output import Stage, hash_file, staged
 from bearing_data.recipes import CitySpec, Recipe, parse_recipe
 from bearing_data.sampling import SampleContext, render_block
@@ -52,6 +52,7 @@ class BuildReport:
     root: Path
     cities: list[CityReport] = field(default_factory=list)
     seconds: float = 0.0
+    invalidated: tuple[str, ...] = ()
 
     @property
     def samples(self) -> int:
@@ -154,6 +155,33 @@ def _sample_city(stage: Stage, city: CityImage, recipe: Recipe, progress: Progre
     df = pd.DataFrame(rows, columns=list(METADATA_COLUMNS) + ["uav_path"] * (uav is not None))
     merge_city_table(stage, layout.METADATA, city.city_id, df)
     return report
+
+
+#: Columns, folders and manifest sections computed from the samples by later commands
+#: (split, augment, score, curate): new samples make them stale, so re-sampling removes them.
+DERIVED_COLUMNS = (
+    "split",
+    "weather",
+    "weather_params",
+    "weather_path",
+    "texture",
+    "dup_group",
+    "flag",
+)
+DERIVED_DIRS = ("splits", "weather")
+DERIVED_SECTIONS = ("split", "augment", "curation", "scores")
+
+
+def _invalidate_derived(stage: Stage) -> tuple[str, ...]:
+    """Drop what split/augment/score/curate derived from the old samples; return the columns."""
+    staged_meta = stage.path / layout.METADATA
+    meta = read_table(staged_meta)
+    stale = tuple(c for c in DERIVED_COLUMNS if c in meta.columns)
+    if stale:
+        stage.write_text(layout.METADATA, table_to_csv(meta.drop(columns=list(stale))))
+        for folder in DERIVED_DIRS:
+            stage.replace_dir(folder)
+    return stale
 
 
 def _uav_renderer(city: CityImage, recipe: Recipe) -> Any:
@@ -293,7 +321,12 @@ def sample_dataset(
         for cid in chosen:
             city, _ = load_dataset_city(root, cid)
             report.cities.append(_sample_city(stage, city, recipe, progress))
-        update_manifest(stage, _manifest_sections(recipe, report.cities, stage))
+        report.invalidated = _invalidate_derived(stage)
+        update_manifest(
+            stage,
+            _manifest_sections(recipe, report.cities, stage),
+            drop=frozenset(DERIVED_SECTIONS) if report.invalidated else frozenset(),
+        )
     report.seconds = time.perf_counter() - t0
     return report
 

@@ -69,8 +69,11 @@ def _merge(old: Any, new: Any) -> Any:
     return new
 
 
-def update_manifest(stage: Stage, sections: dict[str, Any]) -> None:
-    """Stage a manifest: previous content, ``sections`` merged in, file list brought up to date.
+def update_manifest(
+    stage: Stage, sections: dict[str, Any], *, drop: frozenset[str] = frozenset()
+) -> None:
+    """Stage a manifest: previous content, ``sections`` merged in (``drop`` removed), file list
+    brought up to date.
 
     Files under folders the stage replaces are dropped from the list; staged files are added
     with their size and hash; the manifest itself is not listed.
@@ -95,7 +98,7 @@ def update_manifest(stage: Stage, sections: dict[str, Any]) -> None:
         "package_version": __version__,
     }
     for key, value in old.items():
-        if key not in ("files", "format", "format_version", "package_version"):
+        if key not in ("files", "format", "format_version", "package_version", *drop):
             manifest[key] = value
     for key, value in sections.items():
         manifest[key] = _merge(manifest.get(key), value)

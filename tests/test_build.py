@@ -127,3 +127,21 @@ def test_overwrite_replaces_a_dataset(tmp_path: Path) -> None:
     assert len(pd.read_csv(root / "metadata.csv")) == 2 * 5
     assert second != first
     shutil.rmtree(root)
+
+
+def test_resampling_removes_stale_split_columns(tmp_path: Path) -> None:
+    from bearing_data.splits import split_dataset
+
+    root = tmp_path / "ds"
+    build(parse_recipe(small_recipe(per_block=4), tmp_path), root)
+    split_dataset(root, strategy="random")
+    assert "split" in pd.read_csv(root / "metadata.csv").columns
+    assert (root / "splits" / "train.csv").is_file()
+    report = sample_dataset(root, cities=["t2bc"], seed=11)
+    assert report.invalidated == ("split",)
+    meta = pd.read_csv(root / "metadata.csv")
+    assert "split" not in meta.columns
+    assert not (root / "splits").exists()
+    manifest = json.loads((root / "manifest.json").read_text())
+    assert "split" not in manifest
+    assert not any(p.startswith("splits/") for p in manifest["files"])

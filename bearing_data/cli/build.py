@@ -143,3 +143,8 @@ def sample_cmd(
             progress=progress,
         )
     _summary(report, "sampled")
+    if report.invalidated:
+        console.print(
+            f"note: new samples made {', '.join(report.invalidated)} stale; they were removed "
+            "(run split / augment / score again)"
+        )
