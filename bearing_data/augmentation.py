@@ -626,8 +626,15 @@ def augment_dataset(
         )
     seed = _resolve_seed(root, seed)
     rows = _select_rows(meta, split)
+    has_view = rows[column].fillna("").astype(str).str.len() > 0
+    rows = rows[has_view]  # with --view uav, only the samples that have a UAV view
+    if rows.empty:
+        raise DatasetError(
+            f"no sample of split '{split}' has a {view} view",
+            "render or attach UAV views for them first, or use --view sat",
+        )
     quality = int(read_manifest(root).get("recipe", {}).get("output", {}).get("jpeg_quality", 95))
-    src_of = dict(zip(meta["sample_id"].astype(str), meta[column].astype(str), strict=True))
+    src_of = dict(zip(rows["sample_id"].astype(str), rows[column].astype(str), strict=True))
     tasks = [
         _Task(sid, src_of[sid], augmented_path(src_of[sid], c), c, weather_seed(seed, sid))
         for sid, c in sorted(_assign(rows, condition, seed, fraction).items())

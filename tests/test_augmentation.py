@@ -383,3 +383,27 @@ def test_unreadable_image_is_one_line_and_changes_nothing(dataset: Path, workers
     assert len(result.output.strip().splitlines()) == 1
     assert "cannot read image" in result.output
     assert digest_tree(dataset) == before
+
+
+def test_uav_view_augments_only_samples_with_a_view(tmp_path: Path) -> None:
+    recipe = parse_recipe(
+        {
+            "name": "aug-uav",
+            "seed": 5,
+            "sampling": {"per_block": 20},
+            "uav": {"tilt_deg": [0, 20], "per_block": 10},
+            "cities": [{"id": "a1bc", "synthetic": {"seed": 2, "size": 512}}],
+        },
+        tmp_path,
+    )
+    root = tmp_path / "ds"
+    build(recipe, root)
+    add_split(root)
+    report = augment_dataset(root, view="uav", split="train", fraction=0.2)
+    meta = read_table(root / "metadata.csv")
+    with_view = meta["uav_path"].fillna("").astype(str) != ""
+    augmented = meta["weather_path"].fillna("").astype(str) != ""
+    assert report.images == int(augmented.sum()) > 0
+    assert not (augmented & ~with_view).any()
+    assert all(p.startswith("uav/") for p in meta.loc[augmented, "weather_path"])
+    assert all((root / p).is_file() for p in meta.loc[augmented, "weather_path"])
