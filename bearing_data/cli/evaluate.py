@@ -7,11 +7,14 @@ that ``bearing-data --help`` stays fast.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Literal, cast
+from typing import TYPE_CHECKING, Annotated, Literal, cast
 
 import typer
 
 from bearing_data.cli._common import DatasetArg, console, progress_bar
+
+if TYPE_CHECKING:
+    from bearing_data.evaluation import EvalDataset, ViewRenderer
 
 __all__ = ["baseline_cmd", "benchmark_cmd", "evaluate_cmd", "navigate_cmd", "routes_cmd"]
 
@@ -24,6 +27,22 @@ ParamOption = Annotated[
     typer.Option("--param", help="Localizer parameter KEY=VALUE (repeatable), e.g. sigma_m=5."),
 ]
 PlotsOption = Annotated[Path | None, typer.Option(help="Also write PNG figures into this folder.")]
+ViewOption = Annotated[
+    str,
+    typer.Option(
+        "--view",
+        help="Query view: 'sat' (satellite-view patch) or 'uav' (the rendered UAV view; samples "
+        "without one are skipped).",
+    ),
+]
+TiltOption = Annotated[
+    float | None,
+    typer.Option(
+        "--uav-tilt",
+        help="With --view uav, navigation views at this fixed tilt (degrees) instead of one "
+        "drawn per step from the recipe's uav.tilt_deg range (seeded by the pose).",
+    ),
+]
 HeadingOption = Annotated[
     str,
     typer.Option(
@@ -42,6 +61,16 @@ def _heading_mode(text: str) -> Literal["reference", "estimated"]:
     return cast(Literal["reference", "estimated"], text)
 
 
+def _renderer(ds: EvalDataset, view: str, uav_tilt: float | None) -> ViewRenderer:
+    """The navigation renderer of ``--view`` (``--uav-tilt`` only with uav)."""
+    from bearing_data.errors import ParameterError
+    from bearing_data.evaluation import make_renderer
+
+    if uav_tilt is not None and view != "uav":
+        raise ParameterError("--uav-tilt needs --view uav")
+    return make_renderer(ds, view, tilt_deg=uav_tilt) if view == "uav" else make_renderer(ds)
+
+
 def evaluate_cmd(
     dataset: DatasetArg,
     predictions: Annotated[Path, typer.Argument(help="Predictions file (.csv or .parquet).")],
@@ -56,6 +85,7 @@ def evaluate_cmd(
     partial: Annotated[
         bool, typer.Option(help="Score only the split samples that have a prediction.")
     ] = False,
+    view: ViewOption = "sat",
 ) -> None:
     """Score predictions with Recall@1, LSR/HSR@5..30, MLE/MedLE, MHE/MedHE, overall and per city.
 
@@ -68,7 +98,9 @@ def evaluate_cmd(
 
     ds = EvalDataset(dataset)
     preds = read_predictions(predictions)
-    report = evaluate(ds, preds, split, method=method, source=str(predictions), partial=partial)
+    report = evaluate(
+        ds, preds, split, method=method, source=str(predictions), partial=partial, view=view
+    )
     with staged(out) as stage:
         stage.write_text("evaluation.json", json_text(report.to_dict()))
         stage.write_text("evaluation.md", report.to_markdown())
@@ -100,8 +132,12 @@ def baseline_cmd(
         int | None, typer.Option(help="At most this many samples, evenly spaced.")
     ] = None,
     param: ParamOption = [],  # noqa: B006 - typer reads the default, it is never mutated
+    view: ViewOption = "sat",
 ) -> None:
-    """Run a baseline (or any registered localizer) on a split and write its predictions."""
+    """Run a baseline (or any registered localizer) on a split and write its predictions.
+
+    With --view uav the queries are the rendered UAV views (uav_path) of the split's samples.
+    """
     from bearing_data.evaluation import (
         EvalDataset,
         make_localizer,
@@ -113,10 +149,16 @@ def baseline_cmd(
 
     ds = EvalDataset(dataset)
     localizer = make_localizer(name, **parse_params(param))
-    rows = subsample(ds.split(split), limit)
+    queries, skipped = ds.queries(split, view)
+    if skipped:
+        console.print(
+            f"view uav: {skipped} of {len(queries) + skipped} samples of split '{split}' have "
+            "no UAV view; skipped"
+        )
+    rows = subsample(queries, limit)
     with progress_bar() as progress:
         progress.start(name, len(rows))
-        preds, stats = predict_rows(localizer, ds, rows, progress.advance)
+        preds, stats = predict_rows(localizer, ds, rows, progress.advance, view=view)
     write_predictions(preds, out)
     fails = "" if stats.failures is None else f", {stats.failures} matching failures"
     console.print(
@@ -186,8 +228,14 @@ def navigate_cmd(
     coords: Annotated[
         str, typer.Option(help="Route coordinates to use: auto, lnglat or xy.")
     ] = "auto",
+    view: ViewOption = "sat",
+    uav_tilt: TiltOption = None,
 ) -> None:
-    """Fly routes with a localizer in the Bearing-Naver loop; report SR@20, SPL and NE."""
+    """Fly routes with a localizer in the Bearing-Naver loop; report SR@20, SPL and NE.
+
+    The view at the real pose is the satellite-view crop (--view sat) or the UAV view rendered
+    with the dataset's recipe 'uav' settings (--view uav).
+    """
     from bearing_data.errors import ParameterError
     from bearing_data.evaluation import (
         EvalDataset,
@@ -213,7 +261,9 @@ def navigate_cmd(
         heading_drift_deg=drift,
     )
     loc = make_localizer(localizer, **parse_params(param))
-    report = navigate(ds, loc, route_list, config)
+    renderer = _renderer(ds, view, uav_tilt)
+    report = navigate(ds, loc, route_list, config, renderer=renderer)
+    report.notes.append(f"view: {view}")
     for r in route_list:
         report.notes.extend(f"{r.route_id}: {n}" for n in r.notes)
     with staged(out) as stage:
@@ -248,8 +298,13 @@ def benchmark_cmd(
         int | None, typer.Option(help="Score every method on the same N evenly spaced samples.")
     ] = None,
     heading: HeadingOption = "reference",
+    view: ViewOption = "sat",
+    uav_tilt: TiltOption = None,
 ) -> None:
-    """Run every baseline on a split and on the same routes; print the paper-style table."""
+    """Run every baseline on a split and on the same routes; print the paper-style table.
+
+    With --view uav both the localization queries and the navigation views are UAV views.
+    """
     from bearing_data.evaluation import (
         BASELINES,
         EvalDataset,
@@ -271,6 +326,8 @@ def benchmark_cmd(
         nav_config=NavigationConfig(heading_mode=_heading_mode(heading)),
         out_dir=out,
         log=lambda s: console.print(s),
+        view=view,
+        renderer=_renderer(ds, view, uav_tilt),
     )
     typer.echo(report.to_markdown(), nl=False)
     for note in report.notes:

@@ -21,7 +21,7 @@ from .baselines import (
     subsample,
 )
 from .benchmark import BenchmarkReport, BenchmarkRow, run_benchmark
-from .dataset import SPLITS, CityInfo, EvalDataset, select_split
+from .dataset import SPLITS, VIEWS, CityInfo, EvalDataset, query_column, select_split, select_view
 from .localizer import (
     LOCALIZERS,
     BaseLocalizer,
@@ -55,8 +55,10 @@ from .navigation import (
     NavigationReport,
     RouteResult,
     SatelliteViewRenderer,
+    UavViewRenderer,
     ViewRenderer,
     fly_route,
+    make_renderer,
     navigate,
     navigation_summary,
 )
@@ -79,6 +81,7 @@ __all__ = [
     "PREDICTION_COLUMNS",
     "SPLITS",
     "STEP_COLUMNS",
+    "VIEWS",
     "BaseLocalizer",
     "BenchmarkReport",
     "BenchmarkRow",
@@ -101,6 +104,7 @@ __all__ = [
     "RouteResult",
     "RunStats",
     "SatelliteViewRenderer",
+    "UavViewRenderer",
     "ViewRenderer",
     "available_localizers",
     "compute_metrics",
@@ -111,6 +115,7 @@ __all__ = [
     "is_navigable",
     "localization_errors_m",
     "make_localizer",
+    "make_renderer",
     "metrics_markdown",
     "navigate",
     "navigation_summary",
@@ -118,6 +123,7 @@ __all__ = [
     "predict_rows",
     "predictions_frame",
     "quadrant",
+    "query_column",
     "read_predictions",
     "read_routes",
     "recall_hits",
@@ -128,6 +134,7 @@ __all__ = [
     "run_benchmark",
     "sample_errors",
     "select_split",
+    "select_view",
     "subsample",
     "write_predictions",
     "write_routes",

@@ -30,7 +30,7 @@ from numpy.typing import NDArray
 from bearing_data.errors import ParameterError
 from bearing_data.geometry import P_SLOT_OFFSETS, BlockIndex, heading_to_vector
 
-from .dataset import EvalDataset, read_bgr
+from .dataset import EvalDataset, query_column, read_bgr
 from .localizer import (
     NO_IMAGE,
     BaseLocalizer,
@@ -342,8 +342,16 @@ def predict_rows(
     ds: EvalDataset,
     rows: pd.DataFrame,
     progress: Callable[[int], None] | None = None,
+    *,
+    view: str = "sat",
 ) -> tuple[pd.DataFrame, RunStats]:
-    """Run a localizer on metadata rows (grouped by block); return predictions and stats."""
+    """Run a localizer on metadata rows (grouped by block); return predictions and stats.
+
+    The query image is the row's satellite-view patch (``target_path``) or, with
+    ``view="uav"``, its UAV view (``uav_path``; select the rows with
+    :meth:`EvalDataset.queries`).
+    """
+    column = query_column(view)
     t0 = time.perf_counter()
     spent = 0.0
     ids: list[str] = []
@@ -354,8 +362,7 @@ def predict_rows(
             str(cid), BlockIndex(int(bx), int(by)), with_tiles=localizer.uses_images
         )
         queries = [
-            read_bgr(ds.root / str(t)) if localizer.uses_images else NO_IMAGE
-            for t in group["target_path"]
+            read_bgr(ds.root / str(t)) if localizer.uses_images else NO_IMAGE for t in group[column]
         ]
         blocks: list[BlockContext] = [ctx] * len(group)
         if localizer.uses_truth:
@@ -385,10 +392,12 @@ def run_baseline(
     limit: int | None = None,
     params: dict[str, Any] | None = None,
     progress: Callable[[int], None] | None = None,
+    view: str = "sat",
 ) -> tuple[pd.DataFrame, RunStats]:
-    """Predictions of a registered localizer on a split (optionally an even subsample)."""
+    """Predictions of a registered localizer on a split (optionally an even subsample) with
+    the view's query images (``uav``: only the samples that have a UAV view)."""
     from .localizer import make_localizer
 
     localizer = make_localizer(name, **(params or {}))
-    rows = subsample(ds.split(split), limit)
-    return predict_rows(localizer, ds, rows, progress)
+    rows = subsample(ds.queries(split, view)[0], limit)
+    return predict_rows(localizer, ds, rows, progress, view=view)

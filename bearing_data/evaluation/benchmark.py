@@ -2,8 +2,11 @@
 
 Each method predicts the same samples (the whole split, or the same even subsample with
 ``limit``), is scored by :func:`~bearing_data.evaluation.metrics.evaluate`, then flies the
-same routes (``n_routes`` generated per city with a fixed seed, or a routes file). The table
-has the paper's columns: R@1, LSR@15, HSR@15, MLE, MHE, SR@20, SPL, NE.
+same routes (``n_routes`` generated per city with a fixed seed, or a routes file). With
+``view="uav"`` the queries are the samples' rendered UAV views (samples without one are
+skipped, with a note) and the routes are flown on UAV views rendered at the real pose
+(:class:`~bearing_data.evaluation.navigation.UavViewRenderer`). The table has the paper's
+columns: R@1, LSR@15, HSR@15, MLE, MHE, SR@20, SPL, NE.
 """
 
 from __future__ import annotations
@@ -22,7 +25,7 @@ from .baselines import BASELINES, RunStats, predict_rows, subsample
 from .dataset import EvalDataset
 from .localizer import make_localizer
 from .metrics import DASH, EvaluationReport, evaluate
-from .navigation import NavigationConfig, NavigationReport, navigate
+from .navigation import NavigationConfig, NavigationReport, ViewRenderer, make_renderer, navigate
 from .routes import Route, generate_routes, routes_to_geojson
 
 __all__ = ["BenchmarkReport", "BenchmarkRow", "run_benchmark"]
@@ -123,27 +126,41 @@ def run_benchmark(
     nav_config: NavigationConfig | None = None,
     out_dir: Path | None = None,
     log: Callable[[str], None] | None = None,
+    view: str = "sat",
+    renderer: ViewRenderer | None = None,
 ) -> BenchmarkReport:
-    """Run every method on a split and on the routes; write everything under ``out_dir``."""
+    """Run every method on a split and on the routes; write everything under ``out_dir``.
+
+    ``view`` picks the query images (``sat`` or ``uav``) and, unless ``renderer`` is given,
+    the navigation renderer (:func:`~bearing_data.evaluation.navigation.make_renderer`).
+    """
     t0 = time.perf_counter()
     ds = dataset if isinstance(dataset, EvalDataset) else EvalDataset(Path(dataset))
-    rows = subsample(ds.split(split), limit)
+    queries, skipped = ds.queries(split, view)
+    renderer = renderer or make_renderer(ds, view)
+    rows = subsample(queries, limit)
     if routes is None:
         routes = []
         for cid in sorted(rows["city_id"].astype(str).unique()):
             routes.extend(generate_routes(ds, cid, n_routes, seed=route_seed))
     report = BenchmarkReport(str(ds.root), split, len(rows), routes)
-    if limit is not None and limit < len(ds.split(split)):
+    if view != "sat":
+        report.notes.append(
+            f"view {view}: queries are the rendered UAV views; {skipped} of "
+            f"{len(queries) + skipped} split samples have none and are skipped"
+        )
+    if limit is not None and limit < len(queries):
         report.notes.append(f"every method scored on the same {len(rows)} evenly spaced samples")
     outputs: dict[str, str] = {}
     for name in methods:
         localizer = make_localizer(name, **(params or {}).get(name, {}))
-        preds, stats = predict_rows(localizer, ds, rows)
-        ev = evaluate(ds, preds, split, method=name, partial=limit is not None)
+        preds, stats = predict_rows(localizer, ds, rows, view=view)
+        ev = evaluate(ds, preds, split, method=name, partial=limit is not None, view=view)
         nav = None
         if routes:
             nav = navigate(ds, make_localizer(name, **(params or {}).get(name, {})), routes,
-                           nav_config)  # fmt: skip
+                           nav_config, renderer=renderer)  # fmt: skip
+            nav.notes.append(f"view: {view}")
         report.rows.append(BenchmarkRow(name, ev, stats, nav))
         if log:
             log(f"{name}: {stats.n} samples at {stats.queries_per_second:.1f} queries/s")

@@ -28,10 +28,23 @@ from bearing_data.tiling import load_dataset_city, read_city_record
 
 from .localizer import BlockContext, Pose, Tiles
 
-__all__ = ["SPLITS", "CityInfo", "EvalDataset", "read_bgr", "select_split"]
+__all__ = [
+    "SPLITS",
+    "VIEWS",
+    "CityInfo",
+    "EvalDataset",
+    "query_column",
+    "read_bgr",
+    "select_split",
+    "select_view",
+]
 
 #: Split names ``--split`` accepts; ``all`` takes every sample whether or not it has a split.
 SPLITS = ("train", "val", "test", "excluded", "all")
+#: Query views ``--view`` accepts: the satellite-view patch or the rendered UAV view (UVP).
+VIEWS = ("sat", "uav")
+#: The metadata column holding each view's query image.
+_VIEW_COLUMNS = {"sat": "target_path", "uav": "uav_path"}
 
 
 def read_bgr(path: Path) -> NDArray[np.uint8]:
@@ -60,6 +73,37 @@ def select_split(meta: pd.DataFrame, split: str) -> pd.DataFrame:
             f"choose from {', '.join(sorted(meta['split'].astype(str).unique()))} or --split all",
         )
     return rows
+
+
+def query_column(view: str) -> str:
+    """The metadata column of a view's query image (``target_path`` or ``uav_path``)."""
+    if view not in VIEWS:
+        raise ParameterError(f"--view '{view}' is not a view", f"use one of {', '.join(VIEWS)}")
+    return _VIEW_COLUMNS[view]
+
+
+def select_view(rows: pd.DataFrame, view: str, split: str = "") -> tuple[pd.DataFrame, int]:
+    """Rows that have a query image in the view, and how many were skipped.
+
+    Every sample has a satellite view; with ``uav`` only those with a ``uav_path`` are kept,
+    and having none is an error.
+    """
+    col = query_column(view)
+    if view == "sat":
+        return rows, 0
+    has = (
+        rows[col].fillna("").astype(str).str.len() > 0
+        if col in rows.columns
+        else pd.Series(False, index=rows.index)
+    )
+    if not has.any():
+        where = f" of split '{split}'" if split else ""
+        raise DatasetError(
+            f"none of the {len(rows)} samples{where} has a UAV view (empty uav_path)",
+            "render them with 'bearing-data render DATASET --view uav', or build with a "
+            "recipe 'uav:' section",
+        )
+    return rows[has], int((~has).sum())
 
 
 @dataclass(frozen=True)
@@ -125,6 +169,11 @@ class EvalDataset:
     def split(self, split: str) -> pd.DataFrame:
         """Metadata rows of a split (see :func:`select_split`)."""
         return select_split(self.metadata, split)
+
+    def queries(self, split: str, view: str = "sat") -> tuple[pd.DataFrame, int]:
+        """Rows of a split that have a query image in the view, and the count skipped
+        (see :func:`select_view`)."""
+        return select_view(self.split(split), view, split)
 
     # ------------------------------------------------------------------ cities
     def city(self, city_id: str) -> CityInfo:

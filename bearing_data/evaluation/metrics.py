@@ -301,16 +301,20 @@ def evaluate(
     method: str | None = None,
     source: str = "",
     partial: bool = False,
+    view: str = "sat",
 ) -> EvaluationReport:
     """Score predictions on a split of a dataset, overall and per city.
 
     Every sample of the split needs a prediction unless ``partial`` (then only the predicted
     ones are scored). Predictions for samples of other splits are ignored and counted;
-    predictions for sample ids the dataset does not have are an error (wrong dataset).
+    predictions for sample ids the dataset does not have are an error (wrong dataset). With
+    ``view="uav"`` the split is its samples that have a UAV view (the others are counted in a
+    note).
     """
     t0 = time.perf_counter()
     ds = dataset if isinstance(dataset, EvalDataset) else EvalDataset(Path(dataset))
-    rows = ds.split(split)
+    rows, skipped = ds.queries(split, view)
+    n_split = len(rows)
     pred_ids = predictions["sample_id"].astype(str)
     known = set(ds.metadata["sample_id"].astype(str))
     unknown = pred_ids[~pred_ids.isin(known)]
@@ -322,6 +326,11 @@ def evaluate(
         )
     in_split = rows["sample_id"].astype(str).isin(set(pred_ids))
     notes: list[str] = []
+    if skipped:
+        notes.append(
+            f"view uav: {skipped} of {n_split + skipped} split samples have no UAV view and "
+            "are not scored"
+        )
     if not in_split.all():
         missing = rows["sample_id"][~in_split]
         if not partial:
@@ -353,7 +362,7 @@ def evaluate(
         overall=overall,
         per_city=per_city,
         errors=errors,
-        n_split=len(ds.split(split)),
+        n_split=n_split,
         n_ignored=ignored,
         failures=failures,
         seconds=time.perf_counter() - t0,

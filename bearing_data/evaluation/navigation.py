@@ -6,7 +6,8 @@ position n_i (where it believes it is). Each step:
 1. stop when the view at r_i is off the map (more than ``max_outside`` of the UVP footprint
    outside the image);
 2. take the block whose centre is nearest n_i and render the UVP at r_i with the real heading
-   (the satellite-view crop, or any :class:`ViewRenderer`);
+   (the satellite-view crop, the rendered UAV view of :class:`UavViewRenderer`, or any
+   :class:`ViewRenderer`);
 3. predict (p_i, h_i) with the localizer;
 4. a waypoint is reached when r_i or p_i is within ``threshold_m`` of it (several may be passed
    at once); reaching the last one is success;
@@ -29,7 +30,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Literal, Protocol
 
 import numpy as np
@@ -38,7 +39,18 @@ from numpy.typing import NDArray
 
 from bearing_data.errors import ParameterError
 from bearing_data.geometry import Window, angle_difference, patch_corners, vector_to_heading
+from bearing_data.manifest import read_manifest
+from bearing_data.recipes import UavSpec
 from bearing_data.rendering import extract_patch, outside_fraction
+from bearing_data.sampling import city_key
+from bearing_data.uav import (
+    UavCamera,
+    ViewParams,
+    draw_view_params,
+    ground_height,
+    render_view,
+)
+from bearing_data.uav.dataset import dataset_spec
 
 from .dataset import EvalDataset
 from .localizer import NO_IMAGE, ImageBGR, Localizer, Pose
@@ -50,8 +62,10 @@ __all__ = [
     "NavigationReport",
     "RouteResult",
     "SatelliteViewRenderer",
+    "UavViewRenderer",
     "ViewRenderer",
     "fly_route",
+    "make_renderer",
     "navigate",
     "navigation_summary",
 ]
@@ -84,6 +98,84 @@ class SatelliteViewRenderer:
     def render(self, city_id: str, u: float, v: float, heading_deg: float) -> ImageBGR:
         size = self.patch_size or self.ds.patch_size(city_id)
         return extract_patch(self.ds.city_image(city_id).bgr, u, v, heading_deg, size)
+
+
+#: Spawn-key word of the navigation views' seeds (apart from the dataset's own UVP seeds).
+NAV_UAV_STREAM = 0x4E415600
+
+
+class UavViewRenderer:
+    """The rendered UAV view (UVP) at any pose: bearing_data.uav's camera and ray caster.
+
+    The camera is the dataset's: the recipe's ``uav`` settings (manifest, else the defaults:
+    height, tilt range, photometric gap, haze, shadows), ``patch_size`` pixels with the nadir
+    footprint of the satellite-view patch, looking forward along the heading at (u, v), the
+    ground height from the DSM under the footprint. Per view, the nine values of
+    :func:`~bearing_data.uav.draw_view_params` (tilt, photometric, shadow) are drawn from
+    ``numpy.random.SeedSequence(seed, spawn_key=(city_key, 0x4E415600, u, v, heading))``
+    (u, v, heading in hundredths of a pixel / degree): one draw per step, the same view for
+    the same pose whatever the route, method or order. ``tilt_deg`` fixes the tilt instead of
+    drawing it from the recipe's range. ``seed`` defaults to the recipe's seed.
+    """
+
+    def __init__(
+        self,
+        ds: EvalDataset,
+        spec: UavSpec | None = None,
+        *,
+        tilt_deg: float | None = None,
+        seed: int | None = None,
+        patch_size: int | None = None,
+    ) -> None:
+        self.ds = ds
+        self.spec = spec or dataset_spec(ds.root)
+        self.tilt_deg = tilt_deg
+        if seed is None:
+            recipe = read_manifest(ds.root).get("recipe", {})
+            seed = int(recipe.get("seed", 0) or 0)
+        self.seed = seed
+        self.patch_size = patch_size
+        self._dsm_max: dict[str, float] = {}
+
+    def camera(self, city_id: str, u: float, v: float, heading_deg: float) -> UavCamera:
+        """The camera of the view at a pose, with its drawn (or fixed) tilt."""
+        return self._camera_and_params(city_id, u, v, heading_deg)[0]
+
+    def _camera_and_params(
+        self, city_id: str, u: float, v: float, heading_deg: float
+    ) -> tuple[UavCamera, ViewParams]:
+        size = self.patch_size or self.ds.patch_size(city_id)
+        key = [round(c * 100) % 2**32 for c in (u, v, heading_deg % 360.0)]
+        seq = np.random.SeedSequence(self.seed, spawn_key=(city_key(city_id), NAV_UAV_STREAM, *key))
+        params = draw_view_params(np.random.default_rng(seq), self.spec)
+        if self.tilt_deg is not None:
+            params = replace(params, tilt_deg=float(self.tilt_deg))
+        city = self.ds.city_image(city_id)
+        gsd = self.ds.city(city_id).gsd_m
+        ground = ground_height(city.dsm, patch_corners(u, v, size, heading_deg))
+        height = self.spec.height_for(size * gsd)
+        cam = UavCamera(u, v, gsd, size, heading_deg, params.tilt_deg, height, ground)
+        return cam, params
+
+    def render(self, city_id: str, u: float, v: float, heading_deg: float) -> ImageBGR:
+        cam, params = self._camera_and_params(city_id, u, v, heading_deg)
+        city = self.ds.city_image(city_id)
+        if city_id not in self._dsm_max:
+            self._dsm_max[city_id] = float(city.dsm.max()) if city.dsm is not None else 0.0
+        return render_view(
+            city.bgr, city.dsm, cam, params, self.spec, dsm_max=self._dsm_max[city_id]
+        )
+
+
+def make_renderer(ds: EvalDataset, view: str = "sat", **kwargs: Any) -> ViewRenderer:
+    """The renderer of a query view: ``sat`` (:class:`SatelliteViewRenderer`) or ``uav``
+    (:class:`UavViewRenderer`; ``kwargs`` go to it, e.g. ``tilt_deg``)."""
+    from .dataset import query_column
+
+    query_column(view)  # checks the name
+    if view == "uav":
+        return UavViewRenderer(ds, **kwargs)
+    return SatelliteViewRenderer(ds)
 
 
 @dataclass(frozen=True)
