@@ -154,6 +154,9 @@ class TrainConfig:
     plateau_factor: float = 0.5
     plateau_patience: int = 3
     min_lr: float = 0.0
+    #: Anneal the learning rate to 1% of its value along a cosine over this last fraction of
+    #: the run (of max_minutes, else of the steps; 0: off, the paper's plateau schedule only).
+    anneal_fraction: float = 0.0
     #: Validate every this many steps (0: once per epoch).
     val_every: int = 0
     #: Score validation on at most this many samples (evenly spaced; 0: all).
@@ -228,6 +231,8 @@ def _validate(cfg: Config) -> None:
     ):
         if not value > 0:
             raise _fail(key, f"is {value}", "give a positive number")
+    if not 0.0 <= t.anneal_fraction < 1.0:
+        raise _fail("train.anneal_fraction", f"is {t.anneal_fraction}", "give 0 <= f < 1")
     if t.plateau_factor >= 1:
         raise _fail("train.plateau_factor", f"is {t.plateau_factor}", "give a value below 1")
     for key, weights in (

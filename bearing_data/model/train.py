@@ -35,7 +35,7 @@ from torch.nn import functional as F  # noqa: N812
 from bearing_data import __version__
 from bearing_data.errors import OutputPathError, ParameterError
 
-from .config import Config, config_from_dict, config_to_dict, save_config
+from .config import Config, TrainConfig, config_from_dict, config_to_dict, save_config
 from .data import Batch, BearingDataset, BlockBatchSampler, SampleTable, rotate_batch90
 from .network import BearingUAV, build_model
 
@@ -169,6 +169,23 @@ def _gentle(images: Tensor, gen: torch.Generator) -> Tensor:
     out = (images - mean) * contrast + mean * bright
     out = out + 0.01 * torch.randn(images.shape, generator=gen)
     return out.clamp_(0.0, 1.0)
+
+
+def _anneal(
+    opt: torch.optim.Optimizer, cfg: TrainConfig, progress: float, base: float | None
+) -> float | None:
+    """Set the cosine-annealed learning rate for ``progress`` in [0, 1]; returns the rate the
+    anneal started from (None before it starts)."""
+    start = 1.0 - cfg.anneal_fraction
+    if progress < start:
+        return base
+    if base is None:
+        base = float(opt.param_groups[0]["lr"])
+    x = min(1.0, (progress - start) / cfg.anneal_fraction)
+    lr = base * (0.01 + 0.99 * 0.5 * (1.0 + math.cos(math.pi * x)))
+    for group in opt.param_groups:
+        group["lr"] = lr
+    return base
 
 
 def _atomic_save(obj: Any, path: Path) -> None:
@@ -355,6 +372,7 @@ def train(
     step = epoch = epoch_pos = 0
     elapsed0 = 0.0
     best_loss, best_step, best_metrics = math.inf, -1, {}
+    anneal_base: float | None = None
     if state is not None:
         model.load_state_dict(state["model"])
         opt.load_state_dict(state["optimizer"])
@@ -365,6 +383,7 @@ def train(
         best_metrics = dict(state.get("best", {}))
         history = list(state["history"])
         gen.set_state(state["generator"])
+        anneal_base = state.get("anneal_base")
         say(f"resumed at step {step} (epoch {epoch + 1}, {elapsed0 / 60:.1f} min trained)")
     run.mkdir(parents=True, exist_ok=True)
     save_config(
@@ -385,6 +404,12 @@ def train(
     def elapsed() -> float:
         return elapsed0 + time.perf_counter() - t0
 
+    def progress_of() -> float:
+        """How far through its budget the run is (minutes if limited, else steps)."""
+        if cfg_t.max_minutes:
+            return elapsed() / (cfg_t.max_minutes * 60.0)
+        return step / max(total_steps, 1)
+
     def summary(reason: str) -> dict[str, Any]:
         return {
             "dataset": str(dataset), "steps": step, "epochs": step / per_epoch,
@@ -401,7 +426,7 @@ def train(
             {"optimizer": opt.state_dict(), "scheduler": sched.state_dict(), "step": step,
              "epoch": epoch, "epoch_pos": epoch_pos, "elapsed_s": elapsed(),
              "best_val_loss": best_loss, "best_step": best_step, "best": best_metrics,
-             "history": history, "generator": gen.get_state()},
+             "history": history, "generator": gen.get_state(), "anneal_base": anneal_base},
         )  # fmt: skip
         _write_history(run, [_clean(r) for r in history], summary(reason))
         plot_history(history, run / "loss.png")
@@ -416,7 +441,7 @@ def train(
                "lr": opt.param_groups[0]["lr"], **vm.to_dict()}  # fmt: skip
         rec.pop("n", None)
         history.append(rec)
-        if step > cfg_t.warmup_steps:  # the warm-up's loss is not the one scheduled
+        if step > cfg_t.warmup_steps and anneal_base is None:  # not in warm-up or anneal
             sched.step(vm.loss)
         improved = vm.loss < best_loss
         if improved:
@@ -445,6 +470,8 @@ def train(
                 reason, stop = "max_minutes", True
                 break
             batch: Batch = train_ds.__getitems__(batches[bi])
+            if cfg_t.anneal_fraction:
+                anneal_base = _anneal(opt, cfg_t, progress_of(), anneal_base)
             if cfg_d.rotate90:
                 batch = rotate_batch90(batch, int(torch.randint(4, (1,), generator=gen)))
             query, tiles = batch["query"], batch["tiles"]
