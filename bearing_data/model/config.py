@@ -130,9 +130,14 @@ class DataConfig:
     #: Training-time photometric augmentation of every image: ``none`` or ``gentle`` (colour
     #: jitter and noise, in the spirit of the authors' gentle pipeline).
     augment: Augment = "none"
-    #: Rotate each training sample by a random multiple of 90 degrees (query and block
-    #: together; labels rotated to match). Off in the paper.
+    #: Turn the world of a training batch by 90, 180 or 270 degrees (the tiles rotate and
+    #: change slots, the labels follow, the query is unchanged; see rotate_batch90), with
+    #: probability rotate90_prob per batch after the warm-up. Off in the paper.
     rotate90: bool = False
+    rotate90_prob: float = 0.5
+    #: Whether turned batches also train the heading. Off: they train the position only, so
+    #: the heading can still use absolute cues of the query (e.g. a city's shadow direction).
+    rotate90_heading: bool = False
     workers: int = 0
 
 
@@ -222,6 +227,8 @@ def _validate(cfg: Config) -> None:
         )
     if any(c < 1 for c in m.tiny_channels) or any(s not in (1, 2) for s in m.tiny_strides):
         raise _fail("model.tiny_channels", "needs widths >= 1 and strides of 1 or 2")
+    if not 0.0 <= d.rotate90_prob <= 1.0:
+        raise _fail("data.rotate90_prob", f"is {d.rotate90_prob}", "give a probability")
     if d.workers < 0:
         raise _fail("data.workers", f"is {d.workers}", "give 0 or more")
     for key, value in (

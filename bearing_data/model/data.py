@@ -134,6 +134,10 @@ class SampleTable:
             raise DatasetError(
                 f"{name} has no '{column}' column (no {view} views)", "use --view target or sat"
             )
+        has_view = rows[column].fillna("").astype(str).str.len() > 0
+        if not has_view.any():
+            raise DatasetError(f"no sample of split '{split}' has a {view} view ({column})")
+        rows = rows[has_view].reset_index(drop=True)  # UAV views may exist for some samples
         query = rows[column].astype(str).tolist()
         if weather and "weather_path" in rows.columns:
             wp = rows["weather_path"].fillna("").astype(str).tolist()

@@ -472,13 +472,21 @@ def train(
             batch: Batch = train_ds.__getitems__(batches[bi])
             if cfg_t.anneal_fraction:
                 anneal_base = _anneal(opt, cfg_t, progress_of(), anneal_base)
-            if cfg_d.rotate90:
-                batch = rotate_batch90(batch, int(torch.randint(4, (1,), generator=gen)))
+            turned = False
+            if (
+                cfg_d.rotate90
+                and step >= cfg_t.warmup_steps  # not during the warm-up
+                and float(torch.rand(1, generator=gen)) < cfg_d.rotate90_prob
+            ):
+                batch = rotate_batch90(batch, 1 + int(torch.randint(3, (1,), generator=gen)))
+                turned = True
             query, tiles = batch["query"], batch["tiles"]
             if cfg_d.augment == "gentle":
                 query, tiles = _gentle(query, gen), _gentle(tiles, gen)
             pos, head = model(query.to(device), tiles.to(device), batch["tile_index"].to(device))
             w_step = cfg_t.warmup_loss_weights if step < cfg_t.warmup_steps else weights
+            if turned and not cfg_d.rotate90_heading:
+                w_step = [w_step[0], 0.0]
             loss, lp, lh = bearing_loss(
                 pos, head, batch["position"].to(device), batch["heading"].to(device), w_step, beta
             )
