@@ -1,8 +1,8 @@
 """Fixtures of the model tests: a tiny satellite-view dataset with a block split and a tiny
 model config (32 px inputs), so that every test runs in well under a second of CPU.
 
-The dataset: one 768 px synthetic city (3 x 3 tiles, 2 x 2 blocks), 6 poses per block, split
-by whole blocks (``bearing-data split --strategy block``).
+The dataset: one 768 px synthetic city (3 x 3 tiles, 2 x 2 blocks), 6 poses per block (UAV
+views rendered for 2 of them), split by whole blocks (``bearing-data split --strategy block``).
 """
 
 from __future__ import annotations
@@ -46,6 +46,7 @@ def tiny_dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
             "seed": 5,
             "sampling": {"per_block": 6},
             "cities": [{"id": "m1bc", "synthetic": {"seed": 11, "size": 768}}],
+            "uav": {"per_block": 2},
         },
         root.parent,
     )

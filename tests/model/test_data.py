@@ -50,8 +50,9 @@ def test_split_table_and_items(tiny_dataset: Path) -> None:
 def test_sat_view_and_missing_split(tiny_dataset: Path) -> None:
     t = SampleTable.from_source(tiny_dataset, "test", view="sat")
     assert all("/sat/" in str(p) for p in t.query_paths)
-    with pytest.raises(DatasetError, match="uav_path"):
-        SampleTable.from_source(tiny_dataset, "test", view="uav")
+    uav = SampleTable.from_source(tiny_dataset, "train", view="uav")  # samples with a view
+    assert len(uav) == 4 and all("uav" in str(p) for p in uav.query_paths)
+    assert set(uav.sample_ids) < set(SampleTable.from_source(tiny_dataset, "train").sample_ids)
     with pytest.raises(ParameterError, match="not a split"):
         SampleTable.from_source(tiny_dataset, "nope")
 
@@ -103,6 +104,8 @@ def test_reference_layout_table(tiny_dataset: Path, tmp_path: Path) -> None:
     assert np.allclose(np.sort(ref.targets, axis=0), np.sort(own.targets, axis=0))
     parts = [len(SampleTable.from_source(csv, s)) for s in ("train", "val", "test")]
     assert sum(parts) == 24 and parts[0] > parts[2] > 0
+    with pytest.raises(DatasetError, match="uav_path"):
+        SampleTable.from_source(csv, "all", view="uav")
 
 
 def test_configs_load_and_reject_unknown_keys(tmp_path: Path) -> None:
