@@ -7,26 +7,41 @@ step is staged (see :mod:`bearing_data.output`): a failure leaves the dataset as
 
 from __future__ import annotations
 
+import hashlib
+import json
 import shutil
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
 
-from bearing_data import layout
+from bearing_data import __version__, layout
 from bearing_data.city import CityImage, load_city
 from bearing_data.errors import DatasetError, OutputPathError, ParameterError
+from bearing_data.geometry import BlockIndex, GridSpec
+from bearing_data.journal import Journal, UnitRecord, write_unit_files
 from bearing_data.manifest import SEED_DERIVATION, read_manifest, update_manifest
 from bearing_data.metadata import METADATA_COLUMNS, merge_city_table, read_table, table_to_csv
-from bearing_data.output import Stage, hash_file, staged
+from bearing_data.output import Stage, finish_interrupted, hash_file, is_stage, staged
+from bearing_data.parallel import Executor, Scheduler, executor
 from bearing_data.recipes import CitySpec, Recipe, parse_recipe
 from bearing_data.sampling import SampleContext, render_block
 from bearing_data.synth.io import synthetic_city
 from bearing_data.tiling import load_dataset_city, make_grid, tile_city, write_city
 
-__all__ = ["BuildReport", "CityReport", "build", "ingest_city", "sample_dataset", "tile_into"]
+__all__ = [
+    "BlockJob",
+    "BlockTask",
+    "BuildReport",
+    "CityReport",
+    "build",
+    "ingest_city",
+    "run_block_task",
+    "sample_dataset",
+    "tile_into",
+]
 
 
 @dataclass
@@ -53,6 +68,10 @@ class BuildReport:
     cities: list[CityReport] = field(default_factory=list)
     seconds: float = 0.0
     invalidated: tuple[str, ...] = ()
+    #: Work units found complete in the journal of an interrupted run (not redone).
+    resumed_units: int = 0
+    #: The previous run had finished everything but moving its files into place.
+    resumed_commit: bool = False
 
     @property
     def samples(self) -> int:
@@ -109,51 +128,172 @@ def _ingest_with_progress(
 
 def _tile_city(
     stage: Stage, city: CityImage, source: dict[str, Any], recipe: Recipe, progress: Progress
-) -> CityReport:
+) -> tuple[CityReport, pd.DataFrame, pd.DataFrame]:
     grid = make_grid(city, recipe.grid)
     write_city(stage, city, grid, source=source)
     progress.start(f"tiling {city.city_id}", grid.n_tile_rows * grid.n_tile_cols)
     tiles_df, blocks_df = tile_city(stage, city, grid, recipe.output, progress.advance)
-    merge_city_table(stage, layout.TILES_TABLE, city.city_id, tiles_df)
-    merge_city_table(stage, layout.BLOCKS_TABLE, city.city_id, blocks_df)
-    return CityReport(city.city_id, city.width, city.height, len(tiles_df), len(blocks_df))
+    report = CityReport(city.city_id, city.width, city.height, len(tiles_df), len(blocks_df))
+    return report, tiles_df, blocks_df
 
 
-def _sample_city(stage: Stage, city: CityImage, recipe: Recipe, progress: Progress) -> CityReport:
-    grid = make_grid(city, recipe.grid)
-    staged_tiles = stage.path / layout.TILES_TABLE
-    tiles = read_table(staged_tiles if staged_tiles.is_file() else stage.root / layout.TILES_TABLE)
-    tiles = tiles[tiles["city_id"].astype(str) == city.city_id]
+def _roundtrip(obj: Any) -> Any:
+    """``obj`` as the journal stores it (plain JSON types), so a resumed unit and a fresh one
+    feed exactly the same values to the tables."""
+    return json.loads(json.dumps(obj, default=_plain))
+
+
+def _plain(value: Any) -> Any:
+    if hasattr(value, "item"):  # numpy scalars
+        return value.item()
+    raise TypeError(f"cannot store {type(value).__name__} in the journal")
+
+
+def _city_unit(
+    stage: Stage,
+    journal: Journal,
+    done: dict[str, UnitRecord],
+    spec: CitySpec,
+    recipe: Recipe,
+    progress: Progress,
+) -> tuple[CityReport, pd.DataFrame, pd.DataFrame]:
+    """Ingest (or synthesise) and tile one city as a journaled unit: skipped when complete."""
+    key = f"city/{spec.id}"
+    stage.replace_dir(layout.city_dir(spec.id))
+    stage.replace_dir(f"tiles/{spec.id}")
+    rec = done.get(key)
+    if rec is None:
+        city, source = _ingest_with_progress(spec, recipe, progress)
+        before = set(stage.records)
+        report, tiles_df, blocks_df = _tile_city(stage, city, source, recipe, progress)
+        del city
+        stage.flush()
+        payload = _roundtrip({
+            "report": asdict(report),
+            "tiles": tiles_df.to_dict("records"),
+            "blocks": blocks_df.to_dict("records"),
+        })  # fmt: skip
+        journal.record(key, [stage.records[k] for k in stage.records if k not in before], payload)
+    else:
+        progress.start(f"resuming {spec.id}", 1)
+        stage.add_records(rec.files)
+        payload = rec.payload
+        progress.advance(1)
+    report = CityReport(**payload["report"])
+    return report, pd.DataFrame(payload["tiles"]), pd.DataFrame(payload["blocks"])
+
+
+@dataclass(frozen=True)
+class BlockJob:
+    """What every block unit of one city shares; small and picklable, because a worker
+    process (local or on a Dask cluster) reopens the city from ``city_root`` itself."""
+
+    city_root: Path
+    city_id: str
+    stage_path: Path
+    recipe: Recipe
+    tile_paths: tuple[tuple[str, str], ...]
+
+
+@dataclass(frozen=True)
+class BlockTask:
+    """One work unit: the samples (patches, JSON, UAV views, rows) of one block."""
+
+    job: BlockJob
+    block: BlockIndex
+
+    @property
+    def key(self) -> str:
+        return f"sat/{self.job.city_id}/{self.block.name(self.job.city_id)}"
+
+
+#: The city a worker process has open: (job, context, UAV renderer). One city at a time keeps
+#: a worker's memory to one copy of one city.
+_WORKER_CITY: list[tuple[BlockJob, SampleContext, Any]] = []
+
+
+def _block_context(job: BlockJob) -> tuple[SampleContext, Any]:
+    if _WORKER_CITY and _WORKER_CITY[0][0] == job:
+        return _WORKER_CITY[0][1], _WORKER_CITY[0][2]
+    _WORKER_CITY.clear()
+    city, _ = load_dataset_city(job.city_root, job.city_id)
+    r = job.recipe
     ctx = SampleContext(
         city=city,
-        grid=grid,
-        sampling=recipe.sampling,
-        output=recipe.output,
-        nodata=recipe.nodata,
-        camera=recipe.camera,
-        seed=recipe.seed,
-        tile_paths=dict(zip(tiles["tile_id"], tiles["path"], strict=True)),
+        grid=make_grid(city, r.grid),
+        sampling=r.sampling,
+        output=r.output,
+        nodata=r.nodata,
+        camera=r.camera,
+        seed=r.seed,
+        tile_paths=dict(job.tile_paths),
     )
-    stage.replace_dir(f"sat/{city.city_id}")
-    stage.replace_dir(f"uav/{city.city_id}")  # UAV views of the old samples are stale
-    uav = None if recipe.uav is None else _uav_renderer(city, recipe)
-    blocks = grid.blocks()
-    report = CityReport(city.city_id, city.width, city.height, blocks=len(blocks))
+    uav = None if r.uav is None else _uav_renderer(city, r)
+    _WORKER_CITY.append((job, ctx, uav))
+    return ctx, uav
+
+
+def run_block_task(task: BlockTask) -> UnitRecord:
+    """Run one block unit: render its samples, write its files into the stage (temporary
+    names, then renamed), record it in the journal; return the record."""
+    ctx, uav = _block_context(task.job)
+    result = render_block(ctx, task.block)
+    n_uav = uav.extend_block(result) if uav is not None else 0
+    files = write_unit_files(task.job.stage_path, result.files)
+    payload = _roundtrip({
+        "rows": result.rows, "redraws": result.redraws, "dropped": result.dropped, "uav": n_uav,
+    })  # fmt: skip
+    Journal(task.job.stage_path).record(task.key, files, payload)
+    return UnitRecord(task.key, tuple(files), payload)
+
+
+def _sample_city(
+    stage: Stage,
+    ex: Executor,
+    done: dict[str, UnitRecord],
+    city_root: Path,
+    city_id: str,
+    grid: GridSpec,
+    report: CityReport,
+    recipe: Recipe,
+    progress: Progress,
+) -> CityReport:
+    """Sample every block of a city as work units on ``ex``; complete units are reused."""
+    staged_tiles = stage.path / layout.TILES_TABLE
+    tiles = read_table(staged_tiles if staged_tiles.is_file() else stage.root / layout.TILES_TABLE)
+    tiles = tiles[tiles["city_id"].astype(str) == city_id]
+    job = BlockJob(
+        city_root=city_root,
+        city_id=city_id,
+        stage_path=stage.path,
+        recipe=recipe,
+        tile_paths=tuple(zip(tiles["tile_id"], tiles["path"], strict=True)),
+    )
+    stage.replace_dir(f"sat/{city_id}")
+    stage.replace_dir(f"uav/{city_id}")  # UAV views of the old samples are stale
+    tasks = [BlockTask(job, b) for b in grid.blocks()]
+    records: dict[str, UnitRecord] = {t.key: done[t.key] for t in tasks if t.key in done}
+    todo = [t for t in tasks if t.key not in records]
+    per = recipe.sampling.per_block
+    progress.start(f"sampling {city_id}", len(tasks) * per)
+    progress.advance(len(records) * per)
+    for rec in ex.map(run_block_task, todo, lambda _i, _r: progress.advance(per)):
+        records[rec.key] = rec
+    report.blocks = len(tasks)
     rows: list[dict[str, Any]] = []
-    progress.start(f"sampling {city.city_id}", len(blocks) * recipe.sampling.per_block)
-    for block in blocks:
-        result = render_block(ctx, block)
-        if uav is not None:
-            report.uav += uav.extend_block(result)
-            report.uav_dsm = city.dsm is not None
-        stage.write_many(result.files)
-        rows.extend(result.rows)
-        report.redraws += result.redraws
-        report.dropped += result.dropped
-        progress.advance(recipe.sampling.per_block)
+    for t in tasks:
+        rec = records[t.key]
+        stage.add_records(rec.files)
+        rows.extend(rec.payload["rows"])
+        report.redraws += int(rec.payload["redraws"])
+        report.dropped += int(rec.payload["dropped"])
+        report.uav += int(rec.payload["uav"])
+    report.uav_dsm = recipe.uav is not None and (city_root / layout.city_dsm(city_id)).is_file()
     report.samples = len(rows)
-    df = pd.DataFrame(rows, columns=list(METADATA_COLUMNS) + ["uav_path"] * (uav is not None))
-    merge_city_table(stage, layout.METADATA, city.city_id, df)
+    has_uav = recipe.uav is not None
+    df = pd.DataFrame(rows, columns=list(METADATA_COLUMNS) + ["uav_path"] * has_uav)
+    merge_city_table(stage, layout.METADATA, city_id, df)
+    _WORKER_CITY.clear()  # when units ran in this process, let the city go
     return report
 
 
@@ -258,10 +398,51 @@ def tile_into(recipe: Recipe, root: Path, progress: Progress | None = None) -> B
     with staged(root) as stage:
         for spec in recipe.cities:
             city, source = _ingest_with_progress(spec, recipe, progress)
-            report.cities.append(_tile_city(stage, city, source, recipe, progress))
+            creport, tiles_df, blocks_df = _tile_city(stage, city, source, recipe, progress)
+            merge_city_table(stage, layout.TILES_TABLE, city.city_id, tiles_df)
+            merge_city_table(stage, layout.BLOCKS_TABLE, city.city_id, blocks_df)
+            report.cities.append(creport)
         update_manifest(stage, _manifest_sections(recipe, report.cities, stage))
     report.seconds = time.perf_counter() - t0
     return report
+
+
+def _job_key(command: str, **inputs: Any) -> str:
+    """Name of a command's resumable stage: the same command on the same inputs finds it."""
+    text = json.dumps({"command": command, "version": __version__, **inputs}, sort_keys=True,
+                      default=str)  # fmt: skip
+    return f"{command}-{hashlib.sha256(text.encode()).hexdigest()[:20]}"
+
+
+def _file_state(path: Path | None) -> list[int] | None:
+    """Size and modification time of an input file (a changed input is a different job)."""
+    if path is None or not path.is_file():
+        return None
+    st = path.stat()
+    return [st.st_size, st.st_mtime_ns]
+
+
+def _completed_report(root: Path, seconds: float) -> BuildReport:
+    """The report of a run whose interrupted commit was just finished (from the manifest)."""
+    report = BuildReport(root, seconds=seconds, resumed_commit=True)
+    for cid, c in read_manifest(root).get("cities", {}).items():
+        report.cities.append(CityReport(
+            cid, int(c.get("width", 0)), int(c.get("height", 0)), int(c.get("tiles", 0)),
+            int(c.get("blocks", 0)), int(c.get("samples", 0)), int(c.get("redraws", 0)),
+            int(c.get("dropped", 0)),
+        ))  # fmt: skip
+    return report
+
+
+def _resume(stage: Stage) -> tuple[Journal, dict[str, UnitRecord]]:
+    """The stage's journal and its complete units; on a resumed stage, everything else that
+    an interrupted run left (orphans, half-written files, tables) is removed first."""
+    journal = Journal(stage.path)
+    if not stage.resumed:
+        return journal, {}
+    done = journal.completed()
+    journal.prune(done.values())
+    return journal, done
 
 
 def dataset_recipe(root: Path) -> Recipe:
@@ -286,8 +467,13 @@ def sample_dataset(
     patch_size: int | None = None,
     cities: list[str] | None = None,
     progress: Progress | None = None,
+    scheduler: Scheduler | None = None,
 ) -> BuildReport:
-    """Draw poses and write satellite-view samples for the tiled cities of a dataset."""
+    """Draw poses and write satellite-view samples for the tiled cities of a dataset.
+
+    Blocks are work units run by ``scheduler`` (default: in this process); an interrupted run
+    resumes where it stopped when called again with the same arguments.
+    """
     if per_block is not None and per_block <= 0:
         raise ParameterError(f"--per-block is {per_block}", "give a whole number of at least 1")
     if seed is not None and seed < 0:
@@ -316,11 +502,22 @@ def sample_dataset(
         if cid not in ids:
             raise ParameterError(f"dataset has no city '{cid}'", f"choose from {', '.join(ids)}")
     t0 = time.perf_counter()
+    key = _job_key("sample", recipe=recipe.to_dict(), cities=chosen,
+                   manifest=hash_file(root / layout.MANIFEST))  # fmt: skip
+    if finish_interrupted(root, key):
+        return _completed_report(root, time.perf_counter() - t0)
     report = BuildReport(root)
-    with staged(root) as stage:
+    with staged(root, resume_key=key) as stage, executor(scheduler) as ex:
+        _, done = _resume(stage)
+        report.resumed_units = len(done)
         for cid in chosen:
             city, _ = load_dataset_city(root, cid)
-            report.cities.append(_sample_city(stage, city, recipe, progress))
+            grid = make_grid(city, recipe.grid)
+            creport = CityReport(cid, city.width, city.height)
+            del city
+            report.cities.append(
+                _sample_city(stage, ex, done, root, cid, grid, creport, recipe, progress)
+            )
         report.invalidated = _invalidate_derived(stage)
         update_manifest(
             stage,
@@ -332,13 +529,30 @@ def sample_dataset(
 
 
 def build(
-    recipe: Recipe, root: Path, *, overwrite: bool = False, progress: Progress | None = None
+    recipe: Recipe,
+    root: Path,
+    *,
+    overwrite: bool = False,
+    progress: Progress | None = None,
+    scheduler: Scheduler | None = None,
 ) -> BuildReport:
-    """Build a whole dataset from a recipe into ``root``, which must be new or empty."""
+    """Build a whole dataset from a recipe into ``root``, which must be new or empty.
+
+    Each city (ingest + tiles) and each block (samples) is a work unit: blocks run on
+    ``scheduler`` (default: in this process), and every finished unit is journaled, so the
+    same call after an interruption (Ctrl-C, a kill, power loss) redoes only the rest and
+    ends with the same bytes as an uninterrupted build.
+    """
     progress = progress or Progress()
     if root.exists() and not root.is_dir():
         raise OutputPathError(f"output path '{root}' is a file, not a folder", "choose a folder")
-    if root.is_dir() and any(root.iterdir()):
+    t0 = time.perf_counter()
+    inputs = [[_file_state(c.image), _file_state(c.dsm)] for c in recipe.cities]
+    key = _job_key("build", recipe=recipe.to_dict(), inputs=inputs, overwrite=overwrite)
+    if finish_interrupted(root, key):
+        return _completed_report(root, time.perf_counter() - t0)
+    content = [p for p in root.iterdir() if not is_stage(p)] if root.is_dir() else []
+    if content:
         if not overwrite:
             raise OutputPathError(
                 f"output folder '{root}' is not empty",
@@ -349,21 +563,29 @@ def build(
                 f"refusing to overwrite '{root}': it is not a bearing-data dataset",
                 "choose a new folder",
             )
-    t0 = time.perf_counter()
     report = BuildReport(root)
-    with staged(root) as stage:
-        for old in sorted(root.iterdir()):
-            if old.is_dir() and old != stage.path:
+    with staged(root, resume_key=key) as stage, executor(scheduler) as ex:
+        journal, done = _resume(stage)
+        report.resumed_units = len(done)
+        for old in content:
+            if old.is_dir():
                 stage.replace_dir(old.name)
         for spec in recipe.cities:
-            city, source = _ingest_with_progress(spec, recipe, progress)
-            creport = _tile_city(stage, city, source, recipe, progress)
-            sreport = _sample_city(stage, city, recipe, progress)
-            creport.samples, creport.redraws = sreport.samples, sreport.redraws
-            creport.dropped = sreport.dropped
-            creport.uav, creport.uav_dsm = sreport.uav, sreport.uav_dsm
+            creport, tiles_df, blocks_df = _city_unit(stage, journal, done, spec, recipe, progress)
+            merge_city_table(stage, layout.TILES_TABLE, spec.id, tiles_df)
+            merge_city_table(stage, layout.BLOCKS_TABLE, spec.id, blocks_df)
+            grid = GridSpec(creport.width, creport.height, recipe.grid.tile_size,
+                            recipe.grid.stride_tiles, recipe.grid.sampling_half)  # fmt: skip
+            sampled = _sample_city(
+                stage, ex, done, stage.path, spec.id, grid, replace(creport), recipe, progress
+            )
+            creport.samples, creport.redraws = sampled.samples, sampled.redraws
+            creport.dropped, creport.uav, creport.uav_dsm = (
+                sampled.dropped,
+                sampled.uav,
+                sampled.uav_dsm,
+            )
             report.cities.append(creport)
-            del city
         update_manifest(stage, _manifest_sections(recipe, report.cities, stage))
     if overwrite:
         _remove_unlisted(root)
@@ -376,5 +598,5 @@ def _remove_unlisted(root: Path) -> None:
     listed = {p.split("/", 1)[0] for p in read_manifest(root).get("files", {})}
     listed.add(layout.MANIFEST)
     for p in root.iterdir():
-        if p.name not in listed:
+        if p.name not in listed and not is_stage(p):
             shutil.rmtree(p) if p.is_dir() else p.unlink()

@@ -17,6 +17,7 @@ __all__ = [
     "OutputPathError",
     "ParameterError",
     "RecipeError",
+    "WorkerError",
 ]
 
 
@@ -33,6 +34,21 @@ class BearingDataError(Exception):
     def __str__(self) -> str:
         text = super().__str__()
         return " ".join(text.split())
+
+    def __reduce__(self) -> tuple[object, ...]:
+        # Subclasses take other constructor arguments; rebuild from the final text instead, so
+        # an error raised in a worker process (local pool or Dask) reaches the parent intact.
+        return (_restore, (type(self), self.problem, self.fix, Exception.__str__(self)))
+
+
+def _restore(
+    cls: type[BearingDataError], problem: str, fix: str | None, text: str
+) -> BearingDataError:
+    """Unpickle a :class:`BearingDataError` without calling its constructor."""
+    err = cls.__new__(cls)
+    Exception.__init__(err, text)
+    err.problem, err.fix = problem, fix
+    return err
 
 
 class ParameterError(BearingDataError):
@@ -76,3 +92,10 @@ class MissingDependencyError(BearingDataError):
             f"this feature needs the optional package '{module}'",
             f"install it with: pip install 'bearing-data[{extra}]'",
         )
+
+
+class WorkerError(BearingDataError):
+    """A worker process died (killed, out of memory) or a Dask worker was lost. The finished
+    work units are kept, so running the same command again resumes."""
+
+    keeps_progress = True

@@ -11,6 +11,7 @@ import hashlib
 import json
 import os
 import shutil
+import sys
 import uuid
 from collections import deque
 from collections.abc import Iterable, Iterator
@@ -31,12 +32,18 @@ __all__ = [
     "Stage",
     "check_output_root",
     "encode_image",
+    "finish_interrupted",
     "hash_file",
     "safe_relpath",
     "staged",
 ]
 
 STAGING_PREFIX = ".bearing-staging-"
+#: Inside a stage: the resume journal (and the commit marker), and the lock of its owner.
+JOURNAL_DIR = ".bearing-journal"
+LOCK_FILE = ".bearing-lock"
+COMMIT_MARKER = "commit.json"
+_PROBE_PREFIX = ".bearing-probe-"
 
 
 @dataclass(frozen=True)
@@ -91,7 +98,7 @@ def check_output_root(root: Path) -> None:
         raise OutputPathError(
             f"output path '{root}' is a file, not a folder", "choose a folder path for --out"
         )
-    probe = root / f"{STAGING_PREFIX}probe-{uuid.uuid4().hex}"
+    probe = root / f"{_PROBE_PREFIX}{uuid.uuid4().hex}"
     created = _first_missing(root)
     try:
         root.mkdir(parents=True, exist_ok=True)
@@ -123,12 +130,19 @@ def _first_missing(path: Path) -> Path | None:
 
 @dataclass
 class Stage:
-    """A staging folder whose contents replace their counterparts under ``root`` on commit."""
+    """A staging folder whose contents replace their counterparts under ``root`` on commit.
+
+    A resumable stage (``resumable=True``) has a fixed name derived from the command and its
+    inputs; it survives an interruption, and the same command run again finds it
+    (``resumed=True``) and its journal (:mod:`bearing_data.journal`).
+    """
 
     root: Path
     path: Path
     records: dict[str, FileRecord] = field(default_factory=dict)
     replace_dirs: set[str] = field(default_factory=set)
+    resumable: bool = False
+    resumed: bool = False
     _made: set[str] = field(default_factory=set, repr=False)
     _writer: ThreadPoolExecutor | None = field(default=None, repr=False)
     _pending: deque[Future[None]] = field(default_factory=deque, repr=False)
@@ -173,8 +187,11 @@ class Stage:
         if folder not in self._made:
             (self.path / folder).mkdir(parents=True, exist_ok=True)
             self._made.add(folder)
-        with open(self.path / key, "wb") as fh:
+        target = self.path / key
+        part = target.with_name(target.name + ".part")
+        with open(part, "wb") as fh:
             fh.write(data)
+        os.replace(part, target)  # a reader (or a resumed run) never sees half a file
         rec = FileRecord(key, len(data), hashlib.sha256(data).hexdigest())
         self.records[key] = rec
         return rec
@@ -196,45 +213,148 @@ class Stage:
         self.records[rec.path] = rec
         return rec
 
+    def add_records(self, records: Iterable[FileRecord]) -> None:
+        """Record files a work unit wrote into the stage (in a worker process, or earlier)."""
+        for rec in records:
+            self.records[rec.path] = rec
+
     def replace_dir(self, rel: str) -> None:
         """On commit, remove ``root/rel`` before moving the staged folder in (no stale files)."""
         self.replace_dirs.add(str(safe_relpath(rel)))
 
     def commit(self) -> None:
-        """Move every staged file into place; replaced folders are swapped whole."""
+        """Move every staged file into place; replaced folders are swapped whole.
+
+        A marker written first lets an interrupted commit be finished later
+        (:func:`finish_interrupted`), so the dataset never stays half old, half new.
+        """
         self.flush()
-        for rel in sorted(self.replace_dirs):
-            target = self.root / rel
-            if target.exists():
-                shutil.rmtree(target)
-            staged_dir = self.path / rel
-            if staged_dir.exists():
-                target.parent.mkdir(parents=True, exist_ok=True)
-                os.replace(staged_dir, target)
-        for dirpath, _, filenames in os.walk(self.path):
-            for name in filenames:
-                src = Path(dirpath) / name
-                dest = self.root / src.relative_to(self.path)
-                dest.parent.mkdir(parents=True, exist_ok=True)
-                os.replace(src, dest)
-        shutil.rmtree(self.path, ignore_errors=True)
+        for rel in self.replace_dirs:
+            (self.path / rel).mkdir(parents=True, exist_ok=True)
+        marker = self.path / JOURNAL_DIR / COMMIT_MARKER
+        marker.parent.mkdir(exist_ok=True)
+        tmp = marker.with_name(marker.name + ".part")
+        tmp.write_text(json.dumps({"replace_dirs": sorted(self.replace_dirs)}))
+        os.replace(tmp, marker)
+        _finish_commit(self.root, self.path, sorted(self.replace_dirs))
+
+
+def _finish_commit(root: Path, path: Path, replace_dirs: list[str]) -> None:
+    """Move a stage's content into ``root``; safe to run again after an interruption."""
+    for rel in replace_dirs:
+        staged_dir, target = path / rel, root / rel
+        if not staged_dir.exists():  # moved by an earlier, interrupted attempt
+            continue
+        if target.exists():
+            shutil.rmtree(target)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        os.replace(staged_dir, target)
+        if not any(target.iterdir()):
+            target.rmdir()
+    for dirpath, dirnames, filenames in os.walk(path):
+        if Path(dirpath) == path:
+            dirnames[:] = [d for d in dirnames if d != JOURNAL_DIR]
+        for name in filenames:
+            src = Path(dirpath) / name
+            rel_src = src.relative_to(path)
+            if rel_src.as_posix() == LOCK_FILE:
+                continue
+            dest = root / rel_src
+            dest.parent.mkdir(parents=True, exist_ok=True)
+            os.replace(src, dest)
+    shutil.rmtree(path, ignore_errors=True)
+
+
+def _lock(path: Path) -> int | None:
+    """Hold the lock of a stage folder; None when another live process holds it."""
+    fd = os.open(path / LOCK_FILE, os.O_RDWR | os.O_CREAT, 0o644)
+    if sys.platform == "win32":  # pragma: no cover - no advisory locks; single user assumed
+        return fd
+    import fcntl
+
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        os.close(fd)
+        return None
+    return fd
+
+
+def _recover(root: Path, keep: str | None) -> bool:
+    """Deal with stage folders that no live process owns: finish an interrupted commit, keep
+    the stage named ``keep`` (the command about to resume), remove the rest. Returns whether
+    the ``keep`` stage had a commit to finish (its command is then complete)."""
+    finished_keep = False
+    for p in sorted(root.glob(f"{STAGING_PREFIX}*")):
+        if not p.is_dir():
+            continue
+        fd = _lock(p)
+        if fd is None:  # a live command is using it
+            continue
+        try:
+            marker = p / JOURNAL_DIR / COMMIT_MARKER
+            if marker.is_file():
+                dirs = list(json.loads(marker.read_text())["replace_dirs"])
+                _finish_commit(root, p, dirs)
+                finished_keep = finished_keep or p.name == keep
+            elif p.name != keep:
+                shutil.rmtree(p, ignore_errors=True)
+        finally:
+            os.close(fd)
+    return finished_keep
+
+
+def stage_name(resume_key: str) -> str:
+    """Folder name of the resumable stage of a command with this key."""
+    return f"{STAGING_PREFIX}{resume_key}"
+
+
+def finish_interrupted(root: Path, resume_key: str) -> bool:
+    """Before a resumable command starts: finish its own interrupted commit, if any (then the
+    command has nothing left to do and this returns True), and clear stale stages."""
+    if not root.is_dir():
+        return False
+    return _recover(root, stage_name(resume_key))
+
+
+def is_stage(path: Path) -> bool:
+    """Whether ``path`` is a staging folder (not part of the dataset)."""
+    return path.name.startswith(STAGING_PREFIX)
 
 
 @contextmanager
-def staged(root: Path) -> Iterator[Stage]:
-    """Stage writes under ``root``; commit on success, remove everything new on failure."""
+def staged(root: Path, *, resume_key: str | None = None) -> Iterator[Stage]:
+    """Stage writes under ``root``; commit on success, remove everything new on failure.
+
+    With ``resume_key`` the stage is resumable: an interruption (Ctrl-C, a kill, power loss)
+    leaves it in place for the same command to pick up; any other failure removes it.
+    """
     check_output_root(root)
     created = _first_missing(root)
     root.mkdir(parents=True, exist_ok=True)
-    stage = Stage(root=root, path=root / f"{STAGING_PREFIX}{uuid.uuid4().hex}")
-    stage.path.mkdir()
+    name = stage_name(resume_key) if resume_key else f"{STAGING_PREFIX}{uuid.uuid4().hex}"
+    _recover(root, name)
+    path = root / name
+    resumed = path.is_dir()
+    path.mkdir(exist_ok=True)
+    fd = _lock(path)
+    if fd is None:
+        raise OutputPathError(
+            f"another bearing-data command is writing the same output in '{root}'",
+            "wait for it to finish",
+        )
+    stage = Stage(root=root, path=path, resumable=resume_key is not None, resumed=resumed)
     try:
         yield stage
         stage.commit()
-    except BaseException:
+    except BaseException as exc:
         with suppress(BaseException):
             stage.flush()
-        shutil.rmtree(stage.path, ignore_errors=True)
-        if created is not None:
-            shutil.rmtree(created, ignore_errors=True)
+        interrupted = isinstance(exc, KeyboardInterrupt) or getattr(exc, "keeps_progress", False)
+        if not (stage.resumable and interrupted):  # else: kept for the same command to resume
+            shutil.rmtree(stage.path, ignore_errors=True)
+            if created is not None:
+                shutil.rmtree(created, ignore_errors=True)
         raise
+    finally:
+        os.close(fd)

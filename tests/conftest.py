@@ -7,7 +7,9 @@ under some pytest import modes.
 
 from __future__ import annotations
 
+import hashlib
 import json
+import os
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -25,6 +27,10 @@ from rasterio.errors import NotGeoreferencedWarning
 
 from bearing_data.georef import Georeference
 from bearing_data.reference import reference_name, sidecar_from_georeference
+
+# Commands default to one worker per core; tests run in one process unless they ask for more
+# (each pool start costs a second or two, and tests compare worker counts explicitly).
+os.environ.setdefault("BEARING_DATA_WORKERS", "1")
 
 #: Tokyo, the reference layout's example city (CONVENTIONS section 1).
 TOKYO_LAT = 35.67091338738739
@@ -163,6 +169,15 @@ def tree(root: Path) -> list[str]:
     )
 
 
+def file_hashes(root: Path) -> dict[str, str]:
+    """sha256 of every file under ``root``, by POSIX relative path (byte-identity checks)."""
+    return {
+        p.relative_to(root).as_posix(): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(root.rglob("*"))
+        if p.is_file()
+    }
+
+
 # --------------------------------------------------------------------------- fixtures
 # The writers as fixtures of the same names: test modules cannot rely on importing conftest.
 @pytest.fixture(name="make_geotiff")
@@ -181,6 +196,12 @@ def _make_jpeg_fixture() -> Callable[..., NDArray[np.uint8]]:
 def _make_reference_city_fixture() -> Callable[..., ReferenceCity]:
     """:func:`make_reference_city`."""
     return make_reference_city
+
+
+@pytest.fixture(name="file_hashes", scope="session")
+def _file_hashes_fixture() -> Callable[[Path], dict[str, str]]:
+    """:func:`file_hashes`."""
+    return file_hashes
 
 
 @pytest.fixture(name="tree")

@@ -10,12 +10,17 @@ import typer
 
 from bearing_data.build import BuildReport
 from bearing_data.cli._common import DatasetArg, OutOption, console, progress_bar
+from bearing_data.cli._parallel import AddressOption, SchedulerOption, WorkersOption, scheduler_from
 from bearing_data.errors import ParameterError
 
 __all__ = ["build_cmd", "sample_cmd", "tile_cmd"]
 
 
 def _summary(report: BuildReport, verb: str) -> None:
+    if report.resumed_commit:
+        console.print("resumed: the interrupted run had finished; its files are now in place")
+    elif report.resumed_units:
+        console.print(f"resumed: {report.resumed_units} finished work units reused")
     for c in report.cities:
         extra = f", {c.redraws} redrawn, {c.dropped} dropped" if (c.redraws or c.dropped) else ""
         console.print(
@@ -50,20 +55,26 @@ def build_cmd(
     overwrite: Annotated[
         bool, typer.Option(help="Replace an existing bearing-data dataset in --out.")
     ] = False,
+    workers: WorkersOption = 0,
+    scheduler: SchedulerOption = "local",
+    scheduler_address: AddressOption = None,
 ) -> None:
     """Build a dataset from a recipe: synthesise or ingest each city, tile it, sample poses.
 
     Writes tiles, satellite-view patches with per-sample JSON, metadata.csv, tiles.csv,
-    blocks.csv and manifest.json (with every file's sha256).
+    blocks.csv and manifest.json (with every file's sha256). Blocks run on --workers
+    processes (or Dask); an interrupted build (Ctrl-C, kill, power loss) resumes where it
+    stopped when the same command is run again.
     """
     from bearing_data.build import build
     from bearing_data.recipes import load_recipe
 
+    sched = scheduler_from(workers, scheduler, scheduler_address)
     r = load_recipe(recipe)
     if city:
         r = r.with_city_images(_city_overrides(city))
     with progress_bar() as progress:
-        report = build(r, out, overwrite=overwrite, progress=progress)
+        report = build(r, out, overwrite=overwrite, progress=progress, scheduler=sched)
     _summary(report, "built")
 
 
@@ -124,6 +135,9 @@ def sample_cmd(
     seed: Annotated[int | None, typer.Option(help="Root seed (default: the recipe's).")] = None,
     patch_size: Annotated[int | None, typer.Option(help="Patch size in pixels.")] = None,
     city: Annotated[list[str], typer.Option(help="Only these city ids (repeatable).")] = [],  # noqa: B006 - typer reads the default, it is never mutated
+    workers: WorkersOption = 0,
+    scheduler: SchedulerOption = "local",
+    scheduler_address: AddressOption = None,
 ) -> None:
     """Draw poses in every block and write satellite-view patches, JSON and metadata.csv.
 
@@ -133,6 +147,7 @@ def sample_cmd(
 
     if per_block is not None and per_block <= 0:
         raise ParameterError(f"--per-block is {per_block}", "give a whole number of at least 1")
+    sched = scheduler_from(workers, scheduler, scheduler_address)
     with progress_bar() as progress:
         report = sample_dataset(
             dataset,
@@ -141,6 +156,7 @@ def sample_cmd(
             patch_size=patch_size,
             cities=city or None,
             progress=progress,
+            scheduler=sched,
         )
     _summary(report, "sampled")
     if report.invalidated:

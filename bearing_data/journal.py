@@ -1,0 +1,128 @@
+"""The resume journal of a staged command: which work units are complete, with their files.
+
+A unit writes each file under a temporary name (``*.part``), renames them all when it is
+complete, and only then records itself: one JSON file per unit under the stage's journal
+folder, itself written to a temporary name and renamed. A unit is done when its record exists
+and every file it lists is on disk with the recorded size and sha256; anything else in the
+stage is an orphan of an interrupted unit and is removed before the command resumes.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from bearing_data.output import JOURNAL_DIR, LOCK_FILE, FileRecord, hash_file, safe_relpath
+
+__all__ = ["Journal", "UnitRecord", "write_unit_files"]
+
+PART_SUFFIX = ".part"
+
+
+@dataclass(frozen=True)
+class UnitRecord:
+    """A completed unit: its key, the files it wrote and what it returns to the command."""
+
+    key: str
+    files: tuple[FileRecord, ...]
+    payload: dict[str, Any] = field(default_factory=dict)
+
+
+def write_unit_files(stage_path: Path, files: Iterable[tuple[str, bytes]]) -> list[FileRecord]:
+    """Write a unit's files into the stage: all under temporary names first, then renamed."""
+    written: list[tuple[Path, Path]] = []
+    records: list[FileRecord] = []
+    made: set[Path] = set()
+    for rel, data in files:
+        key = str(safe_relpath(rel))
+        target = stage_path / key
+        if target.parent not in made:
+            target.parent.mkdir(parents=True, exist_ok=True)
+            made.add(target.parent)
+        part = target.with_name(target.name + PART_SUFFIX)
+        with open(part, "wb") as fh:
+            fh.write(data)
+        written.append((part, target))
+        records.append(FileRecord(key, len(data), hashlib.sha256(data).hexdigest()))
+    for part, target in written:
+        os.replace(part, target)
+    return records
+
+
+def _file_name(key: str) -> str:
+    return key.replace("/", "__") + ".json"
+
+
+class Journal:
+    """The unit records of one stage folder."""
+
+    def __init__(self, stage_path: Path) -> None:
+        self.stage_path = stage_path
+        self.dir = stage_path / JOURNAL_DIR
+        self.dir.mkdir(parents=True, exist_ok=True)
+
+    def record(self, key: str, files: Iterable[FileRecord], payload: dict[str, Any]) -> None:
+        """Mark a unit complete (call after its files are in place)."""
+        obj = {"key": key, "files": [[f.path, f.size, f.sha256] for f in files], "payload": payload}
+        path = self.dir / _file_name(key)
+        tmp = path.with_name(path.name + PART_SUFFIX)
+        tmp.write_text(json.dumps(obj, separators=(",", ":")))
+        os.replace(tmp, path)
+
+    def load(self, key: str) -> UnitRecord | None:
+        """The unit's record if the unit is complete and its files are intact, else None."""
+        path = self.dir / _file_name(key)
+        try:
+            obj = json.loads(path.read_text())
+            files = tuple(FileRecord(str(p), int(s), str(h)) for p, s, h in obj["files"])
+        except (OSError, ValueError, KeyError, TypeError):
+            return None
+        for f in files:
+            p = self.stage_path / f.path
+            try:
+                if p.stat().st_size != f.size or hash_file(p) != f.sha256:
+                    return None
+            except OSError:
+                return None
+        return UnitRecord(key, files, dict(obj.get("payload", {})))
+
+    def completed(self) -> dict[str, UnitRecord]:
+        """Every intact unit record (a damaged or incomplete unit is left out)."""
+        out: dict[str, UnitRecord] = {}
+        for path in sorted(self.dir.glob("*.json")):
+            try:
+                key = str(json.loads(path.read_text())["key"])
+            except (OSError, ValueError, KeyError, TypeError):
+                path.unlink(missing_ok=True)
+                continue
+            rec = self.load(key)
+            if rec is None:
+                path.unlink(missing_ok=True)
+            else:
+                out[key] = rec
+        return out
+
+    def prune(self, keep: Iterable[UnitRecord]) -> int:
+        """Delete every staged file that no complete unit lists (orphans, tables, temporary
+        files of an interrupted run); return how many were removed."""
+        listed = {f.path for rec in keep for f in rec.files}
+        removed = 0
+        for dirpath, _, filenames in os.walk(self.stage_path, topdown=False):
+            here = Path(dirpath)
+            rel_dir = here.relative_to(self.stage_path)
+            if rel_dir.parts and rel_dir.parts[0] == JOURNAL_DIR:
+                continue
+            for name in filenames:
+                rel = (rel_dir / name).as_posix()
+                if rel in (LOCK_FILE,) or rel in listed:
+                    continue
+                (here / name).unlink()
+                removed += 1
+            if rel_dir.parts and not any(here.iterdir()):
+                here.rmdir()
+        return removed

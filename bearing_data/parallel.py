@@ -1,0 +1,266 @@
+"""Run independent work units in parallel: inline, on a local process pool, or on Dask.
+
+A work unit (one block, one shard) is a picklable task and a top-level function; it owns its
+randomness (seeded from the unit's identity) and writes only its own files, so the output is
+the same for any number of workers, any scheduler and any completion order. Results come back
+in task order; ``on_done`` is called as each unit finishes (progress bars).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import logging
+import os
+import signal
+import sys
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from contextlib import contextmanager
+from dataclasses import dataclass
+from multiprocessing import get_context
+from typing import Any, Literal, TypeVar
+
+from bearing_data.errors import (
+    BearingDataError,
+    MissingDependencyError,
+    ParameterError,
+    WorkerError,
+)
+
+__all__ = ["SCHEDULERS", "Executor", "Scheduler", "default_workers", "executor"]
+
+T = TypeVar("T")
+R = TypeVar("R")
+
+SCHEDULERS = ("local", "dask")
+WORKERS_ENV = "BEARING_DATA_WORKERS"
+
+
+def default_workers() -> int:
+    """``$BEARING_DATA_WORKERS`` when set, else every core this process may use."""
+    env = os.environ.get(WORKERS_ENV, "").strip()
+    if env:
+        try:
+            n = int(env)
+        except ValueError:
+            raise ParameterError(
+                f"${WORKERS_ENV} is '{env}'", "set it to a whole number of at least 1"
+            ) from None
+        if n >= 1:
+            return n
+    if hasattr(os, "sched_getaffinity"):
+        return max(1, len(os.sched_getaffinity(0)))
+    return max(1, os.cpu_count() or 1)
+
+
+@dataclass(frozen=True)
+class Scheduler:
+    """Where work units run: ``workers`` processes (0: :func:`default_workers`), on this
+    machine (``local``) or on Dask (a ``LocalCluster``, or the cluster at ``address``)."""
+
+    workers: int = 0
+    kind: Literal["local", "dask"] = "local"
+    address: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.workers < 0:
+            raise ParameterError(f"--workers is {self.workers}", "give 1 or more (0: all cores)")
+        if self.kind not in SCHEDULERS:
+            raise ParameterError(
+                f"--scheduler is '{self.kind}'", f"choose one of {', '.join(SCHEDULERS)}"
+            )
+        if self.address is not None and self.kind != "dask":
+            raise ParameterError(
+                "--scheduler-address needs --scheduler dask", "add --scheduler dask"
+            )
+
+    @property
+    def n_workers(self) -> int:
+        return self.workers or default_workers()
+
+    def describe(self) -> str:
+        where = self.address or ("a local Dask cluster" if self.kind == "dask" else "local")
+        return f"{self.n_workers} worker{'s' * (self.n_workers != 1)} ({where})"
+
+
+def _die_with_parent() -> None:
+    """Pool worker start-up: exit when the parent dies (even by SIGKILL), leave Ctrl-C to the
+    parent, and keep OpenCV to one thread (the pool is the parallelism)."""
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL("libc.so.6", use_errno=True)
+            libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+        except OSError:  # pragma: no cover - no glibc
+            pass
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    import cv2
+
+    cv2.setNumThreads(1)
+
+
+def _distributed() -> Any:
+    """``dask.distributed``, imported on first use (the optional ``[dask]`` extra)."""
+    try:
+        import distributed
+    except ImportError:
+        raise MissingDependencyError("distributed", "dask") from None
+    return distributed
+
+
+class Executor:
+    """Submit units, then collect their results in task order."""
+
+    def __init__(self, scheduler: Scheduler) -> None:
+        self.scheduler = scheduler
+        self._pool: ProcessPoolExecutor | None = None
+        self._client: Any = None
+        self._cluster: Any = None
+
+    # ------------------------------------------------------------------ lifecycle
+    def _start(self) -> None:
+        n = self.scheduler.n_workers
+        if self.scheduler.kind == "dask":
+            self._start_dask(n)
+        elif n > 1 and self._pool is None:
+            # spawn, not fork: progress-bar and writer threads may be running in the parent.
+            self._pool = ProcessPoolExecutor(
+                n, mp_context=get_context("spawn"), initializer=_die_with_parent
+            )
+
+    def _start_dask(self, n: int) -> None:
+        if self._client is not None:
+            return
+        dist = _distributed()
+        address = self.scheduler.address
+        try:
+            if address:
+                self._client = dist.Client(address, timeout="10s")
+            else:
+                self._cluster = dist.LocalCluster(
+                    n_workers=n,
+                    threads_per_worker=1,
+                    processes=True,
+                    dashboard_address=None,
+                    silence_logs=logging.ERROR,
+                )
+                self._client = dist.Client(self._cluster)
+        except (OSError, TimeoutError) as exc:
+            raise ParameterError(
+                f"cannot reach the Dask scheduler at '{address}' ({exc})",
+                "start one with 'dask scheduler' or leave out --scheduler-address",
+            ) from None
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+        if self._client is not None:
+            self._client.close()
+            self._client = None
+        if self._cluster is not None:
+            self._cluster.close()
+            self._cluster = None
+
+    def abort(self) -> None:
+        """Stop at once (Ctrl-C): queued units are dropped, running ones are left to die."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._pool = None
+        self.close()
+
+    # ------------------------------------------------------------------ work
+    def map(
+        self,
+        fn: Callable[[T], R],
+        tasks: Sequence[T],
+        on_done: Callable[[int, R], None] | None = None,
+    ) -> list[R]:
+        """``[fn(t) for t in tasks]``, run by the scheduler; ``on_done(i, result)`` as units end."""
+        if not tasks:
+            return []
+        self._start()
+        if self.scheduler.kind == "dask":
+            return self._map_dask(fn, tasks, on_done)
+        if self._pool is None or len(tasks) == 1:
+            out: list[R] = []
+            for i, t in enumerate(tasks):
+                out.append(fn(t))
+                if on_done:
+                    on_done(i, out[-1])
+            return out
+        return self._map_pool(self._pool, 4 * self.scheduler.n_workers, fn, tasks, on_done)
+
+    @staticmethod
+    def _map_pool(
+        pool: ProcessPoolExecutor,
+        limit: int,
+        fn: Callable[[T], R],
+        tasks: Sequence[T],
+        on_done: Callable[[int, R], None] | None,
+    ) -> list[R]:
+        results: dict[int, R] = {}
+        index: dict[Future[R], int] = {}
+        pending: set[Future[R]] = set()
+        it = iter(enumerate(tasks))
+        while True:
+            while len(pending) < limit:
+                nxt = next(it, None)
+                if nxt is None:
+                    break
+                fut = pool.submit(fn, nxt[1])
+                index[fut] = nxt[0]
+                pending.add(fut)
+            if not pending:
+                break
+            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in done:
+                i = index.pop(fut)
+                try:
+                    results[i] = fut.result()
+                except BrokenProcessPool:
+                    raise WorkerError(
+                        "a worker process died (killed, or out of memory)",
+                        "run the same command again to resume, with fewer --workers if memory "
+                        "is short",
+                    ) from None
+                if on_done:
+                    on_done(i, results[i])
+        return [results[i] for i in range(len(tasks))]
+
+    def _map_dask(
+        self, fn: Callable[[T], R], tasks: Sequence[T], on_done: Callable[[int, R], None] | None
+    ) -> list[R]:
+        as_completed = _distributed().as_completed
+        futures = self._client.map(fn, list(tasks), pure=False)
+        index = {f.key: i for i, f in enumerate(futures)}
+        results: dict[int, R] = {}
+        try:
+            for fut in as_completed(futures):
+                i = index[fut.key]
+                results[i] = fut.result()
+                if on_done:
+                    on_done(i, results[i])
+        except BearingDataError:
+            self._client.cancel(futures)
+            raise
+        except (OSError, TimeoutError) as exc:
+            self._client.cancel(futures)
+            raise WorkerError(
+                f"the Dask cluster failed while running work units ({exc})",
+                "run the same command again to resume",
+            ) from None
+        return [results[i] for i in range(len(tasks))]
+
+
+@contextmanager
+def executor(scheduler: Scheduler | None = None) -> Iterator[Executor]:
+    """An :class:`Executor` for the duration of a command; workers stop when it ends."""
+    ex = Executor(scheduler or Scheduler(workers=1))
+    try:
+        yield ex
+    except BaseException:
+        ex.abort()
+        raise
+    else:
+        ex.close()

@@ -1,0 +1,101 @@
+"""Parallel builds give the same bytes: --workers 1, --workers 2 and a local Dask cluster."""
+
+from __future__ import annotations
+
+import pickle
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from bearing_data.cli import app
+from bearing_data.errors import ImageReadError, ParameterError, RecipeError, WorkerError
+from bearing_data.parallel import Executor, Scheduler, default_workers, executor
+
+REPO = Path(__file__).resolve().parents[1]
+DEMO = REPO / "recipes" / "demo.yaml"
+
+
+def _square(x: int) -> int:
+    if x < 0:
+        raise ParameterError(f"x is {x}", "give x >= 0")
+    return x * x
+
+
+def test_scheduler_checks_its_options() -> None:
+    with pytest.raises(ParameterError, match="--workers is -1"):
+        Scheduler(workers=-1)
+    with pytest.raises(ParameterError, match="--scheduler is 'ray'"):
+        Scheduler(kind="ray")  # type: ignore[arg-type]
+    with pytest.raises(ParameterError, match="needs --scheduler dask"):
+        Scheduler(address="tcp://localhost:8786")
+    assert Scheduler(workers=3).n_workers == 3
+
+
+def test_default_workers_reads_the_environment(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("BEARING_DATA_WORKERS", "5")
+    assert default_workers() == 5
+    assert Scheduler().n_workers == 5
+    monkeypatch.setenv("BEARING_DATA_WORKERS", "many")
+    with pytest.raises(ParameterError, match="BEARING_DATA_WORKERS is 'many'"):
+        default_workers()
+
+
+def test_user_errors_survive_pickling() -> None:
+    """Errors raised in a worker process reach the parent with class, text and exit code."""
+    for err in (
+        ImageReadError("a.jpg", "truncated"),
+        RecipeError("grid.tile_size is 0", "give a positive size"),
+        WorkerError("a worker died"),
+    ):
+        back = pickle.loads(pickle.dumps(err))
+        assert type(back) is type(err)
+        assert str(back) == str(err) and back.exit_code == err.exit_code
+
+
+def test_pool_keeps_task_order_and_reraises_user_errors() -> None:
+    done: list[int] = []
+    with executor(Scheduler(workers=2)) as ex:
+        assert ex.map(_square, list(range(20)), lambda i, _r: done.append(i)) == [
+            i * i for i in range(20)
+        ]
+        with pytest.raises(ParameterError, match="x is -3"):
+            ex.map(_square, [1, 2, -3, 4])
+    assert sorted(done) == list(range(20))
+
+
+def test_inline_executor_runs_in_this_process() -> None:
+    ex = Executor(Scheduler(workers=1))
+    assert ex.map(_square, [3]) == [9] and ex._pool is None
+
+
+@pytest.mark.slow
+def test_demo_build_bytes_do_not_depend_on_workers_or_scheduler(
+    tmp_path: Path, file_hashes: Callable[[Path], dict[str, str]]
+) -> None:
+    runs = {"w1": ["--workers", "1"], "w2": ["--workers", "2"]}
+    try:
+        import distributed  # noqa: F401
+
+        runs["dask"] = ["--workers", "2", "--scheduler", "dask"]
+    except ImportError:
+        pass
+    out: dict[str, dict[str, str]] = {}
+    for name, opts in runs.items():
+        res = CliRunner().invoke(app, ["build", str(DEMO), "--out", str(tmp_path / name), *opts])
+        assert res.exit_code == 0, res.output
+        out[name] = file_hashes(tmp_path / name)
+    ref = out.pop("w1")
+    assert len(ref) > 10_000 and any(k.startswith("uav/") for k in ref)
+    for name, h in out.items():
+        assert h == ref, f"{name} differs in {sorted(k for k in ref if h.get(k) != ref[k])[:5]}"
+
+
+def test_cli_rejects_a_bad_scheduler(tmp_path: Path) -> None:
+    res = CliRunner().invoke(
+        app, ["build", str(DEMO), "--out", str(tmp_path / "x"), "--scheduler", "ray"]
+    )
+    assert res.exit_code == 2
+    assert "--scheduler is 'ray'" in res.output and "Traceback" not in res.output
+    assert not (tmp_path / "x").exists()
