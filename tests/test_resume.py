@@ -115,6 +115,8 @@ def test_sigkill_at_random_moments_then_resume_gives_identical_bytes(
         if _kill_when(proc, root, units, delay):
             killed += 1
             kills.append((units, _journaled(root)))
+            if not root.exists():  # killed during start-up: nothing written yet
+                continue
             if _complete(root):  # the kill came after the commit, as the process exited
                 break
             leftovers = [p.name for p in root.iterdir() if not p.name.startswith(STAGING_PREFIX)]
