@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import os
 import sys
+import tempfile
 from collections.abc import Iterator, Sequence
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -22,9 +24,16 @@ from rich.progress import Progress as RichProgress
 from typer.core import TyperGroup
 
 from bearing_data.build import Progress
-from bearing_data.errors import BearingDataError
+from bearing_data.errors import BearingDataError, OutputPathError
 
-__all__ = ["BearingGroup", "DatasetArg", "OutOption", "console", "progress_bar"]
+__all__ = [
+    "BearingGroup",
+    "DatasetArg",
+    "OutOption",
+    "check_output_path",
+    "console",
+    "progress_bar",
+]
 
 console = Console(stderr=True)
 
@@ -36,6 +45,40 @@ OutOption = Annotated[Path, typer.Option("--out", "-o", help="Output folder.")]
 
 def _one_line(text: str) -> str:
     return " ".join(str(text).split())
+
+
+def check_output_path(path: Path, option: str, *, folder: bool = False) -> None:
+    """Refuse an output path before any work is done: a folder given for a file (or a file for
+    a folder), or a place that cannot be created or written to. Leaves nothing behind."""
+    if folder and path.exists() and not path.is_dir():
+        raise OutputPathError(f"{option} '{path}' is a file", "give a folder path")
+    if not folder and path.is_dir():
+        raise OutputPathError(f"{option} '{path}' is a folder", "give a file path")
+    where = path if folder else path.parent
+    existing = next(p for p in (where, *where.parents, Path(".")) if p.exists())
+    if not existing.is_dir():
+        raise OutputPathError(
+            f"cannot write {option} '{path}': '{existing}' is a file",
+            "choose a folder you can write to",
+        )
+    created = next((p for p in (*reversed(where.parents), where) if not p.exists()), None)
+    try:
+        where.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".bearing-probe-", dir=where)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise OutputPathError(
+            f"cannot write {option} '{path}' ({exc.strerror or exc})",
+            "choose a folder you can write to",
+        ) from exc
+    finally:
+        if created is not None:  # remove the folders made for the probe; the command makes them
+            for p in (where, *where.parents):
+                with suppress(OSError):
+                    p.rmdir()
+                if p == created:
+                    break
 
 
 class BearingGroup(TyperGroup):

@@ -9,8 +9,9 @@ import pandas as pd
 import typer
 from rich.table import Table
 
-from bearing_data.cli._common import DatasetArg, console, progress_bar
+from bearing_data.cli._common import DatasetArg, check_output_path, console, progress_bar
 from bearing_data.curation import DUP_DISTANCE_PX, DUP_HEADING_DEG
+from bearing_data.errors import ParameterError
 
 __all__ = ["curate_cmd", "score_cmd"]
 
@@ -39,6 +40,8 @@ def score_cmd(
     patch, grey levels per pixel) and dup_group (near-duplicates of other blocks; -1 = none)."""
     from bearing_data.curation import score_dataset
 
+    if threads < 0:
+        raise ParameterError(f"--threads is {threads}", "give 0 (up to 4) or more")
     with progress_bar() as progress:
         report = score_dataset(
             dataset,
@@ -75,6 +78,10 @@ def curate_cmd(
     report how many per city and per block. Run 'bearing-data score' first for texture."""
     from bearing_data.curation import curate_dataset
 
+    if top < 0:
+        raise ParameterError(f"--top is {top}", "give 0 or more")
+    if report is not None:
+        check_output_path(report, "--report")
     result = curate_dataset(dataset, min_texture=min_texture, max_nodata=max_nodata, drop=drop)
     console.print(_table("per city", result.cities))
     worst = result.blocks[result.blocks["flagged"] > 0].sort_values(

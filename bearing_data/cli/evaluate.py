@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Annotated, Literal, cast
 
 import typer
 
-from bearing_data.cli._common import DatasetArg, console, progress_bar
+from bearing_data.cli._common import DatasetArg, check_output_path, console, progress_bar
 
 if TYPE_CHECKING:
     from bearing_data.evaluation import EvalDataset, ViewRenderer
@@ -96,6 +96,8 @@ def evaluate_cmd(
     from bearing_data.evaluation._io import csv_text, json_text
     from bearing_data.output import staged
 
+    if plots is not None:
+        check_output_path(plots, "--plots", folder=True)
     ds = EvalDataset(dataset)
     preds = read_predictions(predictions)
     report = evaluate(
@@ -147,6 +149,7 @@ def baseline_cmd(
         write_predictions,
     )
 
+    check_output_path(out, "--out")
     ds = EvalDataset(dataset)
     localizer = make_localizer(name, **parse_params(param))
     queries, skipped = ds.queries(split, view)
@@ -186,6 +189,7 @@ def routes_cmd(
     """
     from bearing_data.evaluation import EvalDataset, generate_routes, write_routes
 
+    check_output_path(out, "--out")
     ds = EvalDataset(dataset)
     cities = [city] if city else ds.city_ids
     routes = []
@@ -250,6 +254,8 @@ def navigate_cmd(
 
     if coords not in ("auto", "lnglat", "xy"):
         raise ParameterError(f"--coords '{coords}' is unknown", "use auto, lnglat or xy")
+    if plots is not None:
+        check_output_path(plots, "--plots", folder=True)
     ds = EvalDataset(dataset)
     coord_mode = cast(Literal["auto", "lnglat", "xy"], coords)
     route_list = read_routes(routes, ds, city, coords=coord_mode)
@@ -305,6 +311,7 @@ def benchmark_cmd(
 
     With --view uav both the localization queries and the navigation views are UAV views.
     """
+    from bearing_data.errors import ParameterError
     from bearing_data.evaluation import (
         BASELINES,
         EvalDataset,
@@ -313,6 +320,10 @@ def benchmark_cmd(
         run_benchmark,
     )
 
+    if routes is None and n_routes < 1:
+        raise ParameterError(f"--n-routes is {n_routes}", "ask for at least one route")
+    if out is not None:
+        check_output_path(out, "--out", folder=True)
     ds = EvalDataset(dataset)
     route_list = read_routes(routes, ds) if routes is not None else None
     report = run_benchmark(

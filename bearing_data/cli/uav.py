@@ -13,7 +13,7 @@ from typing import Annotated, Literal, cast
 
 import typer
 
-from bearing_data.cli._common import DatasetArg, console, progress_bar
+from bearing_data.cli._common import DatasetArg, check_output_path, console, progress_bar
 from bearing_data.errors import ParameterError
 
 __all__ = ["attach_uav_cmd", "export_poses_cmd", "preview_uav_cmd", "render_cmd"]
@@ -150,6 +150,8 @@ def attach_uav_cmd(
 
     if fit is not None and fit not in ("crop", "resize", "error"):
         raise ParameterError(f"--fit '{fit}' is unknown", "use crop, resize or error")
+    if report is not None:
+        check_output_path(report, "--report")
     result = attach_uav(
         dataset,
         src,
@@ -212,4 +214,5 @@ def preview_uav_cmd(
     most leaning view first, so a tall building is in it)."""
     from bearing_data.uav_preview import write_uav_sheet
 
+    check_output_path(out, "--out")
     console.print(f"wrote {write_uav_sheet(dataset, out, n, sample or None)}")

@@ -10,7 +10,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from bearing_data.cli._common import DatasetArg, progress_bar
+from bearing_data.cli._common import DatasetArg, check_output_path, progress_bar
 from bearing_data.errors import ParameterError
 from bearing_data.validation import ValidationReport
 
@@ -71,6 +71,8 @@ def validate_cmd(
 
     if max_errors < 0:
         raise ParameterError(f"--max-errors is {max_errors}", "give 0 or more")
+    if json_out is not None and json_out != "-":
+        check_output_path(Path(json_out), "--json")
     with progress_bar() as progress:
         report = check_dataset(dataset, deep=deep, max_errors=max_errors, progress=progress)
     # The table goes to stdout, unless the JSON report does.

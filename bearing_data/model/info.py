@@ -22,10 +22,16 @@ from typing import Any
 import torch
 from torch.utils.flop_counter import FlopCounterMode
 
+from bearing_data.errors import ParameterError
+
 from .config import ModelConfig
 from .network import BearingUAV, build_model
+from .train import resolve_device
 
-__all__ = ["ModelInfo", "model_info"]
+__all__ = ["MIN_IMAGE_SIZE", "ModelInfo", "model_info"]
+
+#: The smallest input side measured (the smallest ``model.image_size`` a config accepts).
+MIN_IMAGE_SIZE = 16
 
 
 @dataclass(frozen=True)
@@ -65,9 +71,15 @@ def model_info(
     model: BearingUAV | None = None,
 ) -> ModelInfo:
     """Measure a model (randomly initialised from ``config`` unless ``model`` is given)."""
+    if image_size < MIN_IMAGE_SIZE:
+        raise ParameterError(
+            f"--image-size {image_size} is too small", f"give at least {MIN_IMAGE_SIZE} px"
+        )
+    if threads < 1:
+        raise ParameterError(f"--threads is {threads}", "give 1 or more")
+    dev = resolve_device(device)
     torch.set_num_threads(threads)
     net = model if model is not None else build_model(config, load_weights=False)
-    dev = torch.device(device)
     net = net.to(dev).eval()
     params = sum(p.numel() for p in net.parameters())
     trainable = sum(p.numel() for p in net.parameters() if p.requires_grad)

@@ -57,6 +57,8 @@ def load_run(
     run: Path | str, which: str = "best", device: str = "cpu", threads: int | None = None
 ) -> LoadedRun:
     """The model of a run folder (eval mode, on ``device``)."""
+    if threads is not None and threads < 0:
+        raise ParameterError(f"--threads is {threads}", "give 1 or more (0: torch's default)")
     if threads:
         torch.set_num_threads(threads)
     path = checkpoint_path(Path(run), which)
