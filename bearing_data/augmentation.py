@@ -23,11 +23,8 @@ import json
 import os
 import threading
 import time
-from collections.abc import Iterator
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
-from functools import cache, partial
-from multiprocessing import get_context
+from functools import cache
 from pathlib import Path, PurePosixPath
 from typing import Any
 
@@ -39,7 +36,6 @@ from numpy.typing import NDArray
 from bearing_data import layout
 from bearing_data.build import Progress
 from bearing_data.errors import (
-    BearingDataError,
     DatasetError,
     ImageReadError,
     MissingDependencyError,
@@ -48,6 +44,7 @@ from bearing_data.errors import (
 from bearing_data.manifest import read_manifest, update_manifest
 from bearing_data.metadata import read_table, table_to_csv
 from bearing_data.output import Stage, encode_image, staged
+from bearing_data.parallel import Scheduler, executor
 
 __all__ = [
     "ALBUMENTATIONS_VERSION",
@@ -420,30 +417,23 @@ def _run_task(root: Path, quality: int, task: _Task) -> tuple[bytes, dict[str, A
     return encode_image(image, fmt, quality), params
 
 
-def _run_task_in_worker(root: Path, quality: int, task: _Task) -> tuple[bytes, dict[str, Any]]:
-    """:func:`_run_task` in a worker process: a user error comes back as its message (the
-    error classes do not pickle) and is raised again in the parent."""
-    try:
-        return _run_task(root, quality, task)
-    except BearingDataError as exc:
-        return b"", {"__error__": str(exc), "__exit_code__": exc.exit_code}
+@dataclass(frozen=True)
+class _Chunk:
+    """A work unit: some augmentation tasks of one dataset."""
+
+    root: Path
+    quality: int
+    tasks: tuple[_Task, ...]
 
 
-def _run_tasks(
-    root: Path, quality: int, tasks: list[_Task], workers: int
-) -> Iterator[tuple[bytes, dict[str, Any]]]:
-    if workers <= 1 or len(tasks) < 2:
-        yield from map(partial(_run_task, root, quality), tasks)
-        return
-    fn = partial(_run_task_in_worker, root, quality)
-    chunk = max(1, min(64, len(tasks) // (4 * workers)))
-    # spawn, not fork: the stage's writer thread may be running when workers start.
-    with ProcessPoolExecutor(workers, mp_context=get_context("spawn")) as pool:
-        for data, params in pool.map(fn, tasks, chunksize=chunk):
-            if "__error__" in params:
-                error = DatasetError if params["__exit_code__"] == 1 else ParameterError
-                raise error(params["__error__"])
-            yield data, params
+def _run_chunk(chunk: _Chunk) -> list[tuple[bytes, dict[str, Any]]]:
+    return [_run_task(chunk.root, chunk.quality, t) for t in chunk.tasks]
+
+
+def _chunks(root: Path, quality: int, tasks: list[_Task], workers: int) -> list[_Chunk]:
+    """Tasks in chunks: big enough to amortise the hand-off, small enough to balance workers."""
+    size = max(1, min(64, len(tasks) // (4 * workers) or 1))
+    return [_Chunk(root, quality, tuple(tasks[i : i + size])) for i in range(0, len(tasks), size)]
 
 
 def _params_text(params: dict[str, Any]) -> str:
@@ -504,8 +494,8 @@ def _check_args(
         )
     if seed is not None and seed < 0:
         raise ParameterError(f"--seed is {seed}", "give a non-negative whole number")
-    if workers < 1:
-        raise ParameterError(f"--workers is {workers}", "give at least 1")
+    if workers < 0:
+        raise ParameterError(f"--workers is {workers}", "give 1 or more (0: all cores)")
 
 
 def _assign(
@@ -597,6 +587,7 @@ def augment_dataset(
     fraction: float = 0.2,
     workers: int = 1,
     progress: Progress | None = None,
+    scheduler: Scheduler | None = None,
 ) -> AugmentReport:
     """Augment a dataset's query images (``view``) with weather; tiles are never touched.
 
@@ -646,19 +637,20 @@ def augment_dataset(
     stale = sorted(old_paths - keep)
 
     results: dict[str, _Result] = {}
-    with staged(root) as stage:
+    scheduler = scheduler or Scheduler(workers=workers)
+    with staged(root) as stage, executor(scheduler) as ex:
         progress.start(f"augment {condition or protocol}", len(tasks))
-        batch: list[tuple[str, bytes]] = []
-        for task, (data, params) in zip(
-            tasks, _run_tasks(root, quality, tasks, workers), strict=True
-        ):
-            batch.append((task.dst, data))
-            results[task.sample_id] = (task.condition, task.dst, params)
-            if len(batch) >= 256:
-                stage.write_many(batch)
-                batch = []
-            progress.advance()
-        stage.write_many(batch)
+        chunks = _chunks(root, quality, tasks, scheduler.n_workers)
+
+        def done(i: int, out: list[tuple[bytes, dict[str, Any]]]) -> None:
+            chunk = chunks[i].tasks
+            stage.write_many((t.dst, data) for t, (data, _) in zip(chunk, out, strict=True))
+            for t, (_, params) in zip(chunk, out, strict=True):
+                results[t.sample_id] = (t.condition, t.dst, params)
+            progress.advance(len(chunk))
+
+        ex.map(_run_chunk, chunks, done, collect=False)
+        results = {t.sample_id: results[t.sample_id] for t in tasks}  # task order, not arrival
 
         if condition is None:
             table = _with_weather(meta, results)

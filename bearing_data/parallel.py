@@ -175,21 +175,32 @@ class Executor:
         fn: Callable[[T], R],
         tasks: Sequence[T],
         on_done: Callable[[int, R], None] | None = None,
+        *,
+        collect: bool = True,
     ) -> list[R]:
-        """``[fn(t) for t in tasks]``, run by the scheduler; ``on_done(i, result)`` as units end."""
+        """``[fn(t) for t in tasks]``, run by the scheduler; ``on_done(i, result)`` as units end.
+
+        With ``collect=False`` each result is dropped after ``on_done`` and ``[]`` is returned,
+        so units whose results are large (encoded images) never pile up in memory.
+        """
         if not tasks:
             return []
         self._start()
+        out: list[R]
         if self.scheduler.kind == "dask":
-            return self._map_dask(fn, tasks, on_done)
-        if self._pool is None or len(tasks) == 1:
-            out: list[R] = []
+            out = self._map_dask(fn, tasks, on_done, collect)
+        elif self._pool is None or len(tasks) == 1:
+            out = []
             for i, t in enumerate(tasks):
-                out.append(fn(t))
+                r = fn(t)
                 if on_done:
-                    on_done(i, out[-1])
-            return out
-        return self._map_pool(self._pool, 4 * self.scheduler.n_workers, fn, tasks, on_done)
+                    on_done(i, r)
+                if collect:
+                    out.append(r)
+        else:
+            out = self._map_pool(self._pool, 4 * self.scheduler.n_workers, fn, tasks, on_done,
+                                 collect)  # fmt: skip
+        return out
 
     @staticmethod
     def _map_pool(
@@ -198,7 +209,9 @@ class Executor:
         fn: Callable[[T], R],
         tasks: Sequence[T],
         on_done: Callable[[int, R], None] | None,
+        collect: bool,
     ) -> list[R]:
+        """Submit at most ``limit`` units at a time (a bounded queue keeps memory flat)."""
         results: dict[int, R] = {}
         index: dict[Future[R], int] = {}
         pending: set[Future[R]] = set()
@@ -217,7 +230,7 @@ class Executor:
             for fut in done:
                 i = index.pop(fut)
                 try:
-                    results[i] = fut.result()
+                    r = fut.result()
                 except BrokenProcessPool:
                     raise WorkerError(
                         "a worker process died (killed, or out of memory)",
@@ -225,11 +238,17 @@ class Executor:
                         "is short",
                     ) from None
                 if on_done:
-                    on_done(i, results[i])
-        return [results[i] for i in range(len(tasks))]
+                    on_done(i, r)
+                if collect:
+                    results[i] = r
+        return [results[i] for i in range(len(tasks))] if collect else []
 
     def _map_dask(
-        self, fn: Callable[[T], R], tasks: Sequence[T], on_done: Callable[[int, R], None] | None
+        self,
+        fn: Callable[[T], R],
+        tasks: Sequence[T],
+        on_done: Callable[[int, R], None] | None,
+        collect: bool,
     ) -> list[R]:
         as_completed = _distributed().as_completed
         futures = self._client.map(fn, list(tasks), pure=False)
@@ -238,9 +257,12 @@ class Executor:
         try:
             for fut in as_completed(futures):
                 i = index[fut.key]
-                results[i] = fut.result()
+                r = fut.result()
+                fut.release()
                 if on_done:
-                    on_done(i, results[i])
+                    on_done(i, r)
+                if collect:
+                    results[i] = r
         except BearingDataError:
             self._client.cancel(futures)
             raise
@@ -250,7 +272,7 @@ class Executor:
                 f"the Dask cluster failed while running work units ({exc})",
                 "run the same command again to resume",
             ) from None
-        return [results[i] for i in range(len(tasks))]
+        return [results[i] for i in range(len(tasks))] if collect else []
 
 
 @contextmanager

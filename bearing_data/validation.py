@@ -58,6 +58,7 @@ from bearing_data.geometry import (
 )
 from bearing_data.georef import Georeference
 from bearing_data.output import STAGING_PREFIX, safe_relpath
+from bearing_data.parallel import Scheduler, executor
 from bearing_data.schemas import describe_error, load_schema, validator
 
 __all__ = [
@@ -1479,6 +1480,19 @@ def _listed(col: _Collector, manifest: Any) -> dict[str, tuple[int, str]] | None
 
 
 @dataclass(frozen=True)
+class _ChunkTask:
+    """A work unit of the files pass: some files of one dataset."""
+
+    root: Path
+    plans: tuple[_FilePlan, ...]
+    deep: bool
+
+
+def _inspect_chunk(task: _ChunkTask) -> list[_FileResult]:
+    return [_inspect(task.root, p, task.deep) for p in task.plans]
+
+
+@dataclass(frozen=True)
 class _FilesPass:
     """What :func:`_check_files` counted, and the valid sample JSONs' fields by metadata row."""
 
@@ -1496,6 +1510,7 @@ def _check_files(
     deep: bool,
     threads: int,
     progress: ProgressSink,
+    scheduler: Scheduler | None = None,
 ) -> _FilesPass:
     """Paths, existence and manifest listing, then one threaded read of every listed or
     referenced file (hashlib, file reads and image decoding release the GIL)."""
@@ -1527,15 +1542,25 @@ def _check_files(
     def work(chunk: list[_FilePlan]) -> list[_FileResult]:
         return [_inspect(root, p, deep) for p in chunk]
 
-    with ThreadPoolExecutor(max_workers=threads, thread_name_prefix="validate") as pool:
-        for chunk, results in zip(chunks, pool.map(work, chunks), strict=True):
-            for plan, res in zip(chunk, results, strict=True):
-                n_bytes += res.size
-                for raw in res.raws:
-                    col.add(*raw)
-                if res.values is not None and plan.sample_row is not None:
-                    samples.append((plan.sample_row, plan.rel, res.values))
-            progress.advance(len(chunk))
+    def take(chunk: list[_FilePlan], results: list[_FileResult]) -> None:
+        nonlocal n_bytes
+        for plan, res in zip(chunk, results, strict=True):
+            n_bytes += res.size
+            for raw in res.raws:
+                col.add(*raw)
+            if res.values is not None and plan.sample_row is not None:
+                samples.append((plan.sample_row, plan.rel, res.values))
+        progress.advance(len(chunk))
+
+    if scheduler is not None and scheduler.n_workers > 1:
+        # Decoding is CPU-bound: chunks of files as work units on worker processes.
+        tasks = [_ChunkTask(root, tuple(c), deep) for c in chunks]
+        with executor(scheduler) as ex:
+            ex.map(_inspect_chunk, tasks, lambda i, res: take(chunks[i], res))
+    else:
+        with ThreadPoolExecutor(max_workers=threads, thread_name_prefix="validate") as pool:
+            for chunk, results in zip(chunks, pool.map(work, chunks), strict=True):
+                take(chunk, results)
     stats = {"files": len(plans), "bytes": n_bytes, "sample_jsons": len(sample_rows)}
     return _FilesPass(stats, samples)
 
@@ -1686,12 +1711,14 @@ def check_dataset(
     max_errors: int = 20,
     threads: int | None = None,
     progress: ProgressSink | None = None,
+    scheduler: Scheduler | None = None,
 ) -> ValidationReport:
     """Run every check of :data:`CHECKS` over a dataset (``files.decode`` only with ``deep``).
 
     Findings are listed up to ``max_errors`` and counted all. Every file the manifest lists or
     a table references is read once, on ``threads`` threads (default: up to 4), for its size,
-    sha256 and header bytes; ``deep`` also decodes every image.
+    sha256 and header bytes; ``deep`` also decodes every image. With a ``scheduler`` of more
+    than one worker the reads run on worker processes instead (decoding is CPU-bound).
     """
     if not root.is_dir():
         raise DatasetError(
@@ -1772,7 +1799,7 @@ def check_dataset(
             _table_refs(refs, rel, df, _PATH_COLUMNS)
         shapes = _image_shapes(meta, tiles, cities) if deep else {}
         done = _check_files(
-            root, col, listed, refs, _sample_rows(meta), shapes, deep, threads, sink
+            root, col, listed, refs, _sample_rows(meta), shapes, deep, threads, sink, scheduler
         )
         stats |= done.stats
         if meta is not None:

@@ -5,6 +5,12 @@ Usage::
     python benchmarks/build_throughput.py [--size 4096] [--per-block 100] [--blocks 20]
         [--reference-samples 20] [--workdir DIR] [--json OUT] [--seed 0] [--quality 95]
         [--repeat 3] [--cv2-threads N] [--keep]
+    python benchmarks/build_throughput.py --full [--recipe recipes/bearing-uav-90k.yaml]
+        [--cities-from DATASET] [--workdir DIR] [--json OUT] [--no-dask]
+
+``--full`` builds the four-city 90k recipe from existing city images with 1 worker, 2 workers
+and Dask (2 local workers) and prints wall time, samples/s, peak memory and the scaling; see
+``benchmarks/full_build.py``. Without it:
 
 One process, four measurements on the same city image and the same poses:
 
@@ -406,6 +412,12 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if "--full" in argv:
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        from full_build import main as full_main
+
+        return full_main([a for a in argv if a != "--full"])
     args = parse_args(argv)
     if args.cv2_threads is not None:
         cv2.setNumThreads(args.cv2_threads)

@@ -339,7 +339,7 @@ def test_cli_missing_split_column_is_one_line(plain: Path) -> None:
         (["--view", "side", "--split", "all"], 2, "unknown view"),
         (["--fraction", "0.3", "--split", "all"], 2, "--fraction 0.3"),
         (["--split", "holdout"], 1, "no samples in split 'holdout'"),
-        (["--workers", "0"], 2, "--workers is 0"),
+        (["--workers", "-1"], 2, "--workers is -1"),
     ],
 )
 def test_cli_bad_usage_is_one_line(dataset: Path, args: list[str], code: int, text: str) -> None:

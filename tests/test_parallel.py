@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pickle
+import shutil
 from collections.abc import Callable
 from pathlib import Path
 
@@ -99,3 +100,51 @@ def test_cli_rejects_a_bad_scheduler(tmp_path: Path) -> None:
     assert res.exit_code == 2
     assert "--scheduler is 'ray'" in res.output and "Traceback" not in res.output
     assert not (tmp_path / "x").exists()
+
+
+SMALL = {
+    "name": "parallel-test",
+    "seed": 5,
+    "sampling": {"per_block": 12},
+    "cities": [{"id": "p1bc", "synthetic": {"seed": 2, "size": 1024, "gsd": 0.25}}],
+    "uav": {"per_block": 3},
+}
+
+
+@pytest.fixture(scope="module")
+def small_dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A one-city dataset with UAV views (9 blocks x 12 samples), built in this process."""
+    from bearing_data.build import build
+    from bearing_data.recipes import parse_recipe
+
+    root = tmp_path_factory.mktemp("parallel") / "ds"
+    build(parse_recipe(SMALL, root.parent, source="test"), root)
+    return root
+
+
+def test_render_bytes_do_not_depend_on_workers(
+    small_dataset: Path, tmp_path: Path, file_hashes: Callable[[Path], dict[str, str]]
+) -> None:
+    out = {}
+    for workers in (1, 2):
+        ds = tmp_path / f"w{workers}"
+        shutil.copytree(small_dataset, ds)
+        res = CliRunner().invoke(
+            app, ["render", str(ds), "--seed-offset", "3", "--workers", str(workers)]
+        )
+        assert res.exit_code == 0, res.output
+        out[workers] = file_hashes(ds)
+    assert out[1] == out[2]
+    assert out[1] != file_hashes(small_dataset)  # the views were redrawn
+
+
+def test_deep_validation_finds_the_same_on_workers(small_dataset: Path, tmp_path: Path) -> None:
+    from bearing_data.validation import check_dataset
+
+    ds = tmp_path / "ds"
+    shutil.copytree(small_dataset, ds)
+    victim = sorted((ds / "sat").rglob("*.jpg"))[5]
+    victim.write_bytes(victim.read_bytes()[:300])  # truncated JPEG
+    threaded = check_dataset(ds, deep=True)
+    pooled = check_dataset(ds, deep=True, scheduler=Scheduler(workers=2))
+    assert not threaded.ok and threaded.to_dict()["checks"] == pooled.to_dict()["checks"]

@@ -7,6 +7,7 @@ from typing import Annotated
 import typer
 
 from bearing_data.cli._common import DatasetArg, console, progress_bar
+from bearing_data.cli._parallel import AddressOption, SchedulerOption, WorkersOption, scheduler_from
 from bearing_data.errors import ParameterError
 
 __all__ = ["augment_cmd"]
@@ -42,7 +43,9 @@ def augment_cmd(
     seed: Annotated[
         int | None, typer.Option(help="Recipe seed (default: the dataset's root seed).")
     ] = None,
-    workers: Annotated[int, typer.Option(help="Worker processes (output is the same).")] = 1,
+    workers: WorkersOption = 0,
+    scheduler: SchedulerOption = "local",
+    scheduler_address: AddressOption = None,
 ) -> None:
     """Add weather (rain, snow, fog, illumination) to query images; tiles are never changed.
 
@@ -58,6 +61,7 @@ def augment_cmd(
             f"--condition '{condition}' is not a weather condition",
             f"choose from {', '.join(_CONDITIONS)}",
         )
+    sched = scheduler_from(workers, scheduler, scheduler_address)
     with progress_bar() as progress:
         report = augment_dataset(
             dataset,
@@ -67,8 +71,9 @@ def augment_cmd(
             condition=condition,
             seed=seed,
             fraction=fraction,
-            workers=workers,
+            workers=sched.n_workers,
             progress=progress,
+            scheduler=sched,
         )
     counts = ", ".join(f"{k} {v}" for k, v in report.counts.items())
     console.print(

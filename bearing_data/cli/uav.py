@@ -14,6 +14,7 @@ from typing import Annotated, Literal, cast
 import typer
 
 from bearing_data.cli._common import DatasetArg, check_output_path, console, progress_bar
+from bearing_data.cli._parallel import AddressOption, SchedulerOption, WorkersOption, scheduler_from
 from bearing_data.errors import ParameterError
 
 __all__ = ["attach_uav_cmd", "export_poses_cmd", "preview_uav_cmd", "render_cmd"]
@@ -73,6 +74,9 @@ def render_cmd(
     photometric: Annotated[
         bool, typer.Option(help="Exposure/white-balance/gamma shift, haze and extra shadows.")
     ] = True,
+    workers: WorkersOption = 0,
+    scheduler: SchedulerOption = "local",
+    scheduler_address: AddressOption = None,
 ) -> None:
     """Render a UAV view (UVP) for every sample: a tilted pinhole camera ray-cast into the DSM.
 
@@ -84,6 +88,7 @@ def render_cmd(
 
     if view != "uav":
         raise ParameterError(f"--view '{view}' cannot be rendered", "use --view uav")
+    sched = scheduler_from(workers, scheduler, scheduler_address)
     spec = dataset_spec(dataset) if (dataset / "manifest.json").is_file() else None
     if spec is not None:
         if tilt is not None:
@@ -112,6 +117,7 @@ def render_cmd(
             dsm=_dsm_args(dsm, city),
             spec=spec,
             progress=progress,
+            scheduler=sched,
         )
     kinds = ", ".join(
         f"{cid}: {n} ({'DSM' if report.with_dsm[cid] else 'flat ground'})"

@@ -60,6 +60,13 @@ def validate_cmd(
     max_errors: Annotated[
         int, typer.Option(help="List at most this many findings (all are counted).")
     ] = 20,
+    workers: Annotated[
+        int,
+        typer.Option(
+            help="Worker processes for --deep decoding; 0 = all cores (or "
+            "$BEARING_DATA_WORKERS). The fast pass reads on threads."
+        ),
+    ] = 0,
 ) -> None:
     """Check a dataset: schemas, labels, tiles, files, checksums, ids, splits, paths.
 
@@ -67,14 +74,18 @@ def validate_cmd(
     findings, each naming the file or row, the check, and the found and expected values.
     Exits 0 only when every check passes, 1 otherwise.
     """
+    from bearing_data.parallel import Scheduler
     from bearing_data.validation import check_dataset
 
     if max_errors < 0:
         raise ParameterError(f"--max-errors is {max_errors}", "give 0 or more")
     if json_out is not None and json_out != "-":
         check_output_path(Path(json_out), "--json")
+    sched = Scheduler(workers=workers) if deep else None
     with progress_bar() as progress:
-        report = check_dataset(dataset, deep=deep, max_errors=max_errors, progress=progress)
+        report = check_dataset(
+            dataset, deep=deep, max_errors=max_errors, progress=progress, scheduler=sched
+        )
     # The table goes to stdout, unless the JSON report does.
     print_report(Console(stderr=json_out == "-"), report)
     if json_out is not None:

@@ -26,6 +26,7 @@ from bearing_data.geometry import patch_corners
 from bearing_data.manifest import read_manifest, update_manifest
 from bearing_data.metadata import read_table, table_to_csv
 from bearing_data.output import Stage, encode_image, staged
+from bearing_data.parallel import Scheduler, executor
 from bearing_data.recipes import UavSpec
 from bearing_data.sampling import BlockResult, city_key
 from bearing_data.uav.camera import UavCamera
@@ -296,6 +297,83 @@ def dataset_spec(root: Path) -> UavSpec:
     return UavSpec() if not data else UavSpec.from_dict(data)
 
 
+@dataclass(frozen=True)
+class RenderJob:
+    """What the render units of one city share (picklable: a worker reopens the city)."""
+
+    root: Path
+    city_id: str
+    spec: UavSpec
+    size: int
+    seed: int
+    image_format: str
+    jpeg_quality: int
+    #: A DSM given with --dsm, already cropped and staged (read from there, not the dataset).
+    dsm_file: Path | None = None
+
+
+@dataclass(frozen=True)
+class RenderTask:
+    """One work unit: the UVPs of one block's samples (their JSON paths)."""
+
+    job: RenderJob
+    json_paths: tuple[str, ...]
+
+
+@dataclass
+class RenderResult:
+    files: list[tuple[str, bytes]]
+    paths: dict[str, str]
+    seconds: float
+
+
+_RENDER_CITY: list[tuple[RenderJob, UavRenderer]] = []
+
+
+def _renderer(job: RenderJob) -> UavRenderer:
+    """The renderer of a job's city, opened once per worker process."""
+    from bearing_data.tiling import load_dataset_city
+
+    if _RENDER_CITY and _RENDER_CITY[0][0] == job:
+        return _RENDER_CITY[0][1]
+    _RENDER_CITY.clear()
+    city, _ = load_dataset_city(job.root, job.city_id)
+    if job.dsm_file is not None:
+        with rasterio.open(job.dsm_file) as ds:
+            city = replace(city, dsm=ds.read(1).astype(np.float32))
+    renderer = UavRenderer(
+        city,
+        job.spec,
+        job.size,
+        job.seed,
+        job.image_format,
+        job.jpeg_quality,
+        layout.city_dsm(job.city_id) if city.dsm is not None else None,
+    )
+    _RENDER_CITY.append((job, renderer))
+    return renderer
+
+
+def run_render_task(task: RenderTask) -> RenderResult:
+    """Render one block's UVPs: the images and the sample JSONs with their ``uav`` object."""
+    renderer = _renderer(task.job)
+    files: list[tuple[str, bytes]] = []
+    paths: dict[str, str] = {}
+    spent = 0.0
+    for json_rel in task.json_paths:
+        doc = json.loads((task.job.root / json_rel).read_text())
+        doc.pop("uav", None)
+        if renderer.wanted(doc):
+            t1 = time.perf_counter()
+            img, uav = renderer.render(doc)
+            spent += time.perf_counter() - t1
+            doc["uav"] = uav
+            files.append((uav["image_path"], renderer.encode(img)))
+            paths[str(doc["sample_id"])] = uav["image_path"]
+        files.append((json_rel, (json.dumps(doc) + "\n").encode()))
+    return RenderResult(files, paths, spent)
+
+
 def render_dataset(
     root: Path,
     *,
@@ -303,13 +381,15 @@ def render_dataset(
     dsm: dict[str, Path] | None = None,
     spec: UavSpec | None = None,
     progress: Any = None,
+    scheduler: Scheduler | None = None,
 ) -> UavReport:
     """Render (or re-render) the UVPs of a built dataset's cities, staged.
 
     The spec defaults to the recipe's ``uav`` section (else the defaults) and is recorded in
     the manifest's recipe. ``dsm`` maps city ids to DSM GeoTIFFs (same grid) that replace or
     add the city's DSM; it is copied to ``cities/{city}/dsm.tif``. A city's previous UVPs,
-    attached ones included, are replaced.
+    attached ones included, are replaced. Blocks are work units run by ``scheduler``
+    (default: in this process); the output does not depend on it.
     """
     from bearing_data.build import dataset_recipe
     from bearing_data.tiling import load_dataset_city
@@ -331,55 +411,51 @@ def render_dataset(
             raise ParameterError(f"dataset has no samples of city '{cid}'", f"cities: {ids}")
     dsm_args = _parse_dsm_args(dsm, ids)
     t0 = time.perf_counter()
-    spent = 0.0
+    render_s: list[float] = []
     views: dict[str, int] = {}
     with_dsm: dict[str, bool] = {}
     paths: dict[str, str] = {}
-    with staged(root) as stage:
+    with staged(root) as stage, executor(scheduler) as ex:
         for cid in chosen:
             city, record = load_dataset_city(root, cid)
+            dsm_file = None
             if cid in dsm_args:
                 arr = _read_dsm(dsm_args[cid], city, record)
-                city = replace(city, dsm=arr)
                 write_geotiff(stage.file(layout.city_dsm(cid)), arr, city.georef)
                 stage.add_existing(layout.city_dsm(cid))
                 stage.write_json(layout.city_record(cid), {**record, "dsm": layout.city_dsm(cid)})
+                dsm_file = stage.path / layout.city_dsm(cid)
+            with_dsm[cid] = city.dsm is not None or dsm_file is not None
+            del city
             rows = meta[meta["city_id"].astype(str) == cid]
-            renderer = UavRenderer(
-                city,
+            job = RenderJob(
+                root,
+                cid,
                 spec,
                 int(rows["patch_size"].iloc[0]),
                 recipe.seed,
                 recipe.output.image_format,
                 recipe.output.jpeg_quality,
-                layout.city_dsm(cid) if city.dsm is not None else None,
+                dsm_file,
             )
             stage.replace_dir(f"uav/{cid}")
             if progress is not None:
                 progress.start(f"rendering {cid}", len(rows))
-            batch: list[tuple[str, bytes]] = []
-            n = 0
-            for json_rel in rows["json_path"].astype(str):
-                doc = json.loads((root / json_rel).read_text())
-                doc.pop("uav", None)
-                if renderer.wanted(doc):
-                    t1 = time.perf_counter()
-                    img, uav = renderer.render(doc)
-                    spent += time.perf_counter() - t1
-                    doc["uav"] = uav
-                    batch.append((uav["image_path"], renderer.encode(img)))
-                    paths[str(doc["sample_id"])] = uav["image_path"]
-                    n += 1
-                batch.append((json_rel, (json.dumps(doc) + "\n").encode()))
-                if len(batch) >= 256:
-                    stage.write_many(batch)
-                    batch = []
+            by_block = rows.groupby(["block_x", "block_y"], sort=True)["json_path"]
+            tasks = [RenderTask(job, tuple(g.astype(str))) for _, g in by_block]
+
+            before = len(paths)
+
+            def done(_i: int, r: RenderResult) -> None:
+                stage.write_many(r.files)
+                paths.update(r.paths)
+                render_s.append(r.seconds)
                 if progress is not None:
-                    progress.advance(1)
-            stage.write_many(batch)
-            views[cid] = n
-            with_dsm[cid] = city.dsm is not None
-            del city
+                    progress.advance(sum(1 for rel, _ in r.files if rel.endswith(".json")))
+
+            ex.map(run_render_task, tasks, done, collect=False)
+            _RENDER_CITY.clear()
+            views[cid] = len(paths) - before
         write_uav_paths(stage, paths, set(chosen))
         per_city = {
             cid: {"rendered": views[cid], "captured": 0, "dsm": with_dsm[cid]} for cid in chosen
@@ -391,4 +467,4 @@ def render_dataset(
                 "uav": manifest_section(spec, per_city),
             },
         )
-    return UavReport(root, views, with_dsm, time.perf_counter() - t0, spent)
+    return UavReport(root, views, with_dsm, time.perf_counter() - t0, sum(render_s))

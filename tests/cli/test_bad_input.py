@@ -688,6 +688,27 @@ CASES = [
     Case("build-out-readonly", _out_readonly("build"), BAD_DATA, ("cannot write",)),
     Case("build-out-not-empty", _build_out_not_empty, BAD_DATA, ("is not empty", "--overwrite")),
     # ---- sample
+    Case(
+        "build-workers-negative",
+        _build_recipe(lambda c: recipe_for(geotiff(c, size=512)), "--workers", -2),
+        BAD_USAGE,
+        ("--workers is -2",),
+    ),
+    Case(
+        "build-unknown-scheduler",
+        _build_recipe(lambda c: recipe_for(geotiff(c, size=512)), "--scheduler", "ray"),
+        BAD_USAGE,
+        ("--scheduler is 'ray'", "local, dask"),
+    ),
+    Case(
+        "build-address-without-dask",
+        _build_recipe(
+            lambda c: recipe_for(geotiff(c, size=512)), "--scheduler-address", "tcp://h:8786"
+        ),
+        BAD_USAGE,
+        ("needs --scheduler dask",),
+    ),
+    Case("sample-workers-negative", _sample("--workers", -1), BAD_USAGE, ("--workers is -1",)),
     Case("sample-per-block-0", _sample("--per-block", 0), BAD_USAGE, ("--per-block is 0",)),
     Case("sample-per-block-neg", _sample("--per-block", -3), BAD_USAGE, ("--per-block is -3",)),
     Case("sample-not-dataset", _sample_not_dataset, BAD_DATA, ("not a bearing-data dataset",)),
@@ -1154,7 +1175,12 @@ CASES = [
         BAD_USAGE,
         ("unknown view 'thermal'",),
     ),
-    Case("augment-workers-0", _run("augment", ds, "--workers", 0), BAD_USAGE, ("--workers is 0",)),
+    Case(
+        "augment-workers-negative",
+        _run("augment", ds, "--workers", -1),
+        BAD_USAGE,
+        ("--workers is -1",),
+    ),
     Case(
         "augment-unknown-split",
         _run("augment", ds, "--split", "bogus"),

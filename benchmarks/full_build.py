@@ -1,0 +1,203 @@
+"""``build_throughput.py --full``: the four-city 90k build from existing city images, timed for
+one worker, two workers and Dask with two local workers, in one run.
+
+1. The recipe's cities (default ``recipes/bearing-uav-90k.yaml``: four synthetic 4096 px
+   cities) are written once as GeoTIFFs (``--cities-from DATASET`` reuses the ``rsi.tif`` of an
+   earlier build instead). Not timed: the target is the build *from existing city images*.
+2. A recipe naming those files is built by ``bearing-data build`` in a child process for each
+   configuration; the wall time of the child, samples/s and the peak memory of the whole
+   process tree (the child and its workers, sampled every 0.1 s from /proc: the sum of
+   resident set sizes, and the sum of proportional set sizes, which counts pages the
+   processes share once) are recorded.
+3. The manifests of all runs must list the same files with the same sha256 (byte-identical
+   output), and the targets are checked: 2 workers <= 120 s, 2 workers >= 1.7x one worker,
+   peak memory with 2 workers < 2 GB.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+REPO = Path(__file__).resolve().parents[1]
+CONFIGS: list[tuple[str, list[str]]] = [
+    ("1 worker", ["--workers", "1"]),
+    ("2 workers", ["--workers", "2"]),
+    ("dask, 2 workers", ["--workers", "2", "--scheduler", "dask"]),
+]
+CLI = "import sys; from bearing_data.cli import main; sys.argv[0] = 'bearing-data'; main()"
+
+
+def _children(pid: int) -> list[int]:
+    """``pid`` and all its descendants (from /proc)."""
+    parents: dict[int, list[int]] = {}
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            stat = (d / "stat").read_text()
+        except OSError:
+            continue
+        ppid = int(stat.rsplit(")", 1)[1].split()[1])
+        parents.setdefault(ppid, []).append(int(d.name))
+    out, todo = [], [pid]
+    while todo:
+        p = todo.pop()
+        out.append(p)
+        todo.extend(parents.get(p, []))
+    return out
+
+
+def _memory_kb(pids: list[int]) -> tuple[int, int]:
+    """Summed RSS and PSS (kB) of ``pids``."""
+    rss = pss = 0
+    for p in pids:
+        try:
+            for line in Path(f"/proc/{p}/smaps_rollup").read_text().splitlines():
+                if line.startswith("Rss:"):
+                    rss += int(line.split()[1])
+                elif line.startswith("Pss:"):
+                    pss += int(line.split()[1])
+        except OSError:
+            continue
+    return rss, pss
+
+
+def run_build(recipe: Path, out: Path, options: list[str]) -> dict[str, Any]:
+    """One ``bearing-data build`` in a child process: wall time and peak tree memory."""
+    cmd = [sys.executable, "-c", CLI, "build", str(recipe), "--out", str(out), *options]
+    peak = {"rss": 0, "pss": 0}
+    t0 = time.perf_counter()
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+
+    def sample() -> None:
+        while proc.poll() is None:
+            rss, pss = _memory_kb(_children(proc.pid))
+            peak["rss"], peak["pss"] = max(peak["rss"], rss), max(peak["pss"], pss)
+            time.sleep(0.1)
+
+    sampler = threading.Thread(target=sample, daemon=True)
+    sampler.start()
+    text, _ = proc.communicate()
+    wall = time.perf_counter() - t0
+    sampler.join()
+    if proc.returncode != 0:
+        raise SystemExit(f"build failed ({' '.join(options)}):\n{text.decode()[-2000:]}")
+    manifest = json.loads((out / "manifest.json").read_text())
+    samples = int(manifest["counts"]["metadata"])
+    return {
+        "wall_s": wall,
+        "samples": samples,
+        "samples_per_s": samples / wall,
+        "peak_rss_mb": peak["rss"] / 1024,
+        "peak_pss_mb": peak["pss"] / 1024,
+        "files": manifest["files"],
+        "log_tail": text.decode().strip().splitlines()[-1],
+    }
+
+
+def write_cities(recipe: dict[str, Any], folder: Path, cities_from: Path | None) -> list[Path]:
+    """The recipe's cities as GeoTIFF files in ``folder`` (made once, reused afterwards)."""
+    from bearing_data.city import write_geotiff
+    from bearing_data.synth.io import synthetic_city
+
+    folder.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for c in recipe["cities"]:
+        path = folder / f"{c['id']}.tif"
+        if not path.is_file():
+            if cities_from is not None:
+                shutil.copyfile(cities_from / "cities" / c["id"] / "rsi.tif", path)
+            else:
+                s = c["synthetic"]
+                print(f"  synthesising {c['id']} (not timed) ...", flush=True)
+                city = synthetic_city(
+                    c["id"], seed=s["seed"], size=s["size"], gsd=s["gsd"], center=s["center"]
+                )
+                write_geotiff(path, city.rgb, city.georef, valid=city.valid)
+        paths.append(path)
+    return paths
+
+
+def main(argv: list[str]) -> int:
+    ap = argparse.ArgumentParser(prog="build_throughput.py --full", description=__doc__)
+    ap.add_argument("--recipe", type=Path, default=REPO / "recipes" / "bearing-uav-90k.yaml")
+    ap.add_argument("--cities-from", type=Path, default=None, help="reuse this build's rsi.tif")
+    ap.add_argument("--workdir", type=Path, default=None, help="default: system temp")
+    ap.add_argument("--json", type=Path, default=None, help="save the results to this file")
+    ap.add_argument("--no-dask", action="store_true", help="skip the Dask run")
+    args = ap.parse_args(argv)
+
+    if args.workdir is not None:
+        args.workdir.mkdir(parents=True, exist_ok=True)
+    work = Path(tempfile.mkdtemp(prefix="bearing-full-", dir=args.workdir))
+    recipe = yaml.safe_load(args.recipe.read_text())
+    print(f"cities of {args.recipe} as GeoTIFFs in {work / 'cities'} ...", flush=True)
+    paths = write_cities(recipe, work / "cities", args.cities_from)
+    for c, p in zip(recipe["cities"], paths, strict=True):
+        c.pop("synthetic", None)
+        c["image"] = str(p)
+    recipe_path = work / "recipe.yaml"
+    recipe_path.write_text(yaml.safe_dump(recipe, sort_keys=False))
+
+    configs = [c for c in CONFIGS if not (args.no_dask and "dask" in c[0])]
+    results: dict[str, dict[str, Any]] = {}
+    try:
+        for name, options in configs:
+            print(f"building with {name} ...", flush=True)
+            out = work / name.replace(" ", "_").replace(",", "")
+            results[name] = run_build(recipe_path, out, options)
+            shutil.rmtree(out)
+            r = results[name]
+            print(
+                f"  {r['wall_s']:.1f} s, {r['samples_per_s']:.0f} samples/s, peak "
+                f"{r['peak_rss_mb']:.0f} MB RSS / {r['peak_pss_mb']:.0f} MB PSS",
+                flush=True,
+            )
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+
+    ref = results[configs[0][0]]["files"]
+    identical = all(r["files"] == ref for r in results.values())
+    one, two = results["1 worker"], results["2 workers"]
+    speedup = one["wall_s"] / two["wall_s"]
+    load = os.getloadavg()[0]
+    lines = [
+        f"{len(paths)}-city build from existing images: {one['samples']:,} samples, "
+        f"{len(ref):,} files, {os.cpu_count()} cores, load {load:.2f}",
+        "",
+        "| run | wall (s) | samples/s | speed-up | peak RSS (MB) | peak PSS (MB) |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name, r in results.items():
+        lines.append(
+            f"| {name} | {r['wall_s']:.1f} | {r['samples_per_s']:.0f} | "
+            f"{one['wall_s'] / r['wall_s']:.2f}x | {r['peak_rss_mb']:.0f} | "
+            f"{r['peak_pss_mb']:.0f} |"
+        )
+    checks = [
+        ("byte-identical output (every file's sha256)", identical),
+        (f"2 workers <= 120 s: {two['wall_s']:.1f} s", two["wall_s"] <= 120),
+        (f"2 workers >= 1.7x one worker: {speedup:.2f}x", speedup >= 1.7),
+        (f"peak memory with 2 workers < 2 GB: {two['peak_pss_mb']:.0f} MB PSS, "
+         f"{two['peak_rss_mb']:.0f} MB RSS", two["peak_rss_mb"] < 2048),
+    ]  # fmt: skip
+    lines += ["", *(f"{'PASS' if ok else 'FAIL'}  {text}" for text, ok in checks)]
+    print("\n".join(lines))
+    if args.json is not None:
+        for r in results.values():
+            r.pop("files")
+        summary = {"results": results, "speedup": speedup, "identical": identical, "load": load}
+        args.json.write_text(json.dumps(summary, indent=2))
+    return 0 if all(ok for _, ok in checks) else 1
