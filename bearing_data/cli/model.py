@@ -235,6 +235,10 @@ def model_info_cmd(
         Path | None, typer.Option(help="Model config YAML (random weights are enough).")
     ] = None,
     run: Annotated[Path | None, typer.Option(help="Or a run folder / checkpoint.")] = None,
+    set_: Annotated[
+        list[str],
+        typer.Option("--set", help="Override a --config key, SECTION.KEY=VALUE (repeatable)."),
+    ] = [],  # noqa: B006 - typer reads the default, it is never mutated
     image_size: Annotated[int, typer.Option(help="Input side (px) for GFLOPs and timing.")] = 256,
     repeat: Annotated[int, typer.Option(help="Timed single steps (median reported).")] = 30,
     threads: Annotated[int, typer.Option(help="CPU threads.")] = 2,
@@ -254,11 +258,13 @@ def model_info_cmd(
     m = _model()
     if (config is None) == (run is None):
         raise ParameterError("give exactly one of --config and --run")
+    if set_ and config is None:
+        raise ParameterError("--set needs --config")
     if run is not None:
         loaded = m.load_run(run, "best", device, threads)
         model_cfg, net = loaded.config.model, loaded.model
     else:
-        model_cfg, net = m.load_config(config).model, None
+        model_cfg, net = m.apply_overrides(m.load_config(config), list(set_)).model, None
     info = m.model_info(
         model_cfg, image_size=image_size, repeat=repeat, threads=threads, device=device, model=net
     )

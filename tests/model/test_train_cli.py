@@ -91,6 +91,20 @@ def test_train_writes_the_run_and_resumes(
     assert steps == sorted(steps) and steps[0] == 1
 
 
+def test_training_options_run(
+    tiny_dataset: Path, tiny_config: dict[str, Any], tmp_path: Path
+) -> None:
+    """Warm-up, world turns, photometric jitter and the final anneal all run end to end."""
+    tiny_config["train"].update(
+        max_steps=4, epochs=3, warmup_steps=1, anneal_fraction=0.5, val_every=2
+    )
+    tiny_config["data"].update(rotate90=True, rotate90_prob=1.0, augment="gentle")
+    res = train(tiny_dataset, config_from_dict(tiny_config), tmp_path / "run")
+    assert res.steps == 4
+    lrs = [r["lr"] for r in res.history if r["kind"] == "train"]
+    assert lrs[0] == pytest.approx(1e-3) and lrs[-1] == pytest.approx(0.505e-3)  # cosine, 3/4
+
+
 @pytest.fixture(scope="module")
 def trained_run(tiny_dataset: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A run trained for 3 steps through the CLI (the tiny config with --set overrides)."""
