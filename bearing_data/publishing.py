@@ -15,7 +15,10 @@ Two formats:
   by id (``p1_tile`` .. ``p4_tile``): embedding the four tiles in every row makes a dataset
   about five times larger (Bearing-UAV-90K: 360,000 copies of 1,024 tiles), so it is opt-in
   (``tiles="embed"``: image columns ``p1`` .. ``p4``). Row groups hold 100 rows, shards stay
-  below ``max_shard_mb`` (500 MB), so 90,000 samples make a handful of files.
+  below ``max_shard_mb`` (500 MB), so 90,000 samples make a handful of files. The shards'
+  row ranges are planned from the files' sizes before any is written, so each shard is a work
+  unit (``scheduler``: inline, a process pool or Dask) and the staged bytes are the same for
+  any number of workers.
 * ``imagefolder``: for small datasets, the image files themselves plus a ``metadata.csv`` per
   config and split (``{config}/{split}/metadata.csv``), whose ``file_name`` column is the query
   and ``p1_file_name`` .. ``p4_file_name`` the tiles, so ``load_dataset`` gives five image
@@ -36,20 +39,19 @@ or written.
 
 from __future__ import annotations
 
+import hashlib
 import importlib
 import inspect
 import json
 import math
 import os
 import re
-import shutil
 import time
 from collections import deque
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from contextlib import suppress
 from dataclasses import dataclass, field
-from functools import partial
 from pathlib import Path, PurePosixPath
 from types import ModuleType
 from typing import Any, TypeVar
@@ -69,7 +71,15 @@ from bearing_data.errors import (
     ParameterError,
 )
 from bearing_data.manifest import read_manifest
-from bearing_data.output import Stage, check_output_root, safe_relpath, staged
+from bearing_data.output import (
+    FileRecord,
+    Stage,
+    check_output_root,
+    hash_file,
+    safe_relpath,
+    staged,
+)
+from bearing_data.parallel import Executor, Scheduler, executor
 from bearing_data.schemas import load_schema
 
 __all__ = [
@@ -505,36 +515,56 @@ class _Table:
         first = next(iter(self.images.values()))
         return len(first)
 
+    def slice(self, start: int, stop: int) -> _Table:
+        """Rows ``[start, stop)`` with compact copies of the Arrow arrays: a work unit then
+        pickles only its own rows, and sees the same arrays inline as in a worker process."""
+        pa, _ = _import_pyarrow()
+        return _Table(
+            self.columns,
+            {k: pa.concat_arrays([v.slice(start, stop - start)]) for k, v in self.values.items()},
+            {k: v[start:stop] for k, v in self.images.items()},
+            None if self.json_paths is None else self.json_paths[start:stop],
+        )
+
+
+def _footer_bytes(n_columns: int, groups: int) -> int:
+    """Bytes reserved for a shard's footer and page index after the data: measured at about
+    14 kB per group of 100 rows for the 33 columns of a satellite-view shard; with room."""
+    return 8192 + groups * n_columns * 640
+
+
+#: A Parquet file starts with these 4 bytes before its first row group.
+_MAGIC_BYTES = 4
+
 
 class _ShardWriter:
-    """Writes row groups into ``{prefix}-{i:05d}-of-{n:05d}.parquet`` files of at most
-    ``max_bytes`` each (a shard holds at least one row group)."""
+    """Writes row groups into stage files ``{prefix}-{k:03d}.partial`` of at most
+    ``max_bytes`` each (a file holds at least one row group); the caller names them.
+
+    Files are opened without creating folders: a stage removed after a failure elsewhere is
+    not brought back by a worker that is still running.
+    """
 
     def __init__(
-        self, stage: Stage, prefix: str, schema: Any, options: dict[str, Any], max_bytes: int
+        self, stage: Path, prefix: str, schema: Any, options: dict[str, Any], max_bytes: int
     ) -> None:
         self.pa, self.pq = _import_pyarrow()
         self.stage, self.prefix, self.schema = stage, prefix, schema
         self.options, self.max_bytes = options, max_bytes
-        self.parts: list[Path] = []
+        self.parts: list[str] = []
         self.sink: Any = None
         self.writer: Any = None
         self.groups = 0
 
-    def _footer(self, groups: int) -> int:
-        """Bytes the footer and page index take after the data: measured at about 14 kB per
-        group of 100 rows for the 33 columns of a satellite-view shard; reserved with room."""
-        return 8192 + groups * len(self.schema) * 640
-
     def write(self, table: Any, estimate: int) -> None:
         if self.writer is not None:
-            size = self.sink.tell() + estimate + self._footer(self.groups + 1)
+            size = self.sink.tell() + estimate + _footer_bytes(len(self.schema), self.groups + 1)
             if size > self.max_bytes:
                 self._close()
         if self.writer is None:
-            path = self.stage.file(f"{self.prefix}-{len(self.parts):05d}.partial")
-            self.parts.append(path)
-            self.sink = self.pa.OSFile(str(path), "wb")
+            rel = f"{self.prefix}-{len(self.parts):03d}.partial"
+            self.parts.append(rel)
+            self.sink = self.pa.OSFile(str(self.stage / rel), "wb")
             self.writer = self.pq.ParquetWriter(self.sink, self.schema, **self.options)
             self.groups = 0
         self.writer.write_table(table, row_group_size=max(table.num_rows, 1))
@@ -547,39 +577,51 @@ class _ShardWriter:
             self.writer = self.sink = None
 
     def finish(self) -> list[str]:
-        """Close the last shard, give every shard its final name; staged paths, in order."""
+        """Close the last file; the stage-relative temporary names, in order."""
         self._close()
-        names = []
-        n = len(self.parts)
-        for i, path in enumerate(self.parts):
-            final = path.with_name(f"{PurePosixPath(self.prefix).name}-{i:05d}-of-{n:05d}.parquet")
-            os.replace(path, final)
-            names.append(final.relative_to(self.stage.path).as_posix())
-        return names
+        return list(self.parts)
 
     def abort(self) -> None:
         with suppress(Exception):
             self._close()
+        for rel in self.parts:
+            with suppress(OSError):
+                (self.stage / rel).unlink()
 
 
-def _write_parquet(
-    stage: Stage,
-    src: _Source,
-    config: str,
-    split: str,
-    table: _Table,
-    max_bytes: int,
-    rows_per_group: int,
-    pool: ThreadPoolExecutor,
-    progress: Progress,
-) -> Part:
+@dataclass(frozen=True)
+class _ShardTask:
+    """One work unit: one planned shard of a config/split. It carries its rows (values and
+    file paths) and writes into the stage by itself, under temporary names the parent then
+    gives their ``-{i:05d}-of-{n:05d}`` names (picklable: paths are absolute)."""
+
+    root: Path  # the dataset
+    stage: Path  # the stage folder; data/{config} exists in it
+    prefix: str  # stage-relative temporary name stem: data/{config}/{split}-{index:05d}
+    table: _Table  # the shard's rows only
+    max_bytes: int
+    rows_per_group: int
+
+
+@dataclass(frozen=True)
+class _ShardResult:
+    """What a shard unit wrote: its files (temporary names; one unless the estimate the plan
+    used fell short) and the Arrow size of its image and JSON columns."""
+
+    files: tuple[FileRecord, ...]
+    nbytes: int
+
+
+def _write_shard(task: _ShardTask) -> _ShardResult:
+    """Read a shard's images and JSON documents and write its row groups (a work unit: run
+    inline or in a worker process; the bytes depend only on the task)."""
     pa, _ = _import_pyarrow()
+    table, root, rows_per_group = task.table, task.root, task.rows_per_group
     schema = _arrow_schema(pa, table.columns)
     writer = _ShardWriter(
-        stage, f"data/{config}/{split}", schema, _writer_options(pa, table.columns), max_bytes
+        task.stage, task.prefix, schema, _writer_options(pa, table.columns), task.max_bytes
     )
     n = table.rows
-    starts = range(0, n, rows_per_group)
     image_cols = [c.name for c in table.columns if c.kind == "image"]
     cache: dict[str, bytes] = {}
 
@@ -589,47 +631,128 @@ def _write_parquet(
         for name in image_cols:
             paths = table.images[name][start:stop]
             if name == "image":
-                data[name] = [_read(src.root, p) for p in paths]
+                data[name] = [_read(root, p) for p in paths]
             else:  # tiles: few distinct files, read once
                 data[name] = [
-                    cache[p] if p in cache else cache.setdefault(p, _read(src.root, p))
-                    for p in paths
+                    cache[p] if p in cache else cache.setdefault(p, _read(root, p)) for p in paths
                 ]
         texts = (
-            [_read(src.root, p).rstrip(b"\n") for p in table.json_paths[start:stop]]
+            [_read(root, p).rstrip(b"\n") for p in table.json_paths[start:stop]]
             if table.json_paths is not None
             else []
         )
         return start, data, texts
 
-    progress.start(f"{config}/{split}", n)
     nbytes = 0
     try:
-        for start, data, texts in _prefetch(read_group, starts, pool):
-            stop = min(start + rows_per_group, n)
-            arrays = []
-            estimate = 0
-            for col in table.columns:
-                if col.kind == "image":
-                    estimate += sum(len(b) for b in data[col.name])
-                    arrays.append(
-                        _image_array(pa, data[col.name], table.images[col.name][start:stop])
-                    )
-                elif col.name == "sample_json":
-                    estimate += sum(len(t) for t in texts)
-                    arrays.append(_binary_array(pa, texts, pa.string()))
-                else:
-                    arrays.append(table.values[col.name].slice(start, stop - start))
-            estimate += (stop - start) * 8 * len(table.columns)
-            group = pa.Table.from_arrays(arrays, schema=schema)
-            nbytes += group.nbytes
-            writer.write(group, estimate)
-            progress.advance(stop - start)
-        files = writer.finish()
+        with ThreadPoolExecutor(_READ_THREADS, thread_name_prefix="publish-read") as pool:
+            for start, data, texts in _prefetch(read_group, range(0, n, rows_per_group), pool):
+                stop = min(start + rows_per_group, n)
+                arrays = []
+                estimate = 0
+                for col in table.columns:
+                    if col.kind == "image":
+                        estimate += sum(len(b) for b in data[col.name])
+                        array = _image_array(pa, data[col.name], table.images[col.name][start:stop])
+                        nbytes += array.nbytes
+                    elif col.name == "sample_json":
+                        estimate += sum(len(t) for t in texts)
+                        array = _binary_array(pa, texts, pa.string())
+                        nbytes += array.nbytes
+                    else:
+                        array = table.values[col.name].slice(start, stop - start)
+                    arrays.append(array)
+                estimate += (stop - start) * 8 * len(table.columns)
+                writer.write(pa.Table.from_arrays(arrays, schema=schema), estimate)
+        written = writer.finish()
     except BaseException:
         writer.abort()
         raise
-    return Part(config, split, n, tuple(files), nbytes)
+    records = tuple(
+        FileRecord(rel, (task.stage / rel).stat().st_size, hash_file(task.stage / rel))
+        for rel in written
+    )
+    return _ShardResult(records, nbytes)
+
+
+def _file_size(root: Path, rel: str) -> int:
+    """Size of a dataset file, from ``stat`` (a missing one fails here, before any write)."""
+    if rel.startswith("/") or ".." in rel.split("/"):
+        safe_relpath(rel)  # raises; the quick test above spares pathlib on 100,000s of paths
+    try:
+        return os.stat(os.path.join(root, rel)).st_size
+    except OSError as exc:
+        raise DatasetError(
+            f"cannot read '{rel}' of the dataset ({exc.strerror or exc})",
+            "run bearing-data validate to find missing files",
+        ) from None
+
+
+def _plan_shards(
+    root: Path, table: _Table, max_bytes: int, rows_per_group: int, sizes: dict[str, int]
+) -> list[tuple[int, int]]:
+    """The row ranges of a config/split's shards, decided before any is written, so that each
+    shard is a work unit and the files are the same for any number of workers.
+
+    The rule is the writer's: a row group joins the shard while the shard's bytes, the
+    group's estimate (its files' sizes, known from ``stat`` without reading them, plus 8 bytes
+    per cell) and the footer reserve stay within ``max_bytes``; here the shard's bytes are the
+    estimates of its groups too. The estimate is above what the compressed rows take (JSON
+    text compresses), so a planned shard stays within the limit. ``sizes`` caches file sizes.
+    """
+    n = table.rows
+    if n == 0:
+        return []
+
+    def size(rel: str) -> int:
+        if rel not in sizes:
+            sizes[rel] = _file_size(root, rel)
+        return sizes[rel]
+
+    per_row = np.zeros(n, dtype=np.int64)
+    for col in table.columns:
+        if col.kind == "image":
+            per_row += np.fromiter(map(size, table.images[col.name]), np.int64, count=n)
+    if table.json_paths is not None:
+        per_row += np.fromiter(map(size, table.json_paths), np.int64, count=n)
+    starts = np.arange(0, n, rows_per_group)
+    lengths = np.diff(np.append(starts, n))
+    estimates = np.add.reduceat(per_row, starts) + lengths * 8 * len(table.columns)
+    ranges: list[tuple[int, int]] = []
+    first, written, groups = 0, _MAGIC_BYTES, 0
+    for g, estimate in enumerate(estimates.tolist()):
+        reserve = _footer_bytes(len(table.columns), groups + 1)
+        if groups and written + estimate + reserve > max_bytes:
+            ranges.append((first, g))
+            first, written, groups = g, _MAGIC_BYTES, 0
+        written += estimate
+        groups += 1
+    ranges.append((first, len(estimates)))
+    return [(int(starts[a]), int(starts[b]) if b < len(starts) else n) for a, b in ranges]
+
+
+def _values_nbytes(table: _Table, rows_per_group: int) -> int:
+    """Arrow size of the columns read from the tables (not images, not JSON), summed over
+    the row groups as sliced from the whole split (the card's num_bytes, as before)."""
+    names = [c.name for c in table.columns if c.kind != "image" and c.name != "sample_json"]
+    total = 0
+    for start in range(0, table.rows, rows_per_group):
+        length = min(rows_per_group, table.rows - start)
+        total += sum(table.values[name].slice(start, length).nbytes for name in names)
+    return int(total)
+
+
+def _map_units(
+    ex: Executor, fn: Callable[[T], R], tasks: Sequence[T], done: Callable[[int, R], None]
+) -> list[R]:
+    """``ex.map``; when a unit fails, the units still running end before the error goes on
+    (and the stage is removed), so none writes into a removed stage."""
+    try:
+        return ex.map(fn, tasks, done)
+    except Exception:
+        with suppress(Exception):
+            ex.close()
+        raise
 
 
 def _sample_table(src: _Source, rows: NDArray[np.intp], query_col: str, tiles: str) -> _Table:
@@ -705,41 +828,118 @@ def _split_rows(src: _Source, query_col: str) -> dict[str, NDArray[np.intp]]:
 def _stage_parquet(
     stage: Stage,
     src: _Source,
+    ex: Executor,
     *,
     tiles: str,
     max_bytes: int,
     rows_per_group: int,
     progress: Progress,
 ) -> tuple[list[Part], dict[str, list[_Column]]]:
-    """Write every config's shards; the parts written and each config's columns."""
-    parts: list[Part] = []
+    """Plan every config/split's shards, write them as work units on ``ex``, then name them;
+    the parts written and each config's columns."""
+    tables: list[tuple[str, str, _Table]] = [
+        (config, split, _sample_table(src, rows, query_col, tiles))
+        for config, query_col in src.views.items()
+        for split, rows in _split_rows(src, query_col).items()
+    ]
+    if tiles == "table":
+        tables.append((TILES_CONFIG, "train", _tile_table(src)))
     columns: dict[str, list[_Column]] = {}
-    with ThreadPoolExecutor(_READ_THREADS, thread_name_prefix="publish-read") as pool:
-        jobs: list[tuple[str, str, Callable[[], _Table]]] = [
-            (config, split, partial(_sample_table, src, rows, query_col, tiles))
-            for config, query_col in src.views.items()
-            for split, rows in _split_rows(src, query_col).items()
-        ]
-        if tiles == "table":
-            jobs.append((TILES_CONFIG, "train", partial(_tile_table, src)))
-        for config, split, make in jobs:
-            table = make()
-            columns.setdefault(config, table.columns)
-            parts.append(
-                _write_parquet(
-                    stage, src, config, split, table, max_bytes, rows_per_group, pool, progress
-                )
+    stage_path, root = stage.path.resolve(), src.root.resolve()
+    sizes: dict[str, int] = {}
+    tasks: list[_ShardTask] = []
+    owner: list[int] = []  # task -> index in ``tables``
+    for k, (config, split, table) in enumerate(tables):
+        columns.setdefault(config, table.columns)
+        plan = _plan_shards(src.root, table, max_bytes, rows_per_group, sizes)
+        if plan:  # the workers create no folder (see _ShardWriter)
+            (stage_path / "data" / config).mkdir(parents=True, exist_ok=True)
+        for i, (start, stop) in enumerate(plan):
+            prefix = f"data/{config}/{split}-{i:05d}"
+            task = _ShardTask(
+                root, stage_path, prefix, table.slice(start, stop), max_bytes, rows_per_group
             )
+            tasks.append(task)
+            owner.append(k)
+    rows = [t.table.rows for t in tasks]
+    progress.start("parquet shards", sum(rows))
+
+    def done(i: int, _result: _ShardResult) -> None:
+        progress.advance(rows[i])
+
+    results = _map_units(ex, _write_shard, tasks, done)
+    parts: list[Part] = []
+    for k, (config, split, table) in enumerate(tables):
+        mine = [r for r, o in zip(results, owner, strict=True) if o == k]
+        written = [rec for r in mine for rec in r.files]
+        records = []
+        for i, rec in enumerate(written):
+            final = f"data/{config}/{split}-{i:05d}-of-{len(written):05d}.parquet"
+            os.replace(stage.path / rec.path, stage.path / final)
+            records.append(FileRecord(final, rec.size, rec.sha256))
+        stage.add_records(records)
+        nbytes = _values_nbytes(table, rows_per_group) + sum(r.nbytes for r in mine)
+        parts.append(Part(config, split, table.rows, tuple(r.path for r in records), nbytes))
     return parts, columns
 
 
 # ----------------------------------------------------------------------------- imagefolder
 
 
+@dataclass(frozen=True)
+class _FolderTask:
+    """One work unit of the imagefolder format: one config/split's folder (its images and
+    its metadata.csv), written into the stage by itself (picklable: paths are absolute)."""
+
+    root: Path  # the dataset
+    stage: Path  # the stage folder
+    folder: str  # {config}/{split}
+    files: tuple[str, ...]  # dataset-relative images to copy, in order of first use
+    table: pd.DataFrame  # metadata.csv without its last column, sample_json
+    json_paths: tuple[str, ...]
+
+
+def _put(stage: Path, rel: str, data: bytes, made: set[str]) -> FileRecord:
+    """Write a stage file (temporary name, then renamed), making its folders below the stage
+    but never the stage itself: a stage removed after a failure stays removed."""
+    key = str(safe_relpath(rel))
+    folder = key.rpartition("/")[0]
+    if folder and folder not in made:
+        p = stage
+        for name in folder.split("/"):
+            p = p / name
+            with suppress(FileExistsError):
+                p.mkdir()
+        made.add(folder)
+    target = stage / key
+    part = target.with_name(target.name + ".part")
+    with open(part, "wb") as fh:
+        fh.write(data)
+    os.replace(part, target)
+    return FileRecord(key, len(data), hashlib.sha256(data).hexdigest())
+
+
+def _write_folder(task: _FolderTask) -> tuple[FileRecord, ...]:
+    """Copy a split's images and write its metadata.csv (a work unit)."""
+    made: set[str] = set()
+    records = [
+        _put(task.stage, f"{task.folder}/{safe_relpath(rel)}", _read(task.root, rel), made)
+        for rel in task.files
+    ]
+    table = task.table.copy()
+    table["sample_json"] = [
+        _read(task.root, p).decode("utf-8").rstrip("\n") for p in task.json_paths
+    ]
+    text = table.to_csv(index=False, lineterminator="\n")
+    records.append(_put(task.stage, f"{task.folder}/metadata.csv", text.encode("utf-8"), made))
+    return tuple(records)
+
+
 def _stage_imagefolder(
-    stage: Stage, src: _Source, progress: Progress
+    stage: Stage, src: _Source, ex: Executor, progress: Progress
 ) -> tuple[list[Part], list[str]]:
-    """Copy the images of every config/split and write their metadata.csv files."""
+    """Copy the images of every config/split and write their metadata.csv files, one work
+    unit per config/split on ``ex``."""
     plan: list[tuple[str, str, pd.DataFrame, str]] = []
     files = 0
     for config, query_col in src.views.items():
@@ -760,22 +960,14 @@ def _stage_imagefolder(
     dropped = sorted(
         {name for _, _, meta, _ in plan for name in label_names if (meta[name] == "").all()}
     )
-    parts: list[Part] = []
+    stage_path, root = stage.path.resolve(), src.root.resolve()
+    tasks: list[_FolderTask] = []
     for config, split, meta, query_col in plan:
-        folder = f"{config}/{split}"
-        progress.start(f"{config}/{split}", len(meta))
-        copied: set[str] = set()
-        for rel in [*meta[query_col], *(p for s in TILE_SLOTS for p in meta[f"{s}_path"])]:
-            if rel not in copied:
-                copied.add(rel)
-                target = stage.file(f"{folder}/{safe_relpath(rel)}")
-                try:
-                    shutil.copyfile(src.root / safe_relpath(rel), target)
-                except OSError as exc:
-                    raise DatasetError(
-                        f"cannot read '{rel}' of the dataset ({exc.strerror or exc})",
-                        "run bearing-data validate to find missing files",
-                    ) from None
+        copies = dict.fromkeys(
+            [*meta[query_col], *(p for s in TILE_SLOTS for p in meta[f"{s}_path"])]
+        )
+        for rel in copies:
+            _file_size(src.root, rel)  # a missing file fails here, before any is written
         table = pd.DataFrame({"file_name": meta[query_col].to_numpy()})
         for slot in TILE_SLOTS:
             table[f"{slot}_file_name"] = meta[f"{slot}_path"].to_numpy()
@@ -785,13 +977,21 @@ def _stage_imagefolder(
         for name in label_names:
             if name not in dropped:
                 table[name] = meta[name].to_numpy()
-        table["sample_json"] = [
-            _read(src.root, p).decode("utf-8").rstrip("\n") for p in meta["json_path"]
-        ]
-        stage.write_text(f"{folder}/metadata.csv", table.to_csv(index=False, lineterminator="\n"))
-        progress.advance(len(meta))
-        listed = sorted(f"{folder}/{r}" for r in copied)
-        parts.append(Part(config, split, len(meta), (f"{folder}/metadata.csv", *listed)))
+        json_paths = tuple(meta["json_path"])
+        tasks.append(
+            _FolderTask(root, stage_path, f"{config}/{split}", tuple(copies), table, json_paths)
+        )
+    progress.start("imagefolder", sum(len(t.table) for t in tasks))
+
+    def done(i: int, records: tuple[FileRecord, ...]) -> None:
+        stage.add_records(records)
+        progress.advance(len(tasks[i].table))
+
+    _map_units(ex, _write_folder, tasks, done)
+    parts: list[Part] = []
+    for (config, split, meta, _), task in zip(plan, tasks, strict=True):
+        listed = sorted(f"{task.folder}/{safe_relpath(r)}" for r in task.files)
+        parts.append(Part(config, split, len(meta), (f"{task.folder}/metadata.csv", *listed)))
     return parts, dropped
 
 
@@ -1174,6 +1374,8 @@ def _listing(out: Path) -> dict[str, int]:
     for dirpath, dirnames, filenames in os.walk(out):
         dirnames[:] = sorted(d for d in dirnames if not d.startswith("."))
         for name in filenames:
+            if name.startswith(".bearing-"):  # the stage's own lock file
+                continue
             p = Path(dirpath) / name
             rel = p.relative_to(out).as_posix()
             if rel != STAGING_MARKER:
@@ -1217,10 +1419,13 @@ def stage_hub_folder(
     rows_per_group: int = ROWS_PER_GROUP,
     validation: tuple[bool, int, bool] = (True, 0, False),
     progress: Progress | None = None,
+    scheduler: Scheduler | None = None,
 ) -> PublishReport:
     """Write the Hub-ready folder for ``root`` into ``out`` (new or empty), all at once.
 
-    ``validation`` (passed, problems, forced) is only reported in the card.
+    ``validation`` (passed, problems, forced) is only reported in the card. Shards (and
+    imagefolder splits) are work units run by ``scheduler`` (default: in this process); the
+    staged bytes do not depend on it.
     """
     _check_options(fmt, tiles, license, max_shard_mb, rows_per_group)
     _import_pyarrow()
@@ -1231,19 +1436,20 @@ def stage_hub_folder(
     name = src.manifest.get("recipe", {}).get("name") or root.resolve().name
     report = PublishReport(root, out, repo_id, fmt, tiles, notes=list(src.notes))
     max_bytes = int(max_shard_mb * 1_000_000)
-    with staged(out) as stage:
+    with staged(out) as stage, executor(scheduler) as ex:
         dropped: list[str] = []
         if fmt == "parquet":
             parts, columns = _stage_parquet(
                 stage,
                 src,
+                ex,
                 tiles=tiles,
                 max_bytes=max_bytes,
                 rows_per_group=rows_per_group,
                 progress=progress,
             )
         else:
-            parts, dropped = _stage_imagefolder(stage, src, progress)
+            parts, dropped = _stage_imagefolder(stage, src, ex, progress)
             base = [
                 _Column("image", "image", "Query image (file_name)."),
                 *(_Column(s, "image", f"Tile {s} ({s}_file_name).") for s in TILE_SLOTS),
@@ -1376,12 +1582,14 @@ def publish(
     rows_per_group: int = ROWS_PER_GROUP,
     resume: bool = False,
     progress: Progress | None = None,
+    scheduler: Scheduler | None = None,
 ) -> PublishReport:
     """Stage ``root`` for the Hub in ``out`` and (unless ``dry_run``) upload it to ``repo_id``.
 
     Refuses an invalid repo id, a missing token (without ``dry_run``), a non-empty ``out``
     (unless ``resume``: upload a folder staged before) and a dataset that fails validation
-    (unless ``force``). Nothing is written before these checks pass.
+    (unless ``force``). Nothing is written before these checks pass. ``scheduler`` runs the
+    staging work units (default: in this process); the staged bytes do not depend on it.
     """
     _check_options(fmt, tiles, license, max_shard_mb, rows_per_group)
     check_repo_id(repo_id)
@@ -1418,6 +1626,7 @@ def publish(
             rows_per_group=rows_per_group,
             validation=(passed, problems, force),
             progress=progress,
+            scheduler=scheduler,
         )
         report.validation = (passed, problems)
     if not dry_run:

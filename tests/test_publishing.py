@@ -31,22 +31,25 @@ from typer.testing import CliRunner, Result
 from bearing_data import layout
 from bearing_data.build import build
 from bearing_data.cli import app
-from bearing_data.errors import MissingDependencyError
+from bearing_data.errors import DatasetError, MissingDependencyError
 from bearing_data.manifest import update_manifest
 from bearing_data.metadata import table_to_csv
 from bearing_data.output import staged
+from bearing_data.parallel import Scheduler
 from bearing_data.recipes import parse_recipe
 
 datasets = pytest.importorskip("datasets")
 pq = pytest.importorskip("pyarrow.parquet")
 huggingface_hub = pytest.importorskip("huggingface_hub")
 
+import bearing_data.publishing as publishing  # noqa: E402
 from bearing_data.publishing import (  # noqa: E402
     STAGING_MARKER,
     TOKEN_MISSING,
     PublishReport,
     publish,
     size_category,
+    stage_hub_folder,
     validation_summary,
 )
 
@@ -267,6 +270,83 @@ def test_staging_is_deterministic(dataset: Path, hub_a: Path) -> None:
     stage(dataset, out)
     assert digest_tree(out) == digest_tree(hub_a)
     assert not list(out.glob(".bearing-staging-*"))
+
+
+# --------------------------------------------------------------------------- work units
+def _schedulers() -> list[Any]:
+    kinds: list[Any] = [pytest.param(Scheduler(workers=2), id="workers-2")]
+    try:
+        import distributed  # noqa: F401
+    except ImportError:
+        return kinds
+    return [*kinds, pytest.param(Scheduler(workers=2, kind="dask"), id="dask")]
+
+
+@pytest.mark.parametrize("scheduler", _schedulers())
+def test_staged_bytes_do_not_depend_on_workers_or_scheduler(
+    dataset: Path, hub_small_shards: tuple[Path, PublishReport], scheduler: Scheduler
+) -> None:
+    """Many shards per split (0.5 MB, 10-row groups): every staged file, the card and the
+    staging marker included, is the same bytes as with one worker."""
+    ref, ref_report = hub_small_shards
+    out = dataset.parent / f"hub-small-{scheduler.kind}-{scheduler.workers}"
+    report = stage(dataset, out, max_shard_mb=0.5, rows_per_group=10, scheduler=scheduler)
+    assert len(ref_report.files) > 20
+    assert digest_tree(out) == digest_tree(ref)
+    assert report.parts == ref_report.parts
+
+
+def test_cli_workers_give_the_same_bytes(dataset: Path, hub_a: Path, tmp_path: Path) -> None:
+    out = tmp_path / "hub"
+    args = ["publish", dataset, "--repo-id", REPO_ID, "--out", out, "--dry-run"]
+    result = invoke([*args, "--workers", "2", "--scheduler", "local"])
+    assert result.exit_code == 0, result.output
+    assert digest_tree(out) == digest_tree(hub_a)
+
+
+def test_imagefolder_bytes_do_not_depend_on_workers(dataset: Path, tmp_path: Path) -> None:
+    one = stage(dataset, tmp_path / "one", fmt="imagefolder")
+    two = stage(dataset, tmp_path / "two", fmt="imagefolder", scheduler=Scheduler(workers=2))
+    assert digest_tree(tmp_path / "one") == digest_tree(tmp_path / "two")
+    assert one.parts == two.parts and len(one.files) > 100
+
+
+def test_shards_stay_within_the_limit_when_the_plan_underestimates(
+    dataset: Path, source: pd.DataFrame, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Shards are planned from file sizes; if that estimate falls short, the writer still
+    starts a new file before the limit, and the files are numbered in order."""
+    monkeypatch.setattr(publishing, "_file_size", lambda root, rel: 0)
+    out = tmp_path / "hub"
+    report = stage_hub_folder(dataset, out, repo_id=REPO_ID, max_shard_mb=0.5, rows_per_group=10)
+    train = sorted((out / "data" / "satellite-view").glob("train-*.parquet"))
+    n = len(train)
+    assert n > 1
+    assert [p.name for p in train] == [f"train-{i:05d}-of-{n:05d}.parquet" for i in range(n)]
+    rows = sum(pq.ParquetFile(p).metadata.num_rows for p in train)
+    assert rows == len(expected_rows(source, "satellite-view", "train"))
+    for path in out.rglob("*.parquet"):
+        assert path.stat().st_size <= 500_000, path
+    assert not [p for p in out.rglob("*") if p.name.endswith((".partial", ".part"))]
+    assert report.file_count == len(list(out.rglob("*.parquet"))) + 1
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_unreadable_image_in_a_worker_leaves_nothing(
+    dataset: Path, tmp_path: Path, workers: int
+) -> None:
+    """A file that exists (its size is known) but cannot be read fails inside a work unit:
+    one DatasetError, and no staged file or folder is left behind."""
+    root = tmp_path / "unreadable"
+    shutil.copytree(dataset, root)
+    meta = pd.read_csv(root / layout.METADATA, dtype=str)
+    bad = root / meta["sat_path"].iloc[len(meta) - 1]
+    bad.unlink()
+    bad.mkdir()  # stat works, reading fails
+    out = tmp_path / "new" / "hub"
+    with pytest.raises(DatasetError, match="cannot read"):
+        stage_hub_folder(root, out, repo_id=REPO_ID, scheduler=Scheduler(workers=workers))
+    assert not (tmp_path / "new").exists()
 
 
 def test_imagefolder_loads_with_five_image_columns(
@@ -504,7 +584,10 @@ def test_output_folder_not_empty(dataset: Path, tmp_path: Path) -> None:
     ("args", "code", "text"),
     [(["--format", "zip"], 2, "--format 'zip'"), (["--tiles", "some"], 2, "--tiles 'some'"),
      (["--license", "CC BY"], 2, "--license"), (["--max-shard-mb", "0"], 2, "--max-shard-mb"),
-     (["--resume"], 1, "not a complete staging folder")],
+     (["--resume"], 1, "not a complete staging folder"),
+     (["--workers", "-1"], 2, "--workers is -1"),
+     (["--scheduler", "ray"], 2, "--scheduler is 'ray'"),
+     (["--scheduler-address", "tcp://127.0.0.1:1"], 2, "needs --scheduler dask")],
 )  # fmt: skip
 def test_bad_options(dataset: Path, tmp_path: Path, args: list[str], code: int, text: str) -> None:
     out = tmp_path / "hub"

@@ -8,6 +8,7 @@ from typing import Annotated
 import typer
 
 from bearing_data.cli._common import DatasetArg, console, progress_bar
+from bearing_data.cli._parallel import AddressOption, SchedulerOption, WorkersOption, scheduler_from
 
 __all__ = ["publish_cmd"]
 
@@ -71,6 +72,9 @@ def publish_cmd(
             "--resume", help="Upload a folder staged before (--out), e.g. after an interruption."
         ),
     ] = False,
+    workers: WorkersOption = 0,
+    scheduler: SchedulerOption = "local",
+    scheduler_address: AddressOption = None,
 ) -> None:
     """Publish a dataset to the Hugging Face Hub as a dataset repository.
 
@@ -79,9 +83,12 @@ def publish_cmd(
     data/{config}/{split}-NNNNN-of-NNNNN.parquet shards, then creates the repository and uploads
     the folder. The token comes from HF_TOKEN or `huggingface-cli login` and is never printed.
     Refuses a dataset that fails validation unless --force. Needs huggingface_hub and pyarrow
-    (the publish extra).
+    (the publish extra). Shards are written by --workers processes (or on Dask); the staged
+    files are the same bytes for any number of workers.
     """
     from bearing_data.publishing import DEFAULT_LICENSE, publish
+
+    sched = scheduler_from(workers, scheduler, scheduler_address)
 
     with progress_bar() as progress:
         report = publish(
@@ -98,6 +105,7 @@ def publish_cmd(
             max_shard_mb=max_shard_mb,
             resume=resume,
             progress=progress,
+            scheduler=sched,
         )
     for note in report.notes:
         console.print(f"note: {note}")
