@@ -9,27 +9,51 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import shutil
 import time
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
+import rasterio
+from pyproj import CRS
 
 from bearing_data import __version__, layout
 from bearing_data.city import CityImage, load_city
 from bearing_data.errors import DatasetError, OutputPathError, ParameterError
 from bearing_data.geometry import BlockIndex, GridSpec
+from bearing_data.georef import Georeference
 from bearing_data.journal import Journal, UnitRecord, write_unit_files
 from bearing_data.manifest import SEED_DERIVATION, read_manifest, update_manifest
-from bearing_data.metadata import METADATA_COLUMNS, merge_city_table, read_table, table_to_csv
-from bearing_data.output import Stage, finish_interrupted, hash_file, is_stage, staged
-from bearing_data.parallel import Executor, Scheduler, executor
+from bearing_data.metadata import (
+    METADATA_COLUMNS,
+    merge_city_table,
+    read_table,
+    sort_table,
+    table_to_csv,
+)
+from bearing_data.output import (
+    JOURNAL_DIR,
+    Stage,
+    finish_interrupted,
+    hash_file,
+    is_stage,
+    staged,
+)
+from bearing_data.parallel import Executor, Pending, Scheduler, executor
 from bearing_data.recipes import CitySpec, Recipe, parse_recipe
 from bearing_data.sampling import SampleContext, render_block
 from bearing_data.synth.io import synthetic_city
-from bearing_data.tiling import load_dataset_city, make_grid, tile_city, write_city
+from bearing_data.tiling import (
+    load_dataset_city,
+    make_grid,
+    read_city_record,
+    tile_city,
+    write_city,
+)
 
 __all__ = [
     "BlockJob",
@@ -166,6 +190,7 @@ def _city_unit(
         city, source = _ingest_with_progress(spec, recipe, progress)
         before = set(stage.records)
         report, tiles_df, blocks_df = _tile_city(stage, city, source, recipe, progress)
+        _cache_pixels(stage.path, city)
         del city
         stage.flush()
         payload = _roundtrip({
@@ -212,11 +237,51 @@ class BlockTask:
 _WORKER_CITY: list[tuple[BlockJob, SampleContext, Any]] = []
 
 
+def _pixel_cache(stage_path: Path, city_id: str) -> Path:
+    return stage_path / JOURNAL_DIR / "pixels" / city_id
+
+
+def _cache_pixels(stage_path: Path, city: CityImage) -> None:
+    """Leave the city's decoded pixels (BGR), mask and DSM in the stage as raw arrays, so
+    every worker maps them read-only (page cache shared, nothing decoded again)."""
+    folder = _pixel_cache(stage_path, city.city_id)
+    folder.mkdir(parents=True, exist_ok=True)
+    arrays = {"bgr": city.bgr, "valid": city.valid, "dsm": city.dsm}
+    for name, arr in arrays.items():
+        if arr is not None:
+            part = folder / f"{name}.npy.part"
+            with open(part, "wb") as fh:
+                np.save(fh, arr)
+            os.replace(part, folder / f"{name}.npy")
+    (folder / "complete").touch()
+
+
+def _open_city(job: BlockJob) -> CityImage:
+    """The city of a block job: mapped from the stage's pixel cache when the build left one
+    (its georeference still read from the staged GeoTIFF), else decoded from the dataset."""
+    folder = _pixel_cache(job.stage_path, job.city_id)
+    if job.city_root != job.stage_path or not (folder / "complete").is_file():
+        return load_dataset_city(job.city_root, job.city_id)[0]
+    record = read_city_record(job.city_root, job.city_id)
+    image = job.city_root / record["image"]
+    with rasterio.open(image) as ds:
+        georef = Georeference(CRS.from_wkt(ds.crs.to_wkt()), ds.transform, ds.width, ds.height)
+
+    def load(name: str) -> Any:
+        path = folder / f"{name}.npy"
+        return np.load(path, mmap_mode="r") if path.is_file() else None
+
+    bgr = load("bgr")
+    city = CityImage(job.city_id, bgr[..., ::-1], georef, load("valid"), image, dsm=load("dsm"))
+    city.__dict__["bgr"] = bgr  # the cached property, filled with the mapped array
+    return city
+
+
 def _block_context(job: BlockJob) -> tuple[SampleContext, Any]:
     if _WORKER_CITY and _WORKER_CITY[0][0] == job:
         return _WORKER_CITY[0][1], _WORKER_CITY[0][2]
     _WORKER_CITY.clear()
-    city, _ = load_dataset_city(job.city_root, job.city_id)
+    city = _open_city(job)
     r = job.recipe
     ctx = SampleContext(
         city=city,
@@ -247,7 +312,18 @@ def run_block_task(task: BlockTask) -> UnitRecord:
     return UnitRecord(task.key, tuple(files), payload)
 
 
-def _sample_city(
+@dataclass
+class _CitySampling:
+    """One city's block units, handed to the workers and not yet collected."""
+
+    city_id: str
+    report: CityReport
+    tasks: list[BlockTask]
+    records: dict[str, UnitRecord]
+    pending: Pending[UnitRecord]
+
+
+def _start_sampling(
     stage: Stage,
     ex: Executor,
     done: dict[str, UnitRecord],
@@ -256,12 +332,14 @@ def _sample_city(
     grid: GridSpec,
     report: CityReport,
     recipe: Recipe,
-    progress: Progress,
-) -> CityReport:
-    """Sample every block of a city as work units on ``ex``; complete units are reused."""
-    staged_tiles = stage.path / layout.TILES_TABLE
-    tiles = read_table(staged_tiles if staged_tiles.is_file() else stage.root / layout.TILES_TABLE)
-    tiles = tiles[tiles["city_id"].astype(str) == city_id]
+    tiles: pd.DataFrame | None = None,
+) -> _CitySampling:
+    """Submit the block units of a city that the journal does not hold yet (``tiles``: the
+    city's tiles table, read from the dataset when not given)."""
+    if tiles is None:
+        staged = stage.path / layout.TILES_TABLE
+        tiles = read_table(staged if staged.is_file() else stage.root / layout.TILES_TABLE)
+        tiles = tiles[tiles["city_id"].astype(str) == city_id]
     job = BlockJob(
         city_root=city_root,
         city_id=city_id,
@@ -272,29 +350,47 @@ def _sample_city(
     stage.replace_dir(f"sat/{city_id}")
     stage.replace_dir(f"uav/{city_id}")  # UAV views of the old samples are stale
     tasks = [BlockTask(job, b) for b in grid.blocks()]
-    records: dict[str, UnitRecord] = {t.key: done[t.key] for t in tasks if t.key in done}
+    records = {t.key: done[t.key] for t in tasks if t.key in done}
     todo = [t for t in tasks if t.key not in records]
+    return _CitySampling(city_id, report, tasks, records, ex.submit(run_block_task, todo))
+
+
+def _finish_sampling(
+    stage: Stage, s: _CitySampling, recipe: Recipe, progress: Progress
+) -> tuple[CityReport, pd.DataFrame]:
+    """Collect a city's block units (progress as they end); its report and metadata rows."""
     per = recipe.sampling.per_block
-    progress.start(f"sampling {city_id}", len(tasks) * per)
-    progress.advance(len(records) * per)
-    for rec in ex.map(run_block_task, todo, lambda _i, _r: progress.advance(per)):
-        records[rec.key] = rec
-    report.blocks = len(tasks)
+    progress.start(f"sampling {s.city_id}", len(s.tasks) * per)
+    progress.advance(len(s.records) * per)
+    for rec in s.pending.results(lambda _i, _r: progress.advance(per)):
+        s.records[rec.key] = rec
+    report = s.report
+    report.blocks = len(s.tasks)
     rows: list[dict[str, Any]] = []
-    for t in tasks:
-        rec = records[t.key]
+    for t in s.tasks:
+        rec = s.records[t.key]
         stage.add_records(rec.files)
         rows.extend(rec.payload["rows"])
         report.redraws += int(rec.payload["redraws"])
         report.dropped += int(rec.payload["dropped"])
         report.uav += int(rec.payload["uav"])
-    report.uav_dsm = recipe.uav is not None and (city_root / layout.city_dsm(city_id)).is_file()
+    dsm = s.tasks[0].job.city_root / layout.city_dsm(s.city_id) if s.tasks else None
+    report.uav_dsm = recipe.uav is not None and dsm is not None and dsm.is_file()
     report.samples = len(rows)
-    has_uav = recipe.uav is not None
-    df = pd.DataFrame(rows, columns=list(METADATA_COLUMNS) + ["uav_path"] * has_uav)
-    merge_city_table(stage, layout.METADATA, city_id, df)
     _WORKER_CITY.clear()  # when units ran in this process, let the city go
-    return report
+    return report, _metadata_frame(rows, recipe)
+
+
+def _metadata_frame(rows: list[dict[str, Any]], recipe: Recipe) -> pd.DataFrame:
+    """metadata.csv rows as a table with the canonical columns."""
+    has_uav = recipe.uav is not None
+    return pd.DataFrame(rows, columns=list(METADATA_COLUMNS) + ["uav_path"] * has_uav)
+
+
+def _merge_samples(stage: Stage, frames: dict[str, pd.DataFrame]) -> None:
+    """Stage metadata.csv with the rows of the sampled cities replaced, in one write."""
+    if frames:
+        merge_city_table(stage, layout.METADATA, list(frames), pd.concat(frames.values()))
 
 
 #: Columns, folders and manifest sections computed from the samples by later commands
@@ -340,12 +436,20 @@ def _uav_renderer(city: CityImage, recipe: Recipe) -> Any:
     )
 
 
-def _manifest_sections(recipe: Recipe, reports: list[CityReport], stage: Stage) -> dict[str, Any]:
-    counts: dict[str, Any] = {}
-    for name in (layout.TILES_TABLE, layout.BLOCKS_TABLE, layout.METADATA):
-        p = stage.path / name if (stage.path / name).is_file() else stage.root / name
-        if p.is_file():
-            counts[name.removesuffix(".csv")] = len(read_table(p))
+def _manifest_sections(
+    recipe: Recipe,
+    reports: list[CityReport],
+    stage: Stage,
+    counts: dict[str, int] | None = None,
+) -> dict[str, Any]:
+    """The manifest sections a build or step writes (``counts``: the tables' row counts, read
+    from the tables when not given)."""
+    if counts is None:
+        counts = {}
+        for name in (layout.TILES_TABLE, layout.BLOCKS_TABLE, layout.METADATA):
+            p = stage.path / name if (stage.path / name).is_file() else stage.root / name
+            if p.is_file():
+                counts[name.removesuffix(".csv")] = len(read_table(p))
     resolved = recipe.to_dict()
     previous = read_manifest(stage.root).get("recipe", {}).get("cities", [])
     new_ids = {c["id"] for c in resolved["cities"]}
@@ -510,14 +614,18 @@ def sample_dataset(
     with staged(root, resume_key=key) as stage, executor(scheduler) as ex:
         _, done = _resume(stage)
         report.resumed_units = len(done)
+        started = []
         for cid in chosen:
             city, _ = load_dataset_city(root, cid)
             grid = make_grid(city, recipe.grid)
             creport = CityReport(cid, city.width, city.height)
             del city
-            report.cities.append(
-                _sample_city(stage, ex, done, root, cid, grid, creport, recipe, progress)
-            )
+            started.append(_start_sampling(stage, ex, done, root, cid, grid, creport, recipe))
+        frames = {}
+        for s in started:
+            creport, frames[s.city_id] = _finish_sampling(stage, s, recipe, progress)
+            report.cities.append(creport)
+        _merge_samples(stage, frames)
         report.invalidated = _invalidate_derived(stage)
         update_manifest(
             stage,
@@ -565,32 +673,64 @@ def build(
             )
     report = BuildReport(root)
     with staged(root, resume_key=key) as stage, executor(scheduler) as ex:
+        ex.warm_up(__name__)
         journal, done = _resume(stage)
         report.resumed_units = len(done)
         for old in content:
             if old.is_dir():
                 stage.replace_dir(old.name)
+        # Pipelined: while the workers sample city k, this process ingests and tiles k + 1
+        # and formats k - 1's rows. A build writes its tables afresh, each once.
+        started: list[tuple[CityReport, _CitySampling]] = []
+        tables: dict[str, dict[str, pd.DataFrame]] = {layout.TILES_TABLE: {},
+                                                       layout.BLOCKS_TABLE: {}}  # fmt: skip
+        samples: dict[str, tuple[int, str]] = {}
         for spec in recipe.cities:
             creport, tiles_df, blocks_df = _city_unit(stage, journal, done, spec, recipe, progress)
-            merge_city_table(stage, layout.TILES_TABLE, spec.id, tiles_df)
-            merge_city_table(stage, layout.BLOCKS_TABLE, spec.id, blocks_df)
+            tables[layout.TILES_TABLE][spec.id] = tiles_df
+            tables[layout.BLOCKS_TABLE][spec.id] = blocks_df
             grid = GridSpec(creport.width, creport.height, recipe.grid.tile_size,
                             recipe.grid.stride_tiles, recipe.grid.sampling_half)  # fmt: skip
-            sampled = _sample_city(
-                stage, ex, done, stage.path, spec.id, grid, replace(creport), recipe, progress
+            sampling = _start_sampling(
+                stage, ex, done, stage.path, spec.id, grid, replace(creport), recipe, tiles_df
             )
-            creport.samples, creport.redraws = sampled.samples, sampled.redraws
-            creport.dropped, creport.uav, creport.uav_dsm = (
-                sampled.dropped,
-                sampled.uav,
-                sampled.uav_dsm,
-            )
-            report.cities.append(creport)
-        update_manifest(stage, _manifest_sections(recipe, report.cities, stage))
+            if started:
+                _collect(stage, started.pop(), recipe, progress, report, samples)
+            started.append((creport, sampling))
+        while started:
+            _collect(stage, started.pop(), recipe, progress, report, samples)
+        counts: dict[str, int] = {}
+        for name, frames in tables.items():
+            table = sort_table(name, pd.concat([frames[k] for k in sorted(frames)]))
+            stage.write_text(name, table_to_csv(table))
+            counts[name.removesuffix(".csv")] = len(table)
+        header = table_to_csv(_metadata_frame([], recipe)).strip() + "\n"
+        stage.write_text(layout.METADATA, header + "".join(samples[k][1] for k in sorted(samples)))
+        counts[layout.METADATA.removesuffix(".csv")] = sum(n for n, _ in samples.values())
+        update_manifest(stage, _manifest_sections(recipe, report.cities, stage, counts))
     if overwrite:
         _remove_unlisted(root)
     report.seconds = time.perf_counter() - t0
     return report
+
+
+def _collect(
+    stage: Stage,
+    item: tuple[CityReport, _CitySampling],
+    recipe: Recipe,
+    progress: Progress,
+    report: BuildReport,
+    samples: dict[str, tuple[int, str]],
+) -> None:
+    """Finish one city of a build: its metadata rows as CSV lines (row count, text) into
+    ``samples``, its counts into ``report``."""
+    creport, sampling = item
+    sampled, frame = _finish_sampling(stage, sampling, recipe, progress)
+    frame = sort_table(layout.METADATA, frame)
+    samples[creport.city_id] = (len(frame), table_to_csv(frame, header=False) if len(frame) else "")
+    creport.samples, creport.redraws = sampled.samples, sampled.redraws
+    creport.dropped, creport.uav, creport.uav_dsm = sampled.dropped, sampled.uav, sampled.uav_dsm
+    report.cities.append(creport)
 
 
 def _remove_unlisted(root: Path) -> None:

@@ -7,6 +7,7 @@ are merged by replacing the rows of the city being (re)written.
 from __future__ import annotations
 
 import io
+from collections.abc import Collection
 from pathlib import Path
 
 import pandas as pd
@@ -45,11 +46,17 @@ _SORT_KEYS = {
 }
 
 
-def table_to_csv(df: pd.DataFrame) -> str:
+def table_to_csv(df: pd.DataFrame, *, header: bool = True) -> str:
     """CSV text with shortest round-trip float formatting (deterministic, lossless)."""
     buf = io.StringIO()
-    df.to_csv(buf, index=False, lineterminator="\n")
+    df.to_csv(buf, index=False, lineterminator="\n", header=header)
     return buf.getvalue()
+
+
+def sort_table(name: str, df: pd.DataFrame) -> pd.DataFrame:
+    """A dataset table in its canonical row order (by city, then position)."""
+    keys = [k for k in _SORT_KEYS.get(name, ["city_id"]) if k in df.columns]
+    return df.sort_values(keys, kind="stable").reset_index(drop=True)
 
 
 def read_table(path: Path) -> pd.DataFrame:
@@ -64,17 +71,18 @@ def read_table(path: Path) -> pd.DataFrame:
 
 
 def merge_city_table(
-    stage: Stage, name: str, city_id: str, new_rows: pd.DataFrame
+    stage: Stage, name: str, city_id: str | Collection[str], new_rows: pd.DataFrame
 ) -> tuple[FileRecord, pd.DataFrame]:
-    """Stage ``name`` with this city's rows replaced by ``new_rows``; return the merged table."""
+    """Stage ``name`` with the rows of this city (or these cities) replaced by ``new_rows``;
+    return the merged table."""
+    ids = {city_id} if isinstance(city_id, str) else set(city_id)
     staged_copy = stage.path / name
     existing = staged_copy if staged_copy.is_file() else stage.root / name
     if existing.is_file():
         old = read_table(existing)
-        old = old[old["city_id"].astype(str) != city_id]
+        old = old[~old["city_id"].astype(str).isin(ids)]
         merged = pd.concat([old, new_rows], ignore_index=True) if len(old) else new_rows
     else:
         merged = new_rows
-    keys = [k for k in _SORT_KEYS.get(name, ["city_id"]) if k in merged.columns]
-    merged = merged.sort_values(keys, kind="stable").reset_index(drop=True)
+    merged = sort_table(name, merged)
     return stage.write_text(name, table_to_csv(merged)), merged

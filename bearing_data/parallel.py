@@ -9,6 +9,7 @@ in task order; ``on_done`` is called as each unit finishes (progress bars).
 from __future__ import annotations
 
 import ctypes
+import importlib
 import logging
 import os
 import signal
@@ -19,7 +20,7 @@ from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from dataclasses import dataclass
 from multiprocessing import get_context
-from typing import Any, Literal, TypeVar
+from typing import Any, Generic, Literal, TypeVar
 
 from bearing_data.errors import (
     BearingDataError,
@@ -28,7 +29,7 @@ from bearing_data.errors import (
     WorkerError,
 )
 
-__all__ = ["SCHEDULERS", "Executor", "Scheduler", "default_workers", "executor"]
+__all__ = ["SCHEDULERS", "Executor", "Pending", "Scheduler", "default_workers", "executor"]
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -97,6 +98,18 @@ def _die_with_parent() -> None:
     import cv2
 
     cv2.setNumThreads(1)
+
+
+def _discard(fut: Future[Any]) -> None:
+    """Done-callback of a warm-up task: its result (a module) is not needed."""
+    fut.exception()
+
+
+def _worker_died() -> WorkerError:
+    return WorkerError(
+        "a worker process died (killed, or out of memory)",
+        "run the same command again to resume, with fewer --workers if memory is short",
+    )
 
 
 def _distributed() -> Any:
@@ -170,6 +183,21 @@ class Executor:
         self.close()
 
     # ------------------------------------------------------------------ work
+    def warm_up(self, module: str) -> None:
+        """Start the workers now and have each import ``module``, so process start-up and
+        imports overlap the caller's own preparation instead of delaying the first units."""
+        if self.scheduler.kind == "local" and self.scheduler.n_workers > 1:
+            self._start()
+            assert self._pool is not None
+            for _ in range(self.scheduler.n_workers):
+                self._pool.submit(importlib.import_module, module).add_done_callback(_discard)
+
+    def submit(self, fn: Callable[[T], R], tasks: Sequence[T]) -> Pending[R]:
+        """Hand every unit to the workers now and return at once, so the caller can prepare
+        the next batch while these run (inline units run when their results are asked for)."""
+        self._start()
+        return Pending(self, fn, tasks)
+
     def map(
         self,
         fn: Callable[[T], R],
@@ -232,11 +260,7 @@ class Executor:
                 try:
                     r = fut.result()
                 except BrokenProcessPool:
-                    raise WorkerError(
-                        "a worker process died (killed, or out of memory)",
-                        "run the same command again to resume, with fewer --workers if memory "
-                        "is short",
-                    ) from None
+                    raise _worker_died() from None
                 if on_done:
                     on_done(i, r)
                 if collect:
@@ -273,6 +297,44 @@ class Executor:
                 "run the same command again to resume",
             ) from None
         return [results[i] for i in range(len(tasks))] if collect else []
+
+
+class Pending(Generic[R]):
+    """Units handed to the workers by :meth:`Executor.submit`, collected by :meth:`results`."""
+
+    def __init__(self, ex: Executor, fn: Callable[[T], R], tasks: Sequence[T]) -> None:
+        self._ex, self._fn, self._tasks = ex, fn, list(tasks)
+        self._futures: list[Any] = []
+        if ex.scheduler.kind == "dask":
+            self._futures = ex._client.map(fn, self._tasks, pure=False)
+        elif ex._pool is not None and len(self._tasks) > 1:
+            self._futures = [ex._pool.submit(fn, t) for t in self._tasks]
+
+    def results(self, on_done: Callable[[int, R], None] | None = None) -> list[R]:
+        """Wait for every unit (inline units run now); results in task order."""
+        if not self._futures:
+            return self._ex.map(self._fn, self._tasks, on_done)
+        out: dict[int, R] = {}
+        if self._ex.scheduler.kind == "dask":
+            as_completed = _distributed().as_completed
+            index = {f.key: i for i, f in enumerate(self._futures)}
+            for fut in as_completed(self._futures):
+                out[index[fut.key]] = fut.result()
+                if on_done:
+                    on_done(index[fut.key], out[index[fut.key]])
+        else:
+            index = {f: i for i, f in enumerate(self._futures)}
+            pending = set(self._futures)
+            while pending:
+                done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    try:
+                        out[index[fut]] = fut.result()
+                    except BrokenProcessPool:
+                        raise _worker_died() from None
+                    if on_done:
+                        on_done(index[fut], out[index[fut]])
+        return [out[i] for i in range(len(self._tasks))]
 
 
 @contextmanager

@@ -6,9 +6,9 @@ one worker, two workers and Dask with two local workers, in one run.
    earlier build instead). Not timed: the target is the build *from existing city images*.
 2. A recipe naming those files is built by ``bearing-data build`` in a child process for each
    configuration; the wall time of the child, samples/s and the peak memory of the whole
-   process tree (the child and its workers, sampled every 0.1 s from /proc: the sum of
+   process tree (the child and its workers, from /proc: the sum of
    resident set sizes, and the sum of proportional set sizes, which counts pages the
-   processes share once) are recorded.
+   processes share once) are recorded (sampled twice a second: the reading itself costs CPU).
 3. The manifests of all runs must list the same files with the same sha256 (byte-identical
    output), and the targets are checked: 2 workers <= 120 s, 2 workers >= 1.7x one worker,
    peak memory with 2 workers < 2 GB.
@@ -85,7 +85,7 @@ def run_build(recipe: Path, out: Path, options: list[str]) -> dict[str, Any]:
         while proc.poll() is None:
             rss, pss = _memory_kb(_children(proc.pid))
             peak["rss"], peak["pss"] = max(peak["rss"], rss), max(peak["pss"], pss)
-            time.sleep(0.1)
+            time.sleep(0.5)  # reading smaps_rollup is not free: sample twice a second
 
     sampler = threading.Thread(target=sample, daemon=True)
     sampler.start()
