@@ -117,7 +117,11 @@ class BearingGroup(TyperGroup):
             typer.echo(f"Error: {exc}", err=True)
             code = exc.exit_code
         except (typer.Abort, KeyboardInterrupt):
-            typer.echo("Aborted.", err=True)
+            typer.echo(
+                "Aborted. build and sample resume where they stopped when the same command "
+                "is run again.",
+                err=True,
+            )
             code = 130
         except OSError as exc:
             typer.echo(f"Error: {_one_line(str(exc))}", err=True)
