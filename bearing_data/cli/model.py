@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 
-from bearing_data.cli._common import DatasetArg, console, progress_bar
+from bearing_data.cli._common import DatasetArg, check_output_path, console, progress_bar
 from bearing_data.evaluation.localizer import register_localizer
 
 if TYPE_CHECKING:
@@ -173,6 +173,7 @@ def predict_cmd(
     m = _model()
     from bearing_data.evaluation.predictions import write_predictions
 
+    check_output_path(out, "--out")
     loaded = m.load_run(run, checkpoint, device or "cpu", threads)
     cfg = loaded.config
     sample_table = m.SampleTable.from_source(
@@ -212,8 +213,9 @@ def features_cmd(
     encodes only the UAV view.
     """
     m = _model()
-    loaded = m.load_run(run, checkpoint, device or "cpu", threads)
     target = out or (run if run.is_dir() else run.parent) / "features.npz"
+    check_output_path(target, "--out")
+    loaded = m.load_run(run, checkpoint, device or "cpu", threads)
     with progress_bar() as progress:
         from bearing_data.metadata import read_table
 
@@ -260,6 +262,8 @@ def model_info_cmd(
         raise ParameterError("give exactly one of --config and --run")
     if set_ and config is None:
         raise ParameterError("--set needs --config")
+    if json_out is not None:
+        check_output_path(json_out, "--json")
     if run is not None:
         loaded = m.load_run(run, "best", device, threads)
         model_cfg, net = loaded.config.model, loaded.model

@@ -1460,6 +1460,27 @@ CASES = [
         TORCH,
     ),
     Case(
+        "predict-out-under-proc",
+        _run("predict", at("no-run"), ds, "--out", PROC_OUT / "pred.csv"),
+        BAD_DATA,
+        CANNOT_WRITE,
+        TORCH,
+    ),
+    Case(
+        "features-out-under-proc",
+        _run("features", at("no-run"), ds, "--out", PROC_OUT / "f.npz"),
+        BAD_DATA,
+        CANNOT_WRITE,
+        TORCH,
+    ),
+    Case(
+        "model-info-json-under-proc",
+        _run("model-info", "--config", _model_config(""), "--json", PROC_OUT / "i.json"),
+        BAD_DATA,
+        CANNOT_WRITE,
+        TORCH,
+    ),
+    Case(
         "features-missing-run",
         _run("features", at("no-run"), ds, "--out", at("f.npz")),
         BAD_DATA,
