@@ -95,11 +95,19 @@ class OracleNoise(BaseLocalizer):
     uses_truth = True
 
     def __init__(self, sigma_m: float = 0.0, sigma_deg: float = 0.0, seed: int = 0) -> None:
-        if sigma_m < 0 or sigma_deg < 0:
-            raise ParameterError("oracle+noise sigmas must be >= 0")
+        values = {"sigma_m": sigma_m, "sigma_deg": sigma_deg, "seed": seed}
+        for key, value in values.items():
+            try:
+                float(value)
+            except (TypeError, ValueError):
+                raise ParameterError(
+                    f"--param {key}={value} is not a number", f"write it like {key}=5"
+                ) from None
         self.sigma_m = float(sigma_m)
         self.sigma_deg = float(sigma_deg)
-        self.rng = np.random.default_rng(seed)
+        if self.sigma_m < 0 or self.sigma_deg < 0:
+            raise ParameterError("oracle+noise sigmas must be >= 0")
+        self.rng = np.random.default_rng(int(seed))
 
     def predict(self, query_bgr: ImageBGR, block: BlockContext) -> Prediction:
         truth = _need_truth(block, self.name)

@@ -868,6 +868,12 @@ CASES = [
         ("unknown localizer 'nope-method'", "oracle+noise"),
     ),
     Case(
+        "baseline-param-not-a-number",
+        _run("baseline", "oracle+noise", ds, "--param", "sigma_m=abc", "--out", at("pred.csv")),
+        BAD_USAGE,
+        ("--param sigma_m=abc is not a number",),
+    ),
+    Case(
         "baseline-param-not-key-value",
         _run("baseline", "oracle+noise", ds, "--out", at("pred.csv"), "--param", "sigma_m"),
         BAD_USAGE,
