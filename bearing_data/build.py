@@ -11,6 +11,7 @@ import hashlib
 import json
 import os
 import shutil
+import threading
 import time
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -277,10 +278,19 @@ def _open_city(job: BlockJob) -> CityImage:
     return city
 
 
+_WORKER_LOCK = threading.Lock()  # a Dask worker may run several threads
+
+
 def _block_context(job: BlockJob) -> tuple[SampleContext, Any]:
-    if _WORKER_CITY and _WORKER_CITY[0][0] == job:
-        return _WORKER_CITY[0][1], _WORKER_CITY[0][2]
-    _WORKER_CITY.clear()
+    with _WORKER_LOCK:
+        if _WORKER_CITY and _WORKER_CITY[0][0] == job:
+            return _WORKER_CITY[0][1], _WORKER_CITY[0][2]
+        _WORKER_CITY.clear()
+        return _open_context(job)
+
+
+def _open_context(job: BlockJob) -> tuple[SampleContext, Any]:
+    """Open a block job's city and make its sampling context and UAV renderer; cache them."""
     city = _open_city(job)
     r = job.recipe
     ctx = SampleContext(

@@ -8,6 +8,7 @@ satellite-view patch gains a ``uav`` object (schemas/uav-camera.schema.json).
 from __future__ import annotations
 
 import json
+import threading
 import time
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -328,15 +329,22 @@ class RenderResult:
 
 
 _RENDER_CITY: list[tuple[RenderJob, UavRenderer]] = []
+_RENDER_LOCK = threading.Lock()  # a Dask worker may run several threads
 
 
 def _renderer(job: RenderJob) -> UavRenderer:
     """The renderer of a job's city, opened once per worker process."""
+    with _RENDER_LOCK:
+        if _RENDER_CITY and _RENDER_CITY[0][0] == job:
+            return _RENDER_CITY[0][1]
+        _RENDER_CITY.clear()
+        return _open_renderer(job)
+
+
+def _open_renderer(job: RenderJob) -> UavRenderer:
+    """Open a job's city (and its --dsm override) and make its renderer; cache it."""
     from bearing_data.tiling import load_dataset_city
 
-    if _RENDER_CITY and _RENDER_CITY[0][0] == job:
-        return _RENDER_CITY[0][1]
-    _RENDER_CITY.clear()
     city, _ = load_dataset_city(job.root, job.city_id)
     if job.dsm_file is not None:
         with rasterio.open(job.dsm_file) as ds:
