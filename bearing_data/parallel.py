@@ -195,7 +195,8 @@ class Executor:
     def submit(self, fn: Callable[[T], R], tasks: Sequence[T]) -> Pending[R]:
         """Hand every unit to the workers now and return at once, so the caller can prepare
         the next batch while these run (inline units run when their results are asked for)."""
-        self._start()
+        if tasks:
+            self._start()
         return Pending(self, fn, tasks)
 
     def map(
@@ -211,92 +212,7 @@ class Executor:
         With ``collect=False`` each result is dropped after ``on_done`` and ``[]`` is returned,
         so units whose results are large (encoded images) never pile up in memory.
         """
-        if not tasks:
-            return []
-        self._start()
-        out: list[R]
-        if self.scheduler.kind == "dask":
-            out = self._map_dask(fn, tasks, on_done, collect)
-        elif self._pool is None or len(tasks) == 1:
-            out = []
-            for i, t in enumerate(tasks):
-                r = fn(t)
-                if on_done:
-                    on_done(i, r)
-                if collect:
-                    out.append(r)
-        else:
-            out = self._map_pool(self._pool, 4 * self.scheduler.n_workers, fn, tasks, on_done,
-                                 collect)  # fmt: skip
-        return out
-
-    @staticmethod
-    def _map_pool(
-        pool: ProcessPoolExecutor,
-        limit: int,
-        fn: Callable[[T], R],
-        tasks: Sequence[T],
-        on_done: Callable[[int, R], None] | None,
-        collect: bool,
-    ) -> list[R]:
-        """Submit at most ``limit`` units at a time (a bounded queue keeps memory flat)."""
-        results: dict[int, R] = {}
-        index: dict[Future[R], int] = {}
-        pending: set[Future[R]] = set()
-        it = iter(enumerate(tasks))
-        while True:
-            while len(pending) < limit:
-                nxt = next(it, None)
-                if nxt is None:
-                    break
-                fut = pool.submit(fn, nxt[1])
-                index[fut] = nxt[0]
-                pending.add(fut)
-            if not pending:
-                break
-            done, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for fut in done:
-                i = index.pop(fut)
-                try:
-                    r = fut.result()
-                except BrokenProcessPool:
-                    raise _worker_died() from None
-                if on_done:
-                    on_done(i, r)
-                if collect:
-                    results[i] = r
-        return [results[i] for i in range(len(tasks))] if collect else []
-
-    def _map_dask(
-        self,
-        fn: Callable[[T], R],
-        tasks: Sequence[T],
-        on_done: Callable[[int, R], None] | None,
-        collect: bool,
-    ) -> list[R]:
-        as_completed = _distributed().as_completed
-        futures = self._client.map(fn, list(tasks), pure=False)
-        index = {f.key: i for i, f in enumerate(futures)}
-        results: dict[int, R] = {}
-        try:
-            for fut in as_completed(futures):
-                i = index[fut.key]
-                r = fut.result()
-                fut.release()
-                if on_done:
-                    on_done(i, r)
-                if collect:
-                    results[i] = r
-        except BearingDataError:
-            self._client.cancel(futures)
-            raise
-        except (OSError, TimeoutError) as exc:
-            self._client.cancel(futures)
-            raise WorkerError(
-                f"the Dask cluster failed while running work units ({exc})",
-                "run the same command again to resume",
-            ) from None
-        return [results[i] for i in range(len(tasks))] if collect else []
+        return self.submit(fn, tasks).results(on_done, collect=collect)
 
 
 class Pending(Generic[R]):
@@ -304,37 +220,60 @@ class Pending(Generic[R]):
 
     def __init__(self, ex: Executor, fn: Callable[[T], R], tasks: Sequence[T]) -> None:
         self._ex, self._fn, self._tasks = ex, fn, list(tasks)
-        self._futures: list[Any] = []
+        self._futures: dict[Any, int] = {}  # future -> task index, until its result is taken
         if ex.scheduler.kind == "dask":
-            self._futures = ex._client.map(fn, self._tasks, pure=False)
+            futures = ex._client.map(fn, self._tasks, pure=False)
+            self._futures = {f: i for i, f in enumerate(futures)}
         elif ex._pool is not None and len(self._tasks) > 1:
-            self._futures = [ex._pool.submit(fn, t) for t in self._tasks]
+            self._futures = {ex._pool.submit(fn, t): i for i, t in enumerate(self._tasks)}
 
-    def results(self, on_done: Callable[[int, R], None] | None = None) -> list[R]:
-        """Wait for every unit (inline units run now); results in task order."""
-        if not self._futures:
-            return self._ex.map(self._fn, self._tasks, on_done)
+    def results(
+        self, on_done: Callable[[int, R], None] | None = None, *, collect: bool = True
+    ) -> list[R]:
+        """Wait for every unit (inline units run now); results in task order (``[]`` with
+        ``collect=False``: each result is dropped after ``on_done``)."""
         out: dict[int, R] = {}
-        if self._ex.scheduler.kind == "dask":
-            as_completed = _distributed().as_completed
-            index = {f.key: i for i, f in enumerate(self._futures)}
-            for fut in as_completed(self._futures):
-                out[index[fut.key]] = fut.result()
-                if on_done:
-                    on_done(index[fut.key], out[index[fut.key]])
+        for i, r in self._finished():
+            if on_done:
+                on_done(i, r)
+            if collect:
+                out[i] = r
+        return [out[i] for i in range(len(self._tasks))] if collect else []
+
+    def _finished(self) -> Iterator[tuple[int, R]]:
+        """(task index, result) as units end; a future is let go once its result is taken."""
+        if not self._futures:
+            for i, t in enumerate(self._tasks):
+                yield i, self._fn(t)
+        elif self._ex.scheduler.kind == "dask":
+            yield from self._finished_dask()
         else:
-            index = {f: i for i, f in enumerate(self._futures)}
             pending = set(self._futures)
             while pending:
                 done, pending = wait(pending, return_when=FIRST_COMPLETED)
                 for fut in done:
                     try:
-                        out[index[fut]] = fut.result()
+                        r = fut.result()
                     except BrokenProcessPool:
                         raise _worker_died() from None
-                    if on_done:
-                        on_done(index[fut], out[index[fut]])
-        return [out[i] for i in range(len(self._tasks))]
+                    yield self._futures.pop(fut), r
+
+    def _finished_dask(self) -> Iterator[tuple[int, R]]:
+        futures = list(self._futures)
+        try:
+            for fut in _distributed().as_completed(futures):
+                r = fut.result()
+                fut.release()
+                yield self._futures.pop(fut), r
+        except BearingDataError:
+            self._ex._client.cancel(futures)
+            raise
+        except (OSError, TimeoutError) as exc:
+            self._ex._client.cancel(futures)
+            raise WorkerError(
+                f"the Dask cluster failed while running work units ({exc})",
+                "run the same command again to resume",
+            ) from None
 
 
 @contextmanager
