@@ -19,14 +19,11 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
-import rasterio
-from pyproj import CRS
 
 from bearing_data import __version__, layout
-from bearing_data.city import CityImage, load_city
+from bearing_data.city import CityImage, geotiff_georeference, load_city
 from bearing_data.errors import DatasetError, OutputPathError, ParameterError
 from bearing_data.geometry import BlockIndex, GridSpec
-from bearing_data.georef import Georeference
 from bearing_data.journal import Journal, UnitRecord, write_unit_files
 from bearing_data.manifest import SEED_DERIVATION, read_manifest, update_manifest
 from bearing_data.metadata import (
@@ -49,6 +46,7 @@ from bearing_data.recipes import CitySpec, Recipe, parse_recipe
 from bearing_data.sampling import SampleContext, render_block
 from bearing_data.synth.io import synthetic_city
 from bearing_data.tiling import (
+    grid_for,
     load_dataset_city,
     make_grid,
     read_city_record,
@@ -265,8 +263,7 @@ def _open_city(job: BlockJob) -> CityImage:
         return load_dataset_city(job.city_root, job.city_id)[0]
     record = read_city_record(job.city_root, job.city_id)
     image = job.city_root / record["image"]
-    with rasterio.open(image) as ds:
-        georef = Georeference(CRS.from_wkt(ds.crs.to_wkt()), ds.transform, ds.width, ds.height)
+    georef = geotiff_georeference(image)
 
     def load(name: str) -> Any:
         path = folder / f"{name}.npy"
@@ -368,7 +365,8 @@ def _start_sampling(
 def _finish_sampling(
     stage: Stage, s: _CitySampling, recipe: Recipe, progress: Progress
 ) -> tuple[CityReport, pd.DataFrame]:
-    """Collect a city's block units (progress as they end); its report and metadata rows."""
+    """Collect a city's block units (progress as they end); its report, completed with the
+    sampling counts, and its metadata rows."""
     per = recipe.sampling.per_block
     progress.start(f"sampling {s.city_id}", len(s.tasks) * per)
     progress.advance(len(s.records) * per)
@@ -691,7 +689,7 @@ def build(
                 stage.replace_dir(old.name)
         # Pipelined: while the workers sample city k, this process ingests and tiles k + 1
         # and formats k - 1's rows. A build writes its tables afresh, each once.
-        started: list[tuple[CityReport, _CitySampling]] = []
+        previous: _CitySampling | None = None
         tables: dict[str, dict[str, pd.DataFrame]] = {layout.TILES_TABLE: {},
                                                        layout.BLOCKS_TABLE: {}}  # fmt: skip
         samples: dict[str, tuple[int, str]] = {}
@@ -699,16 +697,15 @@ def build(
             creport, tiles_df, blocks_df = _city_unit(stage, journal, done, spec, recipe, progress)
             tables[layout.TILES_TABLE][spec.id] = tiles_df
             tables[layout.BLOCKS_TABLE][spec.id] = blocks_df
-            grid = GridSpec(creport.width, creport.height, recipe.grid.tile_size,
-                            recipe.grid.stride_tiles, recipe.grid.sampling_half)  # fmt: skip
+            grid = grid_for(creport.width, creport.height, recipe.grid)
             sampling = _start_sampling(
-                stage, ex, done, stage.path, spec.id, grid, replace(creport), recipe, tiles_df
+                stage, ex, done, stage.path, spec.id, grid, creport, recipe, tiles_df
             )
-            if started:
-                _collect(stage, started.pop(), recipe, progress, report, samples)
-            started.append((creport, sampling))
-        while started:
-            _collect(stage, started.pop(), recipe, progress, report, samples)
+            if previous is not None:
+                _collect(stage, previous, recipe, progress, report, samples)
+            previous = sampling
+        if previous is not None:
+            _collect(stage, previous, recipe, progress, report, samples)
         counts: dict[str, int] = {}
         for name, frames in tables.items():
             table = sort_table(name, pd.concat([frames[k] for k in sorted(frames)]))
@@ -726,20 +723,17 @@ def build(
 
 def _collect(
     stage: Stage,
-    item: tuple[CityReport, _CitySampling],
+    sampling: _CitySampling,
     recipe: Recipe,
     progress: Progress,
     report: BuildReport,
     samples: dict[str, tuple[int, str]],
 ) -> None:
     """Finish one city of a build: its metadata rows as CSV lines (row count, text) into
-    ``samples``, its counts into ``report``."""
-    creport, sampling = item
-    sampled, frame = _finish_sampling(stage, sampling, recipe, progress)
+    ``samples``, its completed report into ``report``."""
+    creport, frame = _finish_sampling(stage, sampling, recipe, progress)
     frame = sort_table(layout.METADATA, frame)
     samples[creport.city_id] = (len(frame), table_to_csv(frame, header=False) if len(frame) else "")
-    creport.samples, creport.redraws = sampled.samples, sampled.redraws
-    creport.dropped, creport.uav, creport.uav_dsm = sampled.dropped, sampled.uav, sampled.uav_dsm
     report.cities.append(creport)
 
 

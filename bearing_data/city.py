@@ -35,6 +35,7 @@ __all__ = [
     "CityImage",
     "FitPolicy",
     "NodataPolicy",
+    "geotiff_georeference",
     "load_city",
     "load_dsm",
     "write_geotiff",
@@ -102,6 +103,24 @@ def _rasterio_reason(exc: RasterioError) -> str:
     return (text.strip().splitlines() or [type(exc).__name__])[0]
 
 
+def _crs_of(ds: Any) -> CRS | None:
+    """A rasterio dataset's CRS as a pyproj CRS (None when it has none)."""
+    return CRS.from_wkt(ds.crs.to_wkt()) if ds.crs else None
+
+
+def geotiff_georeference(path: Path) -> Georeference:
+    """The georeference of a GeoTIFF that has a CRS, read from its header: no pixels decoded
+    (workers reopening a city whose pixels they already have)."""
+    try:
+        with rasterio.open(path) as ds:
+            crs = _crs_of(ds)
+            if crs is None:
+                raise GeoreferenceError(f"GeoTIFF '{path}' has no CRS", "rebuild the dataset")
+            return Georeference(crs, ds.transform, ds.width, ds.height)
+    except RasterioError as exc:
+        raise ImageReadError(path, _rasterio_reason(exc)) from exc
+
+
 def _read_geotiff(path: Path) -> tuple[NDArray[np.uint8], NDArray[np.bool_] | None, Any, Any]:
     """Pixels, validity mask, pyproj CRS (or None) and affine transform of a GeoTIFF."""
     try:
@@ -120,7 +139,7 @@ def _read_geotiff(path: Path) -> tuple[NDArray[np.uint8], NDArray[np.bool_] | No
                     )
                 data = ds.read()
                 mask = ds.dataset_mask() > 0
-                crs = CRS.from_wkt(ds.crs.to_wkt()) if ds.crs else None
+                crs = _crs_of(ds)
                 transform = ds.transform if ds.crs else None
     except RasterioError as exc:
         raise ImageReadError(path, _rasterio_reason(exc)) from exc

@@ -20,6 +20,7 @@ from bearing_data.recipes import GridOptions, OutputOptions
 from bearing_data.reference import sidecar_from_georeference
 
 __all__ = [
+    "grid_for",
     "load_dataset_city",
     "read_city_record",
     "tile_city",
@@ -31,9 +32,12 @@ ProgressFn = Callable[[int], None]
 
 def make_grid(city: CityImage, options: GridOptions) -> GridSpec:
     """The tile/block grid of a city under the recipe's grid options."""
-    return GridSpec(
-        city.width, city.height, options.tile_size, options.stride_tiles, options.sampling_half
-    )
+    return grid_for(city.width, city.height, options)
+
+
+def grid_for(width: int, height: int, options: GridOptions) -> GridSpec:
+    """The tile/block grid of an image of this size under the recipe's grid options."""
+    return GridSpec(width, height, options.tile_size, options.stride_tiles, options.sampling_half)
 
 
 def write_city(
