@@ -1,7 +1,7 @@
 """The resume journal of a staged command: which work units are complete, with their files.
 
-A unit writes each file under a temporary name (``*.part``), renames them all when it is
-complete, and only then records itself: one JSON file per unit under the stage's journal
+A unit writes each file under a temporary name (``*.part``) and renames it, and once all its
+files are in place records itself: one JSON file per unit under the stage's journal
 folder, itself written to a temporary name and renamed. A unit is done when its record exists
 and every file it lists is on disk with the recorded size and sha256; anything else in the
 stage is an orphan of an interrupted unit and is removed before the command resumes.
@@ -9,7 +9,6 @@ stage is an orphan of an interrupted unit and is removed before the command resu
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 from collections.abc import Iterable
@@ -17,11 +16,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from bearing_data.output import JOURNAL_DIR, LOCK_FILE, FileRecord, hash_file, safe_relpath
+from bearing_data.output import (
+    JOURNAL_DIR,
+    LOCK_FILE,
+    FileRecord,
+    hash_file,
+    stage_file,
+    write_atomic,
+)
 
 __all__ = ["Journal", "UnitRecord", "write_unit_files"]
-
-PART_SUFFIX = ".part"
 
 
 @dataclass(frozen=True)
@@ -34,24 +38,9 @@ class UnitRecord:
 
 
 def write_unit_files(stage_path: Path, files: Iterable[tuple[str, bytes]]) -> list[FileRecord]:
-    """Write a unit's files into the stage: all under temporary names first, then renamed."""
-    written: list[tuple[Path, Path]] = []
-    records: list[FileRecord] = []
-    made: set[Path] = set()
-    for rel, data in files:
-        key = str(safe_relpath(rel))
-        target = stage_path / key
-        if target.parent not in made:
-            target.parent.mkdir(parents=True, exist_ok=True)
-            made.add(target.parent)
-        part = target.with_name(target.name + PART_SUFFIX)
-        with open(part, "wb") as fh:
-            fh.write(data)
-        written.append((part, target))
-        records.append(FileRecord(key, len(data), hashlib.sha256(data).hexdigest()))
-    for part, target in written:
-        os.replace(part, target)
-    return records
+    """Write a unit's files into the stage, each under a temporary name and then renamed."""
+    made: set[str] = set()
+    return [stage_file(stage_path, rel, data, made) for rel, data in files]
 
 
 def _file_name(key: str) -> str:
@@ -69,10 +58,7 @@ class Journal:
     def record(self, key: str, files: Iterable[FileRecord], payload: dict[str, Any]) -> None:
         """Mark a unit complete (call after its files are in place)."""
         obj = {"key": key, "files": [[f.path, f.size, f.sha256] for f in files], "payload": payload}
-        path = self.dir / _file_name(key)
-        tmp = path.with_name(path.name + PART_SUFFIX)
-        tmp.write_text(json.dumps(obj, separators=(",", ":")))
-        os.replace(tmp, path)
+        write_atomic(self.dir / _file_name(key), json.dumps(obj, separators=(",", ":")).encode())
 
     def load(self, key: str) -> UnitRecord | None:
         """The unit's record if the unit is complete and its files are intact, else None."""

@@ -35,7 +35,9 @@ __all__ = [
     "finish_interrupted",
     "hash_file",
     "safe_relpath",
+    "stage_file",
     "staged",
+    "write_atomic",
 ]
 
 STAGING_PREFIX = ".bearing-staging-"
@@ -128,6 +130,31 @@ def _first_missing(path: Path) -> Path | None:
     return missing
 
 
+PART_SUFFIX = ".part"
+
+
+def write_atomic(path: Path, data: bytes) -> None:
+    """Write ``path`` under a temporary name, then rename it: a reader (or a resumed run)
+    never sees half a file."""
+    part = path.with_name(path.name + PART_SUFFIX)
+    with open(part, "wb") as fh:
+        fh.write(data)
+    os.replace(part, path)
+
+
+def stage_file(stage_path: Path, rel: str, data: bytes, made: set[str] | None = None) -> FileRecord:
+    """Write one dataset-relative file into a stage folder atomically; its record. ``made``
+    remembers the folders already created (one ``mkdir`` per folder, not per file)."""
+    key = str(safe_relpath(rel))
+    folder = key.rpartition("/")[0]
+    if made is None or folder not in made:
+        (stage_path / folder).mkdir(parents=True, exist_ok=True)
+        if made is not None:
+            made.add(folder)
+    write_atomic(stage_path / key, data)
+    return FileRecord(key, len(data), hashlib.sha256(data).hexdigest())
+
+
 @dataclass
 class Stage:
     """A staging folder whose contents replace their counterparts under ``root`` on commit.
@@ -182,18 +209,8 @@ class Stage:
 
     def write_bytes(self, rel: str, data: bytes) -> FileRecord:
         """Stage a file and remember its size and hash."""
-        key = str(safe_relpath(rel))
-        folder = key.rpartition("/")[0]
-        if folder not in self._made:
-            (self.path / folder).mkdir(parents=True, exist_ok=True)
-            self._made.add(folder)
-        target = self.path / key
-        part = target.with_name(target.name + ".part")
-        with open(part, "wb") as fh:
-            fh.write(data)
-        os.replace(part, target)  # a reader (or a resumed run) never sees half a file
-        rec = FileRecord(key, len(data), hashlib.sha256(data).hexdigest())
-        self.records[key] = rec
+        rec = stage_file(self.path, rel, data, self._made)
+        self.records[rec.path] = rec
         return rec
 
     def write_text(self, rel: str, text: str) -> FileRecord:
@@ -233,9 +250,7 @@ class Stage:
             (self.path / rel).mkdir(parents=True, exist_ok=True)
         marker = self.path / JOURNAL_DIR / COMMIT_MARKER
         marker.parent.mkdir(exist_ok=True)
-        tmp = marker.with_name(marker.name + ".part")
-        tmp.write_text(json.dumps({"replace_dirs": sorted(self.replace_dirs)}))
-        os.replace(tmp, marker)
+        write_atomic(marker, json.dumps({"replace_dirs": sorted(self.replace_dirs)}).encode())
         _finish_commit(self.root, self.path, sorted(self.replace_dirs))
 
 
