@@ -11,7 +11,6 @@ import hashlib
 import json
 import os
 import shutil
-import threading
 import time
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -41,7 +40,7 @@ from bearing_data.output import (
     is_stage,
     staged,
 )
-from bearing_data.parallel import Executor, Pending, Scheduler, executor
+from bearing_data.parallel import Executor, LastOpened, Pending, Scheduler, executor
 from bearing_data.recipes import CitySpec, Recipe, parse_recipe
 from bearing_data.sampling import SampleContext, render_block
 from bearing_data.synth.io import synthetic_city
@@ -231,11 +230,6 @@ class BlockTask:
         return f"sat/{self.job.city_id}/{self.block.name(self.job.city_id)}"
 
 
-#: The city a worker process has open: (job, context, UAV renderer). One city at a time keeps
-#: a worker's memory to one copy of one city.
-_WORKER_CITY: list[tuple[BlockJob, SampleContext, Any]] = []
-
-
 def _pixel_cache(stage_path: Path, city_id: str) -> Path:
     return stage_path / JOURNAL_DIR / "pixels" / city_id
 
@@ -275,19 +269,8 @@ def _open_city(job: BlockJob) -> CityImage:
     return city
 
 
-_WORKER_LOCK = threading.Lock()  # a Dask worker may run several threads
-
-
-def _block_context(job: BlockJob) -> tuple[SampleContext, Any]:
-    with _WORKER_LOCK:
-        if _WORKER_CITY and _WORKER_CITY[0][0] == job:
-            return _WORKER_CITY[0][1], _WORKER_CITY[0][2]
-        _WORKER_CITY.clear()
-        return _open_context(job)
-
-
 def _open_context(job: BlockJob) -> tuple[SampleContext, Any]:
-    """Open a block job's city and make its sampling context and UAV renderer; cache them."""
+    """Open a block job's city and make its sampling context and UAV renderer."""
     city = _open_city(job)
     r = job.recipe
     ctx = SampleContext(
@@ -301,14 +284,17 @@ def _open_context(job: BlockJob) -> tuple[SampleContext, Any]:
         tile_paths=dict(job.tile_paths),
     )
     uav = None if r.uav is None else _uav_renderer(city, r)
-    _WORKER_CITY.append((job, ctx, uav))
     return ctx, uav
+
+
+#: The city a worker process has open: its sampling context and UAV renderer.
+_BLOCK_CONTEXT: LastOpened[BlockJob, tuple[SampleContext, Any]] = LastOpened(_open_context)
 
 
 def run_block_task(task: BlockTask) -> UnitRecord:
     """Run one block unit: render its samples, write its files into the stage (temporary
     names, then renamed), record it in the journal; return the record."""
-    ctx, uav = _block_context(task.job)
+    ctx, uav = _BLOCK_CONTEXT.get(task.job)
     result = render_block(ctx, task.block)
     n_uav = uav.extend_block(result) if uav is not None else 0
     files = write_unit_files(task.job.stage_path, result.files)
@@ -385,7 +371,7 @@ def _finish_sampling(
     dsm = s.tasks[0].job.city_root / layout.city_dsm(s.city_id) if s.tasks else None
     report.uav_dsm = recipe.uav is not None and dsm is not None and dsm.is_file()
     report.samples = len(rows)
-    _WORKER_CITY.clear()  # when units ran in this process, let the city go
+    _BLOCK_CONTEXT.clear()  # when units ran in this process, let the city go
     return report, _metadata_frame(rows, recipe)
 
 

@@ -14,6 +14,7 @@ import logging
 import os
 import signal
 import sys
+import threading
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -29,7 +30,15 @@ from bearing_data.errors import (
     WorkerError,
 )
 
-__all__ = ["SCHEDULERS", "Executor", "Pending", "Scheduler", "default_workers", "executor"]
+__all__ = [
+    "SCHEDULERS",
+    "Executor",
+    "LastOpened",
+    "Pending",
+    "Scheduler",
+    "default_workers",
+    "executor",
+]
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -83,6 +92,33 @@ class Scheduler:
     def describe(self) -> str:
         where = self.address or ("a local Dask cluster" if self.kind == "dask" else "local")
         return f"{self.n_workers} worker{'s' * (self.n_workers != 1)} ({where})"
+
+
+K = TypeVar("K")
+V = TypeVar("V")
+
+
+class LastOpened(Generic[K, V]):
+    """What a worker process has open for the units it runs: the value made for the most
+    recent key only (one city at a time keeps a worker to one copy of one city). Thread-safe,
+    as a Dask worker may run several threads."""
+
+    def __init__(self, make: Callable[[K], V]) -> None:
+        self._make = make
+        self._lock = threading.Lock()
+        self._item: tuple[K, V] | None = None
+
+    def get(self, key: K) -> V:
+        with self._lock:
+            if self._item is None or self._item[0] != key:
+                self._item = None  # let the previous value go before making the next
+                self._item = (key, self._make(key))
+            return self._item[1]
+
+    def clear(self) -> None:
+        """Let the value go (after units ran inline in the main process)."""
+        with self._lock:
+            self._item = None
 
 
 def _die_with_parent() -> None:

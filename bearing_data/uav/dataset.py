@@ -8,7 +8,6 @@ satellite-view patch gains a ``uav`` object (schemas/uav-camera.schema.json).
 from __future__ import annotations
 
 import json
-import threading
 import time
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -27,7 +26,7 @@ from bearing_data.geometry import patch_corners
 from bearing_data.manifest import read_manifest, update_manifest
 from bearing_data.metadata import read_table, table_to_csv
 from bearing_data.output import Stage, encode_image, staged
-from bearing_data.parallel import Scheduler, executor
+from bearing_data.parallel import LastOpened, Scheduler, executor
 from bearing_data.recipes import UavSpec
 from bearing_data.sampling import BlockResult, city_key
 from bearing_data.uav.camera import UavCamera
@@ -328,21 +327,8 @@ class RenderResult:
     seconds: float
 
 
-_RENDER_CITY: list[tuple[RenderJob, UavRenderer]] = []
-_RENDER_LOCK = threading.Lock()  # a Dask worker may run several threads
-
-
-def _renderer(job: RenderJob) -> UavRenderer:
-    """The renderer of a job's city, opened once per worker process."""
-    with _RENDER_LOCK:
-        if _RENDER_CITY and _RENDER_CITY[0][0] == job:
-            return _RENDER_CITY[0][1]
-        _RENDER_CITY.clear()
-        return _open_renderer(job)
-
-
 def _open_renderer(job: RenderJob) -> UavRenderer:
-    """Open a job's city (and its --dsm override) and make its renderer; cache it."""
+    """Open a job's city (and its --dsm override) and make its renderer."""
     from bearing_data.tiling import load_dataset_city
 
     city, _ = load_dataset_city(job.root, job.city_id)
@@ -358,13 +344,16 @@ def _open_renderer(job: RenderJob) -> UavRenderer:
         job.jpeg_quality,
         layout.city_dsm(job.city_id) if city.dsm is not None else None,
     )
-    _RENDER_CITY.append((job, renderer))
     return renderer
+
+
+#: The renderer of the city a worker process has open.
+_RENDERER: LastOpened[RenderJob, UavRenderer] = LastOpened(_open_renderer)
 
 
 def run_render_task(task: RenderTask) -> RenderResult:
     """Render one block's UVPs: the images and the sample JSONs with their ``uav`` object."""
-    renderer = _renderer(task.job)
+    renderer = _RENDERER.get(task.job)
     files: list[tuple[str, bytes]] = []
     paths: dict[str, str] = {}
     spent = 0.0
@@ -462,7 +451,7 @@ def render_dataset(
                     progress.advance(sum(1 for rel, _ in r.files if rel.endswith(".json")))
 
             ex.map(run_render_task, tasks, done, collect=False)
-            _RENDER_CITY.clear()
+            _RENDERER.clear()
             views[cid] = len(paths) - before
         write_uav_paths(stage, paths, set(chosen))
         per_city = {
