@@ -12,6 +12,7 @@ import json
 import os
 import shutil
 import sys
+import tempfile
 import uuid
 from collections import deque
 from collections.abc import Iterable, Iterator
@@ -34,6 +35,7 @@ __all__ = [
     "encode_image",
     "finish_interrupted",
     "hash_file",
+    "probe_writable",
     "safe_relpath",
     "stage_file",
     "staged",
@@ -100,24 +102,31 @@ def check_output_root(root: Path) -> None:
         raise OutputPathError(
             f"output path '{root}' is a file, not a folder", "choose a folder path for --out"
         )
-    probe = root / f"{_PROBE_PREFIX}{uuid.uuid4().hex}"
-    created = _first_missing(root)
     try:
-        root.mkdir(parents=True, exist_ok=True)
-        probe.mkdir()
-        probe.rmdir()
+        probe_writable(root)
     except OSError as exc:
-        if created is not None and created.exists():
-            shutil.rmtree(created, ignore_errors=True)
         raise OutputPathError(
             f"cannot write to output folder '{root}' ({exc.strerror or exc})",
             "choose a folder you can write to",
         ) from exc
-    if created is not None:
-        for p in (root, *root.parents):
-            p.rmdir()  # only the folders made above, which the probe left empty
-            if p == created:
-                break
+
+
+def probe_writable(folder: Path) -> None:
+    """Create ``folder`` (and missing parents) and a file in it, then remove all of that:
+    raises ``OSError`` when it cannot be written, and leaves nothing behind either way."""
+    created = _first_missing(folder)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=_PROBE_PREFIX, dir=folder)
+        os.close(fd)
+        os.unlink(probe)
+    finally:
+        if created is not None:
+            for p in (folder, *folder.parents):
+                with suppress(OSError):
+                    p.rmdir()  # only the folders made here, which the probe left empty
+                if p == created:
+                    break
 
 
 def _first_missing(path: Path) -> Path | None:

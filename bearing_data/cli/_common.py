@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-import os
 import sys
-import tempfile
 from collections.abc import Iterator, Sequence
-from contextlib import contextmanager, suppress
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -25,6 +23,7 @@ from typer.core import TyperGroup
 
 from bearing_data.build import Progress
 from bearing_data.errors import BearingDataError, OutputPathError
+from bearing_data.output import probe_writable
 
 __all__ = [
     "BearingGroup",
@@ -61,24 +60,13 @@ def check_output_path(path: Path, option: str, *, folder: bool = False) -> None:
             f"cannot write {option} '{path}': '{existing}' is a file",
             "choose a folder you can write to",
         )
-    created = next((p for p in (*reversed(where.parents), where) if not p.exists()), None)
     try:
-        where.mkdir(parents=True, exist_ok=True)
-        fd, probe = tempfile.mkstemp(prefix=".bearing-probe-", dir=where)
-        os.close(fd)
-        os.unlink(probe)
+        probe_writable(where)
     except OSError as exc:
         raise OutputPathError(
             f"cannot write {option} '{path}' ({exc.strerror or exc})",
             "choose a folder you can write to",
         ) from exc
-    finally:
-        if created is not None:  # remove the folders made for the probe; the command makes them
-            for p in (where, *where.parents):
-                with suppress(OSError):
-                    p.rmdir()
-                if p == created:
-                    break
 
 
 class BearingGroup(TyperGroup):
