@@ -40,11 +40,19 @@ from bearing_data.output import (
     is_stage,
     staged,
 )
-from bearing_data.parallel import Executor, LastOpened, Pending, Scheduler, executor
+from bearing_data.parallel import (
+    Executor,
+    LastOpened,
+    Pending,
+    Scheduler,
+    executor,
+    thread_safe,
+)
 from bearing_data.recipes import CitySpec, Recipe, parse_recipe
 from bearing_data.sampling import SampleContext, render_block
 from bearing_data.synth.io import synthetic_city
 from bearing_data.tiling import (
+    dataset_city_size,
     grid_for,
     load_dataset_city,
     make_grid,
@@ -159,18 +167,6 @@ def _tile_city(
     return report, tiles_df, blocks_df
 
 
-def _roundtrip(obj: Any) -> Any:
-    """``obj`` as the journal stores it (plain JSON types), so a resumed unit and a fresh one
-    feed exactly the same values to the tables."""
-    return json.loads(json.dumps(obj, default=_plain))
-
-
-def _plain(value: Any) -> Any:
-    if hasattr(value, "item"):  # numpy scalars
-        return value.item()
-    raise TypeError(f"cannot store {type(value).__name__} in the journal")
-
-
 def _city_unit(
     stage: Stage,
     journal: Journal,
@@ -191,12 +187,15 @@ def _city_unit(
         _cache_pixels(stage.path, city)
         del city
         stage.flush()
-        payload = _roundtrip({
-            "report": asdict(report),
-            "tiles": tiles_df.to_dict("records"),
-            "blocks": blocks_df.to_dict("records"),
-        })  # fmt: skip
-        journal.record(key, [stage.records[k] for k in stage.records if k not in before], payload)
+        payload = journal.record(
+            key,
+            [stage.records[k] for k in stage.records if k not in before],
+            {
+                "report": asdict(report),
+                "tiles": tiles_df.to_dict("records"),
+                "blocks": blocks_df.to_dict("records"),
+            },
+        )
     else:
         progress.start(f"resuming {spec.id}", 1)
         stage.add_records(rec.files)
@@ -254,7 +253,7 @@ def _open_city(job: BlockJob) -> CityImage:
     (its georeference still read from the staged GeoTIFF), else decoded from the dataset."""
     folder = _pixel_cache(job.stage_path, job.city_id)
     if job.city_root != job.stage_path or not (folder / "complete").is_file():
-        return load_dataset_city(job.city_root, job.city_id)[0]
+        return load_dataset_city(job.city_root, job.city_id, with_dsm=job.recipe.uav is not None)[0]
     record = read_city_record(job.city_root, job.city_id)
     image = job.city_root / record["image"]
     georef = geotiff_georeference(image)
@@ -291,6 +290,7 @@ def _open_context(job: BlockJob) -> tuple[SampleContext, Any]:
 _BLOCK_CONTEXT: LastOpened[BlockJob, tuple[SampleContext, Any]] = LastOpened(_open_context)
 
 
+@thread_safe
 def run_block_task(task: BlockTask) -> UnitRecord:
     """Run one block unit: render its samples, write its files into the stage (temporary
     names, then renamed), record it in the journal; return the record."""
@@ -298,10 +298,9 @@ def run_block_task(task: BlockTask) -> UnitRecord:
     result = render_block(ctx, task.block)
     n_uav = uav.extend_block(result) if uav is not None else 0
     files = write_unit_files(task.job.stage_path, result.files)
-    payload = _roundtrip({
+    payload = Journal(task.job.stage_path).record(task.key, files, {
         "rows": result.rows, "redraws": result.redraws, "dropped": result.dropped, "uav": n_uav,
     })  # fmt: skip
-    Journal(task.job.stage_path).record(task.key, files, payload)
     return UnitRecord(task.key, tuple(files), payload)
 
 
@@ -371,7 +370,8 @@ def _finish_sampling(
     dsm = s.tasks[0].job.city_root / layout.city_dsm(s.city_id) if s.tasks else None
     report.uav_dsm = recipe.uav is not None and dsm is not None and dsm.is_file()
     report.samples = len(rows)
-    _BLOCK_CONTEXT.clear()  # when units ran in this process, let the city go
+    if s.tasks:  # when units ran in this process, let the city go
+        _BLOCK_CONTEXT.discard(s.tasks[0].job)
     return report, _metadata_frame(rows, recipe)
 
 
@@ -610,10 +610,9 @@ def sample_dataset(
         report.resumed_units = len(done)
         started = []
         for cid in chosen:
-            city, _ = load_dataset_city(root, cid)
-            grid = make_grid(city, recipe.grid)
-            creport = CityReport(cid, city.width, city.height)
-            del city
+            width, height = dataset_city_size(root, cid)
+            grid = grid_for(width, height, recipe.grid)
+            creport = CityReport(cid, width, height)
             started.append(_start_sampling(stage, ex, done, root, cid, grid, creport, recipe))
         frames = {}
         for s in started:

@@ -43,6 +43,12 @@ def write_unit_files(stage_path: Path, files: Iterable[tuple[str, bytes]]) -> li
     return [stage_file(stage_path, rel, data, made) for rel, data in files]
 
 
+def _plain(value: Any) -> Any:
+    if hasattr(value, "item"):  # numpy scalars
+        return value.item()
+    raise TypeError(f"cannot store {type(value).__name__} in the journal")
+
+
 def _file_name(key: str) -> str:
     return key.replace("/", "__") + ".json"
 
@@ -55,10 +61,17 @@ class Journal:
         self.dir = stage_path / JOURNAL_DIR
         self.dir.mkdir(parents=True, exist_ok=True)
 
-    def record(self, key: str, files: Iterable[FileRecord], payload: dict[str, Any]) -> None:
-        """Mark a unit complete (call after its files are in place)."""
+    def record(
+        self, key: str, files: Iterable[FileRecord], payload: dict[str, Any]
+    ) -> dict[str, Any]:
+        """Mark a unit complete (call after its files are in place). Returns the payload as
+        the journal stores it (plain JSON types, numpy scalars unwrapped), so a fresh unit and
+        a resumed one feed exactly the same values to the command."""
         obj = {"key": key, "files": [[f.path, f.size, f.sha256] for f in files], "payload": payload}
-        write_atomic(self.dir / _file_name(key), json.dumps(obj, separators=(",", ":")).encode())
+        text = json.dumps(obj, separators=(",", ":"), default=_plain)
+        write_atomic(self.dir / _file_name(key), text.encode())
+        stored: dict[str, Any] = json.loads(text)["payload"]
+        return stored
 
     def load(self, key: str) -> UnitRecord | None:
         """The unit's record if the unit is complete and its files are intact, else None."""

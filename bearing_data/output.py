@@ -142,25 +142,35 @@ def _first_missing(path: Path) -> Path | None:
 PART_SUFFIX = ".part"
 
 
-def write_atomic(path: Path, data: bytes) -> None:
+def write_atomic(path: str | Path, data: bytes) -> None:
     """Write ``path`` under a temporary name, then rename it: a reader (or a resumed run)
     never sees half a file."""
-    part = path.with_name(path.name + PART_SUFFIX)
+    part = f"{os.fspath(path)}{PART_SUFFIX}"
     with open(part, "wb") as fh:
         fh.write(data)
     os.replace(part, path)
 
 
+def _relkey(rel: str) -> str:
+    """``str(safe_relpath(rel))``, without building a path object for names that are already
+    plain (the common case: thousands of generated names per unit)."""
+    parts = rel.split("/")
+    if rel and not rel.startswith("/") and all(p not in ("", ".", "..") for p in parts):
+        return rel
+    return str(safe_relpath(rel))
+
+
 def stage_file(stage_path: Path, rel: str, data: bytes, made: set[str] | None = None) -> FileRecord:
     """Write one dataset-relative file into a stage folder atomically; its record. ``made``
     remembers the folders already created (one ``mkdir`` per folder, not per file)."""
-    key = str(safe_relpath(rel))
+    key = _relkey(rel)
     folder = key.rpartition("/")[0]
+    base = os.fspath(stage_path)
     if made is None or folder not in made:
-        (stage_path / folder).mkdir(parents=True, exist_ok=True)
+        os.makedirs(os.path.join(base, folder), exist_ok=True)
         if made is not None:
             made.add(folder)
-    write_atomic(stage_path / key, data)
+    write_atomic(os.path.join(base, key), data)
     return FileRecord(key, len(data), hashlib.sha256(data).hexdigest())
 
 

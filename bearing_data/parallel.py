@@ -16,7 +16,13 @@ import signal
 import sys
 import threading
 from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures import (
+    FIRST_COMPLETED,
+    Future,
+    ProcessPoolExecutor,
+    ThreadPoolExecutor,
+    wait,
+)
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -36,8 +42,10 @@ __all__ = [
     "LastOpened",
     "Pending",
     "Scheduler",
+    "available_cores",
     "default_workers",
     "executor",
+    "thread_safe",
 ]
 
 T = TypeVar("T")
@@ -45,6 +53,16 @@ R = TypeVar("R")
 
 SCHEDULERS = ("local", "dask")
 WORKERS_ENV = "BEARING_DATA_WORKERS"
+#: Most thread-safe units one worker runs at once: past this, the units' own Python (which
+#: holds the GIL) is the bottleneck and more threads only add switching.
+MAX_LANES = 4
+
+
+def available_cores() -> int:
+    """The cores this process may run on."""
+    if hasattr(os, "sched_getaffinity"):
+        return max(1, len(os.sched_getaffinity(0)))
+    return max(1, os.cpu_count() or 1)
 
 
 def default_workers() -> int:
@@ -59,19 +77,19 @@ def default_workers() -> int:
             ) from None
         if n >= 1:
             return n
-    if hasattr(os, "sched_getaffinity"):
-        return max(1, len(os.sched_getaffinity(0)))
-    return max(1, os.cpu_count() or 1)
+    return available_cores()
 
 
 @dataclass(frozen=True)
 class Scheduler:
     """Where work units run: ``workers`` processes (0: :func:`default_workers`), on this
-    machine (``local``) or on Dask (a ``LocalCluster``, or the cluster at ``address``)."""
+    machine (``local``) or on Dask (a ``LocalCluster``, or the cluster at ``address``).
+    ``threads`` caps the :attr:`lanes` of a single local worker (0: one per core)."""
 
     workers: int = 0
     kind: Literal["local", "dask"] = "local"
     address: str | None = None
+    threads: int = 0
 
     def __post_init__(self) -> None:
         if self.workers < 0:
@@ -80,6 +98,8 @@ class Scheduler:
             raise ParameterError(
                 f"--scheduler is '{self.kind}'", f"choose one of {', '.join(SCHEDULERS)}"
             )
+        if self.threads < 0:
+            raise ParameterError(f"threads is {self.threads}", "give 1 or more (0: all cores)")
         if self.address is not None and self.kind != "dask":
             raise ParameterError(
                 "--scheduler-address needs --scheduler dask", "add --scheduler dask"
@@ -88,6 +108,16 @@ class Scheduler:
     @property
     def n_workers(self) -> int:
         return self.workers or default_workers()
+
+    @property
+    def lanes(self) -> int:
+        """Units that run at once in this process, on threads, when there is one local
+        worker and the unit is :func:`thread_safe`: ``threads``, else one per core (at most
+        :data:`MAX_LANES`). A unit whose heavy work releases the GIL (OpenCV warps and
+        encodes, hashing, file writes) then uses the cores one worker would leave idle."""
+        if self.kind != "local" or self.n_workers > 1:
+            return 1
+        return self.threads or min(MAX_LANES, available_cores())
 
     def describe(self) -> str:
         where = self.address or ("a local Dask cluster" if self.kind == "dask" else "local")
@@ -119,6 +149,19 @@ class LastOpened(Generic[K, V]):
         """Let the value go (after units ran inline in the main process)."""
         with self._lock:
             self._item = None
+
+    def discard(self, key: K) -> None:
+        """Let the value go if it is ``key``'s (units of the next key may hold it already)."""
+        with self._lock:
+            if self._item is not None and self._item[0] == key:
+                self._item = None
+
+
+def thread_safe(fn: Callable[[T], R]) -> Callable[[T], R]:
+    """Mark a unit function as safe to run on several threads of one process at once (it
+    shares nothing mutable but thread-safe caches, and writes only its own files)."""
+    fn.thread_safe = True  # type: ignore[attr-defined]
+    return fn
 
 
 def _die_with_parent() -> None:
@@ -163,6 +206,8 @@ class Executor:
     def __init__(self, scheduler: Scheduler) -> None:
         self.scheduler = scheduler
         self._pool: ProcessPoolExecutor | None = None
+        self._lanes: ThreadPoolExecutor | None = None
+        self._cv2_threads = 0
         self._client: Any = None
         self._cluster: Any = None
 
@@ -200,10 +245,32 @@ class Executor:
                 "start one with 'dask scheduler' or leave out --scheduler-address",
             ) from None
 
+    def _lane_pool(self) -> ThreadPoolExecutor:
+        if self._lanes is None:
+            import cv2
+
+            # The lanes are the parallelism: OpenCV's own threads inside each call would
+            # only contend with them (as in a pool worker, see _die_with_parent).
+            self._cv2_threads = cv2.getNumThreads()
+            cv2.setNumThreads(1)
+            self._lanes = ThreadPoolExecutor(
+                self.scheduler.lanes, thread_name_prefix="bearing-unit"
+            )
+        return self._lanes
+
+    def _stop_lanes(self, *, wait: bool) -> None:
+        if self._lanes is not None:
+            import cv2
+
+            self._lanes.shutdown(wait=wait, cancel_futures=True)
+            self._lanes = None
+            cv2.setNumThreads(self._cv2_threads)
+
     def close(self) -> None:
         if self._pool is not None:
             self._pool.shutdown(wait=True, cancel_futures=True)
             self._pool = None
+        self._stop_lanes(wait=True)
         if self._client is not None:
             self._client.close()
             self._client = None
@@ -216,6 +283,7 @@ class Executor:
         if self._pool is not None:
             self._pool.shutdown(wait=False, cancel_futures=True)
             self._pool = None
+        self._stop_lanes(wait=False)
         self.close()
 
     # ------------------------------------------------------------------ work
@@ -230,7 +298,8 @@ class Executor:
 
     def submit(self, fn: Callable[[T], R], tasks: Sequence[T]) -> Pending[R]:
         """Hand every unit to the workers now and return at once, so the caller can prepare
-        the next batch while these run (inline units run when their results are asked for)."""
+        the next batch while these run (inline units run when their results are asked for,
+        except :func:`thread_safe` ones, which start now on this process's lanes)."""
         if tasks:
             self._start()
         return Pending(self, fn, tasks)
@@ -262,6 +331,9 @@ class Pending(Generic[R]):
             self._futures = {f: i for i, f in enumerate(futures)}
         elif ex._pool is not None and len(self._tasks) > 1:
             self._futures = {ex._pool.submit(fn, t): i for i, t in enumerate(self._tasks)}
+        elif ex.scheduler.lanes > 1 and getattr(fn, "thread_safe", False) and self._tasks:
+            lanes = ex._lane_pool()
+            self._futures = {lanes.submit(fn, t): i for i, t in enumerate(self._tasks)}
 
     def results(
         self, on_done: Callable[[int, R], None] | None = None, *, collect: bool = True

@@ -12,7 +12,14 @@ import numpy as np
 import pandas as pd
 
 from bearing_data import layout
-from bearing_data.city import CityImage, FitPolicy, NodataPolicy, load_city, write_geotiff
+from bearing_data.city import (
+    CityImage,
+    FitPolicy,
+    NodataPolicy,
+    geotiff_georeference,
+    load_city,
+    write_geotiff,
+)
 from bearing_data.errors import DatasetError
 from bearing_data.geometry import GridSpec
 from bearing_data.output import Stage, encode_image
@@ -20,6 +27,7 @@ from bearing_data.recipes import GridOptions, OutputOptions
 from bearing_data.reference import sidecar_from_georeference
 
 __all__ = [
+    "dataset_city_size",
     "grid_for",
     "load_dataset_city",
     "read_city_record",
@@ -159,6 +167,13 @@ def tile_city(
     return tiles_df, pd.DataFrame(brows)
 
 
+def dataset_city_size(root: Path, city_id: str) -> tuple[int, int]:
+    """Width and height of a city stored in a dataset, from its GeoTIFF header (no pixels
+    decoded; a damaged image is reported by whoever decodes it)."""
+    georef = geotiff_georeference(root / read_city_record(root, city_id)["image"])
+    return georef.width, georef.height
+
+
 def read_city_record(root: Path, city_id: str) -> dict[str, Any]:
     """``cities/{id}/city.json`` of a dataset, with a clear error when it is missing."""
     path = root / layout.city_record(city_id)
@@ -171,10 +186,13 @@ def read_city_record(root: Path, city_id: str) -> dict[str, Any]:
     return record
 
 
-def load_dataset_city(root: Path, city_id: str) -> tuple[CityImage, dict[str, Any]]:
-    """Reopen a city stored in a dataset (its ingested image and DSM) with its record."""
+def load_dataset_city(
+    root: Path, city_id: str, *, with_dsm: bool = True
+) -> tuple[CityImage, dict[str, Any]]:
+    """Reopen a city stored in a dataset (its ingested image and, unless ``with_dsm`` is
+    false, its DSM) with its record."""
     record = read_city_record(root, city_id)
-    dsm = record.get("dsm")
+    dsm = record.get("dsm") if with_dsm else None
     city = load_city(
         root / record["image"],
         city_id,

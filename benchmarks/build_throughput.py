@@ -2,37 +2,39 @@
 
 Usage::
 
-    python benchmarks/build_throughput.py [--size 4096] [--per-block 100] [--blocks 20]
-        [--reference-samples 20] [--workdir DIR] [--json OUT] [--seed 0] [--quality 95]
-        [--repeat 3] [--cv2-threads N] [--keep]
+    python benchmarks/build_throughput.py [--size 4096] [--per-block 100]
+        [--reference-samples 20] [--encode-samples 2000] [--workdir DIR] [--json OUT]
+        [--seed 0] [--quality 95] [--repeat 3] [--keep]
     python benchmarks/build_throughput.py --full [--recipe recipes/bearing-uav-90k.yaml]
         [--cities-from DATASET] [--workdir DIR] [--json OUT] [--no-dask]
 
 ``--full`` builds the four-city 90k recipe from existing city images with 1 worker, 2 workers
 and Dask (2 local workers) and prints wall time, samples/s, peak memory and the scaling; see
-``benchmarks/full_build.py``. Without it:
+``benchmarks/full_build.py``. Without it, everything runs in this one process:
 
-One process, four measurements on the same city image and the same poses:
-
-1. **real** -- what ``bearing_data.build._sample_city`` does per block: ``render_block`` (poses,
-   patch warp, JPEG, per-sample JSON, metadata row), every file written through a
-   :class:`bearing_data.output.Stage`, and the metadata ``DataFrame`` of all rows. City synthesis,
-   tiling and the stage commit are not timed.
-2. **reference** -- the reference code's way (CONVENTIONS.md section 3): per sample, rotate the
-   whole city with ``cv2.getRotationMatrix2D`` about the integer-truncated centre and
-   ``cv2.warpAffine`` (dsize = full image), crop 256x256, JPEG-encode, write it plus the same JSON.
-   Slow, so only ``--reference-samples`` samples are run and the rate is extrapolated.
-3. **encode-only** -- ``bearing_data.output.encode_image`` on the pre-extracted patches of the
-   real run (same encoder and quality, no writes): the floor any sample step has to pay.
-4. The table of rates and the issue's targets (>= 500 samples/s, >= 100x the reference,
+1. A synthetic city (``--size`` px, 0.25 m/px) is tiled into a dataset by
+   ``build.tile_into``. Not timed.
+2. **real** -- the ``sample`` step itself: ``build.sample_dataset`` (what ``bearing-data
+   sample DATASET --workers 1`` runs) on a fresh copy of that dataset: every block's poses,
+   patches, JPEGs and JSON written and journaled, ``metadata.csv``, the manifest and the
+   commit. Run twice: with the block units on one thread each per core (the default for one
+   worker, ``Scheduler.lanes``) and on one thread (``Scheduler(threads=1)``). The targets are
+   judged on the default.
+3. **reference** -- the reference code's way (CONVENTIONS.md section 3), on
+   ``--reference-samples`` poses of the real run: per sample, rotate the whole city with
+   ``cv2.getRotationMatrix2D`` about the integer-truncated centre and ``cv2.warpAffine``
+   (dsize = full image, OpenCV's default threads), crop 256x256, JPEG-encode, write it plus the
+   same JSON. Slow, so the rate is extrapolated from these samples.
+4. **encode-only** -- ``output.encode_image`` on the patches of ``--encode-samples`` poses of
+   the real run, extracted beforehand (same encoder and quality, nothing written): the floor
+   any sample step has to pay.
+5. The table of rates and the issue's targets (>= 500 samples/s, >= 100x the reference,
    >= 40 % of encode-only), each marked PASS or FAIL.
 
-The city comes from ``bearing_data.synth.io.synthetic_city`` when that imports, else from a
-deterministic multi-octave random texture of the same size (the run says which; the texture is
-smoother than imagery, so its JPEGs are smaller and cheaper). Each measurement runs ``--repeat``
-times and the fastest run is reported (the machine may be shared); ``--json OUT`` saves the
-results, every run's rate included. Files go to a temporary folder (inside ``--workdir`` when
-given), removed at the end unless ``--keep``. Runs from a checkout without installing.
+Each measurement runs ``--repeat`` times and the fastest run is reported (the machine may be
+shared); ``--json OUT`` saves the results, every run's rate included. Files go to a temporary
+folder (inside ``--workdir`` when given: put it on the disk whose speed you want to count),
+removed at the end unless ``--keep``. Runs from a checkout without installing.
 """
 
 from __future__ import annotations
@@ -53,24 +55,20 @@ from typing import Any
 import cv2
 import numpy as np
 import pandas as pd
-from affine import Affine
 from numpy.typing import NDArray
-from pyproj import Transformer
 
 # Run from a checkout without installing: put the repository root first on the path.
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bearing_data import layout
-from bearing_data.city import CityImage, NodataPolicy
-from bearing_data.geometry import BlockIndex, GridSpec
-from bearing_data.georef import WGS84, Georeference, utm_crs_for
-from bearing_data.metadata import METADATA_COLUMNS
-from bearing_data.output import Stage, encode_image
-from bearing_data.recipes import CameraSpec, GridOptions, OutputOptions, SamplingOptions
+from bearing_data.build import sample_dataset, tile_into
+from bearing_data.output import encode_image
+from bearing_data.parallel import Scheduler
+from bearing_data.recipes import CitySpec, OutputOptions, Recipe, SamplingOptions, SyntheticSpec
 from bearing_data.rendering import extract_patch
-from bearing_data.sampling import SampleContext, render_block
+from bearing_data.tiling import load_dataset_city
 
-CITY_ID = "bench"
+CITY_ID = "bnch"
 GSD = 0.25
 CENTER = (139.6929, 35.6709)
 
@@ -83,19 +81,8 @@ Patch = NDArray[np.uint8]
 
 
 @dataclass
-class KeptSample:
-    """One sample of the real run, redone the reference way: pose, JSON path and record."""
-
-    u: float
-    v: float
-    heading_deg: float
-    json_rel: str
-    record: dict[str, Any]
-
-
-@dataclass
 class Timing:
-    """Samples done, wall seconds and process CPU seconds of one measurement."""
+    """Samples done, wall seconds and process CPU seconds (all threads) of one measurement."""
 
     samples: int
     seconds: float
@@ -107,124 +94,43 @@ class Timing:
         return self.samples / self.seconds if self.seconds > 0 else math.inf
 
 
-# --------------------------------------------------------------------------- city
+# --------------------------------------------------------------------------- setup
 
 
-def fallback_texture(size: int, seed: int) -> Patch:
-    """A deterministic smooth random RGB texture: bicubic-upsampled noise octaves, 1/f-ish."""
-    rng = np.random.default_rng(seed)
-    acc = np.zeros((size, size, 3), dtype=np.float32)
-    total = 0.0
-    cells = 8
-    while cells <= size:
-        amp = 1.0 / math.sqrt(cells)
-        noise = rng.standard_normal((cells, cells, 3)).astype(np.float32)
-        acc += amp * cv2.resize(noise, (size, size), interpolation=cv2.INTER_CUBIC)
-        total += amp
-        cells *= 4
-    acc *= 60.0 / total
-    acc += 128.0
-    return np.ascontiguousarray(np.clip(acc, 0, 255).astype(np.uint8))
-
-
-def north_up_georef(size: int) -> Georeference:
-    """North-up UTM grid of ``GSD`` m/px centred on ``CENTER`` (as synthetic cities use)."""
-    lon, lat = CENTER
-    crs = utm_crs_for(lon, lat)
-    east, north = Transformer.from_crs(WGS84, crs, always_xy=True).transform(lon, lat)
-    tf = Affine(GSD, 0.0, east - size / 2 * GSD, 0.0, -GSD, north + size / 2 * GSD)
-    return Georeference(crs, tf, size, size)
-
-
-def make_city(size: int, seed: int) -> tuple[CityImage, str]:
-    """The benchmark city and a description of where it came from."""
-    try:
-        from bearing_data.synth.io import synthetic_city
-    except ImportError as exc:
-        rgb = fallback_texture(size, seed)
-        city = CityImage(CITY_ID, rgb, north_up_georef(size), None, Path(f"texture:seed={seed}"))
-        return city, f"fallback random texture (synthetic_city not importable: {exc})"
-    return synthetic_city(CITY_ID, seed=seed, size=size, gsd=GSD, center=CENTER), "synthetic_city"
-
-
-def make_context(city: CityImage, per_block: int, seed: int, quality: int) -> SampleContext:
-    """The context ``_sample_city`` builds, with default recipe options otherwise."""
-    grid_opts = GridOptions()
-    grid = GridSpec(
-        city.width,
-        city.height,
-        grid_opts.tile_size,
-        grid_opts.stride_tiles,
-        grid_opts.sampling_half,
-    )
-    output = OutputOptions(jpeg_quality=quality)
-    tile_paths = {
-        t.name(city.city_id): layout.tile_path(
-            city.city_id, t.name(city.city_id), output.image_format
-        )
-        for t in grid.tiles()
-    }
-    return SampleContext(
-        city=city,
-        grid=grid,
-        sampling=SamplingOptions(per_block=per_block),
-        output=output,
-        nodata=NodataPolicy(),
-        camera=CameraSpec(),
+def make_tiled(root: Path, size: int, per_block: int, seed: int, quality: int) -> Recipe:
+    """A dataset with one tiled synthetic city and no samples yet (not timed)."""
+    recipe = Recipe(
+        name="build-throughput",
+        cities=(CitySpec(CITY_ID, synthetic=SyntheticSpec(seed, size, GSD, CENTER)),),
         seed=seed,
-        tile_paths=tile_paths,
+        sampling=SamplingOptions(per_block=per_block),
+        output=OutputOptions(jpeg_quality=quality),
     )
+    tile_into(recipe, root)
+    return recipe
 
 
-def spread_blocks(grid: GridSpec, n: int) -> list[BlockIndex]:
-    """``n`` blocks spread evenly over the city (all of them when ``n`` is larger)."""
-    blocks = grid.blocks()
-    if n >= len(blocks):
-        return blocks
-    idx = np.linspace(0, len(blocks) - 1, n).round().astype(int)
-    return [blocks[i] for i in idx]
+def spread(rows: pd.DataFrame, n: int) -> pd.DataFrame:
+    """``n`` rows spread evenly over the table (all of them when ``n`` is larger)."""
+    if n >= len(rows):
+        return rows
+    return rows.iloc[np.linspace(0, len(rows) - 1, n).round().astype(int)]
 
 
 # --------------------------------------------------------------------------- measurements
 
 
-def run_real(
-    ctx: SampleContext, blocks: list[BlockIndex], stage: Stage, keep: int
-) -> tuple[Timing, list[dict[str, Any]], list[KeptSample]]:
-    """Time the sample step as ``_sample_city`` runs it; return its rows and ``keep`` poses."""
-    rows: list[dict[str, Any]] = []
-    t_render = t_write = 0.0
+def run_real(tiled: Path, out: Path, threads: int, per_block: int, seed: int) -> Timing:
+    """Time ``sample_dataset`` on a fresh copy of the tiled dataset (the copy is not timed)."""
+    shutil.rmtree(out, ignore_errors=True)
+    shutil.copytree(tiled, out)
+    os.sync()  # leave no write-back of the copy to be paid for by the timed run
+    scheduler = Scheduler(workers=1, threads=threads)
     c0 = time.process_time()
     t0 = time.perf_counter()
-    for block in blocks:
-        a = time.perf_counter()
-        result = render_block(ctx, block)
-        b = time.perf_counter()
-        stage.write_many(result.files)  # as build._sample_city: writes overlap the next block
-        rows.extend(result.rows)
-        t_render += b - a
-        t_write += time.perf_counter() - b
-    a = time.perf_counter()
-    stage.flush()
-    t_write += time.perf_counter() - a
-    a = time.perf_counter()
-    df = pd.DataFrame(rows, columns=list(METADATA_COLUMNS))
-    t_df = time.perf_counter() - a
+    report = sample_dataset(out, per_block=per_block, seed=seed, scheduler=scheduler)
     seconds = time.perf_counter() - t0
-    timing = Timing(
-        len(df),
-        seconds,
-        time.process_time() - c0,
-        {"render_block": t_render, "writes": t_write, "dataframe": t_df},
-    )
-
-    picks = np.linspace(0, len(rows) - 1, min(keep, len(rows))).round().astype(int)
-    kept = []
-    for i in sorted(set(picks.tolist())):
-        row = rows[i]
-        record = json.loads((stage.path / row["json_path"]).read_text())
-        kept.append(KeptSample(row["u"], row["v"], row["heading_deg"], row["json_path"], record))
-    return timing, rows, kept
+    return Timing(report.samples, seconds, time.process_time() - c0, {"lanes": scheduler.lanes})
 
 
 def reference_patch(image: Patch, u: float, v: float, heading_deg: float, size: int) -> Patch:
@@ -248,64 +154,53 @@ def reference_patch(image: Patch, u: float, v: float, heading_deg: float, size: 
 
 
 def run_reference(
-    ctx: SampleContext, poses: list[KeptSample], out_dir: Path
+    image: Patch, dataset: Path, rows: pd.DataFrame, out_dir: Path, quality: int
 ) -> tuple[Timing, float]:
-    """Time the reference way on ``poses``; also return the mean |difference| to our patches."""
-    city, size = ctx.city, ctx.sampling.patch_size
-    ext, quality = ctx.output.image_format, ctx.output.jpeg_quality
+    """Time the reference way on ``rows``' poses; also the mean |difference| to our patches."""
+    size = int(rows["patch_size"].iloc[0])
+    records = {
+        r.json_path: json.loads((dataset / r.json_path).read_text()) for r in rows.itertuples()
+    }
     t_warp = 0.0
     patches: list[Patch] = []
     c0 = time.process_time()
     t0 = time.perf_counter()
-    for p in poses:
+    for r in rows.itertuples():
         a = time.perf_counter()
-        patch = reference_patch(city.bgr, p.u, p.v, p.heading_deg, size)
+        patch = reference_patch(image, r.u, r.v, r.heading_deg, size)
         t_warp += time.perf_counter() - a
-        target = out_dir / p.json_rel
+        target = out_dir / r.json_path
         target.parent.mkdir(parents=True, exist_ok=True)
-        target.with_suffix(f".{ext}").write_bytes(encode_image(patch, ext, quality, bgr=True))
-        target.write_text(json.dumps(p.record) + "\n")
+        target.with_suffix(".jpg").write_bytes(encode_image(patch, "jpg", quality, bgr=True))
+        target.write_text(json.dumps(records[r.json_path]) + "\n")
         patches.append(patch)
     seconds = time.perf_counter() - t0
-    timing = Timing(len(poses), seconds, time.process_time() - c0, {"whole-image warp": t_warp})
+    timing = Timing(len(rows), seconds, time.process_time() - c0, {"whole-image warp": t_warp})
     diffs = [
         np.abs(
             ref.astype(np.int16)
-            - extract_patch(city.bgr, p.u, p.v, p.heading_deg, size).astype(np.int16)
+            - extract_patch(image, r.u, r.v, r.heading_deg, size).astype(np.int16)
         ).mean()
-        for ref, p in zip(patches, poses, strict=True)
+        for ref, r in zip(patches, rows.itertuples(), strict=True)
     ]
-    return timing, float(np.mean(diffs)) if diffs else 0.0
+    return timing, float(np.mean(diffs))
 
 
-def run_encode_only(
-    ctx: SampleContext, rows: list[dict[str, Any]], chunk: int = 100
-) -> tuple[Timing, float, float]:
-    """Time ``encode_image`` alone on the real run's patches, extracted beforehand by chunks.
+def run_encode_only(image: Patch, rows: pd.DataFrame, quality: int) -> tuple[Timing, float, float]:
+    """Time ``encode_image`` alone on ``rows``' patches, extracted beforehand.
 
-    Returns the encode timing, the seconds the patch extraction took on its own (for the
-    warp-only comparison) and the mean encoded size in bytes.
+    Returns the encode timing, the seconds per patch of the extraction on its own (the patch
+    warp, for the warp-only comparison) and the mean encoded size in bytes.
     """
-    ext, quality = ctx.output.image_format, ctx.output.jpeg_quality
-    size = ctx.sampling.patch_size
-    seconds = cpu = warp = 0.0
-    n_bytes = 0
-    for start in range(0, len(rows), chunk):
-        t0 = time.perf_counter()
-        patches = [
-            extract_patch(
-                ctx.city.bgr, r["u"], r["v"], r["heading_deg"], size, border=ctx.sampling.border
-            )
-            for r in rows[start : start + chunk]
-        ]
-        warp += time.perf_counter() - t0
-        c0 = time.process_time()
-        t0 = time.perf_counter()
-        for patch in patches:
-            n_bytes += len(encode_image(patch, ext, quality, bgr=True))
-        seconds += time.perf_counter() - t0
-        cpu += time.process_time() - c0
-    return Timing(len(rows), seconds, cpu), warp, n_bytes / max(len(rows), 1)
+    size = int(rows["patch_size"].iloc[0])
+    t0 = time.perf_counter()
+    patches = [extract_patch(image, r.u, r.v, r.heading_deg, size) for r in rows.itertuples()]
+    warp = (time.perf_counter() - t0) / len(patches)
+    c0 = time.process_time()
+    t0 = time.perf_counter()
+    n_bytes = sum(len(encode_image(p, "jpg", quality, bgr=True)) for p in patches)
+    seconds = time.perf_counter() - t0
+    return Timing(len(patches), seconds, time.process_time() - c0), warp, n_bytes / len(patches)
 
 
 # --------------------------------------------------------------------------- report
@@ -318,49 +213,55 @@ def target(name: str, value: str, ok: bool) -> str:
 
 def report(results: dict[str, Any]) -> str:
     """The printed table."""
-    real, ref, enc = results["real"], results["reference"], results["encode_only"]
+    real, single = results["real"], results["real_one_thread"]
+    ref, enc = results["reference"], results["encode_only"]
     speedup, share = results["speedup"], results["encode_share"]
     whole_ms = results["whole_image_warp_seconds"] * 1e3
     patch_us = results["patch_warp_seconds"] * 1e6
     lines = [
         "",
         "bearing_data sample-step throughput (one process)",
-        f"  city      : {results['size']}x{results['size']} px, {results['city_source']}",
-        f"  samples   : {results['blocks']} blocks x {results['per_block']} per block, "
-        f"patch {results['patch_size']} px, {results['format']} q{results['quality']}",
+        f"  city      : {results['size']}x{results['size']} px synthetic, "
+        f"{results['blocks']} blocks x {results['per_block']} per block",
+        f"  samples   : patch {results['patch_size']} px, jpg q{results['quality']}, "
+        f"files in {results['workdir']}",
         f"  machine   : {results['machine']}, cv2 {cv2.__version__} "
-        f"with {results['cv2_threads']} thread(s), 1-min load {results['load_average_1min']:.2f}",
+        f"({results['cv2_threads']} thread(s) by default), 1-min load "
+        f"{results['load_average_1min']:.2f}",
         f"  timing    : fastest of {results['repeat']} run(s) of each measurement "
         f"(all rates in --json)",
         "",
-        f"  {'measurement':<44}{'samples':>8}{'seconds':>10}{'samples/s':>12}{'cpu/wall':>10}",
-        f"  {'-' * 84}",
+        f"  {'measurement':<48}{'samples':>8}{'seconds':>10}{'samples/s':>12}{'cpu/wall':>10}",
+        f"  {'-' * 88}",
     ]
 
     def line(name: str, t: dict[str, Any]) -> str:
         util = t["cpu_seconds"] / t["seconds"] if t["seconds"] > 0 else 0.0
-        return f"  {name:<44}{t['samples']:>8}{t['seconds']:>10.3f}{t['rate']:>12.1f}{util:>10.2f}"
+        return f"  {name:<48}{t['samples']:>8}{t['seconds']:>10.3f}{t['rate']:>12.1f}{util:>10.2f}"
 
-    def part(name: str, seconds: float, total: float) -> str:
-        return f"  {'    ' + name:<44}{'':>8}{seconds:>10.3f}{'':>12}{seconds / total:>9.0%} "
-
-    lines.append(line("real (render_block + Stage writes + df)", real))
-    for k in ("render_block", "writes", "dataframe"):
-        lines.append(part(k, real["parts"][k], real["seconds"]))
+    lanes = real["parts"]["lanes"]
+    lines.append(line(f"real sample step ({lanes} lanes, the default)", real))
+    lines.append(line("real sample step (Scheduler(threads=1))", single))
     lines.append(line("reference (rotate whole city, crop, write)", ref))
-    lines.append(part("whole-image warp", ref["parts"]["whole-image warp"], ref["seconds"]))
+    lines.append(
+        f"  {'    whole-image warp':<48}{'':>8}"
+        f"{ref['parts']['whole-image warp']:>10.3f}{'':>12}"
+        f"{ref['parts']['whole-image warp'] / ref['seconds']:>9.0%} "
+    )
     lines.append(line("encode-only (encode_image, no writes)", enc))
     lines += [
-        f"  {'-' * 84}",
-        f"  speed-up real / reference       : {speedup:10.1f}x",
-        f"  real as share of encode-only    : {share:10.1%}",
+        f"  {'-' * 88}",
+        f"  speed-up real / reference       : {speedup:10.1f}x "
+        f"(one thread: {results['speedup_one_thread']:.1f}x)",
+        f"  real as share of encode-only    : {share:10.1%} "
+        f"(one thread: {results['encode_share_one_thread']:.1%})",
         f"  mean JPEG size                  : {results['mean_jpeg_bytes'] / 1024:10.1f} KiB",
         f"  warp alone: whole image / patch : {whole_ms:10.2f} ms / {patch_us:.0f} us "
         f"= {whole_ms * 1e3 / patch_us:.0f}x (not a target)",
         f"  mean |reference - real| patch   : {results['reference_mean_abs_diff']:10.2f} "
         "(0-255; integer centre vs sub-pixel)",
         "",
-        "  targets (per process)",
+        "  targets (per process, default lanes)",
         target(
             f"real >= {TARGET_RATE:.0f} samples/s",
             f"{real['rate']:.1f}",
@@ -381,31 +282,27 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0] if __doc__ else None)
     ap.add_argument("--size", type=int, default=4096, help="city width and height in px")
     ap.add_argument("--per-block", type=int, default=100, help="samples per block")
-    ap.add_argument("--blocks", type=int, default=20, help="blocks in the real run")
     ap.add_argument(
         "--reference-samples", type=int, default=20, help="samples run the reference way (slow)"
+    )
+    ap.add_argument(
+        "--encode-samples", type=int, default=2000, help="patches in the encode-only run"
     )
     ap.add_argument(
         "--workdir",
         type=Path,
         default=None,
-        help="folder for the temporary output (default: system temp)",
+        help="folder for the temporary datasets (default: system temp)",
     )
     ap.add_argument("--json", type=Path, default=None, help="save the results to this file")
     ap.add_argument("--seed", type=int, default=0, help="city and pose seed")
     ap.add_argument("--quality", type=int, default=95, help="JPEG quality")
     ap.add_argument(
-        "--cv2-threads",
-        type=int,
-        default=None,
-        help="cv2.setNumThreads before the run (default: OpenCV's own)",
-    )
-    ap.add_argument(
         "--repeat", type=int, default=3, help="runs of each measurement; the fastest is reported"
     )
     ap.add_argument("--keep", action="store_true", help="keep the written files")
     args = ap.parse_args(argv)
-    for name in ("size", "per_block", "blocks", "reference_samples", "repeat"):
+    for name in ("size", "per_block", "reference_samples", "encode_samples", "repeat"):
         if getattr(args, name) <= 0:
             ap.error(f"--{name.replace('_', '-')} must be positive")
     return args
@@ -419,75 +316,75 @@ def main(argv: list[str] | None = None) -> int:
 
         return full_main([a for a in argv if a != "--full"])
     args = parse_args(argv)
-    if args.cv2_threads is not None:
-        cv2.setNumThreads(args.cv2_threads)
-
-    print(f"making a {args.size}x{args.size} city ...", flush=True)
-    t = time.perf_counter()
-    city, source = make_city(args.size, args.seed)
-    print(f"  city from {source} ({time.perf_counter() - t:.1f} s, not timed)", flush=True)
-
-    ctx = make_context(city, args.per_block, args.seed, args.quality)
-    blocks = spread_blocks(ctx.grid, args.blocks)
-
     if args.workdir is not None:
         args.workdir.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix="bearing-bench-", dir=args.workdir))
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
+    cv2_threads = cv2.getNumThreads()
     try:
-        # Warm-up block (first OpenCV, pyproj and JSON calls): rendered, discarded, not timed.
-        render_block(ctx, blocks[0])
-        reals, refs, encs = [], [], []
+        print(f"tiling a {args.size}x{args.size} synthetic city (not timed) ...", flush=True)
+        tiled = tmp / "tiled"
+        make_tiled(tiled, args.size, args.per_block, args.seed, args.quality)
+        image = load_dataset_city(tiled, CITY_ID, with_dsm=False)[0].bgr
+        reals: list[Timing] = []
+        singles: list[Timing] = []
+        refs: list[Timing] = []
+        encs: list[Timing] = []
         warps: list[float] = []
         for r in range(args.repeat):
-            print(
-                f"[{r + 1}/{args.repeat}] real run: {len(blocks)} blocks x {args.per_block} ...",
-                flush=True,
+            tag = f"[{r + 1}/{args.repeat}]"
+            for threads, runs in ((0, reals), (1, singles)):
+                print(f"{tag} real sample step, threads={threads or 'default'} ...", flush=True)
+                runs.append(run_real(tiled, tmp / "real", threads, args.per_block, args.seed))
+            meta = pd.read_csv(tmp / "real" / layout.METADATA)
+            print(f"{tag} reference run: {args.reference_samples} samples ...", flush=True)
+            ref_dir = tmp / "reference"
+            ref, diff = run_reference(
+                image, tmp / "real", spread(meta, args.reference_samples), ref_dir, args.quality
             )
-            stage = Stage(root=tmp, path=tmp / f"real-{r}")
-            stage.path.mkdir()
-            real, rows, kept = run_real(ctx, blocks, stage, args.reference_samples)
-            reals.append(real)
-            print(f"[{r + 1}/{args.repeat}] reference run: {len(kept)} samples ...", flush=True)
-            ref, diff = run_reference(ctx, kept, tmp / f"reference-{r}")
             refs.append(ref)
-            print(f"[{r + 1}/{args.repeat}] encode-only run ...", flush=True)
-            enc, warp, mean_bytes = run_encode_only(ctx, rows)
+            shutil.rmtree(ref_dir, ignore_errors=True)
+            print(f"{tag} encode-only run: {args.encode_samples} patches ...", flush=True)
+            enc, warp, mean_bytes = run_encode_only(
+                image, spread(meta, args.encode_samples), args.quality
+            )
             encs.append(enc)
-            warps.append(warp / len(rows))
-            if not args.keep:
-                shutil.rmtree(stage.path)
-                shutil.rmtree(tmp / f"reference-{r}")
+            warps.append(warp)
     finally:
         if args.keep:
             print(f"files kept in {tmp}")
         else:
             shutil.rmtree(tmp, ignore_errors=True)
-    real, ref, enc = (min(ts, key=lambda t: t.seconds) for ts in (reals, refs, encs))
-
+    real, single, ref, enc = (
+        min(ts, key=lambda t: t.seconds) for ts in (reals, singles, refs, encs)
+    )
+    per_block = args.per_block
     results: dict[str, Any] = {
         "size": args.size,
-        "city_source": source,
-        "blocks": len(blocks),
-        "per_block": args.per_block,
-        "patch_size": ctx.sampling.patch_size,
-        "format": ctx.output.image_format,
-        "quality": ctx.output.jpeg_quality,
-        "cv2_threads": cv2.getNumThreads(),
+        "blocks": real.samples // per_block,
+        "per_block": per_block,
+        "patch_size": int(meta["patch_size"].iloc[0]),
+        "quality": args.quality,
+        "workdir": str(args.workdir or Path(tempfile.gettempdir())),
+        "cv2_threads": cv2_threads,
         "repeat": args.repeat,
         "load_average_1min": load,
         "all_rates": {
             "real": [t.rate for t in reals],
+            "real_one_thread": [t.rate for t in singles],
             "reference": [t.rate for t in refs],
             "encode_only": [t.rate for t in encs],
         },
         "machine": f"{platform.machine()} {os.cpu_count()} CPUs, Python "
         f"{platform.python_version()}",
         "real": {**asdict(real), "rate": real.rate},
+        "real_one_thread": {**asdict(single), "rate": single.rate},
         "reference": {**asdict(ref), "rate": ref.rate},
         "encode_only": {**asdict(enc), "rate": enc.rate},
         "speedup": real.rate / ref.rate,
+        "speedup_one_thread": single.rate / ref.rate,
         "encode_share": real.rate / enc.rate,
+        "encode_share_one_thread": single.rate / enc.rate,
         "mean_jpeg_bytes": mean_bytes,
         "patch_warp_seconds": min(warps),
         "whole_image_warp_seconds": ref.parts["whole-image warp"] / ref.samples,

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pickle
 import shutil
+import threading
 from collections.abc import Callable
 from pathlib import Path
 
@@ -12,7 +13,14 @@ from typer.testing import CliRunner
 
 from bearing_data.cli import app
 from bearing_data.errors import ImageReadError, ParameterError, RecipeError, WorkerError
-from bearing_data.parallel import Executor, Scheduler, default_workers, executor
+from bearing_data.parallel import (
+    Executor,
+    LastOpened,
+    Scheduler,
+    default_workers,
+    executor,
+    thread_safe,
+)
 
 REPO = Path(__file__).resolve().parents[1]
 DEMO = REPO / "recipes" / "demo.yaml"
@@ -68,7 +76,51 @@ def test_pool_keeps_task_order_and_reraises_user_errors() -> None:
 
 def test_inline_executor_runs_in_this_process() -> None:
     ex = Executor(Scheduler(workers=1))
-    assert ex.map(_square, [3]) == [9] and ex._pool is None
+    assert ex.map(_square, [3]) == [9] and ex._pool is None and ex._lanes is None
+
+
+@thread_safe
+def _lane_square(x: int) -> tuple[int, str, int]:
+    import cv2
+
+    return _square(x), threading.current_thread().name, cv2.getNumThreads()
+
+
+def test_lanes_count() -> None:
+    assert Scheduler(workers=1, threads=3).lanes == 3
+    assert Scheduler(workers=2, threads=3).lanes == 1  # the processes are the parallelism
+    assert Scheduler(workers=1, kind="dask").lanes == 1
+    assert 1 <= Scheduler(workers=1).lanes <= 4
+    with pytest.raises(ParameterError, match="threads is -1"):
+        Scheduler(threads=-1)
+
+
+def test_thread_safe_units_run_on_lanes_in_task_order() -> None:
+    import cv2
+
+    before = cv2.getNumThreads()
+    with executor(Scheduler(workers=1, threads=2)) as ex:
+        out = ex.map(_lane_square, list(range(30)))
+        assert [r[0] for r in out] == [i * i for i in range(30)]
+        assert {r[1].split("_")[0] for r in out} == {"bearing-unit"}
+        assert {r[2] for r in out} == {1}  # OpenCV's own threads are off while lanes run
+        with pytest.raises(ParameterError, match="x is -3"):
+            ex.map(_lane_square, [1, 2, -3, 4])
+        # An unmarked unit still runs inline, in this thread.
+        assert ex.map(_square, [2, 3]) == [4, 9]
+    assert cv2.getNumThreads() == before
+    with executor(Scheduler(workers=1, threads=1)) as ex:
+        assert {r[1] for r in ex.map(_lane_square, [1, 2])} == {threading.current_thread().name}
+
+
+def test_last_opened_discard_keeps_another_key() -> None:
+    made: list[str] = []
+    cache: LastOpened[str, str] = LastOpened(lambda k: made.append(k) or k.upper())
+    assert cache.get("a") == "A"
+    cache.discard("b")
+    assert cache.get("a") == "A" and made == ["a"]
+    cache.discard("a")
+    assert cache.get("a") == "A" and made == ["a", "a"]
 
 
 @pytest.mark.slow
@@ -136,6 +188,38 @@ def test_render_bytes_do_not_depend_on_workers(
         out[workers] = file_hashes(ds)
     assert out[1] == out[2]
     assert out[1] != file_hashes(small_dataset)  # the views were redrawn
+
+
+def test_sample_bytes_do_not_depend_on_lanes(
+    small_dataset: Path,
+    tmp_path: Path,
+    file_hashes: Callable[[Path], dict[str, str]],
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """One worker running two blocks at once on threads writes what one thread writes (the
+    UAV views included), and really ran on two threads."""
+    from bearing_data import build
+    from bearing_data.build import sample_dataset
+
+    threads: set[str] = set()
+    render = build.render_block
+
+    def spy(*args: object, **kwargs: object) -> object:
+        threads.add(threading.current_thread().name)
+        return render(*args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(build, "render_block", spy)
+    out = {}
+    for lanes in (1, 2):
+        ds = tmp_path / f"l{lanes}"
+        shutil.copytree(small_dataset, ds)
+        threads.clear()
+        report = sample_dataset(ds, seed=9, scheduler=Scheduler(workers=1, threads=lanes))
+        assert report.samples == 9 * 12 and report.cities[0].uav == 9 * 3
+        assert len(threads) == lanes
+        out[lanes] = file_hashes(ds)
+    assert out[1] == out[2]
+    assert out[1] != file_hashes(small_dataset)  # new seed, new samples
 
 
 def test_deep_validation_finds_the_same_on_workers(small_dataset: Path, tmp_path: Path) -> None:

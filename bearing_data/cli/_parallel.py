@@ -14,8 +14,9 @@ WorkersOption = Annotated[
     int,
     typer.Option(
         "--workers",
-        help="Worker processes; 0 = all cores (or $BEARING_DATA_WORKERS). The output is the "
-        "same bytes for any value.",
+        help="Worker processes; 0 = all cores (or $BEARING_DATA_WORKERS). With 1, the blocks "
+        "of build and sample still run on one thread per core in that process. The output is "
+        "the same bytes for any value.",
     ),
 ]
 SchedulerOption = Annotated[
