@@ -43,6 +43,7 @@ __all__ = [
     "Pending",
     "Scheduler",
     "available_cores",
+    "default_threads",
     "default_workers",
     "executor",
     "thread_safe",
@@ -53,6 +54,7 @@ R = TypeVar("R")
 
 SCHEDULERS = ("local", "dask")
 WORKERS_ENV = "BEARING_DATA_WORKERS"
+THREADS_ENV = "BEARING_DATA_THREADS"
 #: Most thread-safe units one worker runs at once: past this, the units' own Python (which
 #: holds the GIL) is the bottleneck and more threads only add switching.
 MAX_LANES = 4
@@ -65,26 +67,36 @@ def available_cores() -> int:
     return max(1, os.cpu_count() or 1)
 
 
+def _env_count(name: str) -> int:
+    """A positive whole number from the environment variable ``name``; 0 when unset."""
+    env = os.environ.get(name, "").strip()
+    if not env:
+        return 0
+    try:
+        n = int(env)
+    except ValueError:
+        raise ParameterError(
+            f"${name} is '{env}'", "set it to a whole number of at least 1"
+        ) from None
+    return max(n, 0)
+
+
 def default_workers() -> int:
     """``$BEARING_DATA_WORKERS`` when set, else every core this process may use."""
-    env = os.environ.get(WORKERS_ENV, "").strip()
-    if env:
-        try:
-            n = int(env)
-        except ValueError:
-            raise ParameterError(
-                f"${WORKERS_ENV} is '{env}'", "set it to a whole number of at least 1"
-            ) from None
-        if n >= 1:
-            return n
-    return available_cores()
+    return _env_count(WORKERS_ENV) or available_cores()
+
+
+def default_threads() -> int:
+    """``$BEARING_DATA_THREADS`` when set, else one per core (at most :data:`MAX_LANES`)."""
+    return _env_count(THREADS_ENV) or min(MAX_LANES, available_cores())
 
 
 @dataclass(frozen=True)
 class Scheduler:
     """Where work units run: ``workers`` processes (0: :func:`default_workers`), on this
     machine (``local``) or on Dask (a ``LocalCluster``, or the cluster at ``address``).
-    ``threads`` caps the :attr:`lanes` of a single local worker (0: one per core)."""
+    ``threads`` sets the :attr:`lanes` of a single local worker (0: :func:`default_threads`).
+    """
 
     workers: int = 0
     kind: Literal["local", "dask"] = "local"
@@ -100,6 +112,7 @@ class Scheduler:
             )
         if self.threads < 0:
             raise ParameterError(f"threads is {self.threads}", "give 1 or more (0: all cores)")
+        _env_count(THREADS_ENV)  # a malformed $BEARING_DATA_THREADS fails before any work
         if self.address is not None and self.kind != "dask":
             raise ParameterError(
                 "--scheduler-address needs --scheduler dask", "add --scheduler dask"
@@ -112,12 +125,12 @@ class Scheduler:
     @property
     def lanes(self) -> int:
         """Units that run at once in this process, on threads, when there is one local
-        worker and the unit is :func:`thread_safe`: ``threads``, else one per core (at most
-        :data:`MAX_LANES`). A unit whose heavy work releases the GIL (OpenCV warps and
-        encodes, hashing, file writes) then uses the cores one worker would leave idle."""
+        worker and the unit is :func:`thread_safe`: ``threads``, else :func:`default_threads`.
+        A unit whose heavy work releases the GIL (OpenCV warps and encodes, hashing, file
+        writes) then uses the cores one worker would leave idle."""
         if self.kind != "local" or self.n_workers > 1:
             return 1
-        return self.threads or min(MAX_LANES, available_cores())
+        return self.threads or default_threads()
 
     def describe(self) -> str:
         where = self.address or ("a local Dask cluster" if self.kind == "dask" else "local")

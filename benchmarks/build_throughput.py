@@ -3,7 +3,7 @@
 Usage::
 
     python benchmarks/build_throughput.py [--size 4096] [--per-block 100]
-        [--reference-samples 20] [--encode-samples 2000] [--workdir DIR] [--json OUT]
+        [--reference-samples 100] [--encode-samples 2000] [--workdir DIR] [--json OUT]
         [--seed 0] [--quality 95] [--repeat 3] [--keep]
     python benchmarks/build_throughput.py --full [--recipe recipes/bearing-uav-90k.yaml]
         [--cities-from DATASET] [--workdir DIR] [--json OUT] [--no-dask]
@@ -110,6 +110,13 @@ def make_tiled(root: Path, size: int, per_block: int, seed: int, quality: int) -
     return recipe
 
 
+def settle() -> None:
+    """Flush the page cache's dirty pages and pause, so the kernel's write-back of one
+    measurement's files (hundreds of MB) does not run during, and slow, the next one."""
+    os.sync()
+    time.sleep(1.0)
+
+
 def spread(rows: pd.DataFrame, n: int) -> pd.DataFrame:
     """``n`` rows spread evenly over the table (all of them when ``n`` is larger)."""
     if n >= len(rows):
@@ -124,7 +131,7 @@ def run_real(tiled: Path, out: Path, threads: int, per_block: int, seed: int) ->
     """Time ``sample_dataset`` on a fresh copy of the tiled dataset (the copy is not timed)."""
     shutil.rmtree(out, ignore_errors=True)
     shutil.copytree(tiled, out)
-    os.sync()  # leave no write-back of the copy to be paid for by the timed run
+    settle()
     scheduler = Scheduler(workers=1, threads=threads)
     c0 = time.process_time()
     t0 = time.perf_counter()
@@ -283,7 +290,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument("--size", type=int, default=4096, help="city width and height in px")
     ap.add_argument("--per-block", type=int, default=100, help="samples per block")
     ap.add_argument(
-        "--reference-samples", type=int, default=20, help="samples run the reference way (slow)"
+        "--reference-samples",
+        type=int,
+        default=100,
+        help="samples run the reference way (slow; its cost depends on the pose, so not few)",
     )
     ap.add_argument(
         "--encode-samples", type=int, default=2000, help="patches in the encode-only run"
@@ -339,12 +349,14 @@ def main(argv: list[str] | None = None) -> int:
             meta = pd.read_csv(tmp / "real" / layout.METADATA)
             print(f"{tag} reference run: {args.reference_samples} samples ...", flush=True)
             ref_dir = tmp / "reference"
+            settle()
             ref, diff = run_reference(
                 image, tmp / "real", spread(meta, args.reference_samples), ref_dir, args.quality
             )
             refs.append(ref)
             shutil.rmtree(ref_dir, ignore_errors=True)
             print(f"{tag} encode-only run: {args.encode_samples} patches ...", flush=True)
+            settle()
             enc, warp, mean_bytes = run_encode_only(
                 image, spread(meta, args.encode_samples), args.quality
             )

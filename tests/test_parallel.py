@@ -49,6 +49,23 @@ def test_default_workers_reads_the_environment(monkeypatch: pytest.MonkeyPatch) 
     monkeypatch.setenv("BEARING_DATA_WORKERS", "many")
     with pytest.raises(ParameterError, match="BEARING_DATA_WORKERS is 'many'"):
         default_workers()
+    monkeypatch.setenv("BEARING_DATA_THREADS", "3")
+    assert Scheduler(workers=1).lanes == 3
+    assert Scheduler(workers=1, threads=2).lanes == 2  # the argument wins
+    monkeypatch.setenv("BEARING_DATA_THREADS", "two")
+    with pytest.raises(ParameterError, match="BEARING_DATA_THREADS is 'two'"):
+        Scheduler(workers=1)
+
+
+def test_cli_rejects_a_malformed_threads_variable(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setenv("BEARING_DATA_THREADS", "two")
+    out = tmp_path / "x"
+    res = CliRunner().invoke(app, ["build", str(DEMO), "--out", str(out), "--workers", "1"])
+    assert res.exit_code == 2, res.output
+    assert "BEARING_DATA_THREADS is 'two'" in res.output and "Traceback" not in res.output
+    assert not out.exists()
 
 
 def test_user_errors_survive_pickling() -> None:
