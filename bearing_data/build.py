@@ -292,8 +292,8 @@ _BLOCK_CONTEXT: LastOpened[BlockJob, tuple[SampleContext, Any]] = LastOpened(_op
 
 @thread_safe
 def run_block_task(task: BlockTask) -> UnitRecord:
-    """Run one block unit: render its samples, write its files into the stage (temporary
-    names, then renamed), record it in the journal; return the record."""
+    """Run one block unit: render its samples, write its files into the stage, record it in
+    the journal; return the record."""
     ctx, uav = _BLOCK_CONTEXT.get(task.job)
     result = render_block(ctx, task.block)
     n_uav = uav.extend_block(result) if uav is not None else 0

@@ -1,10 +1,11 @@
 """The resume journal of a staged command: which work units are complete, with their files.
 
-A unit writes each file under a temporary name (``*.part``) and renames it, and once all its
-files are in place records itself: one JSON file per unit under the stage's journal
-folder, itself written to a temporary name and renamed. A unit is done when its record exists
-and every file it lists is on disk with the recorded size and sha256; anything else in the
-stage is an orphan of an interrupted unit and is removed before the command resumes.
+A unit writes its files, and once all of them are in place records itself: one JSON file per
+unit under the stage's journal folder, written to a temporary name and renamed (the record is
+what makes the unit count, so the files themselves need no such care). A unit is done when
+its record exists and every file it lists is on disk with the recorded size and sha256;
+anything else in the stage is an orphan of an interrupted unit and is removed before the
+command resumes.
 """
 
 from __future__ import annotations
@@ -38,9 +39,12 @@ class UnitRecord:
 
 
 def write_unit_files(stage_path: Path, files: Iterable[tuple[str, bytes]]) -> list[FileRecord]:
-    """Write a unit's files into the stage, each under a temporary name and then renamed."""
+    """Write a unit's files into the stage under their own names. No temporary name and
+    rename per file: until the unit's record exists, a resumed run treats every one of them
+    as an orphan (:meth:`Journal.prune`), half-written or not, and a rename per file would
+    double the file-system operations of a build (costly on shared cluster storage)."""
     made: set[str] = set()
-    return [stage_file(stage_path, rel, data, made) for rel, data in files]
+    return [stage_file(stage_path, rel, data, made, atomic=False) for rel, data in files]
 
 
 def _plain(value: Any) -> Any:

@@ -160,9 +160,17 @@ def _relkey(rel: str) -> str:
     return str(safe_relpath(rel))
 
 
-def stage_file(stage_path: Path, rel: str, data: bytes, made: set[str] | None = None) -> FileRecord:
-    """Write one dataset-relative file into a stage folder atomically; its record. ``made``
-    remembers the folders already created (one ``mkdir`` per folder, not per file)."""
+def stage_file(
+    stage_path: Path,
+    rel: str,
+    data: bytes,
+    made: set[str] | None = None,
+    *,
+    atomic: bool = True,
+) -> FileRecord:
+    """Write one dataset-relative file into a stage folder (atomically, unless ``atomic`` is
+    false: the caller's journal vouches for it instead); its record. ``made`` remembers the
+    folders already created (one ``mkdir`` per folder, not per file)."""
     key = _relkey(rel)
     folder = key.rpartition("/")[0]
     base = os.fspath(stage_path)
@@ -170,7 +178,12 @@ def stage_file(stage_path: Path, rel: str, data: bytes, made: set[str] | None = 
         os.makedirs(os.path.join(base, folder), exist_ok=True)
         if made is not None:
             made.add(folder)
-    write_atomic(os.path.join(base, key), data)
+    target = os.path.join(base, key)
+    if atomic:
+        write_atomic(target, data)
+    else:
+        with open(target, "wb") as fh:
+            fh.write(data)
     return FileRecord(key, len(data), hashlib.sha256(data).hexdigest())
 
 
