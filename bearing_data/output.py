@@ -151,15 +151,6 @@ def write_atomic(path: str | Path, data: bytes) -> None:
     os.replace(part, path)
 
 
-def _relkey(rel: str) -> str:
-    """``str(safe_relpath(rel))``, without building a path object for names that are already
-    plain (the common case: thousands of generated names per unit)."""
-    parts = rel.split("/")
-    if rel and not rel.startswith("/") and all(p not in ("", ".", "..") for p in parts):
-        return rel
-    return str(safe_relpath(rel))
-
-
 def stage_file(
     stage_path: Path,
     rel: str,
@@ -171,7 +162,7 @@ def stage_file(
     """Write one dataset-relative file into a stage folder (atomically, unless ``atomic`` is
     false: the caller's journal vouches for it instead); its record. ``made`` remembers the
     folders already created (one ``mkdir`` per folder, not per file)."""
-    key = _relkey(rel)
+    key = str(safe_relpath(rel))
     folder = key.rpartition("/")[0]
     base = os.fspath(stage_path)
     if made is None or folder not in made:

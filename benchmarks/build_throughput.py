@@ -132,12 +132,13 @@ def run_real(tiled: Path, out: Path, threads: int, per_block: int, seed: int) ->
     shutil.rmtree(out, ignore_errors=True)
     shutil.copytree(tiled, out)
     settle()
-    scheduler = Scheduler(workers=1, threads=threads)
     c0 = time.process_time()
     t0 = time.perf_counter()
-    report = sample_dataset(out, per_block=per_block, seed=seed, scheduler=scheduler)
+    report = sample_dataset(
+        out, per_block=per_block, seed=seed, scheduler=Scheduler(workers=1, threads=threads)
+    )
     seconds = time.perf_counter() - t0
-    return Timing(report.samples, seconds, time.process_time() - c0, {"lanes": scheduler.lanes})
+    return Timing(report.samples, seconds, time.process_time() - c0)
 
 
 def reference_patch(image: Patch, u: float, v: float, heading_deg: float, size: int) -> Patch:
@@ -246,8 +247,7 @@ def report(results: dict[str, Any]) -> str:
         util = t["cpu_seconds"] / t["seconds"] if t["seconds"] > 0 else 0.0
         return f"  {name:<48}{t['samples']:>8}{t['seconds']:>10.3f}{t['rate']:>12.1f}{util:>10.2f}"
 
-    lanes = real["parts"]["lanes"]
-    lines.append(line(f"real sample step ({lanes} lanes, the default)", real))
+    lines.append(line(f"real sample step ({results['lanes']} lanes, the default)", real))
     lines.append(line("real sample step (Scheduler(threads=1))", single))
     lines.append(line("reference (rotate whole city, crop, write)", ref))
     lines.append(
@@ -379,6 +379,7 @@ def main(argv: list[str] | None = None) -> int:
         "quality": args.quality,
         "workdir": str(args.workdir or Path(tempfile.gettempdir())),
         "cv2_threads": cv2_threads,
+        "lanes": Scheduler(workers=1).lanes,
         "repeat": args.repeat,
         "load_average_1min": load,
         "all_rates": {
