@@ -43,7 +43,7 @@ from bearing_data.errors import (
 )
 from bearing_data.manifest import read_manifest, update_manifest
 from bearing_data.metadata import read_table, table_to_csv
-from bearing_data.output import Stage, encode_image, staged
+from bearing_data.output import Stage, encode_image, json_bytes, staged
 from bearing_data.parallel import Scheduler, executor
 
 __all__ = [
@@ -546,7 +546,7 @@ def _update_sample_jsons(
         record = json.loads((stage.root / rel).read_text())
         if record.get("weather") != weather:
             record["weather"] = weather
-            stage.write_bytes(rel, (json.dumps(record) + "\n").encode())
+            stage.write_bytes(rel, json_bytes(record))
 
 
 def _manifest_section(seed: int, condition: str | None, run: dict[str, Any]) -> dict[str, Any]:

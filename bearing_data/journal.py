@@ -10,18 +10,20 @@ command resumes.
 
 from __future__ import annotations
 
-import json
 import os
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import orjson
+
 from bearing_data.output import (
     JOURNAL_DIR,
     LOCK_FILE,
     FileRecord,
     hash_file,
+    json_bytes,
     stage_file,
     write_atomic,
 )
@@ -47,12 +49,6 @@ def write_unit_files(stage_path: Path, files: Iterable[tuple[str, bytes]]) -> li
     return [stage_file(stage_path, rel, data, made, atomic=False) for rel, data in files]
 
 
-def _plain(value: Any) -> Any:
-    if hasattr(value, "item"):  # numpy scalars
-        return value.item()
-    raise TypeError(f"cannot store {type(value).__name__} in the journal")
-
-
 def _file_name(key: str) -> str:
     return key.replace("/", "__") + ".json"
 
@@ -72,16 +68,16 @@ class Journal:
         the journal stores it (plain JSON types, numpy scalars unwrapped), so a fresh unit and
         a resumed one feed exactly the same values to the command."""
         obj = {"key": key, "files": [[f.path, f.size, f.sha256] for f in files], "payload": payload}
-        text = json.dumps(obj, separators=(",", ":"), default=_plain)
-        write_atomic(self.dir / _file_name(key), text.encode())
-        stored: dict[str, Any] = json.loads(text)["payload"]
+        data = json_bytes(obj)
+        write_atomic(self.dir / _file_name(key), data)
+        stored: dict[str, Any] = orjson.loads(data)["payload"]
         return stored
 
     def load(self, key: str) -> UnitRecord | None:
         """The unit's record if the unit is complete and its files are intact, else None."""
         path = self.dir / _file_name(key)
         try:
-            obj = json.loads(path.read_text())
+            obj = orjson.loads(path.read_bytes())
             files = tuple(FileRecord(str(p), int(s), str(h)) for p, s, h in obj["files"])
         except (OSError, ValueError, KeyError, TypeError):
             return None
@@ -99,7 +95,7 @@ class Journal:
         out: dict[str, UnitRecord] = {}
         for path in sorted(self.dir.glob("*.json")):
             try:
-                key = str(json.loads(path.read_text())["key"])
+                key = str(orjson.loads(path.read_bytes())["key"])
             except (OSError, ValueError, KeyError, TypeError):
                 path.unlink(missing_ok=True)
                 continue

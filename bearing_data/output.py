@@ -24,6 +24,7 @@ from typing import Any
 
 import cv2
 import numpy as np
+import orjson
 from numpy.typing import NDArray
 
 from bearing_data.errors import OutputPathError, ParameterError
@@ -35,7 +36,9 @@ __all__ = [
     "encode_image",
     "finish_interrupted",
     "hash_file",
+    "json_bytes",
     "probe_writable",
+    "relkey",
     "safe_relpath",
     "stage_file",
     "staged",
@@ -68,15 +71,42 @@ def hash_file(path: Path) -> str:
     return h.hexdigest()
 
 
-def safe_relpath(rel: str | PurePosixPath) -> PurePosixPath:
-    """A relative POSIX path that cannot escape the root it is joined to."""
-    p = PurePosixPath(rel)
-    if p.is_absolute() or ".." in p.parts or not p.parts:
+def relkey(rel: str | PurePosixPath) -> str:
+    """The normal form of a dataset-relative POSIX path (``a//./b/`` -> ``a/b``), refusing
+    one that could escape the root it is joined to. String operations only: a build checks
+    every file it writes."""
+    text = str(rel)
+    parts = [p for p in text.split("/") if p and p != "."]
+    if text.startswith("/") or ".." in parts or not parts:
         raise OutputPathError(
             f"path '{rel}' escapes the output folder",
             "use a path relative to the dataset root without '..'",
         )
-    return p
+    return "/".join(parts)
+
+
+def safe_relpath(rel: str | PurePosixPath) -> PurePosixPath:
+    """A relative POSIX path that cannot escape the root it is joined to (see :func:`relkey`)."""
+    return PurePosixPath(relkey(rel))
+
+
+def _json_default(value: Any) -> Any:
+    if isinstance(value, np.generic | np.ndarray):
+        return value.tolist()  # the exact float64 value of a float32, like the json module
+    raise TypeError(f"{type(value).__name__} is not JSON serialisable")
+
+
+def json_bytes(obj: Any, *, indent: bool = False) -> bytes:
+    """``obj`` as UTF-8 JSON with a trailing newline: compact, or indented by 2 spaces.
+
+    orjson, because a build writes one JSON per sample and it serialises them about 15x
+    faster than the standard library (3.4 against 50.9 us for a sample's record). Numpy
+    values are unwrapped; keys that are not strings are written as strings.
+    """
+    option = orjson.OPT_APPEND_NEWLINE | orjson.OPT_NON_STR_KEYS
+    if indent:
+        option |= orjson.OPT_INDENT_2
+    return orjson.dumps(obj, default=_json_default, option=option)
 
 
 def encode_image(
@@ -162,7 +192,7 @@ def stage_file(
     """Write one dataset-relative file into a stage folder (atomically, unless ``atomic`` is
     false: the caller's journal vouches for it instead); its record. ``made`` remembers the
     folders already created (one ``mkdir`` per folder, not per file)."""
-    key = str(safe_relpath(rel))
+    key = relkey(rel)
     folder = key.rpartition("/")[0]
     base = os.fspath(stage_path)
     if made is None or folder not in made:
@@ -241,7 +271,7 @@ class Stage:
 
     def write_json(self, rel: str, obj: Any) -> FileRecord:
         """Stage a JSON file (2-space indent, keys in insertion order, UTF-8, trailing newline)."""
-        return self.write_json_text(rel, json.dumps(obj, indent=2, ensure_ascii=False) + "\n")
+        return self.write_bytes(rel, json_bytes(obj, indent=True))
 
     def write_json_text(self, rel: str, text: str) -> FileRecord:
         return self.write_text(rel, text)

@@ -3,10 +3,16 @@
 The reference code rotates the whole city image for every sample and truncates the centre to
 whole pixels; here one ``cv2.warpAffine`` samples the 256x256 output directly from the city at
 the sub-pixel centre, so the cost is independent of the city size.
+
+A rotated patch walks the city's rows diagonally, one cache line per output pixel, which the
+memory prefetcher cannot follow; so a block's patches are warped from one contiguous copy of
+the part of the city they read (:func:`footprints_window`), small enough to stay in the
+core's cache for all of them.
 """
 
 from __future__ import annotations
 
+import math
 from typing import Literal
 
 import cv2
@@ -15,7 +21,7 @@ from numpy.typing import NDArray
 
 from bearing_data.geometry import Window, intersection_area, patch_affine, patch_corners
 
-__all__ = ["extract_patch", "footprint_fraction_invalid", "outside_fraction"]
+__all__ = ["extract_patch", "footprint_fraction_invalid", "footprints_window", "outside_fraction"]
 
 _BORDERS = {"constant": cv2.BORDER_CONSTANT, "reflect": cv2.BORDER_REFLECT_101}
 
@@ -46,6 +52,19 @@ def extract_patch(
         borderValue=0,
     )
     return np.asarray(out, dtype=np.uint8)
+
+
+def footprints_window(corners: NDArray[np.float64], image: Window) -> Window | None:
+    """The whole-pixel window holding every pixel that warping these footprints (N, 4, 2
+    corners, continuous coordinates) reads, or None when it reaches past the image, where
+    the border mode must see the image's real edges."""
+    # bilinear reads the pixels either side of x - 0.5; two more absorb OpenCV's rounding
+    x0, y0 = math.floor(corners[..., 0].min()) - 2, math.floor(corners[..., 1].min()) - 2
+    x1, y1 = math.ceil(corners[..., 0].max()) + 2, math.ceil(corners[..., 1].max()) + 2
+    ix0, iy0, ix1, iy1 = image.bounds
+    if x0 < ix0 or y0 < iy0 or x1 > ix1 or y1 > iy1:
+        return None
+    return Window(x0, y0, x1 - x0, y1 - y0)
 
 
 def footprint_fraction_invalid(

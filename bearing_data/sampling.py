@@ -7,7 +7,6 @@ so any subset of blocks, in any order or on any worker, reproduces the same samp
 from __future__ import annotations
 
 import hashlib
-import json
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -29,9 +28,14 @@ from bearing_data.geometry import (
     to_uccs,
     wrap_degrees,
 )
-from bearing_data.output import encode_image
+from bearing_data.output import encode_image, json_bytes
 from bearing_data.recipes import CameraSpec, OutputOptions, SamplingOptions
-from bearing_data.rendering import extract_patch, footprint_fraction_invalid, outside_fraction
+from bearing_data.rendering import (
+    extract_patch,
+    footprint_fraction_invalid,
+    footprints_window,
+    outside_fraction,
+)
 
 __all__ = [
     "BlockResult",
@@ -173,6 +177,14 @@ def render_block(ctx: SampleContext, block: BlockIndex) -> BlockResult:
     slots = grid.block_tiles(block)
     slot_windows = [grid.tile_window(t) for t in slots]
     full = Window(0, 0, city.width, city.height)
+    source, ox, oy = city.bgr, 0, 0
+    box = footprints_window(corners, full)
+    if box is not None:  # warp from a cached copy of the part the block's patches read
+        source, ox, oy = (
+            np.ascontiguousarray(city.bgr[box.slices()]),
+            int(box.col_off),
+            int(box.row_off),
+        )
     iou_table = footprint_ious(corners, slot_windows, float(size * size))
     tile_rel = [ctx.tile_paths[t.name(cid)] for t in slots]
     block_id = block.name(cid)
@@ -184,7 +196,9 @@ def render_block(ctx: SampleContext, block: BlockIndex) -> BlockResult:
         rel_dir = layout.sample_dir("sat", cid, block_id)
         img_rel = f"{rel_dir}/{sid}.{ext}"
         json_rel = f"{rel_dir}/{sid}.json"
-        patch = extract_patch(city.bgr, p.u, p.v, p.heading_deg, size, border=ctx.sampling.border)
+        patch = extract_patch(
+            source, p.u - ox, p.v - oy, p.heading_deg, size, border=ctx.sampling.border
+        )
         result.files.append((img_rel, encode_image(patch, ext, ctx.output.jpeg_quality, bgr=True)))
 
         x_norm, y_norm = normalize_offset(p.u, p.v, cx, cy, unit)
@@ -247,7 +261,7 @@ def render_block(ctx: SampleContext, block: BlockIndex) -> BlockResult:
             "draws": p.draws,
             "meters_per_degree": {"lon": float(m_lon[i]), "lat": float(m_lat[i])},
         }
-        result.files.append((json_rel, (json.dumps(record) + "\n").encode()))
+        result.files.append((json_rel, json_bytes(record)))
         row: dict[str, Any] = {
             "sample_id": sid,
             "city_id": cid,

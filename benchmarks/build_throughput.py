@@ -62,7 +62,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bearing_data import layout
 from bearing_data.build import sample_dataset, tile_into
-from bearing_data.output import encode_image
+from bearing_data.output import encode_image, json_bytes
 from bearing_data.parallel import Scheduler
 from bearing_data.recipes import CitySpec, OutputOptions, Recipe, SamplingOptions, SyntheticSpec
 from bearing_data.rendering import extract_patch
@@ -180,7 +180,7 @@ def run_reference(
         target = out_dir / r.json_path
         target.parent.mkdir(parents=True, exist_ok=True)
         target.with_suffix(".jpg").write_bytes(encode_image(patch, "jpg", quality, bgr=True))
-        target.write_text(json.dumps(records[r.json_path]) + "\n")
+        target.write_bytes(json_bytes(records[r.json_path]))  # the same writer as ours
         patches.append(patch)
     seconds = time.perf_counter() - t0
     timing = Timing(len(rows), seconds, time.process_time() - c0, {"whole-image warp": t_warp})

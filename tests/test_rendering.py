@@ -10,7 +10,12 @@ import pytest
 from PIL import Image
 
 from bearing_data.geometry import Window, patch_corners
-from bearing_data.rendering import extract_patch, footprint_fraction_invalid, outside_fraction
+from bearing_data.rendering import (
+    extract_patch,
+    footprint_fraction_invalid,
+    footprints_window,
+    outside_fraction,
+)
 
 
 @pytest.fixture(scope="module")
@@ -88,3 +93,38 @@ def test_outside_and_nodata_fractions() -> None:
     valid[:, :512] = False
     assert footprint_fraction_invalid(valid, 512.0, 512.0, 0.0, 256) == pytest.approx(0.5)
     assert footprint_fraction_invalid(valid, 800.0, 512.0, 45.0, 256) == 0.0
+
+
+def test_footprints_window_exact_box() -> None:
+    corners = np.stack(
+        [patch_corners(500.0, 400.0, 256, 0.0), patch_corners(520.25, 410.5, 256, 0.0)]
+    )
+    # x from 372 to 648.25, y from 272 to 538.5, widened by 2 px and rounded outwards
+    assert footprints_window(corners, Window(0, 0, 1024, 1024)) == Window(370, 270, 281, 271)
+
+
+def test_footprints_window_refuses_to_reach_past_the_image() -> None:
+    corners = patch_corners(130.0, 500.0, 256, 0.0)[None]  # left edge at x = 2, margin -> 0
+    assert footprints_window(corners, Window(0, 0, 1024, 1024)) == Window(0, 370, 260, 260)
+    corners = patch_corners(129.5, 500.0, 256, 0.0)[None]
+    assert footprints_window(corners, Window(0, 0, 1024, 1024)) is None
+    rotated = patch_corners(900.0, 500.0, 256, 45.0)[None]  # the rotated corner passes x = 1024
+    assert footprints_window(rotated, Window(0, 0, 1024, 1024)) is None
+
+
+def test_warp_from_footprints_window_matches_the_whole_image(city: np.ndarray) -> None:
+    """A block's patches warped from the cached part of the city are the same patches: at most
+    1 grey level apart (OpenCV rounds coordinates in float32), nearly all pixels identical."""
+    rng = np.random.default_rng(3)
+    poses = [(*rng.uniform(384, 640, 2), rng.uniform(0, 360)) for _ in range(30)]
+    corners = np.stack([patch_corners(u, v, 256, h) for u, v, h in poses])
+    box = footprints_window(corners, Window(0, 0, city.shape[1], city.shape[0]))
+    assert box is not None
+    part = np.ascontiguousarray(city[box.slices()])
+    same = []
+    for u, v, h in poses:
+        whole = extract_patch(city, u, v, h, 256).astype(int)
+        cut = extract_patch(part, u - box.col_off, v - box.row_off, h, 256).astype(int)
+        assert np.abs(whole - cut).max() <= 1
+        same.append((whole == cut).mean())
+    assert min(same) > 0.99

@@ -30,7 +30,7 @@ from bearing_data.geometry import angle_difference
 from bearing_data.georef import Georeference
 from bearing_data.manifest import read_manifest, update_manifest
 from bearing_data.metadata import read_table
-from bearing_data.output import encode_image, staged
+from bearing_data.output import encode_image, json_bytes, staged
 from bearing_data.recipes import UavSpec
 from bearing_data.tiling import read_city_record
 from bearing_data.uav.camera import UavCamera
@@ -338,7 +338,7 @@ def attach_uav(
                 },
             }
             batch.append((rel, encode_image(fitted, ext, quality, bgr=True)))
-            batch.append((json_rel, (json.dumps(doc) + "\n").encode()))
+            batch.append((json_rel, json_bytes(doc)))
             paths[sid] = rel
             report.attached[sid] = label
         stage.write_many(batch)

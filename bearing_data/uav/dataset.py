@@ -25,7 +25,7 @@ from bearing_data.errors import DatasetError, GeoreferenceError, ImageReadError,
 from bearing_data.geometry import patch_corners
 from bearing_data.manifest import read_manifest, update_manifest
 from bearing_data.metadata import read_table, table_to_csv
-from bearing_data.output import Stage, encode_image, staged
+from bearing_data.output import Stage, encode_image, json_bytes, staged
 from bearing_data.parallel import LastOpened, Scheduler, executor
 from bearing_data.recipes import UavSpec
 from bearing_data.sampling import BlockResult, city_key
@@ -196,7 +196,7 @@ class UavRenderer:
                 continue
             img, uav = self.render(record)
             record["uav"] = uav
-            files.append((rel, (json.dumps(record) + "\n").encode()))
+            files.append((rel, json_bytes(record)))
             files.append((uav["image_path"], self.encode(img)))
             paths[str(record["sample_id"])] = uav["image_path"]
         result.files = files
@@ -367,7 +367,7 @@ def run_render_task(task: RenderTask) -> RenderResult:
             doc["uav"] = uav
             files.append((uav["image_path"], renderer.encode(img)))
             paths[str(doc["sample_id"])] = uav["image_path"]
-        files.append((json_rel, (json.dumps(doc) + "\n").encode()))
+        files.append((json_rel, json_bytes(doc)))
     return RenderResult(files, paths, spent)
 
 
