@@ -188,12 +188,20 @@ def render_block(ctx: SampleContext, block: BlockIndex) -> BlockResult:
     iou_table = footprint_ious(corners, slot_windows, float(size * size))
     tile_rel = [ctx.tile_paths[t.name(cid)] for t in slots]
     block_id = block.name(cid)
+    rel_dir = layout.sample_dir("sat", cid, block_id)
     ext = ctx.output.image_format
     crs_name = geo.crs.to_string()
+    # per-pose values as Python floats, converted once per block
+    inside = np.all((corners >= 0) & (corners <= (city.width, city.height)), axis=(1, 2)).tolist()
+    corners_px = corners.tolist()
+    corners_lonlat = np.stack([clon, clat], axis=-1).tolist()
+    lons, lats, convergence, gsds = lon.tolist(), lat.tolist(), up_az.tolist(), step.tolist()
+    m_lons, m_lats = m_lon.tolist(), m_lat.tolist()
+    tile_cols = {f"p{k}_path": rel for k, rel in enumerate(tile_rel, start=1)}
+    tiles = dict(zip(("p1", "p2", "p3", "p4"), tile_rel, strict=True))
 
     for i, p in enumerate(poses):
         sid = sample_id(cid, block, i)
-        rel_dir = layout.sample_dir("sat", cid, block_id)
         img_rel = f"{rel_dir}/{sid}.{ext}"
         json_rel = f"{rel_dir}/{sid}.json"
         patch = extract_patch(
@@ -213,15 +221,15 @@ def render_block(ctx: SampleContext, block: BlockIndex) -> BlockResult:
             "x_cosa": float(cosa),
             "y_sina": float(sina),
         }
-        true_heading = wrap_degrees(p.heading_deg + float(up_az[i]))
+        true_heading = wrap_degrees(p.heading_deg + convergence[i])
         ious = iou_table[i].tolist()
-        outside = outside_fraction(corners[i], full, size * size)
+        outside = 0.0 if inside[i] else outside_fraction(corners[i], full, size * size)
         nodata_frac = (
             footprint_fraction_invalid(valid, p.u, p.v, p.heading_deg, size)
             if valid is not None
             else 0.0
         )
-        gsd = float(step[i])
+        gsd = gsds[i]
         patch_m = size * gsd
         height_m = ctx.camera.height_for(patch_m)
         record = {
@@ -236,17 +244,17 @@ def render_block(ctx: SampleContext, block: BlockIndex) -> BlockResult:
             "view": "satellite",
             "source": "satellite_crop",
             "center_px": [p.u, p.v],
-            "center_lonlat": [float(lon[i]), float(lat[i])],
+            "center_lonlat": [lons[i], lats[i]],
             "crs": crs_name,
             "meters_per_pixel": gsd,
             "patch_size_px": size,
             "patch_size_m": patch_m,
-            "footprint_px": corners[i].tolist(),
-            "footprint_lonlat": np.column_stack([clon[i], clat[i]]).tolist(),
+            "footprint_px": corners_px[i],
+            "footprint_lonlat": corners_lonlat[i],
             "heading_deg": p.heading_deg,
             "true_heading_deg": true_heading,
             "theta_deg": theta,
-            "meridian_convergence_deg": float(up_az[i]),
+            "meridian_convergence_deg": convergence[i],
             "camera": {
                 "model": "orthographic_nadir",
                 "height_above_ground_m": height_m,
@@ -254,12 +262,12 @@ def render_block(ctx: SampleContext, block: BlockIndex) -> BlockResult:
                 "fov_deg": math.degrees(2 * math.atan(patch_m / 2 / height_m)),
             },
             "labels": {**labels, "norm_unit_px": unit},
-            "tiles": dict(zip(("p1", "p2", "p3", "p4"), tile_rel, strict=True)),
+            "tiles": tiles,
             "iou": dict(zip(("p1", "p2", "p3", "p4"), ious, strict=True)),
             "outside_fraction": outside,
             "nodata_fraction": nodata_frac,
             "draws": p.draws,
-            "meters_per_degree": {"lon": float(m_lon[i]), "lat": float(m_lat[i])},
+            "meters_per_degree": {"lon": m_lons[i], "lat": m_lats[i]},
         }
         result.files.append((json_rel, json_bytes(record)))
         row: dict[str, Any] = {
@@ -270,15 +278,14 @@ def render_block(ctx: SampleContext, block: BlockIndex) -> BlockResult:
             "sample_index": i,
             "u": p.u,
             "v": p.v,
-            "lon": float(lon[i]),
-            "lat": float(lat[i]),
+            "lon": lons[i],
+            "lat": lats[i],
             "heading_deg": p.heading_deg,
             "true_heading_deg": true_heading,
             "theta": theta,
             **labels,
         }
-        for k, rel in enumerate(tile_rel, start=1):
-            row[f"p{k}_path"] = rel
+        row.update(tile_cols)
         row["sat_path"] = img_rel
         row["target_path"] = img_rel
         row["json_path"] = json_rel
