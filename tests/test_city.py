@@ -45,6 +45,21 @@ def test_alpha_band_is_the_mask(tmp_path: Path) -> None:
     assert not city.valid[400:].any()
 
 
+def test_internal_mask_band_is_the_mask(tmp_path: Path) -> None:
+    """A GDAL mask band (no nodata value, no alpha) is read too: only an image without any
+    of the three skips reading the mask."""
+    data = np.full((3, 512, 512), 60, np.uint8)
+    path = write(tmp_path / "m.tif", data, "EPSG:32654", UTM)
+    mask = np.full((512, 512), 255, np.uint8)
+    mask[:50] = 0
+    with rasterio.Env(GDAL_TIFF_INTERNAL_MASK=True), rasterio.open(path, "r+") as ds:
+        ds.write_mask(mask)
+    city = load_city(path, "34bc")
+    assert city.valid is not None
+    assert not city.valid[:50].any()
+    assert city.valid[50:].all()
+
+
 def test_full_image_without_nodata_has_no_mask(tmp_path: Path) -> None:
     data = np.full((3, 512, 512), 7, np.uint8)  # dark, but not nodata unless asked
     city = load_city(write(tmp_path / "d.tif", data, "EPSG:32654", UTM), "34bc")
