@@ -381,10 +381,10 @@ def _metadata_frame(rows: list[dict[str, Any]], recipe: Recipe) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=list(METADATA_COLUMNS) + ["uav_path"] * has_uav)
 
 
-def _merge_samples(stage: Stage, frames: dict[str, pd.DataFrame]) -> None:
-    """Stage metadata.csv with the rows of the sampled cities replaced, in one write."""
-    if frames:
-        merge_city_table(stage, layout.METADATA, list(frames), pd.concat(frames.values()))
+def _merge_samples(stage: Stage, frames: dict[str, pd.DataFrame]) -> pd.DataFrame:
+    """Stage metadata.csv with the rows of the sampled cities replaced, in one write; the
+    table as staged."""
+    return merge_city_table(stage, layout.METADATA, list(frames), pd.concat(frames.values()))[1]
 
 
 #: Columns, folders and manifest sections computed from the samples by later commands
@@ -402,10 +402,9 @@ DERIVED_DIRS = ("splits", "weather")
 DERIVED_SECTIONS = ("split", "augment", "curation", "scores")
 
 
-def _invalidate_derived(stage: Stage) -> tuple[str, ...]:
-    """Drop what split/augment/score/curate derived from the old samples; return the columns."""
-    staged_meta = stage.path / layout.METADATA
-    meta = read_table(staged_meta)
+def _invalidate_derived(stage: Stage, meta: pd.DataFrame) -> tuple[str, ...]:
+    """Drop what split/augment/score/curate derived from the old samples (``meta``: the
+    staged metadata.csv); return the columns."""
     stale = tuple(c for c in DERIVED_COLUMNS if c in meta.columns)
     if stale:
         stage.write_text(layout.METADATA, table_to_csv(meta.drop(columns=list(stale))))
@@ -430,6 +429,19 @@ def _uav_renderer(city: CityImage, recipe: Recipe) -> Any:
     )
 
 
+def _table_counts(stage: Stage, known: dict[str, int]) -> dict[str, int]:
+    """Row counts of the dataset's tables as the stage leaves them, for the manifest; those
+    in ``known`` (by file name) are not read again."""
+    counts = {}
+    for name in (layout.TILES_TABLE, layout.BLOCKS_TABLE, layout.METADATA):
+        p = stage.path / name if (stage.path / name).is_file() else stage.root / name
+        if name in known:
+            counts[name.removesuffix(".csv")] = known[name]
+        elif p.is_file():
+            counts[name.removesuffix(".csv")] = len(read_table(p))
+    return counts
+
+
 def _manifest_sections(
     recipe: Recipe,
     reports: list[CityReport],
@@ -439,11 +451,7 @@ def _manifest_sections(
     """The manifest sections a build or step writes (``counts``: the tables' row counts, read
     from the tables when not given)."""
     if counts is None:
-        counts = {}
-        for name in (layout.TILES_TABLE, layout.BLOCKS_TABLE, layout.METADATA):
-            p = stage.path / name if (stage.path / name).is_file() else stage.root / name
-            if p.is_file():
-                counts[name.removesuffix(".csv")] = len(read_table(p))
+        counts = _table_counts(stage, {})
     resolved = recipe.to_dict()
     previous = read_manifest(stage.root).get("recipe", {}).get("cities", [])
     new_ids = {c["id"] for c in resolved["cities"]}
@@ -595,6 +603,11 @@ def sample_dataset(
         )
     recipe = replace(recipe, sampling=sampling, seed=recipe.seed if seed is None else seed)
     ids = sorted(p.parent.name for p in (root / "cities").glob("*/city.json"))
+    if not ids:
+        raise DatasetError(
+            f"dataset '{root}' has no tiled city",
+            "run 'bearing-data tile CITY --out DATASET' first",
+        )
     chosen = cities or ids
     for cid in chosen:
         if cid not in ids:
@@ -618,11 +631,12 @@ def sample_dataset(
         for s in started:
             creport, frames[s.city_id] = _finish_sampling(stage, s, recipe, progress)
             report.cities.append(creport)
-        _merge_samples(stage, frames)
-        report.invalidated = _invalidate_derived(stage)
+        meta = _merge_samples(stage, frames)
+        report.invalidated = _invalidate_derived(stage, meta)
+        counts = _table_counts(stage, {layout.METADATA: len(meta)})
         update_manifest(
             stage,
-            _manifest_sections(recipe, report.cities, stage),
+            _manifest_sections(recipe, report.cities, stage, counts),
             drop=frozenset(DERIVED_SECTIONS) if report.invalidated else frozenset(),
         )
     report.seconds = time.perf_counter() - t0

@@ -401,6 +401,13 @@ def _sample_not_dataset(ctx: Ctx) -> list[object]:
     return ["sample", folder, "--per-block", 5]
 
 
+def _sample_no_city(ctx: Ctx) -> list[object]:
+    ds = ctx.tmp / "out" / "ds"
+    tile_ok(geotiff(ctx, size=512), ds)
+    shutil.rmtree(ds / "cities")
+    return ["sample", ds, "--per-block", 5]
+
+
 def _sample_missing_folder(ctx: Ctx) -> list[object]:
     return ["sample", ctx.tmp / "out" / "nothing-here", "--per-block", 5]
 
@@ -716,6 +723,7 @@ CASES = [
         "sample-missing-folder", _sample_missing_folder, BAD_DATA, ("not a bearing-data dataset",)
     ),
     Case("sample-corrupt-manifest", _sample_corrupt_manifest, BAD_DATA, ("manifest.json",)),
+    Case("sample-no-city", _sample_no_city, BAD_DATA, ("has no tiled city",)),
     Case(
         "sample-unknown-city",
         _sample("--city", "zz9", "--per-block", 5),
