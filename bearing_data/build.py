@@ -619,6 +619,7 @@ def sample_dataset(
         return _completed_report(root, time.perf_counter() - t0)
     report = BuildReport(root)
     with staged(root, resume_key=key) as stage, executor(scheduler) as ex:
+        ex.warm_up(__name__)
         _, done = _resume(stage)
         report.resumed_units = len(done)
         started = []

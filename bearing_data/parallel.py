@@ -9,6 +9,7 @@ in task order; ``on_done`` is called as each unit finishes (progress bars).
 from __future__ import annotations
 
 import ctypes
+import gc
 import importlib
 import logging
 import os
@@ -192,8 +193,46 @@ def _die_with_parent() -> None:
     cv2.setNumThreads(1)
 
 
+#: Container allocations between young-generation collections while units run (CPython's
+#: default is 700).
+GC_GEN0_THRESHOLD = 50_000
+
+
+def relax_gc() -> tuple[tuple[int, int, int], bool]:
+    """Tune CPython's cycle collector for a run of units; returns what :func:`restore_gc` needs.
+
+    What exists now (modules, the city's context) is long-lived, so it is frozen out of the
+    collector's sight (unless something froze objects already), and the young generation is
+    collected far less often: a unit's rows and records hold no reference cycles, yet every
+    collection holds the GIL, and the full ones walked the whole heap. Measured on a lanes run
+    of the sample step: 417 collections took 0.2-0.3 s and the run was 3-8 % slower.
+    """
+    thresholds = gc.get_threshold()
+    froze = gc.get_freeze_count() == 0
+    if froze:
+        gc.freeze()
+    gc.set_threshold(max(thresholds[0], GC_GEN0_THRESHOLD), *thresholds[1:])
+    return thresholds, froze
+
+
+def restore_gc(state: tuple[tuple[int, int, int], bool]) -> None:
+    """Undo :func:`relax_gc`."""
+    thresholds, froze = state
+    gc.set_threshold(*thresholds)
+    if froze:
+        gc.unfreeze()
+
+
+def _warm(module: str) -> None:
+    """Warm-up task of a pool worker: import ``module``, then tune the collector (the
+    worker's whole life is units)."""
+    importlib.import_module(module)
+    if gc.get_threshold()[0] < GC_GEN0_THRESHOLD:
+        relax_gc()
+
+
 def _discard(fut: Future[Any]) -> None:
-    """Done-callback of a warm-up task: its result (a module) is not needed."""
+    """Done-callback of a warm-up task: only an exception would matter, and it is dropped."""
     fut.exception()
 
 
@@ -221,6 +260,7 @@ class Executor:
         self._pool: ProcessPoolExecutor | None = None
         self._lanes: ThreadPoolExecutor | None = None
         self._cv2_threads = 0
+        self._gc_state: tuple[tuple[int, int, int], bool] | None = None
         self._client: Any = None
         self._cluster: Any = None
 
@@ -266,6 +306,7 @@ class Executor:
             # only contend with them (as in a pool worker, see _die_with_parent).
             self._cv2_threads = cv2.getNumThreads()
             cv2.setNumThreads(1)
+            self._gc_state = relax_gc()
             self._lanes = ThreadPoolExecutor(
                 self.scheduler.lanes, thread_name_prefix="bearing-unit"
             )
@@ -278,6 +319,9 @@ class Executor:
             self._lanes.shutdown(wait=wait, cancel_futures=True)
             self._lanes = None
             cv2.setNumThreads(self._cv2_threads)
+            if self._gc_state is not None:
+                restore_gc(self._gc_state)
+                self._gc_state = None
 
     def close(self) -> None:
         if self._pool is not None:
@@ -307,7 +351,7 @@ class Executor:
             self._start()
             assert self._pool is not None
             for _ in range(self.scheduler.n_workers):
-                self._pool.submit(importlib.import_module, module).add_done_callback(_discard)
+                self._pool.submit(_warm, module).add_done_callback(_discard)
 
     def submit(self, fn: Callable[[T], R], tasks: Sequence[T]) -> Pending[R]:
         """Hand every unit to the workers now and return at once, so the caller can prepare

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import pickle
 import shutil
 import threading
@@ -14,6 +15,7 @@ from typer.testing import CliRunner
 from bearing_data.cli import app
 from bearing_data.errors import ImageReadError, ParameterError, RecipeError, WorkerError
 from bearing_data.parallel import (
+    GC_GEN0_THRESHOLD,
     Executor,
     LastOpened,
     Scheduler,
@@ -128,6 +130,46 @@ def test_thread_safe_units_run_on_lanes_in_task_order() -> None:
     assert cv2.getNumThreads() == before
     with executor(Scheduler(workers=1, threads=1)) as ex:
         assert {r[1] for r in ex.map(_lane_square, [1, 2])} == {threading.current_thread().name}
+
+
+@thread_safe
+def _gc_settings(_x: int) -> tuple[int, int]:
+    return gc.get_threshold()[0], gc.get_freeze_count()
+
+
+def test_lanes_relax_the_cycle_collector_and_restore_it() -> None:
+    before = gc.get_threshold()
+    assert gc.get_freeze_count() == 0
+    with executor(Scheduler(workers=1, threads=2)) as ex:
+        seen = ex.map(_gc_settings, [1, 2, 3])
+    assert {t for t, _ in seen} == {max(before[0], GC_GEN0_THRESHOLD)}
+    assert all(frozen > 0 for _, frozen in seen)  # the heap that existed is out of its sight
+    assert gc.get_threshold() == before
+    assert gc.get_freeze_count() == 0
+
+
+def test_lanes_leave_a_callers_frozen_objects_frozen() -> None:
+    gc.freeze()
+    try:
+        frozen = gc.get_freeze_count()
+        with executor(Scheduler(workers=1, threads=2)) as ex:
+            ex.map(_gc_settings, [1])
+        assert gc.get_freeze_count() >= frozen  # not unfrozen behind the caller's back
+    finally:
+        gc.unfreeze()
+
+
+def test_pool_worker_warm_up_relaxes_the_collector() -> None:
+    from bearing_data.parallel import _warm
+
+    before = gc.get_threshold()
+    try:
+        _warm("json")
+        assert gc.get_threshold()[0] == max(before[0], GC_GEN0_THRESHOLD)
+        assert gc.get_freeze_count() > 0
+    finally:
+        gc.set_threshold(*before)
+        gc.unfreeze()
 
 
 def test_last_opened_discard_keeps_another_key() -> None:
