@@ -434,10 +434,11 @@ def _table_counts(stage: Stage, known: dict[str, int]) -> dict[str, int]:
     in ``known`` (by file name) are not read again."""
     counts = {}
     for name in (layout.TILES_TABLE, layout.BLOCKS_TABLE, layout.METADATA):
-        p = stage.path / name if (stage.path / name).is_file() else stage.root / name
         if name in known:
             counts[name.removesuffix(".csv")] = known[name]
-        elif p.is_file():
+            continue
+        p = stage.path / name if (stage.path / name).is_file() else stage.root / name
+        if p.is_file():
             counts[name.removesuffix(".csv")] = len(read_table(p))
     return counts
 

@@ -8,7 +8,6 @@ dataset as it was. Writers return :class:`FileRecord` (path, size, sha256) for t
 from __future__ import annotations
 
 import hashlib
-import json
 import os
 import shutil
 import sys
@@ -273,9 +272,6 @@ class Stage:
         """Stage a JSON file (2-space indent, keys in insertion order, UTF-8, trailing newline)."""
         return self.write_bytes(rel, json_bytes(obj, indent=True))
 
-    def write_json_text(self, rel: str, text: str) -> FileRecord:
-        return self.write_text(rel, text)
-
     def add_existing(self, rel: str) -> FileRecord:
         """Record a file that was written into the stage by another library (e.g. rasterio)."""
         p = self.path / safe_relpath(rel)
@@ -303,7 +299,7 @@ class Stage:
             (self.path / rel).mkdir(parents=True, exist_ok=True)
         marker = self.path / JOURNAL_DIR / COMMIT_MARKER
         marker.parent.mkdir(exist_ok=True)
-        write_atomic(marker, json.dumps({"replace_dirs": sorted(self.replace_dirs)}).encode())
+        write_atomic(marker, json_bytes({"replace_dirs": sorted(self.replace_dirs)}))
         _finish_commit(self.root, self.path, sorted(self.replace_dirs))
 
 
@@ -362,7 +358,7 @@ def _recover(root: Path, keep: str | None) -> bool:
         try:
             marker = p / JOURNAL_DIR / COMMIT_MARKER
             if marker.is_file():
-                dirs = list(json.loads(marker.read_text())["replace_dirs"])
+                dirs = list(orjson.loads(marker.read_bytes())["replace_dirs"])
                 _finish_commit(root, p, dirs)
                 finished_keep = finished_keep or p.name == keep
             elif p.name != keep:

@@ -21,7 +21,13 @@ from numpy.typing import NDArray
 
 from bearing_data.geometry import Window, intersection_area, patch_affine, patch_corners
 
-__all__ = ["extract_patch", "footprint_fraction_invalid", "footprints_window", "outside_fraction"]
+__all__ = [
+    "extract_patch",
+    "footprint_fraction_invalid",
+    "footprints_window",
+    "outside_fraction",
+    "outside_fractions",
+]
 
 _BORDERS = {"constant": cv2.BORDER_CONSTANT, "reflect": cv2.BORDER_REFLECT_101}
 
@@ -80,8 +86,18 @@ def footprint_fraction_invalid(
 
 def outside_fraction(corners: NDArray[np.float64], image: Window, area: float) -> float:
     """Share of a footprint (corners, own area) outside the image window (filled by the border)."""
+    return outside_fractions(corners[None], image, area)[0]
+
+
+def outside_fractions(corners: NDArray[np.float64], image: Window, area: float) -> list[float]:
+    """:func:`outside_fraction` of N footprints (N, V, 2) of equal ``area``; the footprints
+    wholly inside are found at once, the others clipped one by one."""
     x0, y0, x1, y1 = image.bounds
-    xs, ys = corners[:, 0], corners[:, 1]
-    if xs.min() >= x0 and ys.min() >= y0 and xs.max() <= x1 and ys.max() <= y1:
-        return 0.0  # exact; the polygon clip below works in float32
-    return max(0.0, 1.0 - intersection_area(corners, image) / area)
+    lo, hi = corners.min(axis=1), corners.max(axis=1)
+    inside = ((lo[:, 0] >= x0) & (lo[:, 1] >= y0) & (hi[:, 0] <= x1) & (hi[:, 1] <= y1)).tolist()
+    return [
+        0.0  # exact; the polygon clip below works in float32
+        if ok
+        else max(0.0, 1.0 - intersection_area(c, image) / area)
+        for ok, c in zip(inside, corners, strict=True)
+    ]

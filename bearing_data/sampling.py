@@ -34,7 +34,7 @@ from bearing_data.rendering import (
     extract_patch,
     footprint_fraction_invalid,
     footprints_window,
-    outside_fraction,
+    outside_fractions,
 )
 
 __all__ = [
@@ -192,7 +192,7 @@ def render_block(ctx: SampleContext, block: BlockIndex) -> BlockResult:
     ext = ctx.output.image_format
     crs_name = geo.crs.to_string()
     # per-pose values as Python floats, converted once per block
-    inside = np.all((corners >= 0) & (corners <= (city.width, city.height)), axis=(1, 2)).tolist()
+    outsides = outside_fractions(corners, full, size * size)
     corners_px = corners.tolist()
     corners_lonlat = np.stack([clon, clat], axis=-1).tolist()
     lons, lats, convergence, gsds = lon.tolist(), lat.tolist(), up_az.tolist(), step.tolist()
@@ -223,7 +223,7 @@ def render_block(ctx: SampleContext, block: BlockIndex) -> BlockResult:
         }
         true_heading = wrap_degrees(p.heading_deg + convergence[i])
         ious = iou_table[i].tolist()
-        outside = 0.0 if inside[i] else outside_fraction(corners[i], full, size * size)
+        outside = outsides[i]
         nodata_frac = (
             footprint_fraction_invalid(valid, p.u, p.v, p.heading_deg, size)
             if valid is not None

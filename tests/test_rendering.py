@@ -15,6 +15,7 @@ from bearing_data.rendering import (
     footprint_fraction_invalid,
     footprints_window,
     outside_fraction,
+    outside_fractions,
 )
 
 
@@ -128,3 +129,12 @@ def test_warp_from_footprints_window_matches_the_whole_image(city: np.ndarray) -
         assert np.abs(whole - cut).max() <= 1
         same.append((whole == cut).mean())
     assert min(same) > 0.99
+
+
+def test_outside_fractions_of_many_footprints_match_one_at_a_time() -> None:
+    image = Window(0, 0, 1024, 1024)
+    poses = [(512, 512, 33.0), (0.0, 512, 0.0), (0.0, 0.0, 45.0), (1000.0, 900.0, 10.0)]
+    corners = np.stack([patch_corners(u, v, 256, h) for u, v, h in poses])
+    many = outside_fractions(corners, image, 256 * 256)
+    assert many == [outside_fraction(c, image, 256 * 256) for c in corners]
+    assert many[0] == 0.0 and many[1] == pytest.approx(0.5) and many[2] == pytest.approx(0.75)
