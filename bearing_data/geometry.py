@@ -300,37 +300,52 @@ def angle_difference(a_deg: ArrayLike, b_deg: ArrayLike) -> FloatArray:
     return np.asarray(np.minimum(d, 360.0 - d), dtype=np.float64)
 
 
-def _axes(heading_deg: float) -> tuple[FloatArray, FloatArray]:
-    """Image-frame unit vectors of a patch's right (+x) and down (+y) axes at a heading."""
+def _axes(heading_deg: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """Image-frame unit vectors (..., 2) of a patch's right (+x) and down (+y) axes at a
+    heading (a number or an array)."""
     h = np.deg2rad(heading_deg)
-    right = np.array([np.cos(h), np.sin(h)])
-    down = np.array([-np.sin(h), np.cos(h)])
-    return right, down
+    c, s = np.cos(h), np.sin(h)
+    return np.stack([c, s], axis=-1), np.stack([-s, c], axis=-1)
 
 
-def patch_corners(u: float, v: float, size: float, heading_deg: float) -> FloatArray:
+def _centres(u: ArrayLike, v: ArrayLike) -> FloatArray:
+    """Points (..., 2) from their coordinates."""
+    return np.stack(np.broadcast_arrays(np.asarray(u, float), np.asarray(v, float)), axis=-1)
+
+
+#: A patch's corners in its own frame, in units of half its size: TL, TR, BR, BL.
+_CORNER_SIGNS = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])
+
+
+def patch_corners(
+    u: ArrayLike, v: ArrayLike, size: ArrayLike, heading_deg: ArrayLike
+) -> FloatArray:
     """Image-frame corners (4, 2) of a patch centred at (u, v) whose "up" points along the heading.
 
-    Order follows the patch's own frame: top-left, top-right, bottom-right, bottom-left.
+    Order follows the patch's own frame: top-left, top-right, bottom-right, bottom-left. Arrays
+    of N poses give (N, 4, 2), each exactly what its pose alone gives.
     """
     right, down = _axes(heading_deg)
-    h = size / 2
-    local = np.array([[-h, -h], [h, -h], [h, h], [-h, h]])
-    return np.array([u, v]) + local[:, :1] * right + local[:, 1:] * down
+    local = _CORNER_SIGNS * (np.asarray(size, float) / 2)[..., None, None]
+    corners = (
+        _centres(u, v)[..., None, :]
+        + local[..., :1] * right[..., None, :]
+        + local[..., 1:] * down[..., None, :]
+    )
+    return np.asarray(corners, dtype=np.float64)
 
 
-def patch_affine(u: float, v: float, size: int, heading_deg: float) -> FloatArray:
+def patch_affine(u: ArrayLike, v: ArrayLike, size: ArrayLike, heading_deg: ArrayLike) -> FloatArray:
     """2x3 matrix mapping patch pixel indices to city pixel indices (OpenCV's inverse map).
 
     OpenCV puts pixel centres at integer indices, so continuous coordinate ``x`` is index
-    ``x - 0.5`` on both sides; the patch's "up" points along ``heading_deg``.
+    ``x - 0.5`` on both sides; the patch's "up" points along ``heading_deg``. Arrays of N poses
+    give (N, 2, 3), each exactly what its pose alone gives.
     """
     right, down = _axes(heading_deg)
-    a0 = 0.5 - size / 2  # continuous patch-frame offset of index 0's centre from the patch centre
-    origin = np.array([u, v]) - 0.5 + a0 * right + a0 * down
-    return np.array(
-        [[right[0], down[0], origin[0]], [right[1], down[1], origin[1]]], dtype=np.float64
-    )
+    a0 = (0.5 - np.asarray(size, float) / 2)[..., None]  # index 0's centre from the patch centre
+    origin = _centres(u, v) - 0.5 + a0 * right + a0 * down
+    return np.ascontiguousarray(np.stack([right, down, origin], axis=-1), dtype=np.float64)
 
 
 def intersection_area(corners: FloatArray, window: Window) -> float:

@@ -42,6 +42,7 @@ __all__ = [
     "stage_file",
     "staged",
     "write_atomic",
+    "write_bytes",
 ]
 
 STAGING_PREFIX = ".bearing-staging-"
@@ -175,9 +176,25 @@ def write_atomic(path: str | Path, data: bytes) -> None:
     """Write ``path`` under a temporary name, then rename it: a reader (or a resumed run)
     never sees half a file."""
     part = f"{os.fspath(path)}{PART_SUFFIX}"
-    with open(part, "wb") as fh:
-        fh.write(data)
+    write_bytes(part, data)
     os.replace(part, path)
+
+
+#: Flags of :func:`write_bytes`: create or truncate, write only, no inheritance by children.
+_WRITE_FLAGS = os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_CLOEXEC | getattr(os, "O_BINARY", 0)
+
+
+def write_bytes(path: str, data: bytes) -> None:
+    """Write ``data`` to ``path`` (created or truncated) with the three system calls it
+    needs (open, write, close), not the six of a Python file object: a build writes two
+    files per sample."""
+    fd = os.open(path, _WRITE_FLAGS, 0o666)
+    try:
+        view = memoryview(data)
+        while view:
+            view = view[os.write(fd, view) :]
+    finally:
+        os.close(fd)
 
 
 def stage_file(
@@ -202,8 +219,7 @@ def stage_file(
     if atomic:
         write_atomic(target, data)
     else:
-        with open(target, "wb") as fh:
-            fh.write(data)
+        write_bytes(target, data)
     return FileRecord(key, len(data), hashlib.sha256(data).hexdigest())
 
 

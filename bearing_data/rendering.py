@@ -27,6 +27,7 @@ __all__ = [
     "footprints_window",
     "outside_fraction",
     "outside_fractions",
+    "warp_patch",
 ]
 
 _BORDERS = {"constant": cv2.BORDER_CONSTANT, "reflect": cv2.BORDER_REFLECT_101}
@@ -49,9 +50,22 @@ def extract_patch(
     image are black (``constant``) or mirrored (``reflect``).
     """
     m = patch_affine(u, v, size, heading_deg)
+    return warp_patch(image, m, size, border=border, interpolation=interpolation)
+
+
+def warp_patch(
+    image: NDArray[np.uint8],
+    affine: NDArray[np.float64],
+    size: int,
+    *,
+    border: Literal["constant", "reflect"] = "constant",
+    interpolation: int = cv2.INTER_LINEAR,
+) -> NDArray[np.uint8]:
+    """:func:`extract_patch` from the pose's :func:`~bearing_data.geometry.patch_affine`
+    matrix (computed for many poses at once by a caller that has them)."""
     out = cv2.warpAffine(
         image,
-        m,
+        affine,
         (size, size),
         flags=interpolation | cv2.WARP_INVERSE_MAP,
         borderMode=_BORDERS[border],

@@ -24,6 +24,7 @@ from bearing_data.geometry import (
     heading_to_theta,
     heading_to_vector,
     normalize_offset,
+    patch_affine,
     patch_corners,
     to_uccs,
     wrap_degrees,
@@ -31,10 +32,10 @@ from bearing_data.geometry import (
 from bearing_data.output import encode_image, json_bytes
 from bearing_data.recipes import CameraSpec, OutputOptions, SamplingOptions
 from bearing_data.rendering import (
-    extract_patch,
     footprint_fraction_invalid,
     footprints_window,
     outside_fractions,
+    warp_patch,
 )
 
 __all__ = [
@@ -139,6 +140,10 @@ class BlockResult:
     dropped: int = 0
 
 
+#: The label keys of a sample, in the order its JSON and metadata row list them.
+_LABEL_KEYS = ("x_norm", "y_norm", "x_uccs", "y_uccs", "x_cosa", "y_sina")
+
+
 def render_block(ctx: SampleContext, block: BlockIndex) -> BlockResult:
     """Draw a block's poses and produce each pose's patch, per-sample JSON and metadata row."""
     city, grid, size = ctx.city, ctx.grid, ctx.sampling.patch_size
@@ -166,7 +171,8 @@ def render_block(ctx: SampleContext, block: BlockIndex) -> BlockResult:
     geo = city.georef
     us = np.array([p.u for p in poses])
     vs = np.array([p.v for p in poses])
-    corners = np.stack([patch_corners(p.u, p.v, size, p.heading_deg) for p in poses])
+    hs = np.array([p.heading_deg for p in poses])
+    corners = patch_corners(us, vs, size, hs)
     lon, lat = geo.pixel_to_lonlat(us, vs)
     clon, clat = geo.pixel_to_lonlat(corners[..., 0], corners[..., 1])
     up_az = geo.up_azimuth(us, vs)
@@ -191,7 +197,19 @@ def render_block(ctx: SampleContext, block: BlockIndex) -> BlockResult:
     rel_dir = layout.sample_dir("sat", cid, block_id)
     ext = ctx.output.image_format
     crs_name = geo.crs.to_string()
-    # per-pose values as Python floats, converted once per block
+    affines = patch_affine(us - ox, vs - oy, size, hs)
+    # per-pose values as Python floats, computed and converted once per block
+    x_norms, y_norms = normalize_offset(us, vs, cx, cy, unit)
+    x_uccss, y_uccss = to_uccs(x_norms, y_norms)
+    cosas, sinas = heading_to_vector(hs)
+    labels_all = [
+        dict(zip(_LABEL_KEYS, values, strict=True))
+        for values in zip(
+            *(a.tolist() for a in (x_norms, y_norms, x_uccss, y_uccss, cosas, sinas)), strict=True
+        )
+    ]
+    thetas = heading_to_theta(hs).tolist()
+    true_headings = wrap_degrees(hs + up_az).tolist()
     outsides = outside_fractions(corners, full, size * size)
     corners_px = corners.tolist()
     corners_lonlat = np.stack([clon, clat], axis=-1).tolist()
@@ -204,24 +222,12 @@ def render_block(ctx: SampleContext, block: BlockIndex) -> BlockResult:
         sid = sample_id(cid, block, i)
         img_rel = f"{rel_dir}/{sid}.{ext}"
         json_rel = f"{rel_dir}/{sid}.json"
-        patch = extract_patch(
-            source, p.u - ox, p.v - oy, p.heading_deg, size, border=ctx.sampling.border
-        )
+        patch = warp_patch(source, affines[i], size, border=ctx.sampling.border)
         result.files.append((img_rel, encode_image(patch, ext, ctx.output.jpeg_quality, bgr=True)))
 
-        x_norm, y_norm = normalize_offset(p.u, p.v, cx, cy, unit)
-        x_uccs, y_uccs = to_uccs(x_norm, y_norm)
-        theta = heading_to_theta(p.heading_deg)
-        cosa, sina = heading_to_vector(p.heading_deg)
-        labels = {
-            "x_norm": x_norm,
-            "y_norm": y_norm,
-            "x_uccs": x_uccs,
-            "y_uccs": y_uccs,
-            "x_cosa": float(cosa),
-            "y_sina": float(sina),
-        }
-        true_heading = wrap_degrees(p.heading_deg + convergence[i])
+        labels = labels_all[i]
+        theta = thetas[i]
+        true_heading = true_headings[i]
         ious = iou_table[i].tolist()
         outside = outsides[i]
         nodata_frac = (

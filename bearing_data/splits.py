@@ -69,7 +69,6 @@ __all__ = [
     "assign_random",
     "assign_regions",
     "check_ratios",
-    "footprint_corners",
     "leakage_report",
     "overlaps_any",
     "parse_ratios",
@@ -432,22 +431,6 @@ def assign_cities(
 
 
 # ------------------------------------------------------------------------------ footprints
-def footprint_corners(
-    u: FloatArray, v: FloatArray, size: FloatArray, heading_deg: FloatArray
-) -> FloatArray:
-    """Corners (N, 4, 2) of N patches, as :func:`bearing_data.geometry.patch_corners` each."""
-    h = np.deg2rad(np.asarray(heading_deg, dtype=np.float64))
-    right = np.stack([np.cos(h), np.sin(h)], axis=-1)[:, None, :]
-    down = np.stack([-np.sin(h), np.cos(h)], axis=-1)[:, None, :]
-    half = (np.asarray(size, dtype=np.float64) / 2)[:, None, None]
-    local = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])
-    centre = np.stack([np.asarray(u, np.float64), np.asarray(v, np.float64)], axis=-1)
-    return np.asarray(
-        centre[:, None, :] + half * (local[None, :, :1] * right + local[None, :, 1:] * down),
-        dtype=np.float64,
-    )
-
-
 @dataclass(frozen=True)
 class Footprints:
     """Rotated square footprints: city code, centre (u, v), cos/sin of heading, half-size."""

@@ -112,6 +112,30 @@ def test_patch_affine_pixel_centres() -> None:
     np.testing.assert_allclose(m @ [1, 1, 1], [9.0, 9.0], atol=1e-12)
 
 
+@given(
+    st.lists(
+        st.tuples(
+            st.floats(-1e4, 1e4),
+            st.floats(-1e4, 1e4),
+            st.sampled_from([16, 255, 256, 512]),
+            st.floats(0, 360, exclude_max=True),
+        ),
+        min_size=1,
+        max_size=20,
+    )
+)
+def test_many_poses_give_exactly_what_each_pose_gives(
+    poses: list[tuple[float, float, int, float]],
+) -> None:
+    u, v, size, heading = (np.array(c) for c in zip(*poses, strict=True))
+    corners, affines = patch_corners(u, v, size, heading), patch_affine(u, v, size, heading)
+    assert corners.shape == (len(poses), 4, 2) and affines.shape == (len(poses), 2, 3)
+    assert affines.flags.c_contiguous  # each affines[i] goes straight to OpenCV
+    for i, (ui, vi, si, hi) in enumerate(poses):
+        assert np.array_equal(corners[i], patch_corners(ui, vi, si, hi))
+        assert np.array_equal(affines[i], patch_affine(ui, vi, si, hi))
+
+
 def test_iou_exact_values() -> None:
     tile = Window(0, 0, 256, 256)
     assert footprint_iou(Window(0, 0, 256, 256).corners(), tile) == 1.0

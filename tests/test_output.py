@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import json
-from pathlib import PurePosixPath
+from pathlib import Path, PurePosixPath
 
 import numpy as np
 import pytest
 
 from bearing_data.errors import OutputPathError
-from bearing_data.output import json_bytes, relkey, safe_relpath
+from bearing_data.output import json_bytes, relkey, safe_relpath, write_bytes
 
 
 @pytest.mark.parametrize(
@@ -66,3 +66,15 @@ def test_json_bytes_keys_and_refusals() -> None:
 def test_json_bytes_round_trips_floats() -> None:
     values = [0.1 + 0.2, 1e-5, 1e16, -0.0, 5e-324, 1.7976931348623157e308, 123456.789]
     assert json.loads(json_bytes(values)) == values
+
+
+def test_write_bytes_creates_and_truncates(tmp_path: Path) -> None:
+    target = tmp_path / "a.bin"
+    write_bytes(str(target), b"x" * 70000)
+    assert target.read_bytes() == b"x" * 70000
+    write_bytes(str(target), b"short")  # an existing, longer file is truncated
+    assert target.read_bytes() == b"short"
+    write_bytes(str(target), b"")
+    assert target.read_bytes() == b""
+    with pytest.raises(FileNotFoundError):
+        write_bytes(str(tmp_path / "missing" / "b.bin"), b"x")

@@ -9,13 +9,14 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from bearing_data.geometry import Window, patch_corners
+from bearing_data.geometry import Window, patch_affine, patch_corners
 from bearing_data.rendering import (
     extract_patch,
     footprint_fraction_invalid,
     footprints_window,
     outside_fraction,
     outside_fractions,
+    warp_patch,
 )
 
 
@@ -138,3 +139,15 @@ def test_outside_fractions_of_many_footprints_match_one_at_a_time() -> None:
     many = outside_fractions(corners, image, 256 * 256)
     assert many == [outside_fraction(c, image, 256 * 256) for c in corners]
     assert many[0] == 0.0 and many[1] == pytest.approx(0.5) and many[2] == pytest.approx(0.75)
+
+
+def test_warp_patch_from_a_block_of_affines_is_extract_patch(city: np.ndarray) -> None:
+    rng = np.random.default_rng(5)
+    u, v = rng.uniform(0, city.shape[1], 12), rng.uniform(0, city.shape[0], 12)
+    heading = rng.uniform(0, 360, 12)
+    affines = patch_affine(u, v, 64, heading)
+    for i in range(12):
+        for border in ("constant", "reflect"):
+            want = extract_patch(city, u[i], v[i], heading[i], 64, border=border)
+            got = warp_patch(city, affines[i], 64, border=border)
+            assert np.array_equal(got, want)

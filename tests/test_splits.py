@@ -29,7 +29,6 @@ from bearing_data.splits import (
     assign_random,
     assign_regions,
     check_ratios,
-    footprint_corners,
     leakage_report,
     overlaps_any,
     parse_ratios,
@@ -220,15 +219,6 @@ def test_required_buffer_from_the_geometry() -> None:
     assert required_buffer(256, 1, 32.0, 64) == 1  # shared tiles still need one block
 
 
-def test_footprint_corners_match_patch_corners() -> None:
-    rng = np.random.default_rng(0)
-    u, v, h = rng.uniform(0, 1000, 20), rng.uniform(0, 1000, 20), rng.uniform(0, 360, 20)
-    size = rng.choice([64.0, 256.0], 20)
-    got = footprint_corners(u, v, size, h)
-    for i in range(20):
-        np.testing.assert_allclose(got[i], patch_corners(u[i], v[i], size[i], h[i]), atol=1e-9)
-
-
 def pair(u1: float, v1: float, h1: float, u2: float, v2: float, h2: float, s: float = 256) -> bool:
     a = Footprints.from_arrays([u1], [v1], [h1], s)
     b = Footprints.from_arrays([u2], [v2], [h2], s)
@@ -262,8 +252,8 @@ def test_squares_overlap_agrees_with_polygon_clipping() -> None:
         rng.choice([128.0, 256.0], n),
     )  # fmt: skip
     got = squares_overlap(a, b)
-    ca = footprint_corners(a.u, a.v, 2 * a.half, np.rad2deg(np.arctan2(a.sin, a.cos)))
-    cb = footprint_corners(b.u, b.v, 2 * b.half, np.rad2deg(np.arctan2(b.sin, b.cos)))
+    ca = patch_corners(a.u, a.v, 2 * a.half, np.rad2deg(np.arctan2(a.sin, a.cos)))
+    cb = patch_corners(b.u, b.v, 2 * b.half, np.rad2deg(np.arctan2(b.sin, b.cos)))
     checked = 0
     for i in range(n):
         area, _ = cv2.intersectConvexConvex(

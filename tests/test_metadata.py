@@ -1,0 +1,105 @@
+"""Dataset tables: the CSV writer is pandas' text exactly, and its fast path is taken."""
+
+from __future__ import annotations
+
+import io
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from bearing_data.metadata import _plain_csv, table_to_csv
+
+
+def pandas_csv(df: pd.DataFrame, header: bool = True) -> str:
+    buf = io.StringIO()
+    df.to_csv(buf, index=False, lineterminator="\n", header=header)
+    return buf.getvalue()
+
+
+floats = st.floats(allow_nan=True, allow_infinity=True, width=64) | st.sampled_from(
+    [0.0, -0.0, 1e-5, 1e-4, 9.999999999999999e-05, 1e16, 1e15, 5e-324, 1.7976931348623157e308]
+)
+plain_text = st.text(st.characters(codec="utf-8", exclude_characters=',"\r\n'), max_size=12)
+any_text = st.text(st.sampled_from(list('ab ,"\r\n_/.é')), max_size=8)
+
+
+@st.composite
+def frames(draw: st.DrawFn, text: st.SearchStrategy[str]) -> pd.DataFrame:
+    n = draw(st.integers(0, 12))
+    kinds = draw(st.lists(st.sampled_from(["f", "i", "b", "s", "S", "o"]), min_size=2, max_size=6))
+    data: dict[str, object] = {}
+    for j, kind in enumerate(kinds):
+        name = f"c{j}_{kind}"
+        if kind == "f":
+            data[name] = np.array(draw(st.lists(floats, min_size=n, max_size=n)), dtype=np.float64)
+        elif kind == "i":
+            data[name] = np.array(
+                draw(st.lists(st.integers(-(2**63), 2**63 - 1), min_size=n, max_size=n)),
+                dtype=np.int64,
+            )
+        elif kind == "b":
+            data[name] = np.array(draw(st.lists(st.booleans(), min_size=n, max_size=n)))
+        else:
+            values = draw(st.lists(st.none() | text, min_size=n, max_size=n))
+            dtype = {"s": "str", "S": pd.StringDtype(), "o": object}[kind]
+            data[name] = pd.Series(values, dtype=dtype)
+    return pd.DataFrame(data)
+
+
+@settings(max_examples=300, deadline=None)
+@given(frames(plain_text), st.booleans())
+def test_plain_tables_match_pandas_and_take_the_fast_path(df: pd.DataFrame, header: bool) -> None:
+    assert _plain_csv(df, header) is not None
+    assert table_to_csv(df, header=header) == pandas_csv(df, header)
+
+
+@settings(max_examples=300, deadline=None)
+@given(frames(any_text), st.booleans())
+def test_any_table_matches_pandas(df: pd.DataFrame, header: bool) -> None:
+    assert table_to_csv(df, header=header) == pandas_csv(df, header)
+
+
+@pytest.mark.parametrize(
+    "df",
+    [
+        pd.DataFrame({"a": [1.5, 2.5]}),  # one column: an empty field would be quoted
+        pd.DataFrame({"a,b": [1, 2], "c": [3, 4]}),  # a header that needs quoting
+        pd.DataFrame({"a": np.array([0.1, 0.2], np.float32), "b": [1, 2]}),  # float32 repr
+        pd.DataFrame({"a": [[1], [2]], "b": [1, 2]}),  # objects that are not strings
+        pd.DataFrame({"a": pd.array([1, None], dtype="Int64"), "b": [1, 2]}),
+        pd.DataFrame({"a": pd.to_datetime(["2026-01-01", "2026-01-02"]), "b": [1, 2]}),
+        pd.DataFrame({"a": ['say "hi"', "x"], "b": [1, 2]}),
+    ],
+)
+def test_tables_outside_the_fast_path_go_to_pandas(df: pd.DataFrame) -> None:
+    assert _plain_csv(df, True) is None
+    assert table_to_csv(df) == pandas_csv(df)
+
+
+def test_metadata_like_table_is_exact() -> None:
+    rng = np.random.default_rng(3)
+    n = 500
+    df = pd.DataFrame(
+        {
+            "sample_id": pd.Series([f"a1bc_b00_00_s{i:03d}" for i in range(n)], dtype="str"),
+            "u": rng.random(n) * 4096,
+            "iou_p1": np.where(rng.random(n) < 0.1, 0.0, rng.random(n) ** 8),
+            "nodata_fraction": np.where(rng.random(n) < 0.05, np.nan, 0.0),
+            "block_x": rng.integers(0, 15, n),
+        }
+    )
+    text = table_to_csv(df)
+    assert text == pandas_csv(df)
+    back = pd.read_csv(io.StringIO(text))
+    assert back["u"].tolist() == df["u"].tolist()  # lossless
+    assert math.isnan(back["nodata_fraction"][df["nodata_fraction"].isna()].iloc[0])
+
+
+def test_empty_tables() -> None:
+    df = pd.DataFrame({"a": pd.Series([], dtype=float), "b": pd.Series([], dtype=str)})
+    assert table_to_csv(df) == pandas_csv(df) == "a,b\n"
+    assert table_to_csv(df, header=False) == pandas_csv(df, header=False) == ""
