@@ -100,6 +100,11 @@ def _column_text(col: pd.Series) -> list[str] | None:
     return values
 
 
+#: Rows formatted at a time by :func:`_plain_csv`, which bounds the memory its field strings
+#: take (about 20 MB for 33 columns) whatever the table's length.
+_CHUNK_ROWS = 8192
+
+
 def _plain_csv(df: pd.DataFrame, header: bool) -> str | None:
     """:func:`table_to_csv`'s column-wise writer; None for a table it does not cover."""
     names = list(df.columns)
@@ -107,15 +112,16 @@ def _plain_csv(df: pd.DataFrame, header: bool) -> str | None:
         return None  # one field per row gets quoted when empty; leave that to pandas
     if not _plain_field_text(names) or any(n == "" for n in names):
         return None
-    columns = []
-    for _, col in df.items():
-        text = _column_text(col)
-        if text is None:
-            return None
-        columns.append(text)
-    lines = [",".join(names)] if header else []
-    lines.extend(map(",".join, zip(*columns, strict=True)))
-    return "\n".join(lines) + "\n" if lines else ""
+    parts = [",".join(names) + "\n"] if header else []
+    for start in range(0, len(df), _CHUNK_ROWS):
+        columns = []
+        for _, col in df.iloc[start : start + _CHUNK_ROWS].items():
+            text = _column_text(col)
+            if text is None:
+                return None
+            columns.append(text)
+        parts.append("\n".join(map(",".join, zip(*columns, strict=True))) + "\n")
+    return "".join(parts)
 
 
 def sort_table(name: str, df: pd.DataFrame) -> pd.DataFrame:

@@ -11,6 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from bearing_data import metadata
 from bearing_data.metadata import _plain_csv, table_to_csv
 
 
@@ -55,6 +56,14 @@ def frames(draw: st.DrawFn, text: st.SearchStrategy[str]) -> pd.DataFrame:
 def test_plain_tables_match_pandas_and_take_the_fast_path(df: pd.DataFrame, header: bool) -> None:
     assert _plain_csv(df, header) is not None
     assert table_to_csv(df, header=header) == pandas_csv(df, header)
+
+
+@settings(max_examples=100, deadline=None)
+@given(frames(plain_text), st.booleans())
+def test_tables_longer_than_a_chunk_match_pandas(df: pd.DataFrame, header: bool) -> None:
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(metadata, "_CHUNK_ROWS", 3)  # 0-12 rows: none, one or several chunks
+        assert _plain_csv(df, header) == pandas_csv(df, header)
 
 
 @settings(max_examples=300, deadline=None)
