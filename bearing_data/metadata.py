@@ -53,7 +53,7 @@ def table_to_csv(df: pd.DataFrame, *, header: bool = True) -> str:
 
     The text is exactly what ``df.to_csv(index=False, lineterminator="\\n")`` writes; tables
     of plain columns (float64, integers, booleans, strings that need no quoting: every table
-    the toolkit writes) are formatted column by column, about 2.5x faster than pandas' row
+    the toolkit writes) are formatted column by column, about 2x faster than pandas' row
     writer, and any other table goes to pandas.
     """
     text = _plain_csv(df, header)
