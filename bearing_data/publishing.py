@@ -76,8 +76,10 @@ from bearing_data.output import (
     Stage,
     check_output_root,
     hash_file,
+    relkey,
     safe_relpath,
     staged,
+    write_atomic,
 )
 from bearing_data.parallel import Executor, Scheduler, executor
 from bearing_data.schemas import load_schema
@@ -677,8 +679,7 @@ def _write_shard(task: _ShardTask) -> _ShardResult:
 
 def _file_size(root: Path, rel: str) -> int:
     """Size of a dataset file, from ``stat`` (a missing one fails here, before any write)."""
-    if rel.startswith("/") or ".." in rel.split("/"):
-        safe_relpath(rel)  # raises; the quick test above spares pathlib on 100,000s of paths
+    relkey(rel)  # refuses a path that escapes the dataset (string operations only)
     try:
         return os.stat(os.path.join(root, rel)).st_size
     except OSError as exc:
@@ -902,7 +903,7 @@ class _FolderTask:
 def _put(stage: Path, rel: str, data: bytes, made: set[str]) -> FileRecord:
     """Write a stage file (temporary name, then renamed), making its folders below the stage
     but never the stage itself: a stage removed after a failure stays removed."""
-    key = str(safe_relpath(rel))
+    key = relkey(rel)
     folder = key.rpartition("/")[0]
     if folder and folder not in made:
         p = stage
@@ -912,10 +913,7 @@ def _put(stage: Path, rel: str, data: bytes, made: set[str]) -> FileRecord:
                 p.mkdir()
         made.add(folder)
     target = stage / key
-    part = target.with_name(target.name + ".part")
-    with open(part, "wb") as fh:
-        fh.write(data)
-    os.replace(part, target)
+    write_atomic(target, data)
     return FileRecord(key, len(data), hashlib.sha256(data).hexdigest())
 
 

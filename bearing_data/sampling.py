@@ -211,6 +211,7 @@ def render_block(ctx: SampleContext, block: BlockIndex) -> BlockResult:
     thetas = heading_to_theta(hs).tolist()
     true_headings = wrap_degrees(hs + up_az).tolist()
     outsides = outside_fractions(corners, full, size * size)
+    iou_rows = iou_table.tolist()
     corners_px = corners.tolist()
     corners_lonlat = np.stack([clon, clat], axis=-1).tolist()
     lons, lats, convergence, gsds = lon.tolist(), lat.tolist(), up_az.tolist(), step.tolist()
@@ -228,7 +229,7 @@ def render_block(ctx: SampleContext, block: BlockIndex) -> BlockResult:
         labels = labels_all[i]
         theta = thetas[i]
         true_heading = true_headings[i]
-        ious = iou_table[i].tolist()
+        ious = iou_rows[i]
         outside = outsides[i]
         nodata_frac = (
             footprint_fraction_invalid(valid, p.u, p.v, p.heading_deg, size)
