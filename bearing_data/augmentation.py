@@ -18,7 +18,6 @@ image is augmented.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import threading
@@ -34,17 +33,17 @@ import pandas as pd
 from numpy.typing import NDArray
 
 from bearing_data import layout
-from bearing_data.build import Progress
 from bearing_data.errors import (
     DatasetError,
-    ImageReadError,
     MissingDependencyError,
     ParameterError,
 )
 from bearing_data.manifest import read_manifest, update_manifest
 from bearing_data.metadata import read_table, table_to_csv
-from bearing_data.output import Stage, encode_image, json_bytes, staged
+from bearing_data.output import Stage, encode_image, json_bytes, read_image, staged
 from bearing_data.parallel import Scheduler, executor
+from bearing_data.progress import NULL_PROGRESS, Progress
+from bearing_data.seeds import text_key
 
 __all__ = [
     "ALBUMENTATIONS_VERSION",
@@ -241,14 +240,9 @@ def import_albumentations() -> Any:
     return albumentations
 
 
-def _key(text: str) -> int:
-    """A stable 64-bit integer for a sample id or condition name."""
-    return int.from_bytes(hashlib.sha256(text.encode()).digest()[:8], "little")
-
-
 def weather_seed(seed: int, sample_id: str) -> int:
     """The augmentation seed of one sample: ``SeedSequence(seed, spawn_key=(key(id), 0))``."""
-    state = np.random.SeedSequence(seed, spawn_key=(_key(sample_id), 0)).generate_state(
+    state = np.random.SeedSequence(seed, spawn_key=(text_key(sample_id, 8), 0)).generate_state(
         1, np.uint64
     )
     return int(state[0])
@@ -256,7 +250,7 @@ def weather_seed(seed: int, sample_id: str) -> int:
 
 def _selection_rank(seed: int, sample_id: str) -> int:
     """Where a sample falls in the paper protocol's draw (a stream apart from its image seed)."""
-    state = np.random.SeedSequence(seed, spawn_key=(_key(sample_id), 1)).generate_state(
+    state = np.random.SeedSequence(seed, spawn_key=(text_key(sample_id, 8), 1)).generate_state(
         1, np.uint64
     )
     return int(state[0])
@@ -264,7 +258,7 @@ def _selection_rank(seed: int, sample_id: str) -> int:
 
 def mixed_condition(seed: int) -> str:
     """The condition the ``mixed`` variant gives a sample with this augmentation seed."""
-    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(_key("mixed"),)))
+    rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(text_key("mixed", 8),)))
     return CONDITIONS[int(rng.integers(len(CONDITIONS)))]
 
 
@@ -352,7 +346,7 @@ def apply_weather(
             f"use images of at least {MIN_SIZE} px",
         )
     pipeline = _pipeline(condition, height)
-    seq = np.random.SeedSequence(seed, spawn_key=(_key(condition),))
+    seq = np.random.SeedSequence(seed, spawn_key=(text_key(condition, 8),))
     seeds = seq.generate_state(len(pipeline.transforms) + 1, np.uint64)
     pipeline.set_random_seed(int(seeds[0]))
     for transform, s in zip(pipeline.transforms, seeds[1:], strict=True):
@@ -403,16 +397,11 @@ class _Task:
     seed: int
 
 
-def _read_rgb(path: Path) -> NDArray[np.uint8]:
-    bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
-    if bgr is None:
-        raise ImageReadError(path, "OpenCV could not decode it", "rebuild the dataset")
-    return np.asarray(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), dtype=np.uint8)
-
-
 def _run_task(root: Path, quality: int, task: _Task) -> tuple[bytes, dict[str, Any]]:
     """Read, augment and encode one image."""
-    image, params = apply_weather(_read_rgb(root / task.src), task.condition, task.seed)
+    image, params = apply_weather(
+        read_image(root / task.src, rgb=True, fix="rebuild the dataset"), task.condition, task.seed
+    )
     fmt = PurePosixPath(task.dst).suffix.lstrip(".").lower().replace("jpeg", "jpg")
     return encode_image(image, fmt, quality), params
 
@@ -601,7 +590,7 @@ def augment_dataset(
     """
     t0 = time.perf_counter()
     _check_args(protocol, view, condition, seed, fraction, workers)
-    progress = progress or Progress()
+    progress = progress or NULL_PROGRESS
     if not (root / layout.MANIFEST).is_file():
         raise DatasetError(
             f"'{root}' is not a bearing-data dataset (no manifest.json)",

@@ -21,6 +21,13 @@ import pandas as pd
 
 from bearing_data import __version__, layout
 from bearing_data.city import CityImage, geotiff_georeference, load_city
+from bearing_data.dataset import (
+    city_ids,
+    dataset_city_size,
+    dataset_recipe,
+    load_dataset_city,
+    read_city_record,
+)
 from bearing_data.errors import DatasetError, OutputPathError, ParameterError
 from bearing_data.geometry import BlockIndex, GridSpec
 from bearing_data.journal import Journal, UnitRecord, write_unit_files
@@ -48,18 +55,11 @@ from bearing_data.parallel import (
     executor,
     thread_safe,
 )
-from bearing_data.recipes import CitySpec, Recipe, parse_recipe
+from bearing_data.progress import NULL_PROGRESS, Progress
+from bearing_data.recipes import CitySpec, Recipe
 from bearing_data.sampling import SampleContext, render_block
 from bearing_data.synth.io import synthetic_city
-from bearing_data.tiling import (
-    dataset_city_size,
-    grid_for,
-    load_dataset_city,
-    make_grid,
-    read_city_record,
-    tile_city,
-    write_city,
-)
+from bearing_data.tiling import grid_for, make_grid, tile_city, write_city
 
 __all__ = [
     "BlockJob",
@@ -114,16 +114,6 @@ class BuildReport:
     @property
     def blocks(self) -> int:
         return sum(c.blocks for c in self.cities)
-
-
-class Progress:
-    """Progress callbacks the CLI connects to a rich progress bar (no-ops by default)."""
-
-    def start(self, description: str, total: int) -> None:
-        """A new task of ``total`` units begins."""
-
-    def advance(self, n: int = 1) -> None:
-        """``n`` more units are done."""
 
 
 def ingest_city(spec: CitySpec, recipe: Recipe) -> tuple[CityImage, dict[str, Any]]:
@@ -329,8 +319,7 @@ def _start_sampling(
     """Submit the block units of a city that the journal does not hold yet (``tiles``: the
     city's tiles table, read from the dataset when not given)."""
     if tiles is None:
-        staged = stage.path / layout.TILES_TABLE
-        tiles = read_table(staged if staged.is_file() else stage.root / layout.TILES_TABLE)
+        tiles = read_table(stage.current(layout.TILES_TABLE))
         tiles = tiles[tiles["city_id"].astype(str) == city_id]
     job = BlockJob(
         city_root=city_root,
@@ -437,7 +426,7 @@ def _table_counts(stage: Stage, known: dict[str, int]) -> dict[str, int]:
         if name in known:
             counts[name.removesuffix(".csv")] = known[name]
             continue
-        p = stage.path / name if (stage.path / name).is_file() else stage.root / name
+        p = stage.current(name)
         if p.is_file():
             counts[name.removesuffix(".csv")] = len(read_table(p))
     return counts
@@ -488,7 +477,7 @@ def _manifest_sections(
 
 def tile_into(recipe: Recipe, root: Path, progress: Progress | None = None) -> BuildReport:
     """Ingest and tile every city of ``recipe`` into the dataset at ``root`` (created if new)."""
-    progress = progress or Progress()
+    progress = progress or NULL_PROGRESS
     if (root / layout.MANIFEST).is_file():
         old = dataset_recipe(root)
         if (old.grid, old.output) != (recipe.grid, recipe.output):
@@ -552,20 +541,6 @@ def _resume(stage: Stage) -> tuple[Journal, dict[str, UnitRecord]]:
     return journal, done
 
 
-def dataset_recipe(root: Path) -> Recipe:
-    """The recipe a dataset was tiled with (from its manifest)."""
-    manifest = read_manifest(root)
-    if "recipe" not in manifest:
-        raise DatasetError(
-            f"'{root}' is not a bearing-data dataset (no manifest.json with a recipe)",
-            "run 'bearing-data tile' or 'bearing-data build' to create one",
-        )
-    data = dict(manifest["recipe"])
-    for city in data.get("cities", []):
-        city.pop("dsm", None)
-    return parse_recipe(data, root, source=f"manifest of '{root}'")
-
-
 def sample_dataset(
     root: Path,
     *,
@@ -590,7 +565,7 @@ def sample_dataset(
             f"'{root}' is not a bearing-data dataset (no manifest.json)",
             "run 'bearing-data tile CITY --out DATASET' first",
         )
-    progress = progress or Progress()
+    progress = progress or NULL_PROGRESS
     recipe = dataset_recipe(root)
     sampling = replace(
         recipe.sampling,
@@ -603,7 +578,7 @@ def sample_dataset(
             f"({2 * recipe.grid.tile_size} px)"
         )
     recipe = replace(recipe, sampling=sampling, seed=recipe.seed if seed is None else seed)
-    ids = sorted(p.parent.name for p in (root / "cities").glob("*/city.json"))
+    ids = city_ids(root)
     if not ids:
         raise DatasetError(
             f"dataset '{root}' has no tiled city",
@@ -660,7 +635,7 @@ def build(
     same call after an interruption (Ctrl-C, a kill, power loss) redoes only the rest and
     ends with the same bytes as an uninterrupted build.
     """
-    progress = progress or Progress()
+    progress = progress or NULL_PROGRESS
     if root.exists() and not root.is_dir():
         raise OutputPathError(f"output path '{root}' is a file, not a folder", "choose a folder")
     t0 = time.perf_counter()

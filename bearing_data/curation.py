@@ -43,12 +43,12 @@ import pandas as pd
 from numpy.typing import ArrayLike, NDArray
 
 from bearing_data import layout
-from bearing_data.build import Progress
 from bearing_data.errors import DatasetError, ImageReadError, ParameterError
 from bearing_data.geometry import angle_difference
 from bearing_data.manifest import read_manifest, update_manifest
 from bearing_data.metadata import read_table, table_to_csv
 from bearing_data.output import staged
+from bearing_data.progress import NULL_PROGRESS, Progress
 
 __all__ = [
     "DUP_DISTANCE_PX",
@@ -246,7 +246,7 @@ def score_dataset(
     """Compute ``texture`` and ``dup_group`` for every sample and write them into metadata.csv
     (staged; the manifest records the definitions and the new file hash)."""
     t0 = time.perf_counter()
-    progress = progress or Progress()
+    progress = progress or NULL_PROGRESS
     meta = _metadata(root)
     progress.start("scoring", len(meta))
     groups = near_duplicate_groups(meta, distance=distance, heading=heading)

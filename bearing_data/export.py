@@ -21,11 +21,11 @@ from typing import Literal
 import pandas as pd
 
 from bearing_data import layout
+from bearing_data.dataset import read_city_record
 from bearing_data.errors import DatasetError, OutputPathError
 from bearing_data.metadata import REFERENCE_COLUMNS, read_table, table_to_csv
 from bearing_data.output import Stage, staged
 from bearing_data.reference import resolution_tag
-from bearing_data.tiling import read_city_record
 
 __all__ = ["ExportReport", "export_reference", "reference_set_name"]
 

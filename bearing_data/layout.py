@@ -17,15 +17,24 @@ from __future__ import annotations
 
 __all__ = [
     "BLOCKS_TABLE",
+    "CITIES_DIR",
+    "CITY_JSON",
+    "EXCLUDED",
+    "LEAKAGE_JSON",
     "MANIFEST",
     "METADATA",
+    "SPLITS",
+    "SPLITS_DIR",
+    "SPLIT_COLUMN",
     "TILES_TABLE",
+    "WEATHER_DIR",
     "city_dir",
     "city_dsm",
     "city_image",
     "city_record",
     "city_sidecar",
     "sample_dir",
+    "split_table",
     "tile_path",
 ]
 
@@ -33,6 +42,19 @@ MANIFEST = "manifest.json"
 METADATA = "metadata.csv"
 TILES_TABLE = "tiles.csv"
 BLOCKS_TABLE = "blocks.csv"
+CITIES_DIR = "cities"
+CITY_JSON = "city.json"
+
+#: The three splits, in order, and the value of a sample kept out of all of them.
+SPLITS: tuple[str, str, str] = ("train", "val", "test")
+EXCLUDED = "excluded"
+#: The ``metadata.csv`` column holding a sample's split.
+SPLIT_COLUMN = "split"
+#: Folder of ``split`` outputs: ``{split}.csv`` per split and the leakage report.
+SPLITS_DIR = "splits"
+LEAKAGE_JSON = f"{SPLITS_DIR}/leakage.json"
+#: Folder of ``augment`` outputs (weather images).
+WEATHER_DIR = "weather"
 
 
 def city_dir(city_id: str) -> str:
@@ -40,7 +62,7 @@ def city_dir(city_id: str) -> str:
 
 
 def city_record(city_id: str) -> str:
-    return f"cities/{city_id}/city.json"
+    return f"{CITIES_DIR}/{city_id}/{CITY_JSON}"
 
 
 def city_image(city_id: str) -> str:
@@ -53,6 +75,10 @@ def city_sidecar(city_id: str) -> str:
 
 def city_dsm(city_id: str) -> str:
     return f"cities/{city_id}/dsm.tif"
+
+
+def split_table(split: str) -> str:
+    return f"{SPLITS_DIR}/{split}.csv"
 
 
 def tile_path(city_id: str, tile_id: str, ext: str) -> str:

@@ -147,8 +147,7 @@ def merge_city_table(
     """Stage ``name`` with the rows of this city (or these cities) replaced by ``new_rows``;
     return the merged table."""
     ids = {city_id} if isinstance(city_id, str) else set(city_id)
-    staged_copy = stage.path / name
-    existing = staged_copy if staged_copy.is_file() else stage.root / name
+    existing = stage.current(name)
     if existing.is_file():
         old = read_table(existing)
         old = old[~old["city_id"].astype(str).isin(ids)]

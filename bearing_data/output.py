@@ -26,7 +26,7 @@ import numpy as np
 import orjson
 from numpy.typing import NDArray
 
-from bearing_data.errors import OutputPathError, ParameterError
+from bearing_data.errors import ImageReadError, OutputPathError, ParameterError
 
 __all__ = [
     "FileRecord",
@@ -107,6 +107,16 @@ def json_bytes(obj: Any, *, indent: bool = False) -> bytes:
     if indent:
         option |= orjson.OPT_INDENT_2
     return orjson.dumps(obj, default=_json_default, option=option)
+
+
+def read_image(path: Path, *, rgb: bool = False, fix: str | None = None) -> NDArray[np.uint8]:
+    """An image file as a uint8 BGR array (RGB with ``rgb``); :class:`ImageReadError` naming
+    the file (and ``fix``, if given) when OpenCV cannot decode it."""
+    bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if bgr is None:
+        raise ImageReadError(path, "OpenCV could not decode it", fix)
+    img = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB) if rgb else bgr
+    return np.asarray(img, dtype=np.uint8)
 
 
 def encode_image(
@@ -244,6 +254,11 @@ class Stage:
 
     #: Batches that may wait for the writer thread before ``write_many`` blocks (bounds memory).
     MAX_PENDING = 4
+
+    def current(self, name: str) -> Path:
+        """Where ``name`` stands now: the staged copy if this step wrote one, else the root's."""
+        staged_copy = self.path / name
+        return staged_copy if staged_copy.is_file() else self.root / name
 
     def write_many(self, files: Iterable[tuple[str, bytes]]) -> None:
         """Stage many files on a background thread, so disk writes and hashing overlap the

@@ -12,10 +12,11 @@ import pandas as pd
 from numpy.typing import NDArray
 
 from bearing_data import layout
+from bearing_data.dataset import read_city_record
 from bearing_data.errors import DatasetError, ImageReadError, ParameterError
 from bearing_data.geometry import BlockIndex, patch_corners
 from bearing_data.metadata import read_table
-from bearing_data.tiling import read_city_record
+from bearing_data.output import read_image
 
 __all__ = [
     "block_contact_sheet",
@@ -28,13 +29,6 @@ _COLOURS = [  # RGB, readable on imagery
     (255, 64, 64), (64, 200, 255), (255, 220, 0), (200, 64, 255), (64, 255, 120), (255, 140, 0),
     (255, 255, 255), (0, 120, 255),
 ]  # fmt: skip
-
-
-def _read_rgb(path: Path) -> NDArray[np.uint8]:
-    bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
-    if bgr is None:
-        raise ImageReadError(path, "OpenCV could not decode it")
-    return np.asarray(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), dtype=np.uint8)
 
 
 def block_contact_sheet(
@@ -59,7 +53,7 @@ def block_contact_sheet(
     record = read_city_record(dataset, city_id)
     t = int(record["grid"]["tile_size"])
     first = rows.iloc[0]
-    tiles = [_read_rgb(dataset / str(first[f"p{k}_path"])) for k in range(1, 5)]
+    tiles = [read_image(dataset / str(first[f"p{k}_path"]), rgb=True) for k in range(1, 5)]
     mosaic = np.vstack([np.hstack(tiles[:2]), np.hstack(tiles[2:])])
     scale = 2  # drawn at 2x so thin outlines stay visible
     canvas = np.ascontiguousarray(
@@ -99,7 +93,7 @@ def block_contact_sheet(
         )
         cv2.putText(canvas, str(i), (int(u * scale) + 6, int(v * scale) - 6),
                     cv2.FONT_HERSHEY_SIMPLEX, 1.0, colour, 2, cv2.LINE_AA)  # fmt: skip
-        patch = cv2.resize(_read_rgb(dataset / str(r["sat_path"])), (thumb, thumb))
+        patch = cv2.resize(read_image(dataset / str(r["sat_path"]), rgb=True), (thumb, thumb))
         cv2.rectangle(patch, (0, 0), (thumb - 1, thumb - 1), colour, 4)
         cv2.putText(patch, f"{i}  {h:.0f} deg", (10, 34), cv2.FONT_HERSHEY_SIMPLEX, 1.0,
                     colour, 2, cv2.LINE_AA)  # fmt: skip
@@ -149,7 +143,7 @@ def weather_contact_sheet(
     rows = meta[meta["sample_id"].astype(str) == sample_id]
     if rows.empty:
         raise DatasetError(f"dataset has no sample '{sample_id}'", "pick an id from metadata.csv")
-    image = _read_rgb(dataset / str(rows.iloc[0]["sat_path"]))
+    image = read_image(dataset / str(rows.iloc[0]["sat_path"]), rgb=True)
     s = weather_seed(dataset_weather_seed(dataset) if seed is None else seed, sample_id)
     panels = [("original", image), *((c, apply_weather(image, c, s)[0]) for c in CONDITIONS)]
     side = max(256, image.shape[0])

@@ -62,7 +62,6 @@ import yaml
 from numpy.typing import NDArray
 
 from bearing_data import __version__, layout
-from bearing_data.build import Progress
 from bearing_data.errors import (
     BearingDataError,
     DatasetError,
@@ -82,6 +81,7 @@ from bearing_data.output import (
     write_atomic,
 )
 from bearing_data.parallel import Executor, Scheduler, executor
+from bearing_data.progress import NULL_PROGRESS, Progress
 from bearing_data.schemas import load_schema
 
 __all__ = [
@@ -1427,7 +1427,7 @@ def stage_hub_folder(
     """
     _check_options(fmt, tiles, license, max_shard_mb, rows_per_group)
     _import_pyarrow()
-    progress = progress or Progress()
+    progress = progress or NULL_PROGRESS
     src = _load_source(root)
     _check_out(root, out)
     t0 = time.perf_counter()

@@ -6,7 +6,6 @@ so any subset of blocks, in any order or on any worker, reproduces the same samp
 
 from __future__ import annotations
 
-import hashlib
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -37,13 +36,12 @@ from bearing_data.rendering import (
     outside_fractions,
     warp_patch,
 )
+from bearing_data.seeds import block_seed
 
 __all__ = [
     "BlockResult",
     "Pose",
     "SampleContext",
-    "block_seed",
-    "city_key",
     "draw_poses",
     "render_block",
     "sample_id",
@@ -61,16 +59,6 @@ class Pose:
     v: float
     heading_deg: float
     draws: int = 1
-
-
-def city_key(city_id: str) -> int:
-    """A stable 32-bit integer for a city id (part of every block's seed)."""
-    return int.from_bytes(hashlib.sha256(city_id.encode()).digest()[:4], "little")
-
-
-def block_seed(seed: int, city_id: str, block: BlockIndex) -> np.random.SeedSequence:
-    """The seed sequence of one block's work unit."""
-    return np.random.SeedSequence(seed, spawn_key=(city_key(city_id), block.block_x, block.block_y))
 
 
 def sample_id(city_id: str, block: BlockIndex, index: int) -> str:

@@ -33,7 +33,6 @@ the tiles of the second split's blocks. :func:`split_dataset` writes the ``split
 
 from __future__ import annotations
 
-import hashlib
 import math
 import time
 from collections.abc import Sequence
@@ -50,6 +49,7 @@ from bearing_data.errors import DatasetError, ParameterError
 from bearing_data.manifest import read_manifest, update_manifest
 from bearing_data.metadata import table_to_csv
 from bearing_data.output import staged
+from bearing_data.seeds import split_rng
 
 __all__ = [
     "DEFAULT_CELL",
@@ -75,7 +75,6 @@ __all__ = [
     "pose_table",
     "required_buffer",
     "split_dataset",
-    "split_rng",
     "squares_overlap",
 ]
 
@@ -168,12 +167,6 @@ def check_ratios(ratios: Sequence[float], strategy: str | None = None) -> Ratios
             "give test a share above 0",
         )
     return r
-
-
-def split_rng(seed: int, strategy: str) -> np.random.Generator:
-    """The generator of a split (see :data:`SEED_DERIVATION`)."""
-    stream = int.from_bytes(hashlib.sha256(f"split:{strategy}".encode()).digest()[:4], "little")
-    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(stream,)))
 
 
 def required_buffer(

@@ -3,9 +3,7 @@ record inside the dataset (its image, sidecar, DSM and georeference)."""
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -14,23 +12,15 @@ import pandas as pd
 from bearing_data import layout
 from bearing_data.city import (
     CityImage,
-    FitPolicy,
-    NodataPolicy,
-    geotiff_georeference,
-    load_city,
     write_geotiff,
 )
-from bearing_data.errors import DatasetError
 from bearing_data.geometry import GridSpec
 from bearing_data.output import Stage, encode_image
 from bearing_data.recipes import GridOptions, OutputOptions
 from bearing_data.reference import sidecar_from_georeference
 
 __all__ = [
-    "dataset_city_size",
     "grid_for",
-    "load_dataset_city",
-    "read_city_record",
     "tile_city",
     "write_city",
 ]
@@ -165,40 +155,3 @@ def tile_city(
             brow[f"p{k}_tile"] = t.name(cid)
         brows.append(brow)
     return tiles_df, pd.DataFrame(brows)
-
-
-def dataset_city_size(root: Path, city_id: str) -> tuple[int, int]:
-    """Width and height of a city stored in a dataset, from its GeoTIFF header (no pixels
-    decoded; a damaged image is reported by whoever decodes it)."""
-    georef = geotiff_georeference(root / read_city_record(root, city_id)["image"])
-    return georef.width, georef.height
-
-
-def read_city_record(root: Path, city_id: str) -> dict[str, Any]:
-    """``cities/{id}/city.json`` of a dataset, with a clear error when it is missing."""
-    path = root / layout.city_record(city_id)
-    if not path.is_file():
-        raise DatasetError(
-            f"dataset '{root}' has no city '{city_id}' ({layout.city_record(city_id)} is missing)",
-            "run 'bearing-data tile CITY --out DATASET' or 'bearing-data build' first",
-        )
-    record: dict[str, Any] = json.loads(path.read_text())
-    return record
-
-
-def load_dataset_city(
-    root: Path, city_id: str, *, with_dsm: bool = True
-) -> tuple[CityImage, dict[str, Any]]:
-    """Reopen a city stored in a dataset (its ingested image and, unless ``with_dsm`` is
-    false, its DSM) with its record."""
-    record = read_city_record(root, city_id)
-    dsm = record.get("dsm") if with_dsm else None
-    city = load_city(
-        root / record["image"],
-        city_id,
-        tile_size=int(record["grid"]["tile_size"]),
-        fit=FitPolicy(),
-        nodata=NodataPolicy(),
-        dsm_path=(root / dsm) if dsm else None,
-    )
-    return city, record

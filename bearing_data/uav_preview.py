@@ -21,22 +21,16 @@ from numpy.typing import NDArray
 from rasterio.windows import Window as RioWindow
 
 from bearing_data import layout
+from bearing_data.dataset import read_city_record
 from bearing_data.errors import DatasetError, ImageReadError, ParameterError
 from bearing_data.metadata import read_table
-from bearing_data.tiling import read_city_record
+from bearing_data.output import read_image
 
 __all__ = ["pick_samples", "uav_contact_sheet", "write_uav_sheet"]
 
 _SAT = (80, 255, 80)  # RGB
 _UAV = (255, 150, 40)
 _PANEL = 256
-
-
-def _read_rgb(path: Path) -> NDArray[np.uint8]:
-    bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
-    if bgr is None:
-        raise ImageReadError(path, "OpenCV could not decode it")
-    return np.asarray(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), dtype=np.uint8)
 
 
 def _with_uav(meta: pd.DataFrame) -> pd.DataFrame:
@@ -153,10 +147,10 @@ def uav_contact_sheet(
         cam = (doc.get("uav") or {}).get("camera") or {}
         panel = _map_panel(root, doc, _PANEL)
         sat = np.asarray(
-            cv2.resize(_read_rgb(root / str(r["sat_path"])), (_PANEL, _PANEL)), np.uint8
+            cv2.resize(read_image(root / str(r["sat_path"]), rgb=True), (_PANEL, _PANEL)), np.uint8
         )
         uvp = np.asarray(
-            cv2.resize(_read_rgb(root / str(r["uav_path"])), (_PANEL, _PANEL)), np.uint8
+            cv2.resize(read_image(root / str(r["uav_path"]), rgb=True), (_PANEL, _PANEL)), np.uint8
         )
         _label(panel, str(r["sample_id"]), (255, 255, 255))
         _label(sat, f"satellite  heading {float(r['heading_deg']):.0f}", _SAT)

@@ -13,7 +13,8 @@ from bearing_data.city import CityImage, NodataPolicy
 from bearing_data.geometry import BlockIndex, GridSpec, Window
 from bearing_data.georef import Georeference
 from bearing_data.recipes import CameraSpec, OutputOptions, SamplingOptions
-from bearing_data.sampling import SampleContext, block_seed, draw_poses, render_block
+from bearing_data.sampling import SampleContext, draw_poses, render_block
+from bearing_data.seeds import block_seed
 
 
 def make_context(

@@ -20,6 +20,7 @@ from bearing_data.cli import app
 from bearing_data.errors import DatasetError, ParameterError
 from bearing_data.geometry import patch_corners
 from bearing_data.recipes import parse_recipe
+from bearing_data.seeds import split_rng
 from bearing_data.splits import (
     SPLIT_VALUES,
     Footprints,
@@ -34,7 +35,6 @@ from bearing_data.splits import (
     parse_ratios,
     required_buffer,
     split_dataset,
-    split_rng,
     squares_overlap,
 )
 

@@ -29,8 +29,9 @@ from numpy.typing import NDArray
 
 from bearing_data.errors import ParameterError
 from bearing_data.geometry import P_SLOT_OFFSETS, BlockIndex, heading_to_vector
+from bearing_data.output import read_image
 
-from .dataset import EvalDataset, query_column, read_bgr
+from .dataset import EvalDataset, query_column
 from .localizer import (
     NO_IMAGE,
     BaseLocalizer,
@@ -370,7 +371,8 @@ def predict_rows(
             str(cid), BlockIndex(int(bx), int(by)), with_tiles=localizer.uses_images
         )
         queries = [
-            read_bgr(ds.root / str(t)) if localizer.uses_images else NO_IMAGE for t in group[column]
+            read_image(ds.root / str(t)) if localizer.uses_images else NO_IMAGE
+            for t in group[column]
         ]
         blocks: list[BlockContext] = [ctx] * len(group)
         if localizer.uses_truth:

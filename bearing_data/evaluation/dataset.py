@@ -13,18 +13,18 @@ from functools import cached_property
 from pathlib import Path
 from typing import Any
 
-import cv2
 import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
 from bearing_data import layout
 from bearing_data.city import CityImage
-from bearing_data.errors import DatasetError, ImageReadError, ParameterError
+from bearing_data.dataset import city_ids, load_dataset_city, read_city_record
+from bearing_data.errors import DatasetError, ParameterError
 from bearing_data.geometry import BlockIndex, GridSpec
 from bearing_data.georef import Georeference
 from bearing_data.metadata import read_table
-from bearing_data.tiling import load_dataset_city, read_city_record
+from bearing_data.output import read_image
 
 from .localizer import BlockContext, Pose, Tiles
 
@@ -34,7 +34,6 @@ __all__ = [
     "CityInfo",
     "EvalDataset",
     "query_column",
-    "read_bgr",
     "select_split",
     "select_view",
 ]
@@ -45,14 +44,6 @@ SPLITS = ("train", "val", "test", "excluded", "all")
 VIEWS = ("sat", "uav")
 #: The metadata column holding each view's query image.
 _VIEW_COLUMNS = {"sat": "target_path", "uav": "uav_path"}
-
-
-def read_bgr(path: Path) -> NDArray[np.uint8]:
-    """An image file as a BGR uint8 array, with a clear error when it cannot be read."""
-    img = cv2.imread(str(path), cv2.IMREAD_COLOR)
-    if img is None:
-        raise ImageReadError(path, "OpenCV could not decode it")
-    return np.asarray(img, dtype=np.uint8)
 
 
 def select_split(meta: pd.DataFrame, split: str) -> pd.DataFrame:
@@ -164,7 +155,7 @@ class EvalDataset:
     @property
     def city_ids(self) -> list[str]:
         """Cities that have a record under ``cities/``."""
-        return sorted(p.parent.name for p in (self.root / "cities").glob("*/city.json"))
+        return city_ids(self.root)
 
     def split(self, split: str) -> pd.DataFrame:
         """Metadata rows of a split (see :func:`select_split`)."""
@@ -227,10 +218,10 @@ class EvalDataset:
                 raise DatasetError(f"tiles.csv has no tile '{tid}'", "re-run 'bearing-data tile'")
             paths.append(self.root / rel)
         tiles: Tiles = (
-            read_bgr(paths[0]),
-            read_bgr(paths[1]),
-            read_bgr(paths[2]),
-            read_bgr(paths[3]),
+            read_image(paths[0]),
+            read_image(paths[1]),
+            read_image(paths[2]),
+            read_image(paths[3]),
         )
         self._tiles[key] = tiles
         while len(self._tiles) > self.TILE_CACHE_BLOCKS:

@@ -42,7 +42,7 @@ from bearing_data.geometry import Window, angle_difference, patch_corners, vecto
 from bearing_data.manifest import read_manifest
 from bearing_data.recipes import UavSpec
 from bearing_data.rendering import extract_patch, outside_fraction
-from bearing_data.sampling import city_key
+from bearing_data.seeds import city_key
 from bearing_data.uav import (
     UavCamera,
     ViewParams,

@@ -31,8 +31,9 @@ from torch import Tensor
 from torch.utils.data import Dataset, Sampler
 
 from bearing_data import layout
-from bearing_data.errors import DatasetError, ImageReadError, ParameterError
+from bearing_data.errors import DatasetError, ParameterError
 from bearing_data.evaluation.dataset import EvalDataset, select_split
+from bearing_data.output import read_image
 
 __all__ = [
     "REFERENCE_SPLIT",
@@ -57,10 +58,7 @@ _LABELS = ("x_norm", "y_norm", "x_cosa", "y_sina")
 
 def load_rgb(path: Path, size: int) -> NDArray[np.uint8]:
     """An image file as RGB uint8 ``(size, size, 3)`` (area interpolation when shrinking)."""
-    img = cv2.imread(str(path), cv2.IMREAD_COLOR)
-    if img is None:
-        raise ImageReadError(path, "OpenCV could not decode it")
-    return bgr_to_input(np.asarray(img, dtype=np.uint8), size)
+    return bgr_to_input(read_image(path), size)
 
 
 def bgr_to_input(img: NDArray[np.uint8], size: int) -> NDArray[np.uint8]:

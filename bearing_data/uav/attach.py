@@ -25,6 +25,7 @@ import pandas as pd
 from numpy.typing import NDArray
 
 from bearing_data import layout
+from bearing_data.dataset import read_city_record
 from bearing_data.errors import DatasetError, ParameterError
 from bearing_data.geometry import angle_difference
 from bearing_data.georef import Georeference
@@ -32,7 +33,6 @@ from bearing_data.manifest import read_manifest, update_manifest
 from bearing_data.metadata import read_table
 from bearing_data.output import encode_image, json_bytes, staged
 from bearing_data.recipes import UavSpec
-from bearing_data.tiling import read_city_record
 from bearing_data.uav.camera import UavCamera
 from bearing_data.uav.dataset import UAV_SCHEMA_VERSION, manifest_section, write_uav_paths
 

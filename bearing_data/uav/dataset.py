@@ -28,7 +28,8 @@ from bearing_data.metadata import read_table, table_to_csv
 from bearing_data.output import Stage, encode_image, json_bytes, staged
 from bearing_data.parallel import LastOpened, Scheduler, executor
 from bearing_data.recipes import UavSpec
-from bearing_data.sampling import BlockResult, city_key
+from bearing_data.sampling import BlockResult
+from bearing_data.seeds import city_key
 from bearing_data.uav.camera import UavCamera
 from bearing_data.uav.render import (
     BISECTIONS,
@@ -209,8 +210,7 @@ class UavRenderer:
 def write_uav_paths(stage: Stage, paths: dict[str, str], cities: set[str]) -> pd.DataFrame:
     """Stage metadata.csv with ``uav_path`` set from ``paths`` for the rows of ``cities``
     (empty for their other samples); other cities' rows keep their values."""
-    staged_meta = stage.path / layout.METADATA
-    meta = read_table(staged_meta if staged_meta.is_file() else stage.root / layout.METADATA)
+    meta = read_table(stage.current(layout.METADATA))
     if "uav_path" not in meta.columns:
         meta["uav_path"] = ""
     old = meta["uav_path"].fillna("").astype(str)
@@ -329,7 +329,7 @@ class RenderResult:
 
 def _open_renderer(job: RenderJob) -> UavRenderer:
     """Open a job's city (and its --dsm override) and make its renderer."""
-    from bearing_data.tiling import load_dataset_city
+    from bearing_data.dataset import load_dataset_city
 
     city, _ = load_dataset_city(job.root, job.city_id)
     if job.dsm_file is not None:
@@ -388,8 +388,7 @@ def render_dataset(
     attached ones included, are replaced. Blocks are work units run by ``scheduler``
     (default: in this process); the output does not depend on it.
     """
-    from bearing_data.build import dataset_recipe
-    from bearing_data.tiling import load_dataset_city
+    from bearing_data.dataset import dataset_recipe, load_dataset_city
 
     if not (root / layout.MANIFEST).is_file():
         raise DatasetError(

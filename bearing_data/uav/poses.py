@@ -32,12 +32,12 @@ import rasterio
 from numpy.typing import NDArray
 
 from bearing_data import layout
+from bearing_data.dataset import read_city_record
 from bearing_data.errors import DatasetError, OutputPathError, ParameterError
 from bearing_data.georef import Georeference
 from bearing_data.manifest import read_manifest
 from bearing_data.metadata import read_table
 from bearing_data.recipes import UavSpec
-from bearing_data.tiling import read_city_record
 from bearing_data.uav.dataset import sample_camera
 
 __all__ = ["KML_NS", "POSE_COLUMNS", "PoseExport", "export_poses", "pose_table"]

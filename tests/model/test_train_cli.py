@@ -164,14 +164,14 @@ def test_feature_table_predictions_match_and_localizer(
     assert block_tile_ids(ctx) == [
         t.name(ctx.city_id) for t in ds.city(ctx.city_id).grid.block_tiles(ctx.block)
     ]
-    from bearing_data.evaluation.dataset import read_bgr
+    from bearing_data.output import read_image
 
-    p = loc.predict(read_bgr(tiny_dataset / str(row["target_path"])), ctx)
+    p = loc.predict(read_image(tiny_dataset / str(row["target_path"])), ctx)
     ref = pa.set_index("sample_id").loc[str(row["sample_id"])]
     assert np.allclose([p.x, p.y, p.cos, p.sin], ref[["x_pred", "y_pred", "cos_pred", "sin_pred"]],
                        atol=1e-4)  # fmt: skip
     no_table = make_localizer("bearing-uav", run=str(trained_run))  # tiles encoded on the fly
-    q = no_table.predict(read_bgr(tiny_dataset / str(row["target_path"])), ctx)
+    q = no_table.predict(read_image(tiny_dataset / str(row["target_path"])), ctx)
     assert np.allclose([q.x, q.y], [p.x, p.y], atol=1e-4)
 
 

@@ -1,0 +1,131 @@
+"""Reading a built dataset: its recipe, its cities, their records and images, a split's rows.
+
+Every command that opens an existing dataset goes through here, so the layout is read one way
+(``layout`` names the paths) and a missing piece gives the same actionable error everywhere.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from bearing_data import layout
+from bearing_data.city import CityImage, FitPolicy, NodataPolicy, geotiff_georeference, load_city
+from bearing_data.errors import DatasetError, ParameterError
+from bearing_data.manifest import read_manifest
+from bearing_data.output import json_bytes
+from bearing_data.recipes import Recipe, parse_recipe
+
+__all__ = [
+    "SPLIT_CHOICES",
+    "city_ids",
+    "dataset_city_size",
+    "dataset_recipe",
+    "load_dataset_city",
+    "read_city_record",
+    "read_sample_json",
+    "select_split",
+    "update_sample_json",
+]
+
+#: What ``--split`` accepts when reading rows: a split name, ``excluded`` or ``all``.
+SPLIT_CHOICES: tuple[str, ...] = (*layout.SPLITS, layout.EXCLUDED, "all")
+
+
+def city_ids(root: Path) -> list[str]:
+    """Ids of the cities that have a record (``cities/{id}/city.json``), sorted."""
+    return sorted(p.parent.name for p in (root / layout.CITIES_DIR).glob(f"*/{layout.CITY_JSON}"))
+
+
+def dataset_recipe(root: Path) -> Recipe:
+    """The recipe a dataset was tiled with (from its manifest)."""
+    manifest = read_manifest(root)
+    if "recipe" not in manifest:
+        raise DatasetError(
+            f"'{root}' is not a bearing-data dataset (no manifest.json with a recipe)",
+            "run 'bearing-data tile' or 'bearing-data build' to create one",
+        )
+    data = dict(manifest["recipe"])
+    for city in data.get("cities", []):
+        city.pop("dsm", None)
+    return parse_recipe(data, root, source=f"manifest of '{root}'")
+
+
+def read_city_record(root: Path, city_id: str) -> dict[str, Any]:
+    """``cities/{id}/city.json`` of a dataset, with a clear error when it is missing."""
+    path = root / layout.city_record(city_id)
+    if not path.is_file():
+        raise DatasetError(
+            f"dataset '{root}' has no city '{city_id}' ({layout.city_record(city_id)} is missing)",
+            "run 'bearing-data tile CITY --out DATASET' or 'bearing-data build' first",
+        )
+    record: dict[str, Any] = json.loads(path.read_text())
+    return record
+
+
+def dataset_city_size(root: Path, city_id: str) -> tuple[int, int]:
+    """Width and height of a city stored in a dataset, from its GeoTIFF header (no pixels
+    decoded; a damaged image is reported by whoever decodes it)."""
+    georef = geotiff_georeference(root / read_city_record(root, city_id)["image"])
+    return georef.width, georef.height
+
+
+def load_dataset_city(
+    root: Path, city_id: str, *, with_dsm: bool = True
+) -> tuple[CityImage, dict[str, Any]]:
+    """Reopen a city stored in a dataset (its ingested image and, unless ``with_dsm`` is
+    false, its DSM) with its record."""
+    record = read_city_record(root, city_id)
+    dsm = record.get("dsm") if with_dsm else None
+    city = load_city(
+        root / record["image"],
+        city_id,
+        tile_size=int(record["grid"]["tile_size"]),
+        fit=FitPolicy(),
+        nodata=NodataPolicy(),
+        dsm_path=(root / dsm) if dsm else None,
+    )
+    return city, record
+
+
+def select_split(meta: pd.DataFrame, split: str) -> pd.DataFrame:
+    """Rows of ``metadata.csv`` in a split; ``all`` keeps every row."""
+    if split not in SPLIT_CHOICES:
+        raise ParameterError(
+            f"--split '{split}' is not a split", f"use one of {', '.join(SPLIT_CHOICES)}"
+        )
+    if split == "all":
+        return meta
+    if layout.SPLIT_COLUMN not in meta.columns:
+        raise DatasetError(
+            "metadata.csv has no 'split' column",
+            "run 'bearing-data split DATASET' first, or pass --split all to use every sample",
+        )
+    rows = meta[meta[layout.SPLIT_COLUMN].astype(str) == split]
+    if rows.empty:
+        present = ", ".join(sorted(meta[layout.SPLIT_COLUMN].dropna().astype(str).unique()))
+        raise DatasetError(
+            f"the dataset has no samples in split '{split}'",
+            f"choose from {present or 'none'} or --split all",
+        )
+    return rows
+
+
+def read_sample_json(root: Path, rel: str) -> dict[str, Any]:
+    """The per-sample JSON record at ``rel`` (a ``json_path`` of ``metadata.csv``)."""
+    record: dict[str, Any] = json.loads((root / rel).read_text())
+    return record
+
+
+def update_sample_json(record: dict[str, Any], section: str, value: Any) -> bytes:
+    """Set one section of a sample's JSON record (``None`` removes it) and return the bytes
+    every sample JSON is written as. The one way commands add ``uav``, ``weather``, ...; a
+    section already present keeps its place in the record, a new one goes last."""
+    if value is None:
+        record.pop(section, None)
+    else:
+        record[section] = value
+    return json_bytes(record)

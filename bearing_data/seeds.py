@@ -1,0 +1,52 @@
+"""Every random stream of the toolkit, derived per work unit from the recipe's seed.
+
+Output never depends on worker count or order: each unit (a block, a sample, a route, a split)
+seeds its own generator from ``numpy.random.SeedSequence(seed, spawn_key=...)``, with text
+(city ids, sample ids, condition names, strategies) turned into integers by :func:`text_key`.
+
+=============  ==============================================================================
+stream         derivation
+=============  ==============================================================================
+block poses    ``SeedSequence(seed, spawn_key=(city_key(city), bx, by))``
+UAV views      ``SeedSequence(seed, spawn_key=(city_key(city), bx, by, UAV_STREAM + k, i))``
+navigation     ``SeedSequence(seed, spawn_key=(city_key(city), NAV_UAV_STREAM, u, v, heading))``
+routes         ``SeedSequence(seed, spawn_key=(city_key(city), i))``
+weather        ``SeedSequence(seed, spawn_key=(text_key(sample_id, 8), 0 or 1))``, and per
+               condition ``SeedSequence(sample_seed, spawn_key=(text_key(condition, 8),))``
+splits         ``SeedSequence(seed, spawn_key=(text_key('split:' + strategy, 4),))``
+=============  ==============================================================================
+
+The key widths (4 bytes for ids in spawn keys next to block indices, 8 bytes for weather) are
+part of the published derivations: changing one changes every dataset built since.
+"""
+
+from __future__ import annotations
+
+import hashlib
+
+import numpy as np
+
+from bearing_data.geometry import BlockIndex
+
+__all__ = ["block_seed", "city_key", "split_rng", "text_key"]
+
+
+def text_key(text: str, nbytes: int = 4) -> int:
+    """A stable integer for a text: the first ``nbytes`` of its sha256, little-endian."""
+    return int.from_bytes(hashlib.sha256(text.encode()).digest()[:nbytes], "little")
+
+
+def city_key(city_id: str) -> int:
+    """A stable 32-bit integer for a city id (part of every block's seed)."""
+    return text_key(city_id, 4)
+
+
+def block_seed(seed: int, city_id: str, block: BlockIndex) -> np.random.SeedSequence:
+    """The seed sequence of one block's work unit."""
+    return np.random.SeedSequence(seed, spawn_key=(city_key(city_id), block.block_x, block.block_y))
+
+
+def split_rng(seed: int, strategy: str) -> np.random.Generator:
+    """The generator of a split strategy."""
+    stream = text_key(f"split:{strategy}", 4)
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(stream,)))
