@@ -1,0 +1,50 @@
+"""The whole CLI: --version, the root help, every command's --help, and the bad-input tables.
+
+Exit codes: 0 success, ``BAD_DATA`` (1) when the input is wrong, ``BAD_USAGE`` (2) when an option
+or argument is; every ``test_cli_*.py`` file checks them for its own commands' bad input.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from bearing_data import __version__
+from tests.cli.cli_support import COMMAND_NAMES, case_modules, command_names, ok
+
+
+def test_version() -> None:
+    result = ok("--version")
+    assert result.output.strip() == f"bearing-data {__version__}"
+
+
+def test_every_command_is_listed_in_root_help() -> None:
+    result = ok("--help")
+    names = command_names()
+    assert {"build", "tile", "sample"} <= set(names)
+    for name in names:
+        assert name in result.output
+
+
+@pytest.mark.parametrize("command", command_names())
+def test_help_has_an_example(command: str) -> None:
+    result = ok(command, "--help")
+    assert "Example" in result.output
+    assert f"bearing-data {command}" in " ".join(result.output.split())
+
+
+def test_cases_have_unique_ids() -> None:
+    ids = [c.id for m in case_modules().values() for c in m.CASES]
+    assert len(ids) == len(set(ids))
+
+
+def test_every_command_has_cases() -> None:
+    """A new command without bad-input cases fails here (at least two cases each), and so does
+    a case kept in another command's file."""
+    per_command = {name: 0 for name in COMMAND_NAMES}
+    for stem, module in case_modules().items():
+        for case in module.CASES:
+            assert case.command in per_command, f"case {case.id} names no command"
+            assert case.command in module.COMMANDS, f"case {case.id} is in {stem}"
+            per_command[case.command] += 1
+    thin = {name: n for name, n in per_command.items() if n < 2}
+    assert not thin, f"commands with fewer than two bad-input cases: {thin}"

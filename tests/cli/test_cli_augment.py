@@ -1,0 +1,72 @@
+"""augment: bad input (one error line, nothing written)."""
+
+from __future__ import annotations
+
+import pytest
+
+from tests.cli.cli_support import (
+    BAD_DATA,
+    BAD_USAGE,
+    NOT_DATASET,
+    Case,
+    Ctx,
+    argv,
+    case_id,
+    ds,
+    plain_folder,
+    run_case,
+)
+
+COMMANDS = ("augment",)
+
+
+CASES = [
+    Case(
+        "augment-fraction-2",
+        argv("augment", ds, "--fraction", 2),
+        BAD_USAGE,
+        ("--fraction 2.0 must be in (0, 0.25]",),
+    ),
+    Case(
+        "augment-fraction-negative",
+        argv("augment", ds, "--fraction", -0.1),
+        BAD_USAGE,
+        ("--fraction -0.1 must be in (0, 0.25]",),
+    ),
+    Case(
+        "augment-bad-condition",
+        argv("augment", ds, "--condition", "lava"),
+        BAD_USAGE,
+        ("--condition 'lava' is not a weather condition",),
+    ),
+    Case(
+        "augment-bad-protocol",
+        argv("augment", ds, "--protocol", "bogus"),
+        BAD_USAGE,
+        ("unknown protocol 'bogus'",),
+    ),
+    Case(
+        "augment-bad-view",
+        argv("augment", ds, "--view", "thermal"),
+        BAD_USAGE,
+        ("unknown view 'thermal'",),
+    ),
+    Case(
+        "augment-workers-negative",
+        argv("augment", ds, "--workers", -1),
+        BAD_USAGE,
+        ("--workers is -1",),
+    ),
+    Case(
+        "augment-unknown-split",
+        argv("augment", ds, "--split", "bogus"),
+        BAD_DATA,
+        ("no samples in split 'bogus'",),
+    ),
+    Case("augment-not-dataset", argv("augment", plain_folder), BAD_DATA, NOT_DATASET),
+]
+
+
+@pytest.mark.parametrize("case", CASES, ids=case_id)
+def test_bad_input(case: Case, case_ctx: Ctx) -> None:
+    run_case(case, case_ctx)

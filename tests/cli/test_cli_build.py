@@ -1,0 +1,677 @@
+"""build, tile, sample and synth: good input (run, then reopen what they wrote and check
+it) and bad input (one error line, nothing written).
+
+``tile`` then ``sample`` on small GeoTIFFs and reference-layout JPEGs; tables, tile pixels,
+per-sample JSON, lon/lat of tiles, centred cropping and black-border nodata.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import pytest
+import yaml
+from PIL import Image
+
+from tests.cli.cli_support import (
+    BAD_DATA,
+    BAD_USAGE,
+    IMAGE_READ,
+    PROC_OUT,
+    Case,
+    Ctx,
+    case_id,
+    corrupt_jpg,
+    corrupt_tif,
+    geotiff,
+    inputs,
+    invoke,
+    ok,
+    out_dir,
+    run_case,
+    tile_ok,
+)
+
+COMMANDS = ("build", "tile", "sample", "synth")
+
+PER_BLOCK = 5
+JPEG_TOLERANCE = 3.0  # mean absolute difference, 0-255 scale
+
+
+def read_csv(root: Path, name: str) -> pd.DataFrame:
+    return pd.read_csv(root / name, dtype={"city_id": str})
+
+
+def tile_pixels(root: Path, rel: str) -> np.ndarray:
+    with Image.open(root / rel) as im:
+        return np.asarray(im.convert("RGB")).astype(np.int16)
+
+
+def mean_abs_diff(a: np.ndarray, b: np.ndarray) -> float:
+    assert a.shape == b.shape, (a.shape, b.shape)
+    return float(np.abs(a.astype(np.int16) - b.astype(np.int16)).mean())
+
+
+# ------------------------------------------------------------------ tile + sample
+@pytest.fixture
+def geotiff_dataset(
+    tmp_path: Path, make_geotiff: Callable[..., np.ndarray]
+) -> tuple[Path, np.ndarray]:
+    """A 768 px GeoTIFF tiled (tile 256: 3x3 tiles, 2x2 blocks) and sampled, 5 per block."""
+    image = tmp_path / "inputs" / "city.tif"
+    image.parent.mkdir()
+    pixels = make_geotiff(image, 768)
+    root = tmp_path / "ds"
+    ok("tile", image, "--out", root, "--city-id", "t1", "--tile-size", 256)
+    ok("sample", root, "--per-block", PER_BLOCK, "--seed", 3)
+    return root, pixels
+
+
+def test_tile_then_sample_tables(geotiff_dataset: tuple[Path, np.ndarray]) -> None:
+    root, _ = geotiff_dataset
+    tiles = read_csv(root, "tiles.csv")
+    blocks = read_csv(root, "blocks.csv")
+    meta = read_csv(root, "metadata.csv")
+    assert len(tiles) == 9
+    assert sorted(zip(tiles["row"], tiles["col"], strict=True)) == [
+        (r, c) for r in range(3) for c in range(3)
+    ]
+    assert len(blocks) == 4
+    assert sorted(zip(blocks["block_x"], blocks["block_y"], strict=True)) == [
+        (0, 0),
+        (0, 1),
+        (1, 0),
+        (1, 1),
+    ]
+    np.testing.assert_allclose(blocks["cx"], 256 * (blocks["block_x"] + 1))
+    np.testing.assert_allclose(blocks["cy"], 256 * (blocks["block_y"] + 1))
+    assert len(meta) == 4 * PER_BLOCK
+    assert meta["sample_id"].is_unique
+    assert (meta.groupby(["block_x", "block_y"]).size() == PER_BLOCK).all()
+    for col in ("x_norm", "y_norm"):
+        assert meta[col].between(-1, 1).all()
+
+    manifest = json.loads((root / "manifest.json").read_text())
+    assert manifest["counts"] == {"tiles": 9, "blocks": 4, "metadata": 4 * PER_BLOCK}
+    for rel, info in manifest["files"].items():
+        assert (root / rel).stat().st_size == info["size"], rel
+    assert not list(root.rglob(".bearing-staging-*"))
+
+
+def test_tile_pixels_match_the_geotiff(geotiff_dataset: tuple[Path, np.ndarray]) -> None:
+    root, pixels = geotiff_dataset
+    tiles = read_csv(root, "tiles.csv")
+    for t in tiles.itertuples():
+        got = tile_pixels(root, t.path)
+        assert got.shape == (256, 256, 3)
+        want = pixels[t.y0 : t.y1, t.x0 : t.x1]
+        assert mean_abs_diff(got, want) < JPEG_TOLERANCE, t.tile_id
+
+
+def test_sample_json_matches_metadata(geotiff_dataset: tuple[Path, np.ndarray]) -> None:
+    root, _ = geotiff_dataset
+    meta = read_csv(root, "metadata.csv")
+    for row in meta.itertuples():
+        record = json.loads((root / row.json_path).read_text())
+        assert record["sample_id"] == row.sample_id
+        assert record["image_path"] == row.sat_path
+        assert (record["block_x"], record["block_y"]) == (row.block_x, row.block_y)
+        assert record["heading_deg"] == pytest.approx(row.heading_deg)
+        assert record["labels"]["x_norm"] == pytest.approx(row.x_norm)
+        for rel in (row.sat_path, row.p1_path, row.p2_path, row.p3_path, row.p4_path):
+            assert (root / rel).is_file(), rel
+        with Image.open(root / row.sat_path) as im:
+            assert im.size == (256, 256)
+
+
+def test_sample_is_reproducible(geotiff_dataset: tuple[Path, np.ndarray]) -> None:
+    root, _ = geotiff_dataset
+    first = read_csv(root, "metadata.csv")
+    ok("sample", root, "--per-block", PER_BLOCK, "--seed", 3)
+    again = read_csv(root, "metadata.csv")
+    pd.testing.assert_frame_equal(first, again)
+
+
+# ----------------------------------------------------------- reference layout input
+def test_reference_jpeg_tiles_have_sidecar_lonlat(tmp_path: Path, reference_city: Any) -> None:
+    root = tmp_path / "ds"
+    ok("tile", reference_city.image, "--out", root, "--city-id", "34bc")
+    sc = json.loads(reference_city.sidecar_path.read_text())
+    w, h = sc["width_pixel"], sc["height_pixel"]
+    tiles = read_csv(root, "tiles.csv")
+    assert len(tiles) == (w // 256) * (h // 256)
+    x = (tiles["x0"] + tiles["x1"]) / 2
+    y = (tiles["y0"] + tiles["y1"]) / 2
+    lng = sc["lng"] + (x - w / 2) * sc["lng_per_pixel"]
+    lat = sc["lat"] - (y - h / 2) * sc["lat_per_pixel"]
+    np.testing.assert_allclose(tiles["center_lon"], lng, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(tiles["center_lat"], lat, rtol=0, atol=1e-9)
+    # Corners follow the same formula (top-left corner of each tile).
+    np.testing.assert_allclose(
+        tiles["tl_lon"], sc["lng"] + (tiles["x0"] - w / 2) * sc["lng_per_pixel"], atol=1e-9
+    )
+    np.testing.assert_allclose(
+        tiles["tl_lat"], sc["lat"] - (tiles["y0"] - h / 2) * sc["lat_per_pixel"], atol=1e-9
+    )
+    for t in tiles.itertuples():
+        want = reference_city.rgb[t.y0 : t.y1, t.x0 : t.x1]
+        assert mean_abs_diff(tile_pixels(root, t.path), want) < JPEG_TOLERANCE
+
+
+# -------------------------------------------------------------------------- fit
+def test_fit_crop_keeps_the_centred_512_px(
+    tmp_path: Path, make_geotiff: Callable[..., np.ndarray]
+) -> None:
+    image = tmp_path / "city700.tif"
+    pixels = make_geotiff(image, 700, seed=5)
+    root = tmp_path / "ds"
+    ok("tile", image, "--out", root, "--fit", "crop", "--city-id", "c7")
+    tiles = read_csv(root, "tiles.csv")
+    assert len(tiles) == 4
+    assert sorted(zip(tiles["row"], tiles["col"], strict=True)) == [(0, 0), (0, 1), (1, 0), (1, 1)]
+    assert len(read_csv(root, "blocks.csv")) == 1
+    record = json.loads((root / "cities" / "c7" / "city.json").read_text())
+    assert (record["width"], record["height"]) == (512, 512)
+    off = (700 - 512) // 2
+    assert record["crop_offset"] == [off, off]
+    for t in tiles.itertuples():
+        want = pixels[off + t.y0 : off + t.y1, off + t.x0 : off + t.x1]
+        assert mean_abs_diff(tile_pixels(root, t.path), want) < JPEG_TOLERANCE
+
+
+# ----------------------------------------------------------------------- nodata
+def test_black_border_forces_redraws_and_no_nodata_in_patches(
+    tmp_path: Path, make_reference_city: Callable[..., Any]
+) -> None:
+    ref = make_reference_city(tmp_path / "inputs", 768, frame=48, seed=2)
+    root = tmp_path / "ds"
+    ok("tile", ref.image, "--out", root, "--city-id", "bb1", "--black-border")
+    record = json.loads((root / "cities" / "bb1" / "city.json").read_text())
+    assert record["nodata_fraction"] > 0.1
+    tiles = read_csv(root, "tiles.csv")
+    assert (tiles["nodata_fraction"] > 0).any()
+
+    result = ok("sample", root, "--per-block", 10, "--seed", 1)
+    manifest = json.loads((root / "manifest.json").read_text())
+    threshold = manifest["recipe"].get("nodata", {}).get("max_fraction", 0.0)
+    city = manifest["cities"]["bb1"]
+    meta = read_csv(root, "metadata.csv")
+    draws = [json.loads((root / p).read_text())["draws"] for p in meta["json_path"]]
+    assert city.get("redraws", 0) > 0 or max(draws) > 1
+    assert city.get("redraws", 0) == sum(d - 1 for d in draws)
+    assert "redrawn" in result.output
+    assert len(meta) + city.get("dropped", 0) == 4 * 10
+    assert (meta["nodata_fraction"] <= threshold + 1e-9).all()
+    for p in meta["json_path"]:
+        assert json.loads((root / p).read_text())["nodata_fraction"] <= threshold + 1e-9
+
+
+# ---------------------------------------------------------------- bad-input builders
+def truncate(path: Path) -> Path:
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) // 2])
+    return path
+
+
+def reference_with(ctx: Ctx, edit: Callable[[dict[str, Any]], None]) -> Path:
+    """A reference-layout JPEG whose sidecar was changed by ``edit``."""
+    ref = ctx.make_reference_city(inputs(ctx))
+    data = dict(ref.sidecar)
+    edit(data)
+    ref.write_sidecar(data)
+    image: Path = ref.image
+    return image
+
+
+def write_recipe(ctx: Ctx, data: dict[str, Any] | str, name: str = "recipe.yaml") -> Path:
+    path = inputs(ctx) / name
+    path.write_text(data if isinstance(data, str) else yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+def recipe_for(image: Path | None = None, **city: object) -> dict[str, Any]:
+    entry: dict[str, object] = {"id": "t1"}
+    if image is not None:
+        entry["image"] = str(image)
+    entry.update(city)
+    return {
+        "name": "bad-input",
+        "seed": 1,
+        "grid": {"tile_size": 256},
+        "sampling": {"per_block": 5},
+        "cities": [entry],
+    }
+
+
+def _tile(image_fn: Callable[[Ctx], Path], *extra: object) -> Callable[[Ctx], list[object]]:
+    def setup(ctx: Ctx) -> list[object]:
+        return ["tile", image_fn(ctx), "--out", out_dir(ctx), *extra]
+
+    return setup
+
+
+def _build(image_fn: Callable[[Ctx], Path]) -> Callable[[Ctx], list[object]]:
+    def setup(ctx: Ctx) -> list[object]:
+        return ["build", write_recipe(ctx, recipe_for(image_fn(ctx))), "--out", out_dir(ctx)]
+
+    return setup
+
+
+def _build_recipe(
+    data_fn: Callable[[Ctx], dict[str, Any] | str], *extra: object
+) -> Callable[[Ctx], list[object]]:
+    def setup(ctx: Ctx) -> list[object]:
+        return ["build", write_recipe(ctx, data_fn(ctx)), "--out", out_dir(ctx), *extra]
+
+    return setup
+
+
+def _sample(*extra: object) -> Callable[[Ctx], list[object]]:
+    def setup(ctx: Ctx) -> list[object]:
+        ds = ctx.tmp / "out" / "ds"
+        tile_ok(geotiff(ctx, size=512), ds)
+        return ["sample", ds, *extra]
+
+    return setup
+
+
+def truncated_jpeg(ctx: Ctx) -> Path:
+    return truncate(ctx.make_reference_city(inputs(ctx)).image)
+
+
+def truncated_geotiff(ctx: Ctx) -> Path:
+    return truncate(geotiff(ctx))
+
+
+def plain_jpeg(ctx: Ctx) -> Path:
+    path = inputs(ctx) / "holiday_photo.jpg"
+    ctx.make_jpeg(path, 512)
+    return path
+
+
+def geotiff_no_crs(ctx: Ctx) -> Path:
+    return geotiff(ctx, size=512, crs=None)
+
+
+def sidecar_missing_field(ctx: Ctx) -> Path:
+    return reference_with(ctx, lambda d: d.pop("lng_per_pixel"))
+
+
+def sidecar_non_numeric(ctx: Ctx) -> Path:
+    return reference_with(ctx, lambda d: d.update(lat="abc"))
+
+
+def sidecar_lat_out_of_range(ctx: Ctx) -> Path:
+    return reference_with(ctx, lambda d: d.update(lat=123.0))
+
+
+def sidecar_not_json(ctx: Ctx) -> Path:
+    ref = ctx.make_reference_city(inputs(ctx))
+    ref.sidecar_path.write_text('{"lat": 35.6, "lng": ')
+    image: Path = ref.image
+    return image
+
+
+def sidecar_not_utf8(ctx: Ctx) -> Path:
+    ref = ctx.make_reference_city(inputs(ctx))
+    ref.sidecar_path.write_bytes(b'\xff\xfe{"lat": 35.6}')
+    image: Path = ref.image
+    return image
+
+
+def too_small(ctx: Ctx) -> Path:
+    return geotiff(ctx, size=300)
+
+
+def not_multiple(ctx: Ctx) -> Path:
+    return geotiff(ctx, size=700)
+
+
+def missing_file(ctx: Ctx) -> Path:
+    return inputs(ctx) / "nowhere.tif"
+
+
+def _out_is_file(command: str) -> Callable[[Ctx], list[object]]:
+    def setup(ctx: Ctx) -> list[object]:
+        target = ctx.tmp / "out" / "ds"
+        target.parent.mkdir(parents=True)
+        target.write_text("not a folder\n")
+        if command == "tile":
+            return ["tile", geotiff(ctx, size=512), "--out", target]
+        return ["build", write_recipe(ctx, recipe_for(geotiff(ctx, size=512))), "--out", target]
+
+    return setup
+
+
+def _out_proc(command: str) -> Callable[[Ctx], list[object]]:
+    def setup(ctx: Ctx) -> list[object]:
+        if command == "tile":
+            return ["tile", geotiff(ctx, size=512), "--out", PROC_OUT]
+        return ["build", write_recipe(ctx, recipe_for(geotiff(ctx, size=512))), "--out", PROC_OUT]
+
+    return setup
+
+
+def _out_readonly(command: str) -> Callable[[Ctx], list[object]]:
+    def setup(ctx: Ctx) -> list[object]:
+        locked = ctx.tmp / "out"
+        locked.mkdir()
+        image = geotiff(ctx, size=512)
+        locked.chmod(0o500)
+        if command == "tile":
+            return ["tile", image, "--out", locked / "ds"]
+        return ["build", write_recipe(ctx, recipe_for(image)), "--out", locked / "ds"]
+
+    return setup
+
+
+def _with_unknown_top_key(ctx: Ctx) -> dict[str, Any]:
+    return {**recipe_for(geotiff(ctx, size=512)), "colour": "red"}
+
+
+def _with_unknown_city_key(ctx: Ctx) -> dict[str, Any]:
+    return recipe_for(geotiff(ctx, size=512), colour="red")
+
+
+def _with_image_and_synthetic(ctx: Ctx) -> dict[str, Any]:
+    return recipe_for(geotiff(ctx, size=512), synthetic={"seed": 1, "size": 512})
+
+
+def _invalid_yaml(ctx: Ctx) -> str:
+    return "name: bad\ncities:\n  - id: t1\n    image: [unclosed\n  grid: {tile_size: 256\n"
+
+
+def _recipe_not_utf8(ctx: Ctx) -> list[object]:
+    path = inputs(ctx) / "recipe.yaml"
+    path.write_bytes(b"\xff\xfename: x\n")
+    return ["build", path, "--out", out_dir(ctx)]
+
+
+def _second_city_corrupt(ctx: Ctx) -> dict[str, Any]:
+    data = recipe_for(geotiff(ctx, size=512))
+    data["cities"].append({"id": "t2", "image": str(corrupt_jpg(ctx))})
+    return data
+
+
+def _unknown_city_override(ctx: Ctx) -> list[object]:
+    recipe = write_recipe(ctx, recipe_for(geotiff(ctx, size=512)))
+    other = geotiff(ctx, "other.tif", size=512)
+    return ["build", recipe, "--out", out_dir(ctx), "--city", f"zz9={other}"]
+
+
+def _tile_bad_city_into_dataset(ctx: Ctx) -> list[object]:
+    ds = out_dir(ctx)
+    tile_ok(geotiff(ctx, size=512), ds, "--city-id", "t1")
+    return ["tile", corrupt_jpg(ctx), "--out", ds, "--city-id", "t2"]
+
+
+def _tile_other_tile_size_into_dataset(ctx: Ctx) -> list[object]:
+    ds = out_dir(ctx)
+    tile_ok(geotiff(ctx, size=512), ds, "--city-id", "t1")
+    other = geotiff(ctx, "other.tif", size=512, seed=3)
+    return ["tile", other, "--out", ds, "--city-id", "t2", "--tile-size", 128]
+
+
+def _out_parent_is_file(ctx: Ctx) -> list[object]:
+    blocker = ctx.tmp / "out"
+    blocker.write_text("a file where a folder should be\n")
+    return ["tile", geotiff(ctx, size=512), "--out", blocker / "ds"]
+
+
+def _build_out_not_empty(ctx: Ctx) -> list[object]:
+    target = out_dir(ctx)
+    target.mkdir(parents=True)
+    (target / "keep.txt").write_text("someone else's file\n")
+    return ["build", write_recipe(ctx, recipe_for(geotiff(ctx, size=512))), "--out", target]
+
+
+def _sample_corrupt_manifest(ctx: Ctx) -> list[object]:
+    folder = ctx.tmp / "out" / "broken"
+    folder.mkdir(parents=True)
+    (folder / "manifest.json").write_text("this is not JSON\n")
+    return ["sample", folder, "--per-block", 5]
+
+
+def _sample_not_dataset(ctx: Ctx) -> list[object]:
+    folder = ctx.tmp / "out" / "plain"
+    folder.mkdir(parents=True)
+    (folder / "notes.txt").write_text("just a folder\n")
+    return ["sample", folder, "--per-block", 5]
+
+
+def _sample_no_city(ctx: Ctx) -> list[object]:
+    ds = ctx.tmp / "out" / "ds"
+    tile_ok(geotiff(ctx, size=512), ds)
+    shutil.rmtree(ds / "cities")
+    return ["sample", ds, "--per-block", 5]
+
+
+def _sample_missing_folder(ctx: Ctx) -> list[object]:
+    return ["sample", ctx.tmp / "out" / "nothing-here", "--per-block", 5]
+
+
+def _synth(*extra: object) -> Callable[[Ctx], list[object]]:
+    def setup(ctx: Ctx) -> list[object]:
+        return ["synth", out_dir(ctx) / "city.tif", "--size", 512, *extra]
+
+    return setup
+
+
+def _synth_to(target: Path | str) -> Callable[[Ctx], list[object]]:
+    def setup(ctx: Ctx) -> list[object]:
+        path = target if isinstance(target, Path) else out_dir(ctx) / target
+        return ["synth", path, "--size", 512]
+
+    return setup
+
+
+CASES = [
+    # ---- tile: unreadable images
+    Case("tile-corrupt-jpg", _tile(corrupt_jpg), BAD_DATA, IMAGE_READ),
+    Case("tile-corrupt-tif", _tile(corrupt_tif), BAD_DATA, IMAGE_READ),
+    Case("tile-truncated-jpeg", _tile(truncated_jpeg), BAD_DATA, IMAGE_READ),
+    Case("tile-truncated-geotiff", _tile(truncated_geotiff), BAD_DATA, IMAGE_READ),
+    Case("tile-missing-file", _tile(missing_file), BAD_DATA, ("cannot read image", "no such file")),
+    # ---- tile: georeference
+    Case("tile-plain-jpeg", _tile(plain_jpeg), BAD_DATA, ("holiday_photo.jpg", "no georeference")),
+    Case("tile-geotiff-no-crs", _tile(geotiff_no_crs), BAD_DATA, ("has no CRS",)),
+    Case(
+        "tile-sidecar-missing-field",
+        _tile(sidecar_missing_field),
+        BAD_DATA,
+        ("no field 'lng_per_pixel'",),
+    ),
+    Case(
+        "tile-sidecar-non-numeric",
+        _tile(sidecar_non_numeric),
+        BAD_DATA,
+        ("field 'lat'", "'abc'", "not a finite number"),
+    ),
+    Case(
+        "tile-sidecar-lat-123",
+        _tile(sidecar_lat_out_of_range),
+        BAD_DATA,
+        ("lat 123", "outside [-90, 90]"),
+    ),
+    Case("tile-sidecar-not-json", _tile(sidecar_not_json), BAD_DATA, ("not valid JSON",)),
+    Case("tile-sidecar-not-utf8", _tile(sidecar_not_utf8), BAD_DATA, ("not valid JSON",)),
+    # ---- tile: sizes and options
+    Case(
+        "tile-smaller-than-block",
+        _tile(too_small),
+        BAD_USAGE,
+        ("300x300", "smaller than one block"),
+    ),
+    Case(
+        "tile-not-multiple",
+        _tile(not_multiple, "--fit", "error"),
+        BAD_USAGE,
+        ("700x700", "not a multiple of the tile size 256", "fit: crop"),
+    ),
+    Case(
+        "tile-format-gif",
+        _tile(lambda t: geotiff(t, size=512), "--format", "gif"),
+        BAD_USAGE,
+        ("image_format", "gif"),
+    ),
+    Case(
+        "tile-bad-fit",
+        _tile(lambda t: geotiff(t, size=512), "--fit", "stretch"),
+        BAD_USAGE,
+        ("stretch",),
+    ),
+    Case("tile-bad-city-into-dataset", _tile_bad_city_into_dataset, BAD_DATA, IMAGE_READ),
+    Case(
+        "tile-other-tile-size-into-dataset",
+        _tile_other_tile_size_into_dataset,
+        BAD_USAGE,
+        ("was tiled with tile size", "same settings"),
+    ),
+    Case(
+        "tile-tile-size-0",
+        _tile(lambda c: geotiff(c, size=512), "--tile-size", "0"),
+        BAD_USAGE,
+        ("tile_size",),
+    ),
+    # ---- tile: output paths
+    Case("tile-out-is-file", _out_is_file("tile"), BAD_DATA, ("is a file",)),
+    Case("tile-out-under-proc", _out_proc("tile"), BAD_DATA, ("cannot write", str(PROC_OUT))),
+    Case("tile-out-readonly", _out_readonly("tile"), BAD_DATA, ("cannot write",)),
+    Case("tile-out-parent-is-file", _out_parent_is_file, BAD_DATA, ("cannot write",)),
+    Case(
+        "tile-bad-city-id",
+        _tile(lambda c: geotiff(c, size=512), "--city-id", "x!"),
+        BAD_USAGE,
+        ("x!",),
+    ),
+    # ---- build: images named by the recipe
+    Case("build-corrupt-jpg", _build(corrupt_jpg), BAD_DATA, IMAGE_READ),
+    Case("build-corrupt-tif", _build(corrupt_tif), BAD_DATA, IMAGE_READ),
+    Case("build-truncated-jpeg", _build(truncated_jpeg), BAD_DATA, IMAGE_READ),
+    Case("build-truncated-geotiff", _build(truncated_geotiff), BAD_DATA, IMAGE_READ),
+    Case("build-plain-jpeg", _build(plain_jpeg), BAD_DATA, ("no georeference",)),
+    Case("build-geotiff-no-crs", _build(geotiff_no_crs), BAD_DATA, ("has no CRS",)),
+    Case(
+        "build-sidecar-missing-field",
+        _build(sidecar_missing_field),
+        BAD_DATA,
+        ("no field 'lng_per_pixel'",),
+    ),
+    Case(
+        "build-sidecar-non-numeric",
+        _build(sidecar_non_numeric),
+        BAD_DATA,
+        ("'abc'", "not a finite number"),
+    ),
+    Case(
+        "build-sidecar-lat-123", _build(sidecar_lat_out_of_range), BAD_DATA, ("outside [-90, 90]",)
+    ),
+    Case("build-smaller-than-block", _build(too_small), BAD_USAGE, ("smaller than one block",)),
+    Case("build-not-multiple", _build(not_multiple), BAD_USAGE, ("not a multiple",)),
+    Case("build-second-city-corrupt", _build_recipe(_second_city_corrupt), BAD_DATA, IMAGE_READ),
+    # ---- build: the recipe itself
+    Case(
+        "build-unknown-key-top",
+        _build_recipe(_with_unknown_top_key),
+        BAD_USAGE,
+        ("unknown key 'colour'", "top level"),
+    ),
+    Case(
+        "build-unknown-key-city",
+        _build_recipe(_with_unknown_city_key),
+        BAD_USAGE,
+        ("unknown key 'colour'", "cities[0]"),
+    ),
+    Case("build-invalid-yaml", _build_recipe(_invalid_yaml), BAD_USAGE, ("not valid YAML",)),
+    Case("build-recipe-not-utf8", _recipe_not_utf8, BAD_USAGE, ("not UTF-8",)),
+    Case("build-empty-recipe", _build_recipe(lambda c: ""), BAD_USAGE, ("top level",)),
+    Case(
+        "build-recipe-is-a-list", _build_recipe(lambda c: "- a\n- b\n"), BAD_USAGE, ("top level",)
+    ),
+    Case(
+        "build-image-and-synthetic",
+        _build_recipe(_with_image_and_synthetic),
+        BAD_USAGE,
+        ("cities[0]", "exactly one of 'image' or 'synthetic'"),
+    ),
+    Case(
+        "build-unknown-city-override",
+        _unknown_city_override,
+        BAD_USAGE,
+        ("unknown city id 'zz9'", "t1"),
+    ),
+    Case(
+        "build-missing-recipe",
+        lambda c: ["build", c.tmp / "none.yaml", "--out", out_dir(c)],
+        BAD_USAGE,
+        ("cannot read recipe",),
+    ),
+    # ---- build: output paths
+    Case("build-out-is-file", _out_is_file("build"), BAD_DATA, ("is a file",)),
+    Case("build-out-under-proc", _out_proc("build"), BAD_DATA, ("cannot write", str(PROC_OUT))),
+    Case("build-out-readonly", _out_readonly("build"), BAD_DATA, ("cannot write",)),
+    Case("build-out-not-empty", _build_out_not_empty, BAD_DATA, ("is not empty", "--overwrite")),
+    # ---- build: options
+    Case(
+        "build-workers-negative",
+        _build_recipe(lambda c: recipe_for(geotiff(c, size=512)), "--workers", -2),
+        BAD_USAGE,
+        ("--workers is -2",),
+    ),
+    Case(
+        "build-unknown-scheduler",
+        _build_recipe(lambda c: recipe_for(geotiff(c, size=512)), "--scheduler", "ray"),
+        BAD_USAGE,
+        ("--scheduler is 'ray'", "local, dask"),
+    ),
+    Case(
+        "build-address-without-dask",
+        _build_recipe(
+            lambda c: recipe_for(geotiff(c, size=512)), "--scheduler-address", "tcp://h:8786"
+        ),
+        BAD_USAGE,
+        ("needs --scheduler dask",),
+    ),
+    # ---- sample
+    Case("sample-workers-negative", _sample("--workers", -1), BAD_USAGE, ("--workers is -1",)),
+    Case("sample-per-block-0", _sample("--per-block", 0), BAD_USAGE, ("--per-block is 0",)),
+    Case("sample-per-block-neg", _sample("--per-block", -3), BAD_USAGE, ("--per-block is -3",)),
+    Case("sample-not-dataset", _sample_not_dataset, BAD_DATA, ("not a bearing-data dataset",)),
+    Case(
+        "sample-missing-folder", _sample_missing_folder, BAD_DATA, ("not a bearing-data dataset",)
+    ),
+    Case("sample-corrupt-manifest", _sample_corrupt_manifest, BAD_DATA, ("manifest.json",)),
+    Case("sample-no-city", _sample_no_city, BAD_DATA, ("has no tiled city",)),
+    Case(
+        "sample-unknown-city",
+        _sample("--city", "zz9", "--per-block", 5),
+        BAD_USAGE,
+        ("no city 'zz9'",),
+    ),
+    # ---- synth
+    Case("synth-negative-seed", _synth("--seed", -1), BAD_USAGE, ("seed -1 is negative",)),
+    Case("synth-tiny-size", _synth("--size", 10), BAD_USAGE, ("size 10 is too small",)),
+    Case("synth-zero-gsd", _synth("--gsd", 0), BAD_USAGE, ("gsd 0.0 must be positive",)),
+    Case("synth-bad-lat", _synth("--lat", 95), BAD_DATA, ("no UTM zone",)),
+    Case("synth-not-tif", _synth_to("city.png"), BAD_USAGE, ("does not end in .tif",)),
+    Case("synth-unwritable", _synth_to(PROC_OUT / "c.tif"), BAD_DATA, ("cannot write",)),
+]
+
+
+@pytest.mark.parametrize("case", CASES, ids=case_id)
+def test_bad_input(case: Case, case_ctx: Ctx) -> None:
+    run_case(case, case_ctx)
+
+
+def test_sidecar_fixture_is_valid(tmp_path: Path, make_reference_city: Callable[..., Any]) -> None:
+    """The broken-sidecar cases start from a sidecar that works (so each edit is the cause)."""
+    ref = make_reference_city(tmp_path / "inputs", 512)
+    assert json.loads(ref.sidecar_path.read_text()) == ref.sidecar
+    result = invoke("tile", ref.image, "--out", tmp_path / "out" / "ds")
+    assert result.exit_code == 0, result.output
