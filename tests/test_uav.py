@@ -37,7 +37,7 @@ from bearing_data.uav import UavCamera, ViewParams, draw_view_params, render_vie
 from bearing_data.uav.attach import attach_uav, fit_image
 from bearing_data.uav.dataset import render_dataset, uav_seed
 from bearing_data.uav.poses import KML_NS, POSE_COLUMNS, export_poses
-from bearing_data.uav_preview import pick_samples, write_uav_sheet
+from bearing_data.preview import pick_samples, write_uav_sheet
 
 GSD = 0.25
 HEIGHT = 204.5

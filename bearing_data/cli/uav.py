@@ -218,7 +218,7 @@ def preview_uav_cmd(
 ) -> None:
     """Contact sheet: map with both footprints, satellite-view patch and UVP per sample (the
     most leaning view first, so a tall building is in it)."""
-    from bearing_data.uav_preview import write_uav_sheet
+    from bearing_data.preview import write_uav_sheet
 
     check_output_path(out, "--out")
     console.print(f"wrote {write_uav_sheet(dataset, out, n, sample or None)}")

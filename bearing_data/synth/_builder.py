@@ -164,6 +164,14 @@ class Builder:
         rel, period, amp, mode = stripe
         self.pattr.append([colour, blk.angle + rel, period, amp, mode])
 
+    def parking(self, blk: Block, s0: float, s1: float, t0: float, t1: float) -> None:
+        """Asphalt lot with stall lines and two rows of parked cars."""
+        self.parcel(blk, s0, s1, t0, t1, self.mat.arterial, (0.0, 2.6, 1.4, 0.15))
+        for t in (t0 + 2.5, t1 - 2.5):
+            for s in np.arange(s0 + 1.3, s1 - 1.3, 2.6):
+                if self.rng.random() < 0.55:
+                    self.car(blk, float(s), t + self.rng.uniform(-0.2, 0.2), False)
+
     def tree(self, x: float, y: float, r: float, h: float) -> None:
         """One crown (lobes are added at the end)."""
         self.trees.append([x, y, r, h, self.mat.trees[self.rng.integers(len(self.mat.trees))]])

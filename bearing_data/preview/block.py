@@ -13,10 +13,11 @@ from numpy.typing import NDArray
 
 from bearing_data import layout
 from bearing_data.dataset import read_city_record
-from bearing_data.errors import DatasetError, ImageReadError, ParameterError
+from bearing_data.errors import DatasetError, ParameterError
 from bearing_data.geometry import BlockIndex, patch_corners
 from bearing_data.metadata import read_table
 from bearing_data.output import read_image
+from bearing_data.preview.sheet import write_sheet
 
 __all__ = [
     "block_contact_sheet",
@@ -116,13 +117,9 @@ def write_contact_sheet(
     dataset: Path, out: Path, city_id: str | None, block: BlockIndex, n_poses: int = 6
 ) -> Path:
     """Write a block's contact sheet as PNG."""
-    if out.suffix.lower() != ".png":
-        raise ParameterError(f"'{out}' is not a .png path", "name the output like block.png")
-    sheet = block_contact_sheet(dataset, city_id, block, n_poses)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    if not cv2.imwrite(str(out), cv2.cvtColor(sheet, cv2.COLOR_RGB2BGR)):
-        raise ImageReadError(out, "could not be written")
-    return out
+    return write_sheet(
+        out, "block.png", lambda: block_contact_sheet(dataset, city_id, block, n_poses)
+    )
 
 
 def weather_contact_sheet(
@@ -164,10 +161,4 @@ def write_weather_sheet(
     dataset: Path, out: Path, sample_id: str | None = None, seed: int | None = None
 ) -> Path:
     """Write a sample's weather contact sheet as PNG."""
-    if out.suffix.lower() != ".png":
-        raise ParameterError(f"'{out}' is not a .png path", "name the output like weather.png")
-    sheet = weather_contact_sheet(dataset, sample_id, seed)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    if not cv2.imwrite(str(out), cv2.cvtColor(sheet, cv2.COLOR_RGB2BGR)):
-        raise ImageReadError(out, "could not be written")
-    return out
+    return write_sheet(out, "weather.png", lambda: weather_contact_sheet(dataset, sample_id, seed))

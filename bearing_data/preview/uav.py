@@ -22,9 +22,10 @@ from rasterio.windows import Window as RioWindow
 
 from bearing_data import layout
 from bearing_data.dataset import read_city_record
-from bearing_data.errors import DatasetError, ImageReadError, ParameterError
+from bearing_data.errors import DatasetError, ParameterError
 from bearing_data.metadata import read_table
 from bearing_data.output import read_image
+from bearing_data.preview.sheet import write_sheet
 
 __all__ = ["pick_samples", "uav_contact_sheet", "write_uav_sheet"]
 
@@ -166,10 +167,4 @@ def uav_contact_sheet(
 
 def write_uav_sheet(root: Path, out: Path, n: int = 4, sample_ids: list[str] | None = None) -> Path:
     """Write the UAV contact sheet as PNG."""
-    if out.suffix.lower() != ".png":
-        raise ParameterError(f"'{out}' is not a .png path", "name the output like uav.png")
-    sheet = uav_contact_sheet(root, n, sample_ids)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    if not cv2.imwrite(str(out), cv2.cvtColor(sheet, cv2.COLOR_RGB2BGR)):
-        raise ImageReadError(out, "could not be written")
-    return out
+    return write_sheet(out, "uav.png", lambda: uav_contact_sheet(root, n, sample_ids))
