@@ -63,4 +63,4 @@ def street_blocks(layout: Layout, district: int, extent: F64) -> Iterator[Block]
             ca, sa = math.cos(angle), math.sin(angle)
             ox = x - 0.5 * ls * ca + 0.5 * lt * sa
             oy = y - 0.5 * ls * sa - 0.5 * lt * ca
-            yield Block(district, ox, oy, angle, ls, lt)
+            yield Block(ox=ox, oy=oy, angle=angle, district=district, ls=ls, lt=lt)

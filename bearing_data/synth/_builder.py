@@ -12,7 +12,7 @@ from enum import IntEnum
 
 import numpy as np
 
-from ._fields import F32, F64
+from ._fields import F32, F64, LocalFrame
 from ._layout import Layout, Use
 from ._palette import CONTAINERS, CROPS, ROOFS, Materials, Palette
 
@@ -31,20 +31,13 @@ BOX_COLS = ("cx", "cy", "length", "width", "angle", "height", "colour", "roof", 
 
 
 @dataclass(frozen=True)
-class Block:
-    """Buildable interior of a street block: local s axis along its longer side."""
+class Block(LocalFrame):
+    """Buildable interior of a street block: local s axis along its longer side (length
+    ``ls``), t across it (``lt``)."""
 
     district: int
-    ox: float
-    oy: float
-    angle: float
     ls: float
     lt: float
-
-    def xy(self, s: float, t: float) -> tuple[float, float]:
-        """Image metres of local block coordinates."""
-        c, n = math.cos(self.angle), math.sin(self.angle)
-        return self.ox + s * c - t * n, self.oy + s * n + t * c
 
 
 class Builder:

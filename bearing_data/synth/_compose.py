@@ -18,7 +18,7 @@ from ._fields import F32, F64, Frame, PixelNoise, coverage, fbm, strips
 from ._layout import Layout, Use
 from ._palette import GROUND, SHORE, WATER_DEEP, WATER_SHALLOW
 from ._placement import Scene
-from ._raster import draw_boxes, draw_cars, draw_parcels, draw_trees, sun_vector
+from ._raster import Rasters, draw_boxes, draw_cars, draw_parcels, draw_trees, sun_vector
 from ._roads import paint_roads
 
 _SHADOW_RGB = (0.40, 0.44, 0.50)  # shadowed / lit ratio per channel (sky-lit shadows)
@@ -77,16 +77,11 @@ def _apply_stripes(frame: Frame, stripe: NDArray[np.uint16], table: F64, lum: F3
 
 
 def _shade_canopy(
-    layout: Layout,
-    canopy: F32,
-    colours: NDArray[np.uint16],
-    dsm: F32,
-    cidx: NDArray[np.uint16],
-    lum: F32,
-    leaf: PixelNoise,
+    layout: Layout, canopy: F32, colours: NDArray[np.uint16], r: Rasters, leaf: PixelNoise
 ) -> None:
     """Where crowns top the DSM: tree colour and dome hill-shading with leaf-clump noise."""
     fr = layout.frame
+    dsm, cidx, lum = r.dsm, r.cidx, r.lum
     sigma = 1.0 / fr.gsd
     halo = math.ceil(3 * sigma) + 2
     lx, ly, lz = (np.float32(v) for v in sun_vector(layout))
@@ -139,14 +134,13 @@ def render(rng: np.random.Generator, layout: Layout, scene: Scene) -> tuple[NDAr
     """Draw everything; returns (rgb uint8 (H, W, 3), dsm float32 (H, W))."""
     fr = layout.frame
     shape = (fr.height, fr.width)
-    cidx = np.zeros(shape, np.uint16)
+    r = Rasters.create(fr)
+    cidx, lum, dsm = r.cidx, r.lum, r.dsm
     stripe = np.zeros(shape, np.uint16)
     draw_parcels(fr, scene, cidx, stripe)
-    lum = np.empty(shape, np.float32)
     sdf = paint_roads(layout, scene.materials, cidx, stripe, lum)
-    dsm = np.zeros(shape, np.float32)
-    box_stripes = draw_boxes(layout, scene, dsm, cidx, lum, stripe, len(scene.parcels))
-    draw_cars(layout, scene, sdf, dsm, cidx, lum, stripe)
+    box_stripes = draw_boxes(layout, scene, r, stripe, len(scene.parcels))
+    draw_cars(layout, scene, sdf, r, stripe)
     table = np.concatenate(
         [
             scene.parcel_attr[:, 1:5],
@@ -157,7 +151,7 @@ def render(rng: np.random.Generator, layout: Layout, scene: Scene) -> tuple[NDAr
     del stripe
     canopy, colours, crowns = draw_trees(layout, scene, sdf, dsm)
     del sdf
-    _shade_canopy(layout, canopy, colours, dsm, cidx, lum, PixelNoise(rng, fr, 0.5 / fr.gsd))
+    _shade_canopy(layout, canopy, colours, r, PixelNoise(rng, fr, 0.5 / fr.gsd))
     del colours
     reach = _shadow_reach(dsm, layout)
     np.maximum(reach, crowns, out=reach)

@@ -34,6 +34,26 @@ def strips(start: int, stop: int, reverse: bool = False) -> Iterator[tuple[int, 
 
 
 @dataclass(frozen=True)
+class LocalFrame:
+    """A rotated frame in image metres: origin (ox, oy), first axis at ``angle`` radians."""
+
+    ox: float
+    oy: float
+    angle: float
+
+    def xy(self, s: float, t: float) -> tuple[float, float]:
+        """Image metres of local coordinates (s along the first axis, t across it)."""
+        c, n = math.cos(self.angle), math.sin(self.angle)
+        return self.ox + s * c - t * n, self.oy + s * n + t * c
+
+    def frame_coords(self, x: F32, y: F32) -> tuple[F32, F32]:
+        """Along (a) and across (b) local coordinates of metre points, in float32."""
+        c, s = math.cos(self.angle), math.sin(self.angle)
+        dx, dy = x - np.float32(self.ox), y - np.float32(self.oy)
+        return dx * np.float32(c) + dy * np.float32(s), dy * np.float32(c) - dx * np.float32(s)
+
+
+@dataclass(frozen=True)
 class Frame:
     """Pixel grid of the output plus the coarse metre grid the layout fields live on."""
 

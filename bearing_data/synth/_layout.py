@@ -15,7 +15,7 @@ from enum import IntEnum
 import numpy as np
 from numpy.typing import NDArray
 
-from ._fields import F32, F64, Frame, fbm
+from ._fields import F32, F64, Frame, LocalFrame, fbm
 
 _NO_ROAD_SPACING = 1.0e5  # grid spacing (m) used for districts without a street grid
 FAR = np.float32(1.0e4)  # "infinitely far" distance for absent features (m)
@@ -59,21 +59,12 @@ class Districts:
 
 
 @dataclass(frozen=True)
-class Curve:
+class Curve(LocalFrame):
     """Meandering centre line b = f(a) - f(0) in a frame rotated by ``angle`` at (ox, oy)."""
 
-    ox: float
-    oy: float
-    angle: float
     amps: F64
     waves: F64
     phases: F64
-
-    def frame_coords(self, x: F32, y: F32) -> tuple[F32, F32]:
-        """Along (a) and across (b) coordinates of metre points."""
-        c, s = math.cos(self.angle), math.sin(self.angle)
-        dx, dy = x - np.float32(self.ox), y - np.float32(self.oy)
-        return dx * np.float32(c) + dy * np.float32(s), dy * np.float32(c) - dx * np.float32(s)
 
     def distance(self, x: F32, y: F32) -> F32:
         """Approximate signed distance (m) from metre points to the centre line.

@@ -7,6 +7,7 @@ and window shading), a stripe-id raster (row/corrugation textures) and the DSM.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import cv2
 import numpy as np
@@ -20,6 +21,27 @@ from ._placement import Scene
 _SHIFT = 4  # sub-pixel bits for cv2 drawing
 _CAR_HEIGHT = 1.5
 _ROOF_SLOPE = math.radians(30.0)
+
+
+@dataclass(frozen=True)
+class Rasters:
+    """The full-resolution rasters that buildings, cars and crowns are drawn into (in place).
+
+    The stripe-id raster is passed on its own: the renderer frees it once the stripe textures
+    are applied.
+    """
+
+    cidx: NDArray[np.uint16]  # palette index, 0 = ground
+    lum: F32  # brightness factor
+    dsm: F32  # height above ground (m)
+
+    @classmethod
+    def create(cls, frame: Frame) -> Rasters:
+        """Empty rasters of the frame (``lum`` uninitialised: the roads pass fills it)."""
+        shape = (frame.height, frame.width)
+        return cls(
+            np.zeros(shape, np.uint16), np.empty(shape, np.float32), np.zeros(shape, np.float32)
+        )
 
 
 def _px(frame: Frame, pts: F64) -> NDArray[np.int32]:
@@ -53,16 +75,11 @@ def draw_parcels(
 
 
 def draw_boxes(
-    layout: Layout,
-    scene: Scene,
-    dsm: F32,
-    cidx: NDArray[np.uint16],
-    lum: F32,
-    stripe: NDArray[np.uint16],
-    stripe_base: int,
+    layout: Layout, scene: Scene, r: Rasters, stripe: NDArray[np.uint16], stripe_base: int
 ) -> list[tuple[float, float]]:
     """Fill buildings into DSM, palette and brightness rasters; returns corrugation stripes."""
     fr = layout.frame
+    dsm, cidx, lum = r.dsm, r.cidx, r.lum
     stripes: list[tuple[float, float]] = []
     corners = box_corners(scene.boxes)
     rim = max(1, round(0.3 / fr.gsd))
@@ -118,16 +135,11 @@ def _pitched(
 
 
 def draw_cars(
-    layout: Layout,
-    scene: Scene,
-    sdf: F32,
-    dsm: F32,
-    cidx: NDArray[np.uint16],
-    lum: F32,
-    stripe: NDArray[np.uint16],
+    layout: Layout, scene: Scene, sdf: F32, r: Rasters, stripe: NDArray[np.uint16]
 ) -> None:
     """Cars (body, windscreen, rear window) on carriageways and parking lots."""
     fr = layout.frame
+    dsm, cidx, lum = r.dsm, r.cidx, r.lum
     lot = scene.materials.arterial
     for x, y, ang, ln, wd, colour in scene.cars:
         ix, iy = int(x / fr.gsd), int(y / fr.gsd)

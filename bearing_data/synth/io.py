@@ -3,16 +3,27 @@
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
+from typing import TypedDict, Unpack
 
 from bearing_data.city import CityImage, write_geotiff
 from bearing_data.errors import OutputPathError, ParameterError
 from bearing_data.georef import Georeference
+from bearing_data.output import write_atomic
 from bearing_data.reference import sidecar_from_georeference
 from bearing_data.synth.city import generate_city
 
-__all__ = ["synthetic_city", "write_synthetic_city"]
+__all__ = ["CityOptions", "synthetic_city", "write_synthetic_city"]
+
+
+class CityOptions(TypedDict, total=False):
+    """The keyword options of :func:`synthetic_city` that a written city takes too (the
+    defaults are that function's)."""
+
+    seed: int
+    size: int
+    gsd: float
+    center: tuple[float, float]
 
 
 def synthetic_city(
@@ -44,20 +55,14 @@ def synthetic_city(
     )
 
 
-def write_synthetic_city(
-    out: Path,
-    *,
-    seed: int = 0,
-    size: int = 4096,
-    gsd: float = 0.25,
-    center: tuple[float, float] = (139.6929, 35.6709),
-) -> tuple[Path, Path, Path]:
-    """Write ``OUT.tif`` (RGB), ``OUT.dsm.tif`` (heights, metres) and ``OUT.json`` (sidecar)."""
+def write_synthetic_city(out: Path, **options: Unpack[CityOptions]) -> tuple[Path, Path, Path]:
+    """Write ``OUT.tif`` (RGB), ``OUT.dsm.tif`` (heights, metres) and ``OUT.json`` (sidecar) of
+    the city :func:`synthetic_city` makes with ``options``."""
     if out.suffix.lower() not in (".tif", ".tiff"):
         raise ParameterError(f"'{out}' does not end in .tif", "name the output like city.tif")
     if out.exists() and out.is_dir():
         raise ParameterError(f"'{out}' is a folder", "give a file path such as city.tif")
-    city = synthetic_city("syn", seed=seed, size=size, gsd=gsd, center=center)
+    city = synthetic_city("syn", **options)
     dsm_path = out.with_name(f"{out.stem}.dsm.tif")
     sidecar_path = out.with_suffix(".json")
     try:
@@ -75,9 +80,8 @@ def write_synthetic_city(
             write_geotiff(dsm_path, city.dsm, city.georef)
             written.append(dsm_path)
         sidecar = sidecar_from_georeference(city.georef, out.name)
-        tmp = sidecar_path.with_name(f".{sidecar_path.name}.tmp")
-        tmp.write_text(json.dumps(sidecar, indent=2) + "\n")
-        os.replace(tmp, sidecar_path)
+        # json, not output.json_bytes: orjson writes small floats as 2.2e-6, not 2.2e-06.
+        write_atomic(sidecar_path, (json.dumps(sidecar, indent=2) + "\n").encode())
     except BaseException:
         for p in written:
             p.unlink(missing_ok=True)
