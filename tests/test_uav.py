@@ -30,6 +30,7 @@ from bearing_data.errors import DatasetError, RecipeError
 from bearing_data.export import export_reference
 from bearing_data.geometry import patch_corners
 from bearing_data.georef import Georeference
+from bearing_data.preview import pick_samples, write_uav_sheet
 from bearing_data.recipes import UavHaze, UavPhotometric, UavShadow, UavSpec, parse_recipe
 from bearing_data.rendering import extract_patch
 from bearing_data.schemas import load_schema
@@ -37,7 +38,6 @@ from bearing_data.uav import UavCamera, ViewParams, draw_view_params, render_vie
 from bearing_data.uav.attach import attach_uav, fit_image
 from bearing_data.uav.dataset import render_dataset, uav_seed
 from bearing_data.uav.poses import KML_NS, POSE_COLUMNS, export_poses
-from bearing_data.preview import pick_samples, write_uav_sheet
 
 GSD = 0.25
 HEIGHT = 204.5
