@@ -12,7 +12,7 @@ from enum import IntEnum
 
 import numpy as np
 
-from ._fields import F32, F64
+from ._fields import F32, F64, LocalFrame
 from ._layout import Layout, Use
 from ._palette import CONTAINERS, CROPS, ROOFS, Materials, Palette
 
@@ -31,20 +31,13 @@ BOX_COLS = ("cx", "cy", "length", "width", "angle", "height", "colour", "roof", 
 
 
 @dataclass(frozen=True)
-class Block:
-    """Buildable interior of a street block: local s axis along its longer side."""
+class Block(LocalFrame):
+    """Buildable interior of a street block: local s axis along its longer side (length
+    ``ls``), t across it (``lt``)."""
 
     district: int
-    ox: float
-    oy: float
-    angle: float
     ls: float
     lt: float
-
-    def xy(self, s: float, t: float) -> tuple[float, float]:
-        """Image metres of local block coordinates."""
-        c, n = math.cos(self.angle), math.sin(self.angle)
-        return self.ox + s * c - t * n, self.oy + s * n + t * c
 
 
 class Builder:
@@ -163,6 +156,14 @@ class Builder:
         self.pdistrict.append(blk.district)
         rel, period, amp, mode = stripe
         self.pattr.append([colour, blk.angle + rel, period, amp, mode])
+
+    def parking(self, blk: Block, s0: float, s1: float, t0: float, t1: float) -> None:
+        """Asphalt lot with stall lines and two rows of parked cars."""
+        self.parcel(blk, s0, s1, t0, t1, self.mat.arterial, (0.0, 2.6, 1.4, 0.15))
+        for t in (t0 + 2.5, t1 - 2.5):
+            for s in np.arange(s0 + 1.3, s1 - 1.3, 2.6):
+                if self.rng.random() < 0.55:
+                    self.car(blk, float(s), t + self.rng.uniform(-0.2, 0.2), False)
 
     def tree(self, x: float, y: float, r: float, h: float) -> None:
         """One crown (lobes are added at the end)."""
