@@ -36,6 +36,9 @@ from pathlib import Path
 from bearing_data.parallel import Scheduler
 from bearing_data.publishing import (
     DEFAULT_MAX_SHARD_MB,
+    FORMATS,
+    TILE_MODES,
+    PublishOptions,
     PublishReport,
     stage_hub_folder,
     validation_summary,
@@ -86,15 +89,14 @@ def stage_once(
     seconds (this process only: worker processes are not counted)."""
     cpu0 = time.process_time()
     t0 = time.perf_counter()
-    report = stage_hub_folder(
-        root,
-        out,
-        repo_id="benchmark/publish-speed",
+    options = PublishOptions(
+        "benchmark/publish-speed",
         fmt=args.fmt,
         tiles=args.tiles,
         max_shard_mb=args.max_shard_mb,
         scheduler=Scheduler(workers=workers, kind=args.scheduler),
     )
+    report = stage_hub_folder(root, out, options)
     return report, time.perf_counter() - t0, time.process_time() - cpu0
 
 
@@ -104,9 +106,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workdir", type=Path, default=Path(tempfile.gettempdir()))
     parser.add_argument("--split", choices=("random", "none"), default="random")
     parser.add_argument("--seed", type=int, default=42)
-    parser.add_argument("--format", dest="fmt", choices=("parquet", "imagefolder"),
-                        default="parquet")  # fmt: skip
-    parser.add_argument("--tiles", choices=("table", "embed"), default="table")
+    parser.add_argument("--format", dest="fmt", choices=FORMATS, default=FORMATS[0])
+    parser.add_argument("--tiles", choices=TILE_MODES, default=TILE_MODES[0])
     parser.add_argument("--max-shard-mb", type=float, default=DEFAULT_MAX_SHARD_MB)
     parser.add_argument("--validate", action="store_true", help="time validation too")
     parser.add_argument("--keep", action="store_true", help="keep the staged folder")

@@ -9,6 +9,14 @@ import typer
 
 from bearing_data.cli._common import DatasetArg, console, progress_bar
 from bearing_data.cli._parallel import AddressOption, SchedulerOption, WorkersOption, scheduler_from
+from bearing_data.publishing import (
+    DEFAULT_LICENSE,
+    DEFAULT_MAX_SHARD_MB,
+    PublishOptions,
+    PublishReport,
+    publish,
+    repo_url,
+)
 
 __all__ = ["publish_cmd"]
 
@@ -59,13 +67,13 @@ def publish_cmd(
             help="Licence id for the card (default other: no permission implied). The imagery's "
             "licence is yours to check."
         ),
-    ] = "other",
+    ] = DEFAULT_LICENSE,
     pretty_name: Annotated[
         str | None, typer.Option(help="Card title (default: the recipe name).")
     ] = None,
     max_shard_mb: Annotated[
         float, typer.Option(help="Largest Parquet shard in MB (the Hub suggests 500 or less).")
-    ] = 500.0,
+    ] = DEFAULT_MAX_SHARD_MB,
     resume: Annotated[
         bool,
         typer.Option(
@@ -86,27 +94,30 @@ def publish_cmd(
     (the publish extra). Shards are written by --workers processes (or on Dask); the staged
     files are the same bytes for any number of workers.
     """
-    from bearing_data.publishing import DEFAULT_LICENSE, publish
-
-    sched = scheduler_from(workers, scheduler, scheduler_address)
-
+    options = PublishOptions(
+        repo_id,
+        fmt=fmt,
+        tiles=tiles,
+        license=license,
+        pretty_name=pretty_name,
+        max_shard_mb=max_shard_mb,
+        scheduler=scheduler_from(workers, scheduler, scheduler_address),
+    )
     with progress_bar() as progress:
         report = publish(
             dataset,
-            repo_id=repo_id,
+            options,
             out=out,
             dry_run=dry_run,
             private=private,
             force=force,
-            fmt=fmt,
-            tiles=tiles,
-            license=license,
-            pretty_name=pretty_name,
-            max_shard_mb=max_shard_mb,
             resume=resume,
             progress=progress,
-            scheduler=sched,
         )
+    _print_report(report, options, dry_run=dry_run)
+
+
+def _print_report(report: PublishReport, options: PublishOptions, *, dry_run: bool) -> None:
     for note in report.notes:
         console.print(f"note: {note}")
     if report.validation is not None and not report.validation[0]:
@@ -114,7 +125,7 @@ def publish_cmd(
             f"warning: the dataset fails validation ({report.validation[1]:,} problem(s)); "
             "publishing anyway (--force)"
         )
-    if license == DEFAULT_LICENSE:
+    if options.license == DEFAULT_LICENSE:
         console.print(
             "note: the card's licence is 'other' (no permission implied); pass --license once "
             "you know the imagery's licence: redistributing it is your responsibility"
@@ -129,9 +140,6 @@ def publish_cmd(
         console.print(f"staged {report.out} in {report.seconds:.1f} s ({rate:,.0f} rows/s)")
     what = f"{report.file_count:,} files, {_size(report.total_bytes)}"
     if dry_run:
-        typer.echo(
-            f"dry run: would upload {what} from {report.out} to "
-            f"https://huggingface.co/datasets/{repo_id}"
-        )
+        typer.echo(f"dry run: would upload {what} from {report.out} to {repo_url(options.repo_id)}")
     else:
         typer.echo(f"uploaded {what} to {report.url}")
