@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from bearing_data.seeds import split_rng
 from bearing_data.splits import (
     DEFAULT_RATIOS,
     Ratios,
@@ -40,7 +41,6 @@ from bearing_data.splits import (
     leakage_report,
     pose_table,
     split_dataset,
-    split_rng,
 )
 
 RATIOS = Ratios(*DEFAULT_RATIOS)

@@ -52,12 +52,12 @@ def split_cmd(
     of val/test samples whose footprint overlaps a train footprint, or that use a tile of a
     train block.
     """
-    from bearing_data.splits import SPLIT_VALUES, parse_ratios, split_dataset
+    from bearing_data.splits import SPLIT_VALUES, split_dataset
 
     report = split_dataset(
         dataset,
         strategy=strategy,
-        ratios=parse_ratios(ratios),
+        ratios=ratios,
         seed=seed,
         cell=cell,
         buffer=buffer,
@@ -65,15 +65,9 @@ def split_cmd(
         val_city=val_city,
     )
     total = sum(report.counts.values())
-    extra, note = "", ""
+    extra = ""
     if report.strategy == "region":
         extra = f", cell {report.cell}, buffer {report.buffer}"
-        need = report.buffer_required
-        if report.buffer is not None and need is not None and report.buffer < need:
-            note = (
-                f"note: --buffer {report.buffer} is below {need}, the smallest that rules out "
-                "footprint overlap and shared tiles with train on this grid"
-            )
     elif report.strategy == "city":
         extra = f", test city {report.test_city}" + (
             f", val city {report.val_city}" if report.val_city else ""
@@ -102,6 +96,6 @@ def split_cmd(
             _pct(row["shared_tile_share"]),
         )
     console.print(leak)
-    if note:
-        console.print(note)
+    if note := report.buffer_note():
+        console.print(f"note: {note}")
     console.print(f"split {report.root} in {report.seconds:.1f} s")
