@@ -130,12 +130,8 @@ def weather_contact_sheet(
 ) -> NDArray[np.uint8]:
     """One row: a sample's satellite-view patch, then the same patch under each weather
     condition, labelled (default: the first sample; the dataset's augment seed)."""
-    from bearing_data.augmentation import (
-        CONDITIONS,
-        apply_weather,
-        dataset_weather_seed,
-        weather_seed,
-    )
+    from bearing_data.augment import CONDITIONS, apply_weather, dataset_weather_seed
+    from bearing_data.seeds import weather_seed
 
     meta = read_table(dataset / layout.METADATA)
     if sample_id is None:

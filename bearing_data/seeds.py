@@ -11,8 +11,11 @@ block poses    ``SeedSequence(seed, spawn_key=(city_key(city), bx, by))``
 UAV views      ``SeedSequence(seed, spawn_key=(city_key(city), bx, by, UAV_STREAM + k, i))``
 navigation     ``SeedSequence(seed, spawn_key=(city_key(city), NAV_UAV_STREAM, u, v, heading))``
 routes         ``SeedSequence(seed, spawn_key=(city_key(city), i))``
-weather        ``SeedSequence(seed, spawn_key=(text_key(sample_id, 8), 0 or 1))``, and per
-               condition ``SeedSequence(sample_seed, spawn_key=(text_key(condition, 8),))``
+weather        ``SeedSequence(seed, spawn_key=(text_key(sample_id, 8), 0))``, first 64-bit word
+               (:func:`weather_seed`); its place in the paper protocol's draw: the same with
+               ``1`` (:func:`weather_rank`); per condition (and ``mixed``'s pick)
+               ``SeedSequence(sample_seed, spawn_key=(text_key(condition, 8),))``
+               (:func:`condition_stream`)
 splits         ``SeedSequence(seed, spawn_key=(text_key('split:' + strategy, 4),))``
 =============  ==============================================================================
 
@@ -28,7 +31,15 @@ import numpy as np
 
 from bearing_data.geometry import BlockIndex
 
-__all__ = ["block_seed", "city_key", "split_rng", "text_key"]
+__all__ = [
+    "block_seed",
+    "city_key",
+    "condition_stream",
+    "split_rng",
+    "text_key",
+    "weather_rank",
+    "weather_seed",
+]
 
 
 def text_key(text: str, nbytes: int = 4) -> int:
@@ -50,3 +61,22 @@ def split_rng(seed: int, strategy: str) -> np.random.Generator:
     """The generator of a split strategy."""
     stream = text_key(f"split:{strategy}", 4)
     return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(stream,)))
+
+
+def _first_word(seq: np.random.SeedSequence) -> int:
+    return int(seq.generate_state(1, np.uint64)[0])
+
+
+def weather_seed(seed: int, sample_id: str) -> int:
+    """The weather augmentation seed of one sample."""
+    return _first_word(np.random.SeedSequence(seed, spawn_key=(text_key(sample_id, 8), 0)))
+
+
+def weather_rank(seed: int, sample_id: str) -> int:
+    """Where a sample falls in the paper protocol's draw (a stream apart from its image seed)."""
+    return _first_word(np.random.SeedSequence(seed, spawn_key=(text_key(sample_id, 8), 1)))
+
+
+def condition_stream(sample_seed: int, condition: str) -> np.random.SeedSequence:
+    """The seed sequence of one weather condition (or of ``mixed``'s pick) for a sample."""
+    return np.random.SeedSequence(sample_seed, spawn_key=(text_key(condition, 8),))

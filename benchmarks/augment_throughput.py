@@ -22,14 +22,14 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from bearing_data.augmentation import (
+from bearing_data.augment import (
     CONDITIONS,
     apply_weather,
     augment_dataset,
     import_albumentations,
-    weather_seed,
 )
 from bearing_data.output import encode_image
+from bearing_data.seeds import weather_seed
 
 
 def patches(n: int, size: int) -> list[np.ndarray]:

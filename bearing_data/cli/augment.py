@@ -8,12 +8,8 @@ import typer
 
 from bearing_data.cli._common import DatasetArg, console, progress_bar
 from bearing_data.cli._parallel import AddressOption, SchedulerOption, WorkersOption, scheduler_from
-from bearing_data.errors import ParameterError
 
 __all__ = ["augment_cmd"]
-
-_CONDITIONS = ("illumination", "fog", "rain", "snow", "mixed", "normal")
-
 
 def augment_cmd(
     dataset: DatasetArg,
@@ -54,13 +50,8 @@ def augment_cmd(
     metadata.csv gains weather, weather_params and weather_path. Each sample's result depends
     only on its id and the seed. Needs albumentations (pip install 'bearing-data[augment]').
     """
-    from bearing_data.augmentation import augment_dataset
+    from bearing_data.augment import augment_dataset
 
-    if condition is not None and condition not in _CONDITIONS:
-        raise ParameterError(
-            f"--condition '{condition}' is not a weather condition",
-            f"choose from {', '.join(_CONDITIONS)}",
-        )
     sched = scheduler_from(workers, scheduler, scheduler_address)
     with progress_bar() as progress:
         report = augment_dataset(

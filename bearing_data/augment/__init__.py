@@ -1,0 +1,57 @@
+"""Weather augmentation: rain, snow, fog and illumination on query images (``augment``).
+
+:mod:`~bearing_data.augment.specs` names the conditions (albumentations transforms and their
+parameter ranges), :mod:`~bearing_data.augment.functional` applies one to an image
+(:func:`apply_weather`, albumentations imported only then) and
+:mod:`~bearing_data.augment.dataset` augments a dataset (:func:`augment_dataset`).
+"""
+
+from bearing_data.augment.dataset import (
+    SEED_DERIVATION,
+    WEATHER_COLUMNS,
+    AugmentReport,
+    augment_dataset,
+    augmented_path,
+    dataset_weather_seed,
+    variant_table,
+)
+from bearing_data.augment.functional import (
+    add_fog_local,
+    apply_weather,
+    build_transform,
+    import_albumentations,
+    mixed_condition,
+)
+from bearing_data.augment.specs import (
+    ALBUMENTATIONS_VERSION,
+    CONDITIONS,
+    EVAL_CONDITIONS,
+    MIN_SIZE,
+    NOMINAL_SIZE,
+    SPECS,
+    ConditionSpec,
+    TransformSpec,
+)
+
+__all__ = [
+    "ALBUMENTATIONS_VERSION",
+    "CONDITIONS",
+    "EVAL_CONDITIONS",
+    "MIN_SIZE",
+    "NOMINAL_SIZE",
+    "SEED_DERIVATION",
+    "SPECS",
+    "WEATHER_COLUMNS",
+    "AugmentReport",
+    "ConditionSpec",
+    "TransformSpec",
+    "add_fog_local",
+    "apply_weather",
+    "augment_dataset",
+    "augmented_path",
+    "build_transform",
+    "dataset_weather_seed",
+    "import_albumentations",
+    "mixed_condition",
+    "variant_table",
+]
