@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import os
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Iterable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
@@ -47,7 +47,7 @@ from bearing_data.errors import DatasetError, ImageReadError, ParameterError
 from bearing_data.geometry import angle_difference
 from bearing_data.manifest import read_manifest, update_manifest
 from bearing_data.metadata import read_table, table_to_csv
-from bearing_data.output import staged
+from bearing_data.output import Stage, staged, write_atomic
 from bearing_data.progress import NULL_PROGRESS, Progress
 
 __all__ = [
@@ -71,10 +71,8 @@ TEXTURE_DEFINITION = (
     "mean Sobel gradient magnitude (3x3, divided by 8) of the grey satellite-view patch, grey "
     "levels per pixel"
 )
-_SPLITS = ("train", "val", "test")
 #: ``flag`` values by (low texture) + 2 * (too much nodata).
 _REASONS = np.array(["", "low_texture", "nodata", "low_texture;nodata"], dtype=object)
-ProgressFn = Callable[[int], None]
 
 
 # ----------------------------------------------------------------------------- texture
@@ -101,7 +99,7 @@ def texture_scores(
     paths: Sequence[str],
     *,
     threads: int | None = None,
-    progress: ProgressFn | None = None,
+    progress: Progress | None = None,
 ) -> NDArray[np.float64]:
     """Texture density of every image (dataset-relative ``paths``), read on a few threads
     (file reads, JPEG decoding and Sobel release the GIL)."""
@@ -120,7 +118,7 @@ def texture_scores(
             part = paths[start : start + chunk]
             out[start : start + len(part)] = list(pool.map(one, part))
             if progress is not None:
-                progress(len(part))
+                progress.advance(len(part))
     return out
 
 
@@ -244,14 +242,17 @@ def score_dataset(
     progress: Progress | None = None,
 ) -> ScoreReport:
     """Compute ``texture`` and ``dup_group`` for every sample and write them into metadata.csv
-    (staged; the manifest records the definitions and the new file hash)."""
+    (staged; the manifest records the definitions and the new file hash). ``threads`` reading
+    patches: None or 0 for up to 4."""
+    if threads is not None and threads < 0:
+        raise ParameterError(f"--threads is {threads}", "give 0 (up to 4) or more")
     t0 = time.perf_counter()
     progress = progress or NULL_PROGRESS
     meta = _metadata(root)
     progress.start("scoring", len(meta))
     groups = near_duplicate_groups(meta, distance=distance, heading=heading)
     paths = meta["sat_path"].astype(str).tolist()
-    texture = texture_scores(root, paths, threads=threads, progress=progress.advance)
+    texture = texture_scores(root, paths, threads=threads or None, progress=progress)
     meta["texture"] = texture
     meta["dup_group"] = groups
     n_groups = int(groups.max()) + 1 if len(groups) else 0
@@ -292,6 +293,9 @@ class CurationReport:
     cities: pd.DataFrame
     blocks: pd.DataFrame
     seconds: float
+    #: The ``top`` blocks with the most flags (most first), and where the block table went.
+    most_flagged: pd.DataFrame
+    report: Path | None = None
 
 
 def _flags(
@@ -324,17 +328,22 @@ def curate_dataset(
     min_texture: float | None = None,
     max_nodata: float | None = None,
     drop: bool = False,
+    report: Path | None = None,
+    top: int = 10,
 ) -> CurationReport:
     """Flag (``flag`` column) or, with ``drop``, remove the samples whose texture is below
     ``min_texture`` or whose nodata fraction is above ``max_nodata``.
 
     Dropping removes the rows from metadata.csv and from ``splits/{train,val,test}.csv``, and
-    updates the manifest's counts; the samples' files stay (listed in the manifest).
+    updates the manifest's counts; the samples' files stay (listed in the manifest). ``report``
+    receives the per-block counts as CSV; the report lists the ``top`` blocks with most flags.
     """
     if min_texture is None and max_nodata is None:
         raise ParameterError("no curation rule given", "pass --min-texture and/or --max-nodata")
     if max_nodata is not None and not 0 <= max_nodata <= 1:
         raise ParameterError(f"--max-nodata {max_nodata} is not in [0, 1]", "give a share")
+    if top < 0:
+        raise ParameterError(f"--top is {top}", "give 0 or more")
     t0 = time.perf_counter()
     meta = _metadata(root)
     low, nodata = _flags(meta, min_texture, max_nodata)
@@ -360,20 +369,23 @@ def curate_dataset(
             section |= _drop_sections(root, stage, kept)
         update_manifest(stage, section)
     dropped = int(flagged.sum()) if drop else 0
+    if report is not None:
+        write_atomic(report, table_to_csv(blocks).encode())
+    worst = blocks[blocks["flagged"] > 0].sort_values(
+        ["flagged", "city_id", "block_y", "block_x"], ascending=[False, True, True, True]
+    )
     return CurationReport(root, len(meta), int(flagged.sum()), dropped, cities, blocks,
-                          time.perf_counter() - t0)  # fmt: skip
+                          time.perf_counter() - t0, worst.head(top), report)  # fmt: skip
 
 
-def _drop_sections(root: Path, stage: Any, kept: pd.DataFrame) -> dict[str, Any]:
+def _drop_sections(root: Path, stage: Stage, kept: pd.DataFrame) -> dict[str, Any]:
     """Stage the split files without the dropped samples; the manifest counts of what is kept."""
     ids = set(kept["sample_id"].astype(str))
-    for name in _SPLITS:
-        path = root / "splits" / f"{name}.csv"
-        if path.is_file():
-            split = pd.read_csv(path, dtype=str, keep_default_na=False)
-            stage.write_text(
-                f"splits/{name}.csv", table_to_csv(split[split["sample_id"].isin(ids)])
-            )
+    for name in layout.SPLITS:
+        rel = layout.split_table(name)
+        if (root / rel).is_file():
+            split = pd.read_csv(root / rel, dtype=str, keep_default_na=False)
+            stage.write_text(rel, table_to_csv(split[split["sample_id"].isin(ids)]))
     per_city = kept["city_id"].astype(str).value_counts().to_dict()
     old = read_manifest(root).get("cities", {})
     return {

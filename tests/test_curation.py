@@ -187,8 +187,11 @@ def test_curate_flags_then_drops(dataset: Path, tmp_path: Path) -> None:
     assert f"flagged {low} of {len(meta)}" in " ".join(output.split())
     assert check_dataset(dataset).ok
 
-    result = curate_dataset(dataset, min_texture=cut, drop=True)
+    result = curate_dataset(dataset, min_texture=cut, drop=True, report=tmp_path / "dropped.csv")
     assert result.dropped == low
+    # the library writes the block table with pandas' exact text
+    assert result.report is not None
+    assert result.report.read_text() == result.blocks.to_csv(index=False)
     kept = read_table(dataset / layout.METADATA)
     assert len(kept) == len(meta) - low and "flag" not in kept.columns
     assert (kept["texture"] >= cut).all()

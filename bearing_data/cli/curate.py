@@ -11,7 +11,6 @@ from rich.table import Table
 
 from bearing_data.cli._common import DatasetArg, check_output_path, console, progress_bar
 from bearing_data.curation import DUP_DISTANCE_PX, DUP_HEADING_DEG
-from bearing_data.errors import ParameterError
 
 __all__ = ["curate_cmd", "score_cmd"]
 
@@ -40,15 +39,9 @@ def score_cmd(
     patch, grey levels per pixel) and dup_group (near-duplicates of other blocks; -1 = none)."""
     from bearing_data.curation import score_dataset
 
-    if threads < 0:
-        raise ParameterError(f"--threads is {threads}", "give 0 (up to 4) or more")
     with progress_bar() as progress:
         report = score_dataset(
-            dataset,
-            distance=dup_distance,
-            heading=dup_heading,
-            threads=threads or None,
-            progress=progress,
+            dataset, distance=dup_distance, heading=dup_heading, threads=threads, progress=progress
         )
     console.print(_table("texture per city", report.cities))
     console.print(
@@ -78,20 +71,21 @@ def curate_cmd(
     report how many per city and per block. Run 'bearing-data score' first for texture."""
     from bearing_data.curation import curate_dataset
 
-    if top < 0:
-        raise ParameterError(f"--top is {top}", "give 0 or more")
     if report is not None:
         check_output_path(report, "--report")
-    result = curate_dataset(dataset, min_texture=min_texture, max_nodata=max_nodata, drop=drop)
-    console.print(_table("per city", result.cities))
-    worst = result.blocks[result.blocks["flagged"] > 0].sort_values(
-        ["flagged", "city_id", "block_y", "block_x"], ascending=[False, True, True, True]
+    result = curate_dataset(
+        dataset,
+        min_texture=min_texture,
+        max_nodata=max_nodata,
+        drop=drop,
+        report=report,
+        top=top,
     )
-    if len(worst):
-        console.print(_table(f"blocks with the most flags (top {top})", worst.head(top)))
-    if report is not None:
-        result.blocks.to_csv(report, index=False)
-        console.print(f"wrote {report}")
+    console.print(_table("per city", result.cities))
+    if len(result.most_flagged):
+        console.print(_table(f"blocks with the most flags (top {top})", result.most_flagged))
+    if result.report is not None:
+        console.print(f"wrote {result.report}")
     verb = "dropped" if drop else "flagged"
     console.print(
         f"{verb} {result.flagged} of {result.samples} samples in "
