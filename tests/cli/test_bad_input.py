@@ -1198,8 +1198,14 @@ CASES = [
     Case(
         "augment-unknown-split",
         _run("augment", ds, "--split", "bogus"),
+        BAD_USAGE,
+        ("--split 'bogus' is not a split",),
+    ),
+    Case(
+        "augment-empty-split",
+        _run("augment", ds, "--split", "excluded"),
         BAD_DATA,
-        ("no samples in split 'bogus'",),
+        ("no samples in split 'excluded'",),
     ),
     Case("augment-not-dataset", _run("augment", plain_folder), BAD_DATA, NOT_DATASET),
     # ---- split
