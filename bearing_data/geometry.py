@@ -385,6 +385,7 @@ def footprint_iou(corners: FloatArray, window: Window) -> float:
     area = abs(float(cv2.contourArea(poly)))
     return float(footprint_ious(np.asarray(corners)[None], [window], area)[0, 0])
 
+
 # ------------------------------------------------------------------------------ footprints
 # Rotated square patch footprints as arrays: the positive-area overlap test the leakage report
 # of ``splits`` counts with (a footprint is the square :func:`patch_corners` draws).

@@ -11,6 +11,7 @@ from bearing_data.cli._parallel import AddressOption, SchedulerOption, WorkersOp
 
 __all__ = ["augment_cmd"]
 
+
 def augment_cmd(
     dataset: DatasetArg,
     condition: Annotated[
