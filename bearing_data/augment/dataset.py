@@ -3,8 +3,9 @@ files written, the tables and the manifest section.
 
 :func:`augment_dataset` writes the paper's training protocol (20 % of the training samples each
 for illumination, fog, rain and snow, at most one per sample) or an evaluation variant of a split
-with every query under one condition. Seeds are per sample (:func:`bearing_data.seeds.
-weather_seed`), so the result does not depend on sample order or worker count.
+with every query under one condition. Seeds are per sample
+(:func:`bearing_data.seeds.weather_seed`), so the result does not depend on sample order or
+worker count.
 """
 
 from __future__ import annotations

@@ -89,34 +89,9 @@ def _dataset_buffer(manifest: dict[str, Any], poses: pd.DataFrame) -> int:
     )
 
 
-def split_dataset(
-    root: Path,
-    *,
-    strategy: str = "random",
-    ratios: Sequence[float] | str | None = None,
-    seed: int | None = None,
-    cell: int | None = None,
-    buffer: int | None = None,
-    test_city: str | None = None,
-    val_city: str | None = None,
-) -> SplitReport:
-    """Split a dataset's samples and write the ``split`` column, ``splits/`` and the manifest.
-
-    ``seed`` defaults to the manifest's root seed; ``ratios`` (three shares, or their text
-    ``"0.7,0.2,0.1"``) to 0.7, 0.2, 0.1; ``cell`` (region
-    only) to 2 blocks; ``buffer`` (region only) to :func:`required_buffer` of the dataset's grid.
-    Re-running replaces the previous split.
-    """
-    t0 = time.perf_counter()
-    r = check_options(
-        strategy,
-        ratios,
-        seed=seed,
-        cell=cell,
-        buffer=buffer,
-        test_city=test_city,
-        val_city=val_city,
-    )
+def _read_samples(root: Path, seed: int | None) -> tuple[dict[str, Any], int, pd.DataFrame]:
+    """The manifest, the seed (the given one or the manifest's root seed) and metadata.csv as
+    text, without a previous split column."""
     if not (root / layout.MANIFEST).is_file():
         raise DatasetError(
             f"'{root}' is not a bearing-data dataset (no manifest.json)",
@@ -133,7 +108,61 @@ def split_dataset(
     raw = pd.read_csv(path, dtype=str, keep_default_na=False)
     if not len(raw):
         raise DatasetError(f"'{path}' has no samples", "sample the dataset first")
-    raw = raw.drop(columns=[layout.SPLIT_COLUMN], errors="ignore")
+    return manifest, seed, raw.drop(columns=[layout.SPLIT_COLUMN], errors="ignore")
+
+
+def _write(root: Path, raw: pd.DataFrame, report: SplitReport) -> None:
+    """Stage metadata.csv with its split column, the split tables, the leakage report and the
+    manifest's ``split`` section."""
+    with staged(root) as stage:
+        stage.write_text(layout.METADATA, table_to_csv(raw))
+        stage.replace_dir(layout.SPLITS_DIR)
+        for name in layout.SPLITS:
+            rows = raw[raw[layout.SPLIT_COLUMN] == name]
+            stage.write_text(layout.split_table(name), table_to_csv(rows))
+        section = report.section()
+        stage.write_json(
+            layout.LEAKAGE_JSON,
+            {
+                "strategy": report.strategy,
+                "seed": report.seed,
+                "counts": report.counts,
+                "leakage": report.leakage,
+                "definitions": LEAKAGE_DEFINITIONS,
+            },
+        )
+        update_manifest(stage, {"split": section})
+
+
+def split_dataset(
+    root: Path,
+    *,
+    strategy: str = "random",
+    ratios: Sequence[float] | str | None = None,
+    seed: int | None = None,
+    cell: int | None = None,
+    buffer: int | None = None,
+    test_city: str | None = None,
+    val_city: str | None = None,
+) -> SplitReport:
+    """Split a dataset's samples and write the ``split`` column, ``splits/`` and the manifest.
+
+    ``seed`` defaults to the manifest's root seed; ``ratios`` (three shares, or their text
+    ``"0.7,0.2,0.1"``) to 0.7, 0.2, 0.1; ``cell`` (region only) to 2 blocks; ``buffer``
+    (region only) to :func:`required_buffer` of the dataset's grid. Re-running replaces the
+    previous split.
+    """
+    t0 = time.perf_counter()
+    r = check_options(
+        strategy,
+        ratios,
+        seed=seed,
+        cell=cell,
+        buffer=buffer,
+        test_city=test_city,
+        val_city=val_city,
+    )
+    manifest, seed, raw = _read_samples(root, seed)
     poses = pose_table(raw)
     rng = split_rng(seed, strategy)
     need = None
@@ -149,7 +178,6 @@ def split_dataset(
     else:
         assert test_city is not None
         labels = assign_cities(poses, r, rng, test_city, val_city)
-    leakage = leakage_report(poses, labels)
     raw[layout.SPLIT_COLUMN] = labels.to_numpy()
     blocks = poses.assign(split=labels).drop_duplicates(["city_id", "block_x", "block_y", "split"])
     report = SplitReport(
@@ -164,25 +192,8 @@ def split_dataset(
         val_city=val_city,
         counts={k: int((labels == k).sum()) for k in SPLIT_VALUES},
         blocks={k: int((blocks["split"] == k).sum()) for k in SPLIT_VALUES},
-        leakage=leakage,
+        leakage=leakage_report(poses, labels),
     )
-    with staged(root) as stage:
-        stage.write_text(layout.METADATA, table_to_csv(raw))
-        stage.replace_dir(layout.SPLITS_DIR)
-        for name in layout.SPLITS:
-            rows = raw[raw[layout.SPLIT_COLUMN] == name]
-            stage.write_text(layout.split_table(name), table_to_csv(rows))
-        section = report.section()
-        stage.write_json(
-            layout.LEAKAGE_JSON,
-            {
-                "strategy": strategy,
-                "seed": seed,
-                "counts": report.counts,
-                "leakage": leakage,
-                "definitions": LEAKAGE_DEFINITIONS,
-            },
-        )
-        update_manifest(stage, {"split": section})
+    _write(root, raw, report)
     report.seconds = time.perf_counter() - t0
     return report
