@@ -60,8 +60,14 @@ CASES = [
     Case(
         "augment-unknown-split",
         argv("augment", ds, "--split", "bogus"),
+        BAD_USAGE,
+        ("--split 'bogus' is not a split",),
+    ),
+    Case(
+        "augment-empty-split",
+        argv("augment", ds, "--split", "excluded"),
         BAD_DATA,
-        ("no samples in split 'bogus'",),
+        ("no samples in split 'excluded'",),
     ),
     Case("augment-not-dataset", argv("augment", plain_folder), BAD_DATA, NOT_DATASET),
 ]
