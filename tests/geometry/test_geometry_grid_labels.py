@@ -1,4 +1,5 @@
-"""Tile/block indices and bounds, label formulas, footprints: exact expected values."""
+"""Exact expected values of bearing_data.geometry: tile/block indices and bounds (grid),
+label formulas and headings (labels), patch corners, warps and overlaps (footprints)."""
 
 from __future__ import annotations
 
