@@ -41,7 +41,6 @@ from __future__ import annotations
 
 import hashlib
 import importlib
-import inspect
 import json
 import math
 import os
@@ -220,26 +219,12 @@ def _check_out(root: Path, out: Path) -> None:
 
 
 def validation_summary(root: Path, progress: Progress | None = None) -> tuple[bool, int, list[str]]:
-    """Run the dataset validation that exists (``check_dataset`` or ``validate_dataset``):
-    whether it passed, how many problems it found, and their one-line messages."""
-    from bearing_data import validation
+    """Run :func:`~bearing_data.validation.check_dataset`: whether it passed, how many problems
+    it found, and the one-line messages of those it lists."""
+    from bearing_data.validation import check_dataset
 
-    check = getattr(validation, "check_dataset", None)
-    if callable(check):
-        takes_progress = "progress" in inspect.signature(check).parameters
-        result = check(root, progress=progress) if takes_progress else check(root)
-    else:
-        result = validation.validate_dataset(root)
-    if isinstance(result, list | tuple):
-        messages = [str(m) for m in result]
-        return not messages, len(messages), messages
-    ok = getattr(result, "ok", None)
-    findings = getattr(result, "findings", None) or getattr(result, "errors", None) or ()
-    messages = [str(getattr(f, "message", f)) for f in findings]
-    total = getattr(result, "total", None)
-    count = int(total) if isinstance(total, int) else len(messages)
-    passed = bool(ok() if callable(ok) else ok) if ok is not None else bool(result)
-    return passed, count, messages
+    report = check_dataset(root, progress=progress or NULL_PROGRESS)
+    return report.ok, report.total, [f.message for f in report.findings]
 
 
 # ----------------------------------------------------------------------------- the source

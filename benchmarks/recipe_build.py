@@ -6,7 +6,7 @@ Usage (from the repository root, package installed)::
     python benchmarks/recipe_build.py recipes/demo.yaml --out /tmp/demo --overwrite
 
 The build runs in this process (as ``bearing-data build``); city synthesis is included in the
-wall time. Validation checks every JSON and table against ``schemas/``.
+wall time. Validation runs every check of ``bearing-data validate`` (``check_dataset``).
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from pathlib import Path
 
 from bearing_data.build import build
 from bearing_data.recipes import load_recipe
-from bearing_data.validation import validate_dataset
+from bearing_data.validation import check_dataset
 
 
 def main() -> int:
@@ -36,7 +36,7 @@ def main() -> int:
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
     t1 = time.perf_counter()
-    errors = validate_dataset(args.out, max_errors=20)
+    validation = check_dataset(args.out, max_errors=20)
     validate_s = time.perf_counter() - t1
     manifest = json.loads((args.out / "manifest.json").read_text())
     n_json = sum(1 for _ in args.out.glob("sat/*/*/*.json"))
@@ -48,10 +48,10 @@ def main() -> int:
     print(f"manifest files    : {len(manifest['files'])}")
     print(f"build wall time   : {build_s:.1f} s ({report.samples / build_s:.0f} samples/s)")
     print(f"peak RSS          : {peak_mb:.0f} MB")
-    print(f"validation        : {len(errors)} errors in {validate_s:.1f} s")
-    for line in errors:
-        print(f"  {line}")
-    return 1 if errors else 0
+    print(f"validation        : {validation.total} findings in {validate_s:.1f} s")
+    for finding in validation.findings:
+        print(f"  {finding.message}")
+    return 0 if validation.ok else 1
 
 
 if __name__ == "__main__":

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Annotated
 
@@ -11,7 +10,6 @@ from rich.console import Console
 from rich.table import Table
 
 from bearing_data.cli._common import DatasetArg, check_output_path, progress_bar
-from bearing_data.errors import ParameterError
 from bearing_data.validation import ValidationReport
 
 __all__ = ["print_report", "validate_cmd"]
@@ -77,8 +75,6 @@ def validate_cmd(
     from bearing_data.parallel import Scheduler
     from bearing_data.validation import check_dataset
 
-    if max_errors < 0:
-        raise ParameterError(f"--max-errors is {max_errors}", "give 0 or more")
     if json_out is not None and json_out != "-":
         check_output_path(Path(json_out), "--json")
     sched = Scheduler(workers=workers) if deep else None
@@ -88,11 +84,9 @@ def validate_cmd(
         )
     # The table goes to stdout, unless the JSON report does.
     print_report(Console(stderr=json_out == "-"), report)
-    if json_out is not None:
-        text = json.dumps(report.to_dict(), indent=2) + "\n"
-        if json_out == "-":
-            typer.echo(text, nl=False)
-        else:
-            Path(json_out).write_text(text, encoding="utf-8")
+    if json_out == "-":
+        typer.echo(report.to_json().decode("utf-8"), nl=False)
+    elif json_out is not None:
+        report.write_json(Path(json_out))
     if not report.ok:
         raise typer.Exit(1)

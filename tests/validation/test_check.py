@@ -1,9 +1,10 @@
-"""``bearing-data validate``: an untouched build passes; each way of corrupting it is caught by
-the named check; ``--deep``, ``--max-errors`` and the JSON report.
+"""``check_dataset`` and ``bearing-data validate``: an untouched build passes; each way of
+corrupting it is caught by the named check; ``--deep``, ``--max-errors`` and the JSON report.
 
 One demo dataset (recipes/demo.yaml: the 2048 px synthetic city, 49 blocks, here 8 poses per
 block instead of 100 and UAV views for 2 of them) is built and split once; every case corrupts
-a fresh copy of it.
+a fresh copy of it. The tiny dataset of conftest.py and a mixed one (reference-layout and
+synthetic cities) pass as well.
 """
 
 from __future__ import annotations
@@ -20,14 +21,15 @@ import pytest
 from typer.testing import CliRunner
 
 from bearing_data import layout
-from bearing_data.build import build
+from bearing_data.build import build, sample_dataset, tile_into
 from bearing_data.cli import app
+from bearing_data.errors import ParameterError
 from bearing_data.metadata import read_table, table_to_csv
-from bearing_data.recipes import load_recipe
+from bearing_data.recipes import load_recipe, parse_recipe
 from bearing_data.splits import split_dataset
-from bearing_data.validation import CHECKS, check_dataset
+from bearing_data.validation import CHECKS, check_dataset, validate_json
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 PER_BLOCK = 8
 
 
@@ -44,7 +46,7 @@ def built(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 @pytest.fixture
-def dataset(built: Path, tmp_path: Path) -> Path:
+def demo_copy(built: Path, tmp_path: Path) -> Path:
     """A fresh copy of the built dataset, to corrupt."""
     return Path(shutil.copytree(built, tmp_path / "demo"))
 
@@ -244,10 +246,10 @@ def test_untouched_dataset_passes_deep(built: Path) -> None:
 
 @pytest.mark.parametrize(("case", "corrupt", "check"), CORRUPTIONS, ids=[c[0] for c in CORRUPTIONS])
 def test_corruption_is_caught(
-    dataset: Path, case: str, corrupt: Callable[[Path], None], check: str
+    demo_copy: Path, case: str, corrupt: Callable[[Path], None], check: str
 ) -> None:
-    corrupt(dataset)
-    code, report, output = validate(dataset)
+    corrupt(demo_copy)
+    code, report, output = validate(demo_copy)
     assert code == 1, output
     assert check in failed(report), (case, failed(report), report["findings"])
     assert all(c["check"] != "internal" for c in report["checks"]), report["findings"]
@@ -261,32 +263,32 @@ def test_corruptions_cover_twelve_checks() -> None:
     assert {check for _, _, check in CORRUPTIONS} <= set(CHECKS)
 
 
-def test_finding_names_row_and_values(dataset: Path) -> None:
-    edit_meta(swap_tile_paths)(dataset)
-    _, report, _ = validate(dataset)
+def test_finding_names_row_and_values(demo_copy: Path) -> None:
+    edit_meta(swap_tile_paths)(demo_copy)
+    _, report, _ = validate(demo_copy)
     f = next(f for f in report["findings"] if f["check"] == "tiles.block")
     assert f["location"] == "metadata.csv row 0 (d1bc_b00_00_s000)"
     assert f["found"] == "p1_path = 'tiles/d1bc/d1bc_r00_c01.jpg'"
     assert f["expected"] == "'tiles/d1bc/d1bc_r00_c00.jpg' (tile p1 of the block)"
 
 
-def test_deep_decodes_a_same_size_corrupt_jpeg(dataset: Path) -> None:
-    path = sample_file(dataset, 12)
+def test_deep_decodes_a_same_size_corrupt_jpeg(demo_copy: Path) -> None:
+    path = sample_file(demo_copy, 12)
     data = path.read_bytes()
     path.write_bytes(data[:3] + bytes(600) + data[603:])  # SOI and EOI kept, headers gone
-    code, report, _ = validate(dataset)
+    code, report, _ = validate(demo_copy)
     assert code == 1 and failed(report) == {"manifest.checksum"}  # the bytes look like a JPEG
-    code, report, _ = validate(dataset, "--deep")
+    code, report, _ = validate(demo_copy, "--deep")
     assert code == 1 and failed(report) == {"manifest.checksum", "files.decode"}
     f = next(f for f in report["findings"] if f["check"] == "files.decode")
-    assert f["location"] == path.relative_to(dataset).as_posix()
+    assert f["location"] == path.relative_to(demo_copy).as_posix()
     assert f["found"] == "does not decode"
 
 
-def test_max_errors_stops_listing_but_counts_all(dataset: Path) -> None:
-    edit_meta(lambda df: df.assign(x_norm=df["x_norm"] + 0.001))(dataset)
+def test_max_errors_stops_listing_but_counts_all(demo_copy: Path) -> None:
+    edit_meta(lambda df: df.assign(x_norm=df["x_norm"] + 0.001))(demo_copy)
     n = 49 * PER_BLOCK
-    code, report, output = validate(dataset, "--max-errors", "3")
+    code, report, output = validate(demo_copy, "--max-errors", "3")
     assert code == 1
     assert len(report["findings"]) == report["listed"] == 3
     counts = {c["check"]: c["count"] for c in report["checks"]}
@@ -322,3 +324,71 @@ def test_a_folder_without_manifest_fails(tmp_path: Path) -> None:
     code, report, _ = validate(tmp_path / "empty")
     assert code == 1
     assert failed(report) == {"files.exist"}  # manifest.json, tiles.csv, blocks.csv
+
+
+def test_library_checks_max_errors(tmp_path: Path) -> None:
+    with pytest.raises(ParameterError, match="--max-errors is -1"):
+        check_dataset(tmp_path, max_errors=-1)
+
+
+def test_json_report_bytes(built: Path, tmp_path: Path) -> None:
+    """The report file holds the bytes the command wrote before it moved into the library."""
+    report = check_dataset(built)
+    report.write_json(tmp_path / "report.json")
+    written = (tmp_path / "report.json").read_bytes()
+    assert written == report.to_json() == (json.dumps(report.to_dict(), indent=2) + "\n").encode()
+
+
+def test_sidecar_of_a_broken_city_record_is_checked(demo_copy: Path) -> None:
+    city_record(demo_copy)  # the record fails its schema ...
+    sidecar = demo_copy / layout.city_sidecar("d1bc")
+    doc = json.loads(sidecar.read_text())
+    doc["zoom"] = 18  # ... and so does its sidecar
+    sidecar.write_text(json.dumps(doc))
+    report = check_dataset(demo_copy)
+    assert report.status("schema.city") == "fail" and report.status("schema.sidecar") == "fail"
+
+
+# ----------------------------------------------------------------------------- other datasets
+
+
+class _Recorder:
+    """A progress sink that remembers what it was told."""
+
+    def __init__(self) -> None:
+        self.totals: list[int] = []
+        self.advanced: list[int] = []
+
+    def start(self, description: str, total: int) -> None:
+        self.totals.append(total)
+
+    def advance(self, n: int = 1) -> None:
+        self.advanced.append(n)
+
+
+def test_whole_dataset_validates(dataset: Path) -> None:
+    done = _Recorder()
+    report = check_dataset(dataset, progress=done)
+    assert report.ok, [f.message for f in report.findings]
+    assert report.stats["sample_jsons"] == 4 * 6  # 2x2 blocks, 6 poses each
+    assert sum(done.advanced) == sum(done.totals) == report.stats["files"]
+
+
+def test_reference_layout_and_synthetic_cities_validate(
+    reference_city: Any, tmp_path: Path
+) -> None:
+    """A JPEG + sidecar city (EPSG:4326) and a synthetic city with a DSM, in one dataset."""
+    assert validate_json("sidecar", reference_city.sidecar) == []
+    root = tmp_path / "ds"
+    cities = [
+        {"id": "34bc", "image": str(reference_city.image)},
+        {"id": "syn", "synthetic": {"size": 512, "seed": 3}},
+    ]
+    recipe = parse_recipe({"name": "mixed", "cities": cities}, tmp_path, source="test")
+    tile_into(recipe, root)
+    sample_dataset(root, per_block=2)
+    report = check_dataset(root)
+    assert report.ok, [f.message for f in report.findings]
+    record = json.loads((root / layout.city_record("syn")).read_text())
+    assert record["source"]["kind"] == "synthetic"
+    assert record["dsm"] == layout.city_dsm("syn")
