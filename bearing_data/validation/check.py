@@ -65,6 +65,8 @@ def check_dataset(
     a table references is read once, on ``threads`` threads (default: up to 4), for its size,
     sha256 and header bytes; ``deep`` also decodes every image. With a ``scheduler`` of more
     than one worker the reads run on worker processes instead (decoding is CPU-bound).
+    A negative ``max_errors`` is a :class:`ParameterError`, a missing ``root`` a
+    :class:`DatasetError`.
     """
     if max_errors < 0:
         raise ParameterError(f"--max-errors is {max_errors}", "give 0 or more")

@@ -11,6 +11,8 @@ from bearing_data import layout
 from bearing_data.validation.report import _Collector
 from bearing_data.validation.rows import _City
 
+__all__: list[str] = []  # helpers of check_dataset, no public names
+
 
 def _check_counts(
     col: _Collector,
@@ -62,7 +64,7 @@ def _check_counts(
                     "manifest.counts",
                     f"manifest.json cities.{cid}.{key}",
                     repr(entry.get(key)),
-                    f"{cty.record[key]} (cities/{cid}/city.json)",
+                    f"{cty.record[key]} ({layout.city_record(cid)})",
                 )
         for key, by_city in groups.items():
             if key in entry and entry[key] != by_city.get(cid, 0):
@@ -77,5 +79,5 @@ def _check_counts(
             "manifest.counts",
             f"manifest.json cities.{cid}",
             "an entry",
-            f"cities/{cid}/city.json, or no entry",
+            f"{layout.city_record(cid)}, or no entry",
         )

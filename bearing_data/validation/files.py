@@ -24,6 +24,8 @@ from bearing_data.validation.inspection import _FilePlan, _FileResult, _inspect
 from bearing_data.validation.report import _Collector
 from bearing_data.validation.rows import _City, _num, _Rows, _text
 
+__all__: list[str] = []  # helpers of check_dataset, no public names
+
 #: metadata.csv columns that name files (the last two optional).
 _PATH_COLUMNS = (
     "p1_path", "p2_path", "p3_path", "p4_path", "sat_path", "target_path", "json_path",

@@ -15,6 +15,8 @@ from bearing_data.geometry import BlockIndex, TileIndex
 from bearing_data.validation.report import _Collector
 from bearing_data.validation.rows import _LONLAT_TOL, _City, _objects, _Rows, _text
 
+__all__: list[str] = []  # helpers of check_dataset, no public names
+
 #: The columns of a row's block index.
 _BLOCK_INDEX = ("block_x", "block_y")
 

@@ -15,6 +15,8 @@ import numpy as np
 from bearing_data.validation.documents import _loads
 from bearing_data.validation.samples import _MATCH, _sample_issues
 
+__all__: list[str] = []  # helpers of check_dataset, no public names
+
 _PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 _PNG_IEND = b"\x00\x00\x00\x00IEND\xaeB`\x82"
 _TIFF_MAGIC = (b"II*\x00", b"MM\x00*", b"II+\x00", b"MM\x00+")

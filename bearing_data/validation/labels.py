@@ -15,6 +15,8 @@ from bearing_data.validation.grid import _BLOCK_INDEX, _check_city_ids
 from bearing_data.validation.report import _Collector
 from bearing_data.validation.rows import _HEADING_TOL, _LONLAT_TOL, _TOL, _City, _objects, _Rows
 
+__all__: list[str] = []  # helpers of check_dataset, no public names
+
 
 def _stem(path: Any) -> str | None:
     """A path's file name without its extension."""

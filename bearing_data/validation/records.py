@@ -19,6 +19,8 @@ from bearing_data.validation.report import _Collector
 from bearing_data.validation.rows import _City, _Rows
 from bearing_data.validation.tables import read_csv_table, table_issues
 
+__all__: list[str] = []  # helpers of check_dataset, no public names
+
 
 def _load_json(root: Path, rel: str, col: _Collector, check: str) -> Any:
     """A JSON document, or None after a finding when it is unreadable (missing: files.exist)."""

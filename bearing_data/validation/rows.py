@@ -15,6 +15,8 @@ from bearing_data.georef import Georeference
 from bearing_data.validation.report import _Collector
 from bearing_data.validation.tables import _shown
 
+__all__: list[str] = []  # helpers of check_dataset, no public names
+
 _TOL = 1e-9
 _LONLAT_TOL = 1e-6
 _HEADING_TOL = 1e-6

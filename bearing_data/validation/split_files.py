@@ -12,6 +12,8 @@ from bearing_data import layout
 from bearing_data.validation.report import _Collector
 from bearing_data.validation.rows import _text
 
+__all__: list[str] = []  # helpers of check_dataset, no public names
+
 _SPLIT_CHECKS = ("splits.disjoint", "splits.complete", "splits.consistent")
 
 
