@@ -24,7 +24,7 @@ from bearing_data.errors import DatasetError
 from bearing_data.manifest import read_manifest
 from bearing_data.output import relkey, safe_relpath
 from bearing_data.parallel import Executor
-from bearing_data.progress import Progress
+from bearing_data.progress import NULL_PROGRESS, Progress
 from bearing_data.schemas import load_schema
 from bearing_data.validation import check_dataset
 
@@ -115,7 +115,7 @@ def require_dataset(root: Path) -> None:
 def validation_summary(root: Path, progress: Progress | None = None) -> tuple[bool, int, list[str]]:
     """Run :func:`~bearing_data.validation.check_dataset`: whether it passed, how many
     problems it found, and the one-line messages of those it listed."""
-    report = check_dataset(root, progress=progress)
+    report = check_dataset(root, progress=progress or NULL_PROGRESS)
     return report.ok, report.total, [f.message for f in report.findings]
 
 
