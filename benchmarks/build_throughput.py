@@ -62,11 +62,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bearing_data import layout
 from bearing_data.build import sample_dataset, tile_into
+from bearing_data.build.rendering import extract_patch
 from bearing_data.dataset import load_dataset_city
 from bearing_data.output import encode_image, json_bytes
 from bearing_data.parallel import Scheduler
 from bearing_data.recipes import CitySpec, OutputOptions, Recipe, SamplingOptions, SyntheticSpec
-from bearing_data.rendering import extract_patch
 
 CITY_ID = "bnch"
 GSD = 0.25

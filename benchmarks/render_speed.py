@@ -14,7 +14,7 @@ extra shadows for half the views; ``--plain`` switches them off), then times:
    the figure the issue's target (>= 100 views/s per process) is about;
 2. **dsm+jpeg** -- the same plus the JPEG encode a build does (quality 95);
 3. **flat** -- ``render_view`` without a DSM (the plane homography only);
-4. **satellite** -- ``bearing_data.rendering.extract_patch`` for the same poses, for scale.
+4. **satellite** -- ``bearing_data.build.rendering.extract_patch`` for the same poses, for scale.
 
 OpenCV runs on ``--cv2-threads`` threads (default 1: one process, one core). Each measurement
 runs ``--repeat`` times; the fastest run is reported with its CPU time / wall time ratio (well
@@ -38,10 +38,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from bearing_data.build.rendering import extract_patch
 from bearing_data.geometry import patch_corners
 from bearing_data.output import encode_image
 from bearing_data.recipes import UavHaze, UavPhotometric, UavShadow, UavSpec
-from bearing_data.rendering import extract_patch
 from bearing_data.synth.io import synthetic_city
 from bearing_data.uav import UavCamera, draw_view_params, ground_height, render_view
 

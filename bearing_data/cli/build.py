@@ -2,18 +2,23 @@
 
 from __future__ import annotations
 
-import re
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
-from bearing_data.build import BuildReport
 from bearing_data.cli._common import DatasetArg, OutOption, console, progress_bar
 from bearing_data.cli._parallel import AddressOption, SchedulerOption, WorkersOption, scheduler_from
 from bearing_data.errors import ParameterError
 
+if TYPE_CHECKING:
+    from bearing_data.build import BuildReport
+
 __all__ = ["build_cmd", "sample_cmd", "tile_cmd"]
+
+OverwriteOption = Annotated[
+    bool, typer.Option(help="Replace an existing bearing-data dataset in --out.")
+]
 
 
 def _summary(report: BuildReport, verb: str) -> None:
@@ -52,9 +57,7 @@ def build_cmd(
         list[str],
         typer.Option(help="Use a real image for a recipe city: ID=PATH (repeatable)."),
     ] = [],  # noqa: B006 - typer reads the default, it is never mutated
-    overwrite: Annotated[
-        bool, typer.Option(help="Replace an existing bearing-data dataset in --out.")
-    ] = False,
+    overwrite: OverwriteOption = False,
     workers: WorkersOption = 0,
     scheduler: SchedulerOption = "local",
     scheduler_address: AddressOption = None,
@@ -66,15 +69,18 @@ def build_cmd(
     processes (or Dask); an interrupted build (Ctrl-C, kill, power loss) resumes where it
     stopped when the same command is run again.
     """
-    from bearing_data.build import build
-    from bearing_data.recipes import load_recipe
+    from bearing_data.build import build_recipe_file
 
     sched = scheduler_from(workers, scheduler, scheduler_address)
-    r = load_recipe(recipe)
-    if city:
-        r = r.with_city_images(_city_overrides(city))
     with progress_bar() as progress:
-        report = build(r, out, overwrite=overwrite, progress=progress, scheduler=sched)
+        report = build_recipe_file(
+            recipe,
+            out,
+            city_images=_city_overrides(city),
+            overwrite=overwrite,
+            progress=progress,
+            scheduler=sched,
+        )
     _summary(report, "built")
 
 
@@ -99,31 +105,21 @@ def tile_cmd(
 
     Adds the city to the dataset if other cities are there already.
     """
-    from bearing_data.build import tile_into
-    from bearing_data.recipes import parse_recipe
+    from bearing_data.build import tile_image
 
-    if not re.fullmatch(r"[A-Za-z0-9]{2,4}", city_id):
-        raise ParameterError(
-            f"--city-id '{city_id}' is not 2-4 letters or digits",
-            "the reference layout needs ids like 34bc",
-        )
-    city_entry: dict[str, object] = {"id": city_id, "image": str(city.resolve())}
-    if dsm is not None:
-        city_entry["dsm"] = str(dsm.resolve())
-    recipe = parse_recipe(
-        {
-            "name": out.resolve().name or "dataset",
-            "cities": [city_entry],
-            "grid": {"tile_size": tile_size, "stride_tiles": stride_tiles},
-            "fit": {"fit": fit},
-            "nodata": {"black_border": black_border},
-            "output": {"image_format": image_format},
-        },
-        Path.cwd(),
-        source="command-line options",
-    )
     with progress_bar() as progress:
-        report = tile_into(recipe, out, progress=progress)
+        report = tile_image(
+            city,
+            out,
+            city_id=city_id,
+            tile_size=tile_size,
+            stride_tiles=stride_tiles,
+            fit=fit,
+            black_border=black_border,
+            dsm=dsm,
+            image_format=image_format,
+            progress=progress,
+        )
     _summary(report, "tiled")
 
 
@@ -145,8 +141,6 @@ def sample_cmd(
     """
     from bearing_data.build import sample_dataset
 
-    if per_block is not None and per_block <= 0:
-        raise ParameterError(f"--per-block is {per_block}", "give a whole number of at least 1")
     sched = scheduler_from(workers, scheduler, scheduler_address)
     with progress_bar() as progress:
         report = sample_dataset(

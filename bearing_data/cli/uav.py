@@ -6,8 +6,6 @@ imported inside each command so that ``bearing-data --help`` stays fast.
 
 from __future__ import annotations
 
-import json
-from dataclasses import replace
 from pathlib import Path
 from typing import Annotated, Literal, cast
 
@@ -27,8 +25,6 @@ def _range(text: str, name: str) -> tuple[float, float]:
         raise ParameterError(
             f"{name} '{text}' is not MIN,MAX", f"write it like {name} 0,30"
         ) from None
-    if lo > hi:
-        raise ParameterError(f"{name} '{text}' has MIN above MAX", "write it as MIN,MAX")
     return lo, hi
 
 
@@ -84,38 +80,23 @@ def render_cmd(
     photometry) to each sample JSON and a uav_path column to metadata.csv. Settings come from
     the recipe's uav section; the options override them and are recorded in the manifest.
     """
-    from bearing_data.uav.dataset import dataset_spec, render_dataset
+    from bearing_data.uav.dataset import render_dataset
+    from bearing_data.uav.spec import SpecOverrides
 
-    if view != "uav":
-        raise ParameterError(f"--view '{view}' cannot be rendered", "use --view uav")
     sched = scheduler_from(workers, scheduler, scheduler_address)
-    spec = dataset_spec(dataset) if (dataset / "manifest.json").is_file() else None
-    if spec is not None:
-        if tilt is not None:
-            spec = replace(spec, tilt_deg=_range(tilt, "--tilt"))
-            if spec.tilt_deg[0] < 0 or spec.tilt_deg[1] > 60:
-                raise ParameterError(f"--tilt {tilt} must lie in [0, 60] degrees")
-        if height is not None:
-            if height <= 0:
-                raise ParameterError(f"--height {height} must be positive")
-            spec = replace(spec, height_m=height)
-        if seed_offset is not None:
-            if seed_offset < 0:
-                raise ParameterError(f"--seed-offset {seed_offset} must be 0 or more")
-            spec = replace(spec, seed_offset=seed_offset)
-        if not photometric:
-            spec = replace(
-                spec,
-                photometric=replace(spec.photometric, enabled=False),
-                haze=replace(spec.haze, enabled=False),
-                shadow=replace(spec.shadow, enabled=False),
-            )
+    overrides = SpecOverrides(
+        tilt_deg=None if tilt is None else _range(tilt, "--tilt"),
+        height_m=height,
+        seed_offset=seed_offset,
+        photometric=photometric,
+    )
     with progress_bar() as progress:
         report = render_dataset(
             dataset,
             cities=city or None,
             dsm=_dsm_args(dsm, city),
-            spec=spec,
+            overrides=overrides,
+            view=view,
             progress=progress,
             scheduler=sched,
         )
@@ -154,8 +135,6 @@ def attach_uav_cmd(
     """Attach captured or externally rendered UAV images to samples (by id or by pose)."""
     from bearing_data.uav.attach import attach_uav
 
-    if fit is not None and fit not in ("crop", "resize", "error"):
-        raise ParameterError(f"--fit '{fit}' is unknown", "use crop, resize or error")
     if report is not None:
         check_output_path(report, "--report")
     result = attach_uav(
@@ -165,6 +144,7 @@ def attach_uav_cmd(
         tolerance_m=tolerance_m,
         tolerance_deg=tolerance_deg,
         fit=cast(Literal["crop", "resize", "error"] | None, fit),
+        report_path=report,
     )
     console.print(
         f"attached {len(result.attached)} UAV images; {len(result.unmatched)} files matched no "
@@ -176,8 +156,6 @@ def attach_uav_cmd(
     for name, why in list(result.rejected.items())[:10]:
         console.print(f"  rejected: {name}: {why}")
     if report is not None:
-        report.parent.mkdir(parents=True, exist_ok=True)
-        report.write_text(json.dumps(result.to_dict(), indent=2) + "\n")
         console.print(f"wrote {report}")
 
 

@@ -37,11 +37,11 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
+from bearing_data.build.rendering import extract_patch, outside_fraction
 from bearing_data.errors import ParameterError
 from bearing_data.geometry import Window, angle_difference, patch_corners, vector_to_heading
 from bearing_data.manifest import read_manifest
 from bearing_data.recipes import UavSpec
-from bearing_data.rendering import extract_patch, outside_fraction
 from bearing_data.seeds import city_key
 from bearing_data.uav import (
     UavCamera,
@@ -50,7 +50,7 @@ from bearing_data.uav import (
     ground_height,
     render_view,
 )
-from bearing_data.uav.dataset import dataset_spec
+from bearing_data.uav.spec import dataset_spec
 
 from .dataset import EvalDataset
 from .localizer import NO_IMAGE, ImageBGR, Localizer, Pose

@@ -25,16 +25,16 @@ import pandas as pd
 from numpy.typing import NDArray
 
 from bearing_data import layout
-from bearing_data.dataset import read_city_record
+from bearing_data.dataset import read_city_record, read_sample_json, update_sample_json
 from bearing_data.errors import DatasetError, ParameterError
 from bearing_data.geometry import angle_difference
 from bearing_data.georef import Georeference
 from bearing_data.manifest import read_manifest, update_manifest
 from bearing_data.metadata import read_table
-from bearing_data.output import encode_image, json_bytes, staged
-from bearing_data.recipes import UavSpec
+from bearing_data.output import encode_image, json_bytes, staged, write_atomic
 from bearing_data.uav.camera import UavCamera
-from bearing_data.uav.dataset import UAV_SCHEMA_VERSION, manifest_section, write_uav_paths
+from bearing_data.uav.dataset import UAV_SCHEMA_VERSION, write_uav_paths
+from bearing_data.uav.spec import dataset_spec, manifest_section
 
 __all__ = ["AttachReport", "Fit", "attach_uav", "fit_image", "read_poses"]
 
@@ -206,7 +206,7 @@ def _source_counts(
             if sid in attached:
                 counts["captured"] += 1
                 continue
-            uav = json.loads((root / str(rel)).read_text()).get("uav") or {}
+            uav = read_sample_json(root, str(rel)).get("uav") or {}
             counts["captured" if uav.get("source") == "captured" else "rendered"] += 1
         out[cid] = counts
     return out
@@ -220,8 +220,11 @@ def attach_uav(
     tolerance_m: float = 5.0,
     tolerance_deg: float = 10.0,
     fit: Fit | None = None,
+    report_path: Path | None = None,
 ) -> AttachReport:
-    """Attach the UAV images under ``src`` to the dataset's samples; see the module docstring."""
+    """Attach the UAV images under ``src`` to the dataset's samples; see the module docstring.
+
+    ``report_path``: also write the report (:meth:`AttachReport.to_dict`) there as JSON."""
     t0 = time.perf_counter()
     if not (root / layout.MANIFEST).is_file():
         raise DatasetError(f"'{root}' is not a bearing-data dataset (no manifest.json)")
@@ -233,7 +236,7 @@ def attach_uav(
         )
     manifest = read_manifest(root)
     recipe = manifest.get("recipe", {})
-    spec = UavSpec.from_dict(recipe["uav"]) if recipe.get("uav") else UavSpec()
+    spec = dataset_spec(root)
     fit = fit or spec.attach_fit
     if fit not in ("crop", "resize", "error"):
         raise ParameterError(f"--fit '{fit}' is unknown", "use crop, resize or error")
@@ -306,7 +309,7 @@ def attach_uav(
             if cid not in georefs:
                 georefs[cid] = Georeference.from_record(read_city_record(root, cid)["georeference"])
             json_rel = str(sample["json_path"])
-            doc = json.loads((root / json_rel).read_text())
+            doc = read_sample_json(root, json_rel)
             block_id = f"{cid}_b{int(sample['block_x']):02d}_{int(sample['block_y']):02d}"
             rel = f"{layout.sample_dir('uav', cid, block_id)}/{sid}.{ext}"
             pose: dict[str, Any] = info.get("pose", {})
@@ -319,7 +322,7 @@ def attach_uav(
                 camera = _camera_record(doc, georefs[cid], size, height, tilt)
             elif isinstance(doc.get("uav"), dict) and doc["uav"].get("camera"):
                 camera = doc["uav"]["camera"]  # the camera the sample's poses were exported with
-            doc["uav"] = {
+            uav = {
                 "schema_version": UAV_SCHEMA_VERSION,
                 "image": f"{sid}.{ext}",
                 "image_path": rel,
@@ -338,7 +341,7 @@ def attach_uav(
                 },
             }
             batch.append((rel, encode_image(fitted, ext, quality, bgr=True)))
-            batch.append((json_rel, json_bytes(doc)))
+            batch.append((json_rel, update_sample_json(doc, "uav", uav)))
             paths[sid] = rel
             report.attached[sid] = label
         stage.write_many(batch)
@@ -364,4 +367,7 @@ def attach_uav(
             "name files {sample_id}.jpg or pass --poses with lon, lat, heading per file",
         )
     report.seconds = time.perf_counter() - t0
+    if report_path is not None:
+        report_path.parent.mkdir(parents=True, exist_ok=True)
+        write_atomic(report_path, json_bytes(report.to_dict(), indent=True))
     return report

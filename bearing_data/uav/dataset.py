@@ -1,5 +1,5 @@
-"""UAV views inside a dataset: per-sample seeds, rendering a block or a whole dataset, the
-``uav`` section of the sample JSON, the ``uav_path`` column and the manifest's ``uav`` section.
+"""UAV views inside a dataset: a city's renderer, rendering a whole dataset (the ``render``
+step), the ``uav`` section of the sample JSON and the ``uav_path`` column.
 
 UVPs live at ``uav/{city}/{block}/{sample_id}.{jpg|png}``; the sample's JSON beside its
 satellite-view patch gains a ``uav`` object (schemas/uav-camera.schema.json).
@@ -7,9 +7,8 @@ satellite-view patch gains a ``uav`` object (schemas/uav-camera.schema.json).
 
 from __future__ import annotations
 
-import json
 import time
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -21,110 +20,37 @@ from rasterio.errors import RasterioError
 
 from bearing_data import layout
 from bearing_data.city import CityImage, write_geotiff
+from bearing_data.dataset import (
+    dataset_recipe,
+    load_dataset_city,
+    read_sample_json,
+    update_sample_json,
+)
 from bearing_data.errors import DatasetError, GeoreferenceError, ImageReadError, ParameterError
-from bearing_data.geometry import patch_corners
-from bearing_data.manifest import read_manifest, update_manifest
+from bearing_data.manifest import update_manifest
 from bearing_data.metadata import read_table, table_to_csv
-from bearing_data.output import Stage, encode_image, json_bytes, staged
+from bearing_data.output import Stage, encode_image, staged
 from bearing_data.parallel import LastOpened, Scheduler, executor
+from bearing_data.progress import NULL_PROGRESS, Progress
 from bearing_data.recipes import UavSpec
-from bearing_data.sampling import BlockResult
-from bearing_data.seeds import city_key
-from bearing_data.uav.camera import UavCamera
-from bearing_data.uav.render import (
-    BISECTIONS,
-    MARCH_DZ_M,
-    MARCH_STEP_PX,
-    ViewParams,
-    draw_view_params,
-    ground_height,
-    render_view,
+from bearing_data.uav.render import BISECTIONS, MARCH_DZ_M, MARCH_STEP_PX, render_view
+from bearing_data.uav.spec import (
+    SpecOverrides,
+    dataset_spec,
+    manifest_section,
+    sample_camera,
+    spec_record,
 )
 
 __all__ = [
-    "SEED_DERIVATION",
     "UAV_SCHEMA_VERSION",
     "UavRenderer",
     "UavReport",
-    "dataset_spec",
-    "manifest_section",
     "render_dataset",
-    "sample_camera",
-    "sample_params",
-    "spec_record",
-    "uav_seed",
     "write_uav_paths",
 ]
 
 UAV_SCHEMA_VERSION = "1.0"
-#: Spawn-key word that separates a sample's UAV stream from its block's pose stream.
-UAV_STREAM = 0x55415600
-SEED_DERIVATION = (
-    "per sample: numpy.random.SeedSequence(seed, spawn_key=(city_key, block_x, block_y, "
-    "0x55415600 + uav.seed_offset, sample_index)); nine uniforms in order: tilt, exposure, "
-    "white balance, gamma, haze density, shadow draw, sun azimuth, sun elevation, shadow strength"
-)
-FRAMES = (
-    "local_grid_enu: metres, origin at the pose centre (u, v) at DSM height 0, x = grid east "
-    "(image +x), y = grid north (image -y), z up; city pixel = (u + x/gsd, v - y/gsd). Camera "
-    "(OpenCV): x image right, y image down, z optical axis; X_cam = R X_local + t; continuous "
-    "UVP pixel = (fx X/Z + cx, fy Y/Z + cy), OpenCV index = continuous - 0.5"
-)
-
-
-def uav_seed(
-    seed: int, city_id: str, block_x: int, block_y: int, index: int, offset: int = 0
-) -> np.random.SeedSequence:
-    """The seed of one sample's UAV view: independent of sample order, blocks and workers."""
-    return np.random.SeedSequence(
-        seed, spawn_key=(city_key(city_id), block_x, block_y, UAV_STREAM + offset, index)
-    )
-
-
-def spec_record(spec: UavSpec) -> dict[str, Any]:
-    """The spec as JSON (ranges as lists, nulls kept so a merge cannot leave stale values)."""
-
-    def lists(obj: Any) -> Any:
-        if isinstance(obj, dict):
-            return {k: lists(v) for k, v in obj.items()}
-        if isinstance(obj, tuple | list):
-            return [lists(v) for v in obj]
-        return obj
-
-    out: dict[str, Any] = lists(asdict(spec))
-    return out
-
-
-def sample_params(record: dict[str, Any], spec: UavSpec, seed: int) -> ViewParams:
-    """The values drawn for a sample (its JSON record) from its own seed."""
-    seq = uav_seed(
-        seed,
-        str(record["city_id"]),
-        int(record["block_x"]),
-        int(record["block_y"]),
-        int(record["sample_index"]),
-        spec.seed_offset,
-    )
-    return draw_view_params(np.random.default_rng(seq), spec)
-
-
-def sample_camera(
-    record: dict[str, Any],
-    spec: UavSpec,
-    seed: int,
-    dsm: NDArray[np.float32] | None,
-    size: int | None = None,
-) -> tuple[UavCamera, ViewParams]:
-    """The camera a sample's UVP is rendered with: the drawn tilt, the spec's height, the
-    ground height from the DSM under its patch."""
-    p = sample_params(record, spec, seed)
-    size = int(record["patch_size_px"]) if size is None else size
-    u, v = (float(c) for c in record["center_px"])
-    heading = float(record["heading_deg"])
-    gsd = float(record["meters_per_pixel"])
-    ground = ground_height(dsm, patch_corners(u, v, size, heading))
-    height = spec.height_for(size * gsd)
-    return UavCamera(u, v, gsd, size, heading, p.tilt_deg, height, ground), p
 
 
 @dataclass
@@ -181,30 +107,6 @@ class UavRenderer:
     def encode(self, img: NDArray[np.uint8]) -> bytes:
         return encode_image(img, self.image_format, self.jpeg_quality, bgr=True)
 
-    # ----------------------------------------------------------------- a block
-    def extend_block(self, result: BlockResult) -> int:
-        """Render the UVPs of a freshly sampled block in place: UVP files added, JSON files
-        extended with their ``uav`` object, rows given ``uav_path``. Returns the UVP count."""
-        paths: dict[str, str] = {}
-        files: list[tuple[str, bytes]] = []
-        for rel, data in result.files:
-            if not rel.endswith(".json"):
-                files.append((rel, data))
-                continue
-            record = json.loads(data)
-            if not self.wanted(record):
-                files.append((rel, data))
-                continue
-            img, uav = self.render(record)
-            record["uav"] = uav
-            files.append((rel, json_bytes(record)))
-            files.append((uav["image_path"], self.encode(img)))
-            paths[str(record["sample_id"])] = uav["image_path"]
-        result.files = files
-        for row in result.rows:
-            row["uav_path"] = paths.get(str(row["sample_id"]), "")
-        return len(paths)
-
 
 # --------------------------------------------------------------------------- tables, manifest
 def write_uav_paths(stage: Stage, paths: dict[str, str], cities: set[str]) -> pd.DataFrame:
@@ -219,20 +121,6 @@ def write_uav_paths(stage: Stage, paths: dict[str, str], cities: set[str]) -> pd
     meta["uav_path"] = np.where(mine, ids.map(paths).fillna(""), old)
     stage.write_text(layout.METADATA, table_to_csv(meta))
     return meta
-
-
-def manifest_section(spec: UavSpec, per_city: dict[str, dict[str, Any]]) -> dict[str, Any]:
-    """The manifest's ``uav`` section."""
-    return {
-        "spec": spec_record(spec),
-        "seed_derivation": SEED_DERIVATION,
-        "frames": FRAMES,
-        "camera": "pinhole above the pose, tilted forward along the heading; optical axis "
-        "through the pose centre; focal length H/gsd so the nadir footprint is the patch",
-        "layout": "uav/{city}/{block}/{sample_id}.{ext}; sample JSON key 'uav' "
-        "(schemas/uav-camera.schema.json); metadata.csv column uav_path",
-        "cities": per_city,
-    }
 
 
 # --------------------------------------------------------------------------- DSM override
@@ -291,12 +179,6 @@ class UavReport:
         return self.total / self.render_seconds if self.render_seconds > 0 else float("inf")
 
 
-def dataset_spec(root: Path) -> UavSpec:
-    """The UAV spec of a dataset: its recipe's ``uav`` section, else the defaults."""
-    data = read_manifest(root).get("recipe", {}).get("uav")
-    return UavSpec() if not data else UavSpec.from_dict(data)
-
-
 @dataclass(frozen=True)
 class RenderJob:
     """What the render units of one city share (picklable: a worker reopens the city)."""
@@ -329,8 +211,6 @@ class RenderResult:
 
 def _open_renderer(job: RenderJob) -> UavRenderer:
     """Open a job's city (and its --dsm override) and make its renderer."""
-    from bearing_data.dataset import load_dataset_city
-
     city, _ = load_dataset_city(job.root, job.city_id)
     if job.dsm_file is not None:
         with rasterio.open(job.dsm_file) as ds:
@@ -358,16 +238,16 @@ def run_render_task(task: RenderTask) -> RenderResult:
     paths: dict[str, str] = {}
     spent = 0.0
     for json_rel in task.json_paths:
-        doc = json.loads((task.job.root / json_rel).read_text())
-        doc.pop("uav", None)
+        doc = read_sample_json(task.job.root, json_rel)
+        doc.pop("uav", None)  # a re-rendered view goes last in the record, as in a build
+        uav = None
         if renderer.wanted(doc):
             t1 = time.perf_counter()
             img, uav = renderer.render(doc)
             spent += time.perf_counter() - t1
-            doc["uav"] = uav
             files.append((uav["image_path"], renderer.encode(img)))
             paths[str(doc["sample_id"])] = uav["image_path"]
-        files.append((json_rel, json_bytes(doc)))
+        files.append((json_rel, update_sample_json(doc, "uav", uav)))
     return RenderResult(files, paths, spent)
 
 
@@ -377,7 +257,9 @@ def render_dataset(
     cities: list[str] | None = None,
     dsm: dict[str, Path] | None = None,
     spec: UavSpec | None = None,
-    progress: Any = None,
+    overrides: SpecOverrides | None = None,
+    view: str = "uav",
+    progress: Progress | None = None,
     scheduler: Scheduler | None = None,
 ) -> UavReport:
     """Render (or re-render) the UVPs of a built dataset's cities, staged.
@@ -386,10 +268,13 @@ def render_dataset(
     the manifest's recipe. ``dsm`` maps city ids to DSM GeoTIFFs (same grid) that replace or
     add the city's DSM; it is copied to ``cities/{city}/dsm.tif``. A city's previous UVPs,
     attached ones included, are replaced. Blocks are work units run by ``scheduler``
-    (default: in this process); the output does not depend on it.
+    (default: in this process); the output does not depend on it. ``overrides`` change the
+    spec for this render (and are recorded with it); ``view`` must be ``uav``, the one view
+    rendered.
     """
-    from bearing_data.dataset import dataset_recipe, load_dataset_city
-
+    if view != "uav":
+        raise ParameterError(f"--view '{view}' cannot be rendered", "use --view uav")
+    progress = progress or NULL_PROGRESS
     if not (root / layout.MANIFEST).is_file():
         raise DatasetError(
             f"'{root}' is not a bearing-data dataset (no manifest.json)",
@@ -397,6 +282,8 @@ def render_dataset(
         )
     recipe = dataset_recipe(root)
     spec = spec or dataset_spec(root)
+    if overrides is not None:
+        spec = overrides.apply(spec)
     meta = read_table(root / layout.METADATA)
     if meta.empty:
         raise DatasetError(f"'{root}' has no samples", "run 'bearing-data sample' first")
@@ -435,8 +322,7 @@ def render_dataset(
                 dsm_file,
             )
             stage.replace_dir(f"uav/{cid}")
-            if progress is not None:
-                progress.start(f"rendering {cid}", len(rows))
+            progress.start(f"rendering {cid}", len(rows))
             by_block = rows.groupby(["block_x", "block_y"], sort=True)["json_path"]
             tasks = [RenderTask(job, tuple(g.astype(str))) for _, g in by_block]
 
@@ -446,8 +332,7 @@ def render_dataset(
                 stage.write_many(r.files)
                 paths.update(r.paths)
                 render_s.append(r.seconds)
-                if progress is not None:
-                    progress.advance(sum(1 for rel, _ in r.files if rel.endswith(".json")))
+                progress.advance(sum(1 for rel, _ in r.files if rel.endswith(".json")))
 
             ex.map(run_render_task, tasks, done, collect=False)
             _RENDERER.clear()

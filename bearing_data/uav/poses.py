@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import io
 import json
-import os
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,13 +31,13 @@ import rasterio
 from numpy.typing import NDArray
 
 from bearing_data import layout
-from bearing_data.dataset import read_city_record
+from bearing_data.dataset import read_city_record, read_sample_json, select_split
 from bearing_data.errors import DatasetError, OutputPathError, ParameterError
 from bearing_data.georef import Georeference
 from bearing_data.manifest import read_manifest
 from bearing_data.metadata import read_table
-from bearing_data.recipes import UavSpec
-from bearing_data.uav.dataset import sample_camera
+from bearing_data.output import PART_SUFFIX, write_atomic
+from bearing_data.uav.spec import dataset_spec, sample_camera
 
 __all__ = ["KML_NS", "POSE_COLUMNS", "PoseExport", "export_poses", "pose_table"]
 
@@ -86,14 +85,12 @@ def pose_table(
         raise DatasetError(f"'{root}' is not a bearing-data dataset (no manifest.json)")
     manifest = read_manifest(root)
     recipe = manifest.get("recipe", {})
-    spec = UavSpec.from_dict(recipe["uav"]) if recipe.get("uav") else UavSpec()
+    spec = dataset_spec(root)
     seed = int(recipe.get("seed", 0))
     ext = str(recipe.get("output", {}).get("image_format", "jpg"))
     meta = read_table(root / layout.METADATA)
     if split is not None:
-        if "split" not in meta.columns:
-            raise DatasetError("metadata.csv has no 'split' column", "run 'bearing-data split'")
-        meta = meta[meta["split"].astype(str) == split]
+        meta = select_split(meta, split)
     if cities:
         meta = meta[meta["city_id"].astype(str).isin(cities)]
     if meta.empty:
@@ -104,7 +101,7 @@ def pose_table(
         georef = Georeference.from_record(record["georeference"])
         dsm = _read_dsm(root, record)
         for json_rel in group["json_path"].astype(str):
-            doc = json.loads((root / json_rel).read_text())
+            doc = read_sample_json(root, json_rel)
             cam_rec = (doc.get("uav") or {}).get("camera")
             source = "uav_json"
             if not cam_rec:
@@ -215,13 +212,11 @@ def export_poses(
         doc = {"format": "bearing-data-poses", "version": "1.0", "altitude_mode": altitude_mode,
                "columns": list(POSE_COLUMNS), "poses": table.to_dict(orient="records")}  # fmt: skip
         data = (json.dumps(doc, indent=1) + "\n").encode()
-    tmp = out.with_name(f".{out.name}.tmp")
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
-        tmp.write_bytes(data)
-        os.replace(tmp, out)
+        write_atomic(out, data)
     except OSError as exc:
-        tmp.unlink(missing_ok=True)
+        Path(f"{out}{PART_SUFFIX}").unlink(missing_ok=True)
         raise OutputPathError(
             f"cannot write '{out}' ({exc.strerror or exc})", "choose a folder you can write to"
         ) from exc

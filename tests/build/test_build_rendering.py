@@ -9,8 +9,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from bearing_data.geometry import Window, patch_affine, patch_corners
-from bearing_data.rendering import (
+from bearing_data.build.rendering import (
     extract_patch,
     footprint_fraction_invalid,
     footprints_window,
@@ -18,6 +17,7 @@ from bearing_data.rendering import (
     outside_fractions,
     warp_patch,
 )
+from bearing_data.geometry import Window, patch_affine, patch_corners
 
 
 @pytest.fixture(scope="module")

@@ -3,29 +3,27 @@ record inside the dataset (its image, sidecar, DSM and georeference)."""
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
 from bearing_data import layout
-from bearing_data.city import (
-    CityImage,
-    write_geotiff,
-)
+from bearing_data.build.reports import CityReport
+from bearing_data.city import CityImage, write_geotiff
 from bearing_data.geometry import GridSpec
 from bearing_data.output import Stage, encode_image
-from bearing_data.recipes import GridOptions, OutputOptions
+from bearing_data.progress import NULL_PROGRESS, Progress
+from bearing_data.recipes import GridOptions, OutputOptions, Recipe
 from bearing_data.reference import sidecar_from_georeference
 
 __all__ = [
     "grid_for",
+    "make_grid",
     "tile_city",
+    "tile_step",
     "write_city",
 ]
-
-ProgressFn = Callable[[int], None]
 
 
 def make_grid(city: CityImage, options: GridOptions) -> GridSpec:
@@ -93,7 +91,7 @@ def tile_city(
     city: CityImage,
     grid: GridSpec,
     output: OutputOptions,
-    progress: ProgressFn | None = None,
+    progress: Progress = NULL_PROGRESS,
 ) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Stage every tile image of a city; return its tiles and blocks tables."""
     cid = city.city_id
@@ -131,8 +129,7 @@ def tile_city(
         else:
             row["nodata_fraction"] = 0.0
         rows.append(row)
-        if progress:
-            progress(1)
+        progress.advance(1)
     tiles_df = pd.DataFrame(rows)
 
     blocks = grid.blocks()
@@ -155,3 +152,16 @@ def tile_city(
             brow[f"p{k}_tile"] = t.name(cid)
         brows.append(brow)
     return tiles_df, pd.DataFrame(brows)
+
+
+def tile_step(
+    stage: Stage, city: CityImage, source: dict[str, Any], recipe: Recipe, progress: Progress
+) -> tuple[CityReport, pd.DataFrame, pd.DataFrame]:
+    """Stage a city's record and tiles (``source``: its provenance); its report, tiles and
+    blocks tables."""
+    grid = make_grid(city, recipe.grid)
+    write_city(stage, city, grid, source=source)
+    progress.start(f"tiling {city.city_id}", grid.n_tile_rows * grid.n_tile_cols)
+    tiles_df, blocks_df = tile_city(stage, city, grid, recipe.output, progress)
+    report = CityReport(city.city_id, city.width, city.height, len(tiles_df), len(blocks_df))
+    return report, tiles_df, blocks_df

@@ -1,4 +1,4 @@
-"""Pose sampling and the ``sample`` step: poses per block, satellite-view patches, JSON, rows.
+"""Pose sampling: the poses of a block and its satellite-view patches, JSON records and rows.
 
 Each block is one work unit with its own seed, ``SeedSequence(seed, spawn_key=(city, bx, by))``,
 so any subset of blocks, in any order or on any worker, reproduces the same samples.
@@ -6,7 +6,6 @@ so any subset of blocks, in any order or on any worker, reproduces the same samp
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -14,6 +13,19 @@ from typing import Any
 import numpy as np
 
 from bearing_data import layout
+from bearing_data.build.records import (
+    LABEL_KEYS,
+    BlockFrame,
+    SampleValues,
+    metadata_row,
+    sample_record,
+)
+from bearing_data.build.rendering import (
+    footprint_fraction_invalid,
+    footprints_window,
+    outside_fractions,
+    warp_patch,
+)
 from bearing_data.city import CityImage, NodataPolicy
 from bearing_data.geometry import (
     BlockIndex,
@@ -30,12 +42,6 @@ from bearing_data.geometry import (
 )
 from bearing_data.output import encode_image, json_bytes
 from bearing_data.recipes import CameraSpec, OutputOptions, SamplingOptions
-from bearing_data.rendering import (
-    footprint_fraction_invalid,
-    footprints_window,
-    outside_fractions,
-    warp_patch,
-)
 from bearing_data.seeds import block_seed
 
 __all__ = [
@@ -47,7 +53,6 @@ __all__ = [
     "sample_id",
 ]
 
-SAMPLE_SCHEMA_VERSION = "1.0"
 PoseFilter = Callable[[float, float, float], bool]
 
 
@@ -128,10 +133,6 @@ class BlockResult:
     dropped: int = 0
 
 
-#: The label keys of a sample, in the order its JSON and metadata row list them.
-_LABEL_KEYS = ("x_norm", "y_norm", "x_uccs", "y_uccs", "x_cosa", "y_sina")
-
-
 def render_block(ctx: SampleContext, block: BlockIndex) -> BlockResult:
     """Draw a block's poses and produce each pose's patch, per-sample JSON and metadata row."""
     city, grid, size = ctx.city, ctx.grid, ctx.sampling.patch_size
@@ -167,9 +168,7 @@ def render_block(ctx: SampleContext, block: BlockIndex) -> BlockResult:
     m_lon, m_lat = geo.meters_per_degree(lon, lat)
     step = geo.distances(np.column_stack([us - 0.5, vs]), np.column_stack([us + 0.5, vs]))
     cx, cy = grid.block_center(block)
-    unit = grid.norm_unit
     slots = grid.block_tiles(block)
-    slot_windows = [grid.tile_window(t) for t in slots]
     full = Window(0, 0, city.width, city.height)
     source, ox, oy = city.bgr, 0, 0
     box = footprints_window(corners, full)
@@ -179,19 +178,25 @@ def render_block(ctx: SampleContext, block: BlockIndex) -> BlockResult:
             int(box.col_off),
             int(box.row_off),
         )
-    iou_table = footprint_ious(corners, slot_windows, float(size * size))
-    tile_rel = [ctx.tile_paths[t.name(cid)] for t in slots]
+    iou_table = footprint_ious(corners, [grid.tile_window(t) for t in slots], float(size * size))
     block_id = block.name(cid)
-    rel_dir = layout.sample_dir("sat", cid, block_id)
-    ext = ctx.output.image_format
-    crs_name = geo.crs.to_string()
+    frame = BlockFrame(
+        city_id=cid,
+        block=block,
+        rel_dir=layout.sample_dir("sat", cid, block_id),
+        image_format=ctx.output.image_format,
+        crs=geo.crs.to_string(),
+        patch_size=size,
+        norm_unit=grid.norm_unit,
+        tile_paths=tuple(ctx.tile_paths[t.name(cid)] for t in slots),
+    )
     affines = patch_affine(us - ox, vs - oy, size, hs)
     # per-pose values as Python floats, computed and converted once per block
-    x_norms, y_norms = normalize_offset(us, vs, cx, cy, unit)
+    x_norms, y_norms = normalize_offset(us, vs, cx, cy, grid.norm_unit)
     x_uccss, y_uccss = to_uccs(x_norms, y_norms)
     cosas, sinas = heading_to_vector(hs)
     labels_all = [
-        dict(zip(_LABEL_KEYS, values, strict=True))
+        dict(zip(LABEL_KEYS, values, strict=True))
         for values in zip(
             *(a.tolist() for a in (x_norms, y_norms, x_uccss, y_uccss, cosas, sinas)), strict=True
         )
@@ -204,91 +209,40 @@ def render_block(ctx: SampleContext, block: BlockIndex) -> BlockResult:
     corners_lonlat = np.stack([clon, clat], axis=-1).tolist()
     lons, lats, convergence, gsds = lon.tolist(), lat.tolist(), up_az.tolist(), step.tolist()
     m_lons, m_lats = m_lon.tolist(), m_lat.tolist()
-    tile_cols = {f"p{k}_path": rel for k, rel in enumerate(tile_rel, start=1)}
-    tiles = dict(zip(("p1", "p2", "p3", "p4"), tile_rel, strict=True))
 
     for i, p in enumerate(poses):
         sid = sample_id(cid, block, i)
-        img_rel = f"{rel_dir}/{sid}.{ext}"
-        json_rel = f"{rel_dir}/{sid}.json"
         patch = warp_patch(source, affines[i], size, border=ctx.sampling.border)
-        result.files.append((img_rel, encode_image(patch, ext, ctx.output.jpeg_quality, bgr=True)))
-
-        labels = labels_all[i]
-        theta = thetas[i]
-        true_heading = true_headings[i]
-        ious = iou_rows[i]
-        outside = outsides[i]
-        nodata_frac = (
-            footprint_fraction_invalid(valid, p.u, p.v, p.heading_deg, size)
-            if valid is not None
-            else 0.0
-        )
+        image = encode_image(patch, frame.image_format, ctx.output.jpeg_quality, bgr=True)
+        result.files.append((frame.image_path(sid), image))
         gsd = gsds[i]
-        patch_m = size * gsd
-        height_m = ctx.camera.height_for(patch_m)
-        record = {
-            "schema_version": SAMPLE_SCHEMA_VERSION,
-            "sample_id": sid,
-            "image": f"{sid}.{ext}",
-            "image_path": img_rel,
-            "city_id": cid,
-            "block_x": block.block_x,
-            "block_y": block.block_y,
-            "sample_index": i,
-            "view": "satellite",
-            "source": "satellite_crop",
-            "center_px": [p.u, p.v],
-            "center_lonlat": [lons[i], lats[i]],
-            "crs": crs_name,
-            "meters_per_pixel": gsd,
-            "patch_size_px": size,
-            "patch_size_m": patch_m,
-            "footprint_px": corners_px[i],
-            "footprint_lonlat": corners_lonlat[i],
-            "heading_deg": p.heading_deg,
-            "true_heading_deg": true_heading,
-            "theta_deg": theta,
-            "meridian_convergence_deg": convergence[i],
-            "camera": {
-                "model": "orthographic_nadir",
-                "height_above_ground_m": height_m,
-                "tilt_deg": 0.0,
-                "fov_deg": math.degrees(2 * math.atan(patch_m / 2 / height_m)),
-            },
-            "labels": {**labels, "norm_unit_px": unit},
-            "tiles": tiles,
-            "iou": dict(zip(("p1", "p2", "p3", "p4"), ious, strict=True)),
-            "outside_fraction": outside,
-            "nodata_fraction": nodata_frac,
-            "draws": p.draws,
-            "meters_per_degree": {"lon": m_lons[i], "lat": m_lats[i]},
-        }
-        result.files.append((json_rel, json_bytes(record)))
-        row: dict[str, Any] = {
-            "sample_id": sid,
-            "city_id": cid,
-            "block_x": block.block_x,
-            "block_y": block.block_y,
-            "sample_index": i,
-            "u": p.u,
-            "v": p.v,
-            "lon": lons[i],
-            "lat": lats[i],
-            "heading_deg": p.heading_deg,
-            "true_heading_deg": true_heading,
-            "theta": theta,
-            **labels,
-        }
-        row.update(tile_cols)
-        row["sat_path"] = img_rel
-        row["target_path"] = img_rel
-        row["json_path"] = json_rel
-        for k, iou in enumerate(ious, start=1):
-            row[f"iou_p{k}"] = iou
-        row["outside_fraction"] = outside
-        row["nodata_fraction"] = nodata_frac
-        row["gsd_m"] = gsd
-        row["patch_size"] = size
-        result.rows.append(row)
+        values = SampleValues(
+            sample_id=sid,
+            index=i,
+            u=p.u,
+            v=p.v,
+            heading_deg=p.heading_deg,
+            draws=p.draws,
+            lon=lons[i],
+            lat=lats[i],
+            gsd=gsd,
+            footprint_px=corners_px[i],
+            footprint_lonlat=corners_lonlat[i],
+            true_heading_deg=true_headings[i],
+            theta_deg=thetas[i],
+            convergence_deg=convergence[i],
+            labels=labels_all[i],
+            ious=iou_rows[i],
+            outside_fraction=outsides[i],
+            nodata_fraction=(
+                footprint_fraction_invalid(valid, p.u, p.v, p.heading_deg, size)
+                if valid is not None
+                else 0.0
+            ),
+            m_per_deg_lon=m_lons[i],
+            m_per_deg_lat=m_lats[i],
+            camera_height_m=ctx.camera.height_for(size * gsd),
+        )
+        result.files.append((frame.json_path(sid), json_bytes(sample_record(frame, values))))
+        result.rows.append(metadata_row(frame, values))
     return result

@@ -14,7 +14,7 @@ from bearing_data.build import build, sample_dataset
 from bearing_data.errors import OutputPathError
 from bearing_data.recipes import load_recipe, parse_recipe
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 
 
 def digest_tree(root: Path) -> dict[str, str]:

@@ -9,11 +9,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from bearing_data.build.sampling import SampleContext, draw_poses, render_block
 from bearing_data.city import CityImage, NodataPolicy
 from bearing_data.geometry import BlockIndex, GridSpec, Window
 from bearing_data.georef import Georeference
 from bearing_data.recipes import CameraSpec, OutputOptions, SamplingOptions
-from bearing_data.sampling import SampleContext, draw_poses, render_block
 from bearing_data.seeds import block_seed
 
 

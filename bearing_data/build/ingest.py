@@ -1,0 +1,46 @@
+"""Ingest: a recipe city read from its image file (with its DSM) or synthesised, with the
+provenance record that ``city.json`` keeps of it."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from bearing_data.city import CityImage, load_city
+from bearing_data.errors import ParameterError
+from bearing_data.output import hash_file
+from bearing_data.progress import Progress
+from bearing_data.recipes import CitySpec, Recipe
+from bearing_data.synth.io import synthetic_city
+
+__all__ = ["ingest_city", "ingest_with_progress"]
+
+
+def ingest_city(spec: CitySpec, recipe: Recipe) -> tuple[CityImage, dict[str, Any]]:
+    """Load (or generate) one city of a recipe; return it with its provenance record."""
+    if spec.synthetic is not None:
+        s = spec.synthetic
+        city = synthetic_city(spec.id, seed=s.seed, size=s.size, gsd=s.gsd, center=s.center)
+        return city, {"kind": "synthetic", "seed": s.seed, "size": s.size, "gsd": s.gsd,
+                      "center_lonlat": list(s.center)}  # fmt: skip
+    if spec.image is None:  # the recipe schema rules this out; kept for direct API callers
+        raise ParameterError(f"city '{spec.id}' has neither image nor synthetic source")
+    city = load_city(
+        spec.image,
+        spec.id,
+        tile_size=recipe.grid.tile_size,
+        fit=recipe.fit,
+        nodata=recipe.nodata,
+        dsm_path=spec.dsm,
+    )
+    return city, {"kind": "file", "path": str(spec.image), "sha256": hash_file(spec.image)}
+
+
+def ingest_with_progress(
+    spec: CitySpec, recipe: Recipe, progress: Progress
+) -> tuple[CityImage, dict[str, Any]]:
+    """:func:`ingest_city` as one step of ``progress``."""
+    verb = "synthesising" if spec.synthetic is not None else "reading"
+    progress.start(f"{verb} {spec.id}", 1)
+    city, source = ingest_city(spec, recipe)
+    progress.advance(1)
+    return city, source

@@ -1,0 +1,310 @@
+"""The build pipeline: ingest or synthesise each city, tile it, sample it, write the manifest.
+
+``tile_into`` and ``sample_dataset`` are the two steps on their own (the ``tile`` and ``sample``
+commands); ``build`` runs both for every city of a recipe into a fresh dataset folder. Every
+step is staged (see :mod:`bearing_data.output`): a failure leaves the dataset as it was.
+"""
+
+from __future__ import annotations
+
+import re
+import shutil
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import pandas as pd
+
+from bearing_data import layout
+from bearing_data.build.ingest import ingest_with_progress
+from bearing_data.build.records import metadata_frame
+from bearing_data.build.reports import BuildReport, CityReport, completed_report
+from bearing_data.build.resume import file_state, job_key, resume
+from bearing_data.build.sections import (
+    DERIVED_SECTIONS,
+    invalidate_derived,
+    manifest_sections,
+    table_counts,
+)
+from bearing_data.build.tiling import grid_for, tile_step
+from bearing_data.build.units import CitySampling, city_unit, finish_sampling, start_sampling
+from bearing_data.dataset import city_ids, dataset_city_size, dataset_recipe
+from bearing_data.errors import DatasetError, OutputPathError, ParameterError
+from bearing_data.manifest import read_manifest, update_manifest
+from bearing_data.metadata import merge_city_table, sort_table, table_to_csv
+from bearing_data.output import Stage, finish_interrupted, hash_file, is_stage, staged
+from bearing_data.parallel import Scheduler, executor
+from bearing_data.progress import NULL_PROGRESS, Progress
+from bearing_data.recipes import Recipe, load_recipe, parse_recipe
+
+__all__ = ["build", "build_recipe_file", "sample_dataset", "tile_image", "tile_into"]
+
+
+def _merge_samples(stage: Stage, frames: dict[str, pd.DataFrame]) -> pd.DataFrame:
+    """Stage metadata.csv with the rows of the sampled cities replaced, in one write; the
+    table as staged."""
+    return merge_city_table(stage, layout.METADATA, list(frames), pd.concat(frames.values()))[1]
+
+
+def tile_into(recipe: Recipe, root: Path, progress: Progress | None = None) -> BuildReport:
+    """Ingest and tile every city of ``recipe`` into the dataset at ``root`` (created if new)."""
+    progress = progress or NULL_PROGRESS
+    if (root / layout.MANIFEST).is_file():
+        old = dataset_recipe(root)
+        if (old.grid, old.output) != (recipe.grid, recipe.output):
+            raise ParameterError(
+                f"dataset '{root}' was tiled with tile size {old.grid.tile_size}, stride "
+                f"{old.grid.stride_tiles} and {old.output.image_format} images, not tile size "
+                f"{recipe.grid.tile_size}, stride {recipe.grid.stride_tiles} and "
+                f"{recipe.output.image_format}",
+                "tile new cities with the same settings, or use a new --out",
+            )
+        recipe = replace(recipe, seed=old.seed, sampling=old.sampling)
+    t0 = time.perf_counter()
+    report = BuildReport(root)
+    with staged(root) as stage:
+        for spec in recipe.cities:
+            city, source = ingest_with_progress(spec, recipe, progress)
+            creport, tiles_df, blocks_df = tile_step(stage, city, source, recipe, progress)
+            merge_city_table(stage, layout.TILES_TABLE, city.city_id, tiles_df)
+            merge_city_table(stage, layout.BLOCKS_TABLE, city.city_id, blocks_df)
+            report.cities.append(creport)
+        update_manifest(stage, manifest_sections(recipe, report.cities, stage))
+    report.seconds = time.perf_counter() - t0
+    return report
+
+
+def tile_image(
+    image: Path,
+    root: Path,
+    *,
+    city_id: str = "01bc",
+    tile_size: int = 256,
+    stride_tiles: int = 1,
+    fit: str = "error",
+    black_border: bool = False,
+    dsm: Path | None = None,
+    image_format: str = "jpg",
+    progress: Progress | None = None,
+) -> BuildReport:
+    """Tile one city image (GeoTIFF, or JPEG/PNG with a sidecar) into the dataset at ``root``:
+    :func:`tile_into` with a one-city recipe made of these settings (the ``tile`` command)."""
+    if not re.fullmatch(r"[A-Za-z0-9]{2,4}", city_id):
+        raise ParameterError(
+            f"--city-id '{city_id}' is not 2-4 letters or digits",
+            "the reference layout needs ids like 34bc",
+        )
+    city_entry: dict[str, object] = {"id": city_id, "image": str(image.resolve())}
+    if dsm is not None:
+        city_entry["dsm"] = str(dsm.resolve())
+    recipe = parse_recipe(
+        {
+            "name": root.resolve().name or "dataset",
+            "cities": [city_entry],
+            "grid": {"tile_size": tile_size, "stride_tiles": stride_tiles},
+            "fit": {"fit": fit},
+            "nodata": {"black_border": black_border},
+            "output": {"image_format": image_format},
+        },
+        Path.cwd(),
+        source="command-line options",
+    )
+    return tile_into(recipe, root, progress=progress)
+
+
+def sample_dataset(
+    root: Path,
+    *,
+    per_block: int | None = None,
+    seed: int | None = None,
+    patch_size: int | None = None,
+    cities: list[str] | None = None,
+    progress: Progress | None = None,
+    scheduler: Scheduler | None = None,
+) -> BuildReport:
+    """Draw poses and write satellite-view samples for the tiled cities of a dataset.
+
+    Blocks are work units run by ``scheduler`` (default: in this process); an interrupted run
+    resumes where it stopped when called again with the same arguments.
+    """
+    if per_block is not None and per_block <= 0:
+        raise ParameterError(f"--per-block is {per_block}", "give a whole number of at least 1")
+    if seed is not None and seed < 0:
+        raise ParameterError(f"--seed is {seed}", "give a non-negative whole number")
+    if not (root / layout.MANIFEST).is_file():
+        raise DatasetError(
+            f"'{root}' is not a bearing-data dataset (no manifest.json)",
+            "run 'bearing-data tile CITY --out DATASET' first",
+        )
+    progress = progress or NULL_PROGRESS
+    recipe = dataset_recipe(root)
+    sampling = replace(
+        recipe.sampling,
+        per_block=recipe.sampling.per_block if per_block is None else per_block,
+        patch_size=recipe.sampling.patch_size if patch_size is None else patch_size,
+    )
+    if sampling.patch_size > 2 * recipe.grid.tile_size or sampling.patch_size < 16:
+        raise ParameterError(
+            f"--patch-size {sampling.patch_size} must be between 16 and a block "
+            f"({2 * recipe.grid.tile_size} px)"
+        )
+    recipe = replace(recipe, sampling=sampling, seed=recipe.seed if seed is None else seed)
+    ids = city_ids(root)
+    if not ids:
+        raise DatasetError(
+            f"dataset '{root}' has no tiled city",
+            "run 'bearing-data tile CITY --out DATASET' first",
+        )
+    chosen = cities or ids
+    for cid in chosen:
+        if cid not in ids:
+            raise ParameterError(f"dataset has no city '{cid}'", f"choose from {', '.join(ids)}")
+    t0 = time.perf_counter()
+    key = job_key("sample", recipe=recipe.to_dict(), cities=chosen,
+                   manifest=hash_file(root / layout.MANIFEST))  # fmt: skip
+    if finish_interrupted(root, key):
+        return completed_report(root, time.perf_counter() - t0)
+    report = BuildReport(root)
+    with staged(root, resume_key=key) as stage, executor(scheduler) as ex:
+        ex.warm_up(__name__)
+        _, done = resume(stage)
+        report.resumed_units = len(done)
+        started = []
+        for cid in chosen:
+            width, height = dataset_city_size(root, cid)
+            grid = grid_for(width, height, recipe.grid)
+            creport = CityReport(cid, width, height)
+            started.append(start_sampling(stage, ex, done, root, cid, grid, creport, recipe))
+        frames = {}
+        for s in started:
+            creport, frames[s.city_id] = finish_sampling(stage, s, recipe, progress)
+            report.cities.append(creport)
+        meta = _merge_samples(stage, frames)
+        report.invalidated = invalidate_derived(stage, meta)
+        counts = table_counts(stage, {layout.METADATA: len(meta)})
+        update_manifest(
+            stage,
+            manifest_sections(recipe, report.cities, stage, counts),
+            drop=frozenset(DERIVED_SECTIONS) if report.invalidated else frozenset(),
+        )
+    report.seconds = time.perf_counter() - t0
+    return report
+
+
+def build(
+    recipe: Recipe,
+    root: Path,
+    *,
+    overwrite: bool = False,
+    progress: Progress | None = None,
+    scheduler: Scheduler | None = None,
+) -> BuildReport:
+    """Build a whole dataset from a recipe into ``root``, which must be new or empty.
+
+    Each city (ingest + tiles) and each block (samples) is a work unit: blocks run on
+    ``scheduler`` (default: in this process), and every finished unit is journaled, so the
+    same call after an interruption (Ctrl-C, a kill, power loss) redoes only the rest and
+    ends with the same bytes as an uninterrupted build.
+    """
+    progress = progress or NULL_PROGRESS
+    if root.exists() and not root.is_dir():
+        raise OutputPathError(f"output path '{root}' is a file, not a folder", "choose a folder")
+    t0 = time.perf_counter()
+    inputs = [[file_state(c.image), file_state(c.dsm)] for c in recipe.cities]
+    key = job_key("build", recipe=recipe.to_dict(), inputs=inputs, overwrite=overwrite)
+    if finish_interrupted(root, key):
+        return completed_report(root, time.perf_counter() - t0)
+    content = [p for p in root.iterdir() if not is_stage(p)] if root.is_dir() else []
+    if content:
+        if not overwrite:
+            raise OutputPathError(
+                f"output folder '{root}' is not empty",
+                "choose a new folder or pass --overwrite to replace its contents",
+            )
+        if not (root / layout.MANIFEST).is_file():
+            raise OutputPathError(
+                f"refusing to overwrite '{root}': it is not a bearing-data dataset",
+                "choose a new folder",
+            )
+    report = BuildReport(root)
+    with staged(root, resume_key=key) as stage, executor(scheduler) as ex:
+        ex.warm_up(__name__)
+        journal, done = resume(stage)
+        report.resumed_units = len(done)
+        for old in content:
+            if old.is_dir():
+                stage.replace_dir(old.name)
+        # Pipelined: while the workers sample city k, this process ingests and tiles k + 1
+        # and formats k - 1's rows. A build writes its tables afresh, each once.
+        previous: CitySampling | None = None
+        tables: dict[str, dict[str, pd.DataFrame]] = {layout.TILES_TABLE: {},
+                                                       layout.BLOCKS_TABLE: {}}  # fmt: skip
+        samples: dict[str, tuple[int, str]] = {}
+        for spec in recipe.cities:
+            creport, tiles_df, blocks_df = city_unit(stage, journal, done, spec, recipe, progress)
+            tables[layout.TILES_TABLE][spec.id] = tiles_df
+            tables[layout.BLOCKS_TABLE][spec.id] = blocks_df
+            grid = grid_for(creport.width, creport.height, recipe.grid)
+            sampling = start_sampling(
+                stage, ex, done, stage.path, spec.id, grid, creport, recipe, tiles_df
+            )
+            if previous is not None:
+                _collect(stage, previous, recipe, progress, report, samples)
+            previous = sampling
+        if previous is not None:
+            _collect(stage, previous, recipe, progress, report, samples)
+        counts: dict[str, int] = {}
+        for name, frames in tables.items():
+            table = sort_table(name, pd.concat([frames[k] for k in sorted(frames)]))
+            stage.write_text(name, table_to_csv(table))
+            counts[name.removesuffix(".csv")] = len(table)
+        header = table_to_csv(metadata_frame([], has_uav=recipe.uav is not None)).strip() + "\n"
+        stage.write_text(layout.METADATA, header + "".join(samples[k][1] for k in sorted(samples)))
+        counts[layout.METADATA.removesuffix(".csv")] = sum(n for n, _ in samples.values())
+        update_manifest(stage, manifest_sections(recipe, report.cities, stage, counts))
+    if overwrite:
+        _remove_unlisted(root)
+    report.seconds = time.perf_counter() - t0
+    return report
+
+
+def build_recipe_file(
+    recipe: Path,
+    root: Path,
+    *,
+    city_images: dict[str, Path] | None = None,
+    overwrite: bool = False,
+    progress: Progress | None = None,
+    scheduler: Scheduler | None = None,
+) -> BuildReport:
+    """:func:`build` from a recipe file (the ``build`` command); ``city_images`` gives real
+    images for some of its cities, by id."""
+    r = load_recipe(recipe)
+    if city_images:
+        r = r.with_city_images(city_images)
+    return build(r, root, overwrite=overwrite, progress=progress, scheduler=scheduler)
+
+
+def _collect(
+    stage: Stage,
+    sampling: CitySampling,
+    recipe: Recipe,
+    progress: Progress,
+    report: BuildReport,
+    samples: dict[str, tuple[int, str]],
+) -> None:
+    """Finish one city of a build: its metadata rows as CSV lines (row count, text) into
+    ``samples``, its completed report into ``report``."""
+    creport, frame = finish_sampling(stage, sampling, recipe, progress)
+    frame = sort_table(layout.METADATA, frame)
+    samples[creport.city_id] = (len(frame), table_to_csv(frame, header=False) if len(frame) else "")
+    report.cities.append(creport)
+
+
+def _remove_unlisted(root: Path) -> None:
+    """After an overwrite, delete top-level files the new manifest does not list."""
+    listed = {p.split("/", 1)[0] for p in read_manifest(root).get("files", {})}
+    listed.add(layout.MANIFEST)
+    for p in root.iterdir():
+        if p.name not in listed and not is_stage(p):
+            shutil.rmtree(p) if p.is_dir() else p.unlink()

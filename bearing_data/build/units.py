@@ -1,0 +1,292 @@
+"""Work units of a build, each journaled so an interrupted run redoes only the rest: a city
+(ingest and tiles, in the calling process) and a block's samples (:class:`BlockTask`, run by
+:func:`run_block_task` on any worker); the city pixel cache the workers map, the city a worker
+keeps open between the blocks of one city, and the submission and collection of a city's
+block units.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from bearing_data import layout
+from bearing_data.build.ingest import ingest_with_progress
+from bearing_data.build.records import metadata_frame
+from bearing_data.build.reports import CityReport
+from bearing_data.build.sampling import BlockResult, SampleContext, render_block
+from bearing_data.build.tiling import make_grid, tile_step
+from bearing_data.city import CityImage, geotiff_georeference
+from bearing_data.dataset import load_dataset_city, read_city_record, update_sample_json
+from bearing_data.geometry import BlockIndex, GridSpec
+from bearing_data.journal import Journal, UnitRecord, write_unit_files
+from bearing_data.metadata import read_table
+from bearing_data.output import JOURNAL_DIR, Stage
+from bearing_data.parallel import Executor, LastOpened, Pending, thread_safe
+from bearing_data.progress import Progress
+from bearing_data.recipes import CitySpec, Recipe
+from bearing_data.uav.dataset import UavRenderer
+
+__all__ = [
+    "BlockJob",
+    "BlockTask",
+    "CitySampling",
+    "add_uav_views",
+    "cache_pixels",
+    "city_unit",
+    "finish_sampling",
+    "run_block_task",
+    "start_sampling",
+]
+
+
+@dataclass(frozen=True)
+class BlockJob:
+    """What every block unit of one city shares; small and picklable, because a worker
+    process (local or on a Dask cluster) reopens the city from ``city_root`` itself."""
+
+    city_root: Path
+    city_id: str
+    stage_path: Path
+    recipe: Recipe
+    tile_paths: tuple[tuple[str, str], ...]
+
+
+@dataclass(frozen=True)
+class BlockTask:
+    """One work unit: the samples (patches, JSON, UAV views, rows) of one block."""
+
+    job: BlockJob
+    block: BlockIndex
+
+    @property
+    def key(self) -> str:
+        return f"sat/{self.job.city_id}/{self.block.name(self.job.city_id)}"
+
+
+def _pixel_cache(stage_path: Path, city_id: str) -> Path:
+    return stage_path / JOURNAL_DIR / "pixels" / city_id
+
+
+def cache_pixels(stage_path: Path, city: CityImage) -> None:
+    """Leave the city's decoded pixels (BGR), mask and DSM in the stage as raw arrays, so
+    every worker maps them read-only (page cache shared, nothing decoded again)."""
+    folder = _pixel_cache(stage_path, city.city_id)
+    folder.mkdir(parents=True, exist_ok=True)
+    arrays = {"bgr": city.bgr, "valid": city.valid, "dsm": city.dsm}
+    for name, arr in arrays.items():
+        if arr is not None:
+            part = folder / f"{name}.npy.part"
+            with open(part, "wb") as fh:
+                np.save(fh, arr)
+            os.replace(part, folder / f"{name}.npy")
+    (folder / "complete").touch()
+
+
+def _open_city(job: BlockJob) -> CityImage:
+    """The city of a block job: mapped from the stage's pixel cache when the build left one
+    (its georeference still read from the staged GeoTIFF), else decoded from the dataset."""
+    folder = _pixel_cache(job.stage_path, job.city_id)
+    if job.city_root != job.stage_path or not (folder / "complete").is_file():
+        return load_dataset_city(job.city_root, job.city_id, with_dsm=job.recipe.uav is not None)[0]
+    record = read_city_record(job.city_root, job.city_id)
+    image = job.city_root / record["image"]
+    georef = geotiff_georeference(image)
+
+    def load(name: str) -> Any:
+        path = folder / f"{name}.npy"
+        return np.load(path, mmap_mode="r") if path.is_file() else None
+
+    bgr = load("bgr")
+    city = CityImage(job.city_id, bgr[..., ::-1], georef, load("valid"), image, dsm=load("dsm"))
+    city.__dict__["bgr"] = bgr  # the cached property, filled with the mapped array
+    return city
+
+
+def _uav_renderer(city: CityImage, recipe: Recipe) -> UavRenderer:
+    """The UAV view renderer of a city (recipes with a ``uav`` section)."""
+    assert recipe.uav is not None
+    return UavRenderer(
+        city,
+        recipe.uav,
+        recipe.sampling.patch_size,
+        recipe.seed,
+        recipe.output.image_format,
+        recipe.output.jpeg_quality,
+        layout.city_dsm(city.city_id) if city.dsm is not None else None,
+    )
+
+
+def _open_context(job: BlockJob) -> tuple[SampleContext, UavRenderer | None]:
+    """Open a block job's city and make its sampling context and UAV renderer."""
+    city = _open_city(job)
+    r = job.recipe
+    ctx = SampleContext(
+        city=city,
+        grid=make_grid(city, r.grid),
+        sampling=r.sampling,
+        output=r.output,
+        nodata=r.nodata,
+        camera=r.camera,
+        seed=r.seed,
+        tile_paths=dict(job.tile_paths),
+    )
+    uav = None if r.uav is None else _uav_renderer(city, r)
+    return ctx, uav
+
+
+#: The city a worker process has open: its sampling context and UAV renderer.
+_BLOCK_CONTEXT: LastOpened[BlockJob, tuple[SampleContext, UavRenderer | None]] = LastOpened(
+    _open_context
+)
+
+
+def add_uav_views(renderer: UavRenderer, result: BlockResult) -> int:
+    """Render the UVPs of a freshly sampled block in place: UVP files added, JSON files
+    extended with their ``uav`` object, rows given ``uav_path``. Returns the UVP count."""
+    paths: dict[str, str] = {}
+    files: list[tuple[str, bytes]] = []
+    for rel, data in result.files:
+        if not rel.endswith(".json"):
+            files.append((rel, data))
+            continue
+        record = json.loads(data)
+        if not renderer.wanted(record):
+            files.append((rel, data))
+            continue
+        img, uav = renderer.render(record)
+        files.append((rel, update_sample_json(record, "uav", uav)))
+        files.append((uav["image_path"], renderer.encode(img)))
+        paths[str(record["sample_id"])] = uav["image_path"]
+    result.files = files
+    for row in result.rows:
+        row["uav_path"] = paths.get(str(row["sample_id"]), "")
+    return len(paths)
+
+
+@thread_safe
+def run_block_task(task: BlockTask) -> UnitRecord:
+    """Run one block unit: render its samples, write its files into the stage, record it in
+    the journal; return the record."""
+    ctx, uav = _BLOCK_CONTEXT.get(task.job)
+    result = render_block(ctx, task.block)
+    n_uav = add_uav_views(uav, result) if uav is not None else 0
+    files = write_unit_files(task.job.stage_path, result.files)
+    payload = Journal(task.job.stage_path).record(task.key, files, {
+        "rows": result.rows, "redraws": result.redraws, "dropped": result.dropped, "uav": n_uav,
+    })  # fmt: skip
+    return UnitRecord(task.key, tuple(files), payload)
+
+
+def city_unit(
+    stage: Stage,
+    journal: Journal,
+    done: dict[str, UnitRecord],
+    spec: CitySpec,
+    recipe: Recipe,
+    progress: Progress,
+) -> tuple[CityReport, pd.DataFrame, pd.DataFrame]:
+    """Ingest (or synthesise) and tile one city as a journaled unit: skipped when complete."""
+    key = f"city/{spec.id}"
+    stage.replace_dir(layout.city_dir(spec.id))
+    stage.replace_dir(f"tiles/{spec.id}")
+    rec = done.get(key)
+    if rec is None:
+        city, source = ingest_with_progress(spec, recipe, progress)
+        before = set(stage.records)
+        report, tiles_df, blocks_df = tile_step(stage, city, source, recipe, progress)
+        cache_pixels(stage.path, city)
+        del city
+        stage.flush()
+        payload = journal.record(
+            key,
+            [stage.records[k] for k in stage.records if k not in before],
+            {
+                "report": asdict(report),
+                "tiles": tiles_df.to_dict("records"),
+                "blocks": blocks_df.to_dict("records"),
+            },
+        )
+    else:
+        progress.start(f"resuming {spec.id}", 1)
+        stage.add_records(rec.files)
+        payload = rec.payload
+        progress.advance(1)
+    report = CityReport(**payload["report"])
+    return report, pd.DataFrame(payload["tiles"]), pd.DataFrame(payload["blocks"])
+
+
+@dataclass
+class CitySampling:
+    """One city's block units, handed to the workers and not yet collected."""
+
+    city_id: str
+    report: CityReport
+    tasks: list[BlockTask]
+    records: dict[str, UnitRecord]
+    pending: Pending[UnitRecord]
+
+
+def start_sampling(
+    stage: Stage,
+    ex: Executor,
+    done: dict[str, UnitRecord],
+    city_root: Path,
+    city_id: str,
+    grid: GridSpec,
+    report: CityReport,
+    recipe: Recipe,
+    tiles: pd.DataFrame | None = None,
+) -> CitySampling:
+    """Submit the block units of a city that the journal does not hold yet (``tiles``: the
+    city's tiles table, read from the dataset when not given)."""
+    if tiles is None:
+        tiles = read_table(stage.current(layout.TILES_TABLE))
+        tiles = tiles[tiles["city_id"].astype(str) == city_id]
+    job = BlockJob(
+        city_root=city_root,
+        city_id=city_id,
+        stage_path=stage.path,
+        recipe=recipe,
+        tile_paths=tuple(zip(tiles["tile_id"], tiles["path"], strict=True)),
+    )
+    stage.replace_dir(f"sat/{city_id}")
+    stage.replace_dir(f"uav/{city_id}")  # UAV views of the old samples are stale
+    tasks = [BlockTask(job, b) for b in grid.blocks()]
+    records = {t.key: done[t.key] for t in tasks if t.key in done}
+    todo = [t for t in tasks if t.key not in records]
+    return CitySampling(city_id, report, tasks, records, ex.submit(run_block_task, todo))
+
+
+def finish_sampling(
+    stage: Stage, s: CitySampling, recipe: Recipe, progress: Progress
+) -> tuple[CityReport, pd.DataFrame]:
+    """Collect a city's block units (progress as they end); its report, completed with the
+    sampling counts, and its metadata rows."""
+    per = recipe.sampling.per_block
+    progress.start(f"sampling {s.city_id}", len(s.tasks) * per)
+    progress.advance(len(s.records) * per)
+    for rec in s.pending.results(lambda _i, _r: progress.advance(per)):
+        s.records[rec.key] = rec
+    report = s.report
+    report.blocks = len(s.tasks)
+    rows: list[dict[str, Any]] = []
+    for t in s.tasks:
+        rec = s.records[t.key]
+        stage.add_records(rec.files)
+        rows.extend(rec.payload["rows"])
+        report.redraws += int(rec.payload["redraws"])
+        report.dropped += int(rec.payload["dropped"])
+        report.uav += int(rec.payload["uav"])
+    dsm = s.tasks[0].job.city_root / layout.city_dsm(s.city_id) if s.tasks else None
+    report.uav_dsm = recipe.uav is not None and dsm is not None and dsm.is_file()
+    report.samples = len(rows)
+    if s.tasks:  # when units ran in this process, let the city go
+        _BLOCK_CONTEXT.discard(s.tasks[0].job)
+    return report, metadata_frame(rows, has_uav=recipe.uav is not None)
