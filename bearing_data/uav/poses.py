@@ -90,7 +90,12 @@ def pose_table(
     ext = str(recipe.get("output", {}).get("image_format", "jpg"))
     meta = read_table(root / layout.METADATA)
     if split is not None:
-        meta = select_split(meta, split)
+        try:
+            meta = select_split(meta, split)
+        except ParameterError as exc:  # a name that is no split selects nothing to export
+            raise DatasetError(
+                f"'{root}' has no samples to export ({exc.problem})", exc.fix
+            ) from exc
     if cities:
         meta = meta[meta["city_id"].astype(str).isin(cities)]
     if meta.empty:
