@@ -45,9 +45,10 @@ from numpy.typing import ArrayLike, NDArray
 from bearing_data import layout
 from bearing_data.errors import DatasetError, ImageReadError, ParameterError
 from bearing_data.geometry import angle_difference
-from bearing_data.manifest import read_manifest, update_manifest
-from bearing_data.metadata import read_table, table_to_csv
-from bearing_data.output import Stage, staged, write_atomic
+from bearing_data.io.codecs import write_atomic
+from bearing_data.io.manifest import read_manifest, update_manifest
+from bearing_data.io.staging import Stage, staged
+from bearing_data.io.tables import read_table, table_to_csv
 from bearing_data.progress import NULL_PROGRESS, Progress
 
 __all__ = [

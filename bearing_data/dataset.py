@@ -13,11 +13,17 @@ from typing import Any
 import pandas as pd
 
 from bearing_data import layout
-from bearing_data.city import CityImage, FitPolicy, NodataPolicy, geotiff_georeference, load_city
 from bearing_data.errors import DatasetError, ParameterError
-from bearing_data.manifest import read_manifest
-from bearing_data.output import json_bytes
+from bearing_data.io.codecs import json_bytes
+from bearing_data.io.manifest import read_manifest
 from bearing_data.recipes import Recipe, parse_recipe
+from bearing_data.sources.city import (
+    CityImage,
+    FitPolicy,
+    NodataPolicy,
+    geotiff_georeference,
+    load_city,
+)
 
 __all__ = [
     "SPLIT_CHOICES",

@@ -23,9 +23,9 @@ import pandas as pd
 from bearing_data import layout
 from bearing_data.dataset import read_city_record
 from bearing_data.errors import DatasetError, OutputPathError
-from bearing_data.metadata import REFERENCE_COLUMNS, read_table, table_to_csv
-from bearing_data.output import Stage, staged
-from bearing_data.reference import resolution_tag
+from bearing_data.io.staging import Stage, staged
+from bearing_data.io.tables import REFERENCE_COLUMNS, read_table, table_to_csv
+from bearing_data.sources.reference import resolution_tag
 
 __all__ = ["ExportReport", "export_reference", "reference_set_name"]
 

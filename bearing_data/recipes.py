@@ -13,9 +13,9 @@ from typing import Any, Literal
 
 import yaml
 
-from bearing_data.city import FitPolicy, NodataPolicy
 from bearing_data.errors import RecipeError
 from bearing_data.schemas import describe_error, validator
+from bearing_data.sources.city import FitPolicy, NodataPolicy
 
 __all__ = [
     "CameraSpec",

@@ -28,13 +28,13 @@ from bearing_data.augment import (
     augment_dataset,
     import_albumentations,
 )
-from bearing_data.output import encode_image
+from bearing_data.io.codecs import encode_image
 from bearing_data.seeds import weather_seed
 
 
 def patches(n: int, size: int) -> list[np.ndarray]:
     """``n`` RGB patches of ``size`` px from a synthetic 2048 px city."""
-    from bearing_data.synth.io import synthetic_city
+    from bearing_data.sources.synth.io import synthetic_city
 
     city = synthetic_city("bm01", seed=1, size=2048)
     rgb = cv2.cvtColor(city.bgr, cv2.COLOR_BGR2RGB)

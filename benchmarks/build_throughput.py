@@ -64,7 +64,7 @@ from bearing_data import layout
 from bearing_data.build import sample_dataset, tile_into
 from bearing_data.build.rendering import extract_patch
 from bearing_data.dataset import load_dataset_city
-from bearing_data.output import encode_image, json_bytes
+from bearing_data.io.codecs import encode_image, json_bytes
 from bearing_data.parallel import Scheduler
 from bearing_data.recipes import CitySpec, OutputOptions, Recipe, SamplingOptions, SyntheticSpec
 

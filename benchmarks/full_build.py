@@ -119,8 +119,8 @@ def run_build(
 
 def write_cities(recipe: dict[str, Any], folder: Path, cities_from: Path | None) -> list[Path]:
     """The recipe's cities as GeoTIFF files in ``folder`` (made once, reused afterwards)."""
-    from bearing_data.city import write_geotiff
-    from bearing_data.synth.io import synthetic_city
+    from bearing_data.sources.city import write_geotiff
+    from bearing_data.sources.synth.io import synthetic_city
 
     folder.mkdir(parents=True, exist_ok=True)
     paths = []

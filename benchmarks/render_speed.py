@@ -5,7 +5,7 @@ Usage::
     python benchmarks/render_speed.py [--size 2048] [--views 300] [--tilt 0,30] [--repeat 3]
         [--cv2-threads 1] [--plain] [--json OUT]
 
-On a synthetic city (``bearing_data.synth.io.synthetic_city``, seed 1, with its DSM) the script
+On a synthetic city (``sources.synth.io.synthetic_city``, seed 1, with its DSM) the script
 draws ``--views`` poses (sub-pixel centres, uniform headings, tilts uniform in ``--tilt``) and
 the per-sample photometric values of the default recipe (exposure, white balance, gamma, haze,
 extra shadows for half the views; ``--plain`` switches them off), then times:
@@ -40,9 +40,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bearing_data.build.rendering import extract_patch
 from bearing_data.geometry import patch_corners
-from bearing_data.output import encode_image
+from bearing_data.io.codecs import encode_image
 from bearing_data.recipes import UavHaze, UavPhotometric, UavShadow, UavSpec
-from bearing_data.synth.io import synthetic_city
+from bearing_data.sources.synth.io import synthetic_city
 from bearing_data.uav import UavCamera, draw_view_params, ground_height, render_view
 
 TARGET = 100.0

@@ -10,7 +10,7 @@ import argparse
 import statistics
 import time
 
-from bearing_data.synth import generate_city
+from bearing_data.sources.synth import generate_city
 
 
 def main() -> None:

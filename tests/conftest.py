@@ -25,8 +25,8 @@ from numpy.typing import NDArray
 from PIL import Image
 from rasterio.errors import NotGeoreferencedWarning
 
-from bearing_data.georef import Georeference
-from bearing_data.reference import reference_name, sidecar_from_georeference
+from bearing_data.sources.georef import Georeference
+from bearing_data.sources.reference import reference_name, sidecar_from_georeference
 
 # Commands default to one worker per core; tests run in one process unless they ask for more
 # (each pool start costs a second or two, and tests compare worker counts explicitly).

@@ -100,7 +100,7 @@ def test_cycle_finder_finds_a_planted_cycle() -> None:
 
 def test_import_graph_sees_function_level_and_relative_imports() -> None:
     graph = _graph()
-    assert "bearing_data.errors" in graph["bearing_data.output"]
+    assert "bearing_data.errors" in graph["bearing_data.io.staging"]
     assert len(graph) == len(MODULES) > 50
 
 

@@ -9,8 +9,8 @@ import pytest
 import rasterio
 from affine import Affine
 
-from bearing_data.city import FitPolicy, NodataPolicy, load_city
 from bearing_data.errors import ParameterError
+from bearing_data.sources.city import FitPolicy, NodataPolicy, load_city
 
 
 def write(path: Path, data: np.ndarray, crs: str, transform: Affine, **extra: object) -> Path:

@@ -24,7 +24,7 @@ from bearing_data.curation import (
     texture_density,
 )
 from bearing_data.geometry import angle_difference
-from bearing_data.metadata import read_table
+from bearing_data.io.tables import read_table
 from bearing_data.recipes import parse_recipe
 from bearing_data.validation import check_dataset
 

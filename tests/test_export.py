@@ -12,7 +12,7 @@ from typer.testing import CliRunner
 
 from bearing_data.build import build
 from bearing_data.cli import app
-from bearing_data.metadata import REFERENCE_COLUMNS
+from bearing_data.io.tables import REFERENCE_COLUMNS
 from bearing_data.recipes import parse_recipe
 
 

@@ -14,9 +14,9 @@ from hypothesis import strategies as st
 from PIL import Image
 from pyproj import Proj, Transformer
 
-from bearing_data.city import load_city
-from bearing_data.georef import Georeference, utm_crs_for
-from bearing_data.reference import (
+from bearing_data.sources.city import load_city
+from bearing_data.sources.georef import Georeference, utm_crs_for
+from bearing_data.sources.reference import (
     parse_reference_name,
     reference_name,
     resolution_tag,

@@ -11,8 +11,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from bearing_data import metadata
-from bearing_data.metadata import _plain_csv, table_to_csv
+from bearing_data.io import tables as metadata
+from bearing_data.io.tables import _plain_csv, table_to_csv
 
 
 def pandas_csv(df: pd.DataFrame, header: bool = True) -> str:

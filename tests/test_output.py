@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from bearing_data.errors import OutputPathError
-from bearing_data.output import json_bytes, relkey, safe_relpath, write_bytes
+from bearing_data.io.codecs import json_bytes, write_bytes
+from bearing_data.io.staging import relkey, safe_relpath
 
 
 @pytest.mark.parametrize(

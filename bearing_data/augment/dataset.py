@@ -23,9 +23,10 @@ from bearing_data.augment.functional import apply_weather, mixed_condition
 from bearing_data.augment.specs import ALBUMENTATIONS_VERSION, CONDITIONS, EVAL_CONDITIONS, SPECS
 from bearing_data.dataset import read_sample_json, select_split, update_sample_json
 from bearing_data.errors import DatasetError, ParameterError
-from bearing_data.manifest import read_manifest, update_manifest
-from bearing_data.metadata import read_table, table_to_csv
-from bearing_data.output import Stage, encode_image, read_image, staged
+from bearing_data.io.codecs import encode_image, read_image
+from bearing_data.io.manifest import read_manifest, update_manifest
+from bearing_data.io.staging import Stage, staged
+from bearing_data.io.tables import read_table, table_to_csv
 from bearing_data.parallel import Scheduler, executor
 from bearing_data.progress import NULL_PROGRESS, Progress
 from bearing_data.seeds import weather_rank, weather_seed

@@ -5,12 +5,12 @@ from __future__ import annotations
 
 from typing import Any
 
-from bearing_data.city import CityImage, load_city
 from bearing_data.errors import ParameterError
-from bearing_data.output import hash_file
+from bearing_data.io.codecs import hash_file
 from bearing_data.progress import Progress
 from bearing_data.recipes import CitySpec, Recipe
-from bearing_data.synth.io import synthetic_city
+from bearing_data.sources.city import CityImage, load_city
+from bearing_data.sources.synth.io import synthetic_city
 
 __all__ = ["ingest_city", "ingest_with_progress"]
 

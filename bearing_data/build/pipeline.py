@@ -2,7 +2,7 @@
 
 ``tile_into`` and ``sample_dataset`` are the two steps on their own (the ``tile`` and ``sample``
 commands); ``build`` runs both for every city of a recipe into a fresh dataset folder. Every
-step is staged (see :mod:`bearing_data.output`): a failure leaves the dataset as it was.
+step is staged (see :mod:`bearing_data.io.staging`): a failure leaves the dataset as it was.
 """
 
 from __future__ import annotations
@@ -30,9 +30,10 @@ from bearing_data.build.tiling import grid_for, tile_step
 from bearing_data.build.units import CitySampling, city_unit, finish_sampling, start_sampling
 from bearing_data.dataset import city_ids, dataset_city_size, dataset_recipe
 from bearing_data.errors import DatasetError, OutputPathError, ParameterError
-from bearing_data.manifest import read_manifest, update_manifest
-from bearing_data.metadata import merge_city_table, sort_table, table_to_csv
-from bearing_data.output import Stage, finish_interrupted, hash_file, is_stage, staged
+from bearing_data.io.codecs import hash_file
+from bearing_data.io.manifest import read_manifest, update_manifest
+from bearing_data.io.staging import Stage, finish_interrupted, is_stage, staged
+from bearing_data.io.tables import merge_city_table, sort_table, table_to_csv
 from bearing_data.parallel import Scheduler, executor
 from bearing_data.progress import NULL_PROGRESS, Progress
 from bearing_data.recipes import Recipe, load_recipe, parse_recipe

@@ -14,7 +14,7 @@ from typing import Any
 import pandas as pd
 
 from bearing_data.geometry import BlockIndex
-from bearing_data.metadata import METADATA_COLUMNS
+from bearing_data.io.tables import METADATA_COLUMNS
 
 __all__ = [
     "LABEL_KEYS",

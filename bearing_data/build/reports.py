@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from bearing_data.manifest import read_manifest
+from bearing_data.io.manifest import read_manifest
 
 __all__ = ["BuildReport", "CityReport", "completed_report"]
 

@@ -12,8 +12,8 @@ from pathlib import Path
 from typing import Any
 
 from bearing_data import __version__
-from bearing_data.journal import Journal, UnitRecord
-from bearing_data.output import Stage
+from bearing_data.io.journal import Journal, UnitRecord
+from bearing_data.io.staging import Stage
 
 __all__ = ["file_state", "job_key", "resume"]
 

@@ -26,7 +26,6 @@ from bearing_data.build.rendering import (
     outside_fractions,
     warp_patch,
 )
-from bearing_data.city import CityImage, NodataPolicy
 from bearing_data.geometry import (
     BlockIndex,
     GridSpec,
@@ -40,9 +39,10 @@ from bearing_data.geometry import (
     to_uccs,
     wrap_degrees,
 )
-from bearing_data.output import encode_image, json_bytes
+from bearing_data.io.codecs import encode_image, json_bytes
 from bearing_data.recipes import CameraSpec, OutputOptions, SamplingOptions
 from bearing_data.seeds import block_seed
+from bearing_data.sources.city import CityImage, NodataPolicy
 
 __all__ = [
     "BlockResult",

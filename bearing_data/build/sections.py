@@ -10,9 +10,9 @@ import pandas as pd
 
 from bearing_data import layout
 from bearing_data.build.reports import CityReport
-from bearing_data.manifest import SEED_DERIVATION, read_manifest
-from bearing_data.metadata import read_table, table_to_csv
-from bearing_data.output import Stage
+from bearing_data.io.manifest import SEED_DERIVATION, read_manifest
+from bearing_data.io.staging import Stage
+from bearing_data.io.tables import read_table, table_to_csv
 from bearing_data.recipes import Recipe
 from bearing_data.uav.spec import manifest_section, spec_record
 

@@ -10,12 +10,13 @@ import pandas as pd
 
 from bearing_data import layout
 from bearing_data.build.reports import CityReport
-from bearing_data.city import CityImage, write_geotiff
 from bearing_data.geometry import GridSpec
-from bearing_data.output import Stage, encode_image
+from bearing_data.io.codecs import encode_image
+from bearing_data.io.staging import Stage
 from bearing_data.progress import NULL_PROGRESS, Progress
 from bearing_data.recipes import GridOptions, OutputOptions, Recipe
-from bearing_data.reference import sidecar_from_georeference
+from bearing_data.sources.city import CityImage, write_geotiff
+from bearing_data.sources.reference import sidecar_from_georeference
 
 __all__ = [
     "grid_for",

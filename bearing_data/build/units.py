@@ -22,15 +22,15 @@ from bearing_data.build.records import metadata_frame
 from bearing_data.build.reports import CityReport
 from bearing_data.build.sampling import BlockResult, SampleContext, render_block
 from bearing_data.build.tiling import make_grid, tile_step
-from bearing_data.city import CityImage, geotiff_georeference
 from bearing_data.dataset import load_dataset_city, read_city_record, update_sample_json
 from bearing_data.geometry import BlockIndex, GridSpec
-from bearing_data.journal import Journal, UnitRecord, write_unit_files
-from bearing_data.metadata import read_table
-from bearing_data.output import JOURNAL_DIR, Stage
+from bearing_data.io.journal import Journal, UnitRecord, write_unit_files
+from bearing_data.io.staging import JOURNAL_DIR, Stage
+from bearing_data.io.tables import read_table
 from bearing_data.parallel import Executor, LastOpened, Pending, thread_safe
 from bearing_data.progress import Progress
 from bearing_data.recipes import CitySpec, Recipe
+from bearing_data.sources.city import CityImage, geotiff_georeference
 from bearing_data.uav.dataset import UavRenderer
 
 __all__ = [

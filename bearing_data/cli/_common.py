@@ -22,7 +22,7 @@ from rich.progress import Progress as RichProgress
 from typer.core import TyperGroup
 
 from bearing_data.errors import BearingDataError, OutputPathError
-from bearing_data.output import probe_writable
+from bearing_data.io.staging import probe_writable
 from bearing_data.progress import Progress
 
 __all__ = [

@@ -94,7 +94,7 @@ def evaluate_cmd(
     """
     from bearing_data.evaluation import EvalDataset, evaluate, read_predictions
     from bearing_data.evaluation._io import csv_text, json_text
-    from bearing_data.output import staged
+    from bearing_data.io.staging import staged
 
     if plots is not None:
         check_output_path(plots, "--plots", folder=True)
@@ -250,7 +250,7 @@ def navigate_cmd(
         read_routes,
     )
     from bearing_data.evaluation._io import csv_text, json_text
-    from bearing_data.output import staged
+    from bearing_data.io.staging import staged
 
     if coords not in ("auto", "lnglat", "xy"):
         raise ParameterError(f"--coords '{coords}' is unknown", "use auto, lnglat or xy")

@@ -217,7 +217,7 @@ def features_cmd(
     check_output_path(target, "--out")
     loaded = m.load_run(run, checkpoint, device or "cpu", threads)
     with progress_bar() as progress:
-        from bearing_data.metadata import read_table
+        from bearing_data.io.tables import read_table
 
         n = len(read_table(dataset / "tiles.csv"))
         progress.start("features", n)

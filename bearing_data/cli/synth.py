@@ -27,7 +27,7 @@ def synth_cmd(
     """
     import time
 
-    from bearing_data.synth.io import write_synthetic_city
+    from bearing_data.sources.synth.io import write_synthetic_city
 
     t0 = time.perf_counter()
     paths = write_synthetic_city(out, seed=seed, size=size, gsd=gsd, center=(lon, lat))

@@ -1,6 +1,6 @@
 """``render``, ``attach-uav``, ``export-poses`` and ``preview-uav``: the UAV view commands.
 
-Thin layers over :mod:`bearing_data.uav` and :mod:`bearing_data.uav_preview`; libraries are
+Thin layers over :mod:`bearing_data.uav` and :mod:`bearing_data.preview`; libraries are
 imported inside each command so that ``bearing-data --help`` stays fast.
 """
 

@@ -8,7 +8,7 @@ from typing import Any
 
 import pandas as pd
 
-from bearing_data.metadata import table_to_csv
+from bearing_data.io.tables import table_to_csv
 
 __all__ = ["csv_text", "finite", "json_text"]
 
@@ -30,5 +30,5 @@ def json_text(obj: Any) -> str:
 
 
 def csv_text(df: pd.DataFrame) -> str:
-    """CSV text with shortest round-trip floats (see :func:`bearing_data.metadata.table_to_csv`)."""
+    """CSV text with shortest round-trip floats (:func:`bearing_data.io.tables.table_to_csv`)."""
     return table_to_csv(df)

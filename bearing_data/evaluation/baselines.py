@@ -29,7 +29,7 @@ from numpy.typing import NDArray
 
 from bearing_data.errors import ParameterError
 from bearing_data.geometry import P_SLOT_OFFSETS, BlockIndex, heading_to_vector
-from bearing_data.output import read_image
+from bearing_data.io.codecs import read_image
 
 from .dataset import EvalDataset, query_column
 from .localizer import (

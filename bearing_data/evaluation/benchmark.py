@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from bearing_data import __version__
-from bearing_data.output import staged
+from bearing_data.io.staging import staged
 
 from ._io import csv_text, json_text
 from .baselines import BASELINES, RunStats, predict_rows, subsample

@@ -18,13 +18,13 @@ import pandas as pd
 from numpy.typing import NDArray
 
 from bearing_data import layout
-from bearing_data.city import CityImage
 from bearing_data.dataset import city_ids, load_dataset_city, read_city_record
 from bearing_data.errors import DatasetError, ParameterError
 from bearing_data.geometry import BlockIndex, GridSpec
-from bearing_data.georef import Georeference
-from bearing_data.metadata import read_table
-from bearing_data.output import read_image
+from bearing_data.io.codecs import read_image
+from bearing_data.io.tables import read_table
+from bearing_data.sources.city import CityImage
+from bearing_data.sources.georef import Georeference
 
 from .localizer import BlockContext, Pose, Tiles
 

@@ -40,7 +40,7 @@ from numpy.typing import NDArray
 from bearing_data.build.rendering import extract_patch, outside_fraction
 from bearing_data.errors import ParameterError
 from bearing_data.geometry import Window, angle_difference, patch_corners, vector_to_heading
-from bearing_data.manifest import read_manifest
+from bearing_data.io.manifest import read_manifest
 from bearing_data.recipes import UavSpec
 from bearing_data.seeds import city_key
 from bearing_data.uav import (

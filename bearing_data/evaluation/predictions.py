@@ -25,7 +25,7 @@ import numpy as np
 import pandas as pd
 
 from bearing_data.errors import DatasetError, ParameterError
-from bearing_data.metadata import table_to_csv
+from bearing_data.io.tables import table_to_csv
 
 from .localizer import Prediction
 

@@ -28,8 +28,8 @@ from numpy.typing import NDArray
 
 from bearing_data.errors import DatasetError, ParameterError
 from bearing_data.geometry import GridSpec
-from bearing_data.georef import Georeference
 from bearing_data.seeds import city_key
+from bearing_data.sources.georef import Georeference
 
 from .dataset import CityInfo, EvalDataset
 

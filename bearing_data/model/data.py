@@ -33,7 +33,7 @@ from torch.utils.data import Dataset, Sampler
 from bearing_data import layout
 from bearing_data.errors import DatasetError, ParameterError
 from bearing_data.evaluation.dataset import EvalDataset, select_split
-from bearing_data.output import read_image
+from bearing_data.io.codecs import read_image
 
 __all__ = [
     "REFERENCE_SPLIT",
@@ -123,7 +123,7 @@ class SampleTable:
         path = root / name
         if not path.is_file():
             raise DatasetError(f"'{path}' is missing", "build the dataset (or its variant) first")
-        from bearing_data.metadata import read_table
+        from bearing_data.io.tables import read_table
 
         meta = ds.metadata if table is None else read_table(path)
         rows = select_split(meta, split).reset_index(drop=True)

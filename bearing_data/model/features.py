@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 
 from bearing_data import __version__, layout
 from bearing_data.errors import DatasetError
-from bearing_data.metadata import read_table
+from bearing_data.io.tables import read_table
 
 from .data import load_rgb, to_tensor
 from .network import BearingUAV

@@ -152,7 +152,7 @@ def _check_table(features: FeatureTable, loaded: LoadedRun) -> None:
 def dataset_tile_ids(dataset: Path, table: SampleTable) -> list[str]:
     """The ``tiles.csv`` id of each of ``table.tile_paths`` (a bearing-data dataset)."""
     from bearing_data import layout
-    from bearing_data.metadata import read_table
+    from bearing_data.io.tables import read_table
 
     tiles = read_table(dataset / layout.TILES_TABLE)
     by_path = {

@@ -15,8 +15,8 @@ from bearing_data import layout
 from bearing_data.dataset import read_city_record
 from bearing_data.errors import DatasetError, ParameterError
 from bearing_data.geometry import BlockIndex, patch_corners
-from bearing_data.metadata import read_table
-from bearing_data.output import read_image
+from bearing_data.io.codecs import read_image
+from bearing_data.io.tables import read_table
 from bearing_data.preview.sheet import write_sheet
 
 __all__ = [

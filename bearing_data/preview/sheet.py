@@ -11,7 +11,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from bearing_data.errors import ImageReadError, ParameterError
-from bearing_data.output import write_atomic
+from bearing_data.io.codecs import write_atomic
 
 __all__ = ["write_sheet"]
 

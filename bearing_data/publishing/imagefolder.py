@@ -17,7 +17,8 @@ from pathlib import Path
 import pandas as pd
 
 from bearing_data.errors import ParameterError
-from bearing_data.output import FileRecord, Stage, relkey, safe_relpath, write_atomic
+from bearing_data.io.codecs import FileRecord, write_atomic
+from bearing_data.io.staging import Stage, relkey, safe_relpath
 from bearing_data.parallel import Executor
 from bearing_data.progress import Progress
 from bearing_data.publishing.source import (

@@ -26,7 +26,8 @@ from typing import Any, TypeVar
 import numpy as np
 from numpy.typing import NDArray
 
-from bearing_data.output import FileRecord, Stage, hash_file
+from bearing_data.io.codecs import FileRecord, hash_file
+from bearing_data.io.staging import Stage
 from bearing_data.parallel import Executor
 from bearing_data.progress import Progress
 from bearing_data.publishing.arrow import (

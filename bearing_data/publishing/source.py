@@ -21,8 +21,8 @@ from numpy.typing import NDArray
 
 from bearing_data import layout
 from bearing_data.errors import DatasetError
-from bearing_data.manifest import read_manifest
-from bearing_data.output import relkey, safe_relpath
+from bearing_data.io.manifest import read_manifest
+from bearing_data.io.staging import relkey, safe_relpath
 from bearing_data.parallel import Executor
 from bearing_data.progress import NULL_PROGRESS, Progress
 from bearing_data.schemas import load_schema

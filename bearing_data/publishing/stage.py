@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from bearing_data.errors import OutputPathError, ParameterError
-from bearing_data.output import check_output_root, safe_relpath, staged
+from bearing_data.io.staging import check_output_root, safe_relpath, staged
 from bearing_data.parallel import executor
 from bearing_data.progress import NULL_PROGRESS, Progress
 from bearing_data.publishing.arrow import import_pyarrow

@@ -12,9 +12,9 @@ import pandas as pd
 
 from bearing_data import layout
 from bearing_data.errors import DatasetError
-from bearing_data.manifest import read_manifest, update_manifest
-from bearing_data.metadata import table_to_csv
-from bearing_data.output import staged
+from bearing_data.io.manifest import read_manifest, update_manifest
+from bearing_data.io.staging import staged
+from bearing_data.io.tables import table_to_csv
 from bearing_data.seeds import split_rng
 from bearing_data.splits.assign import assign_blocks, assign_cities, assign_random, assign_regions
 from bearing_data.splits.leakage import LEAKAGE_DEFINITIONS, leakage_report

@@ -28,10 +28,11 @@ from bearing_data import layout
 from bearing_data.dataset import read_city_record, read_sample_json, update_sample_json
 from bearing_data.errors import DatasetError, ParameterError
 from bearing_data.geometry import angle_difference
-from bearing_data.georef import Georeference
-from bearing_data.manifest import read_manifest, update_manifest
-from bearing_data.metadata import read_table
-from bearing_data.output import encode_image, json_bytes, staged, write_atomic
+from bearing_data.io.codecs import encode_image, json_bytes, write_atomic
+from bearing_data.io.manifest import read_manifest, update_manifest
+from bearing_data.io.staging import staged
+from bearing_data.io.tables import read_table
+from bearing_data.sources.georef import Georeference
 from bearing_data.uav.camera import UavCamera
 from bearing_data.uav.dataset import UAV_SCHEMA_VERSION, write_uav_paths
 from bearing_data.uav.spec import dataset_spec, manifest_section

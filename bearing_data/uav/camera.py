@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from bearing_data.georef import Georeference
+from bearing_data.sources.georef import Georeference
 
 __all__ = ["FRAME", "UavCamera"]
 

@@ -19,7 +19,6 @@ from numpy.typing import NDArray
 from rasterio.errors import RasterioError
 
 from bearing_data import layout
-from bearing_data.city import CityImage, write_geotiff
 from bearing_data.dataset import (
     dataset_recipe,
     load_dataset_city,
@@ -27,12 +26,14 @@ from bearing_data.dataset import (
     update_sample_json,
 )
 from bearing_data.errors import DatasetError, GeoreferenceError, ImageReadError, ParameterError
-from bearing_data.manifest import update_manifest
-from bearing_data.metadata import read_table, table_to_csv
-from bearing_data.output import Stage, encode_image, staged
+from bearing_data.io.codecs import encode_image
+from bearing_data.io.manifest import update_manifest
+from bearing_data.io.staging import Stage, staged
+from bearing_data.io.tables import read_table, table_to_csv
 from bearing_data.parallel import LastOpened, Scheduler, executor
 from bearing_data.progress import NULL_PROGRESS, Progress
 from bearing_data.recipes import UavSpec
+from bearing_data.sources.city import CityImage, write_geotiff
 from bearing_data.uav.render import BISECTIONS, MARCH_DZ_M, MARCH_STEP_PX, render_view
 from bearing_data.uav.spec import (
     SpecOverrides,

@@ -33,10 +33,10 @@ from numpy.typing import NDArray
 from bearing_data import layout
 from bearing_data.dataset import read_city_record, read_sample_json, select_split
 from bearing_data.errors import DatasetError, OutputPathError, ParameterError
-from bearing_data.georef import Georeference
-from bearing_data.manifest import read_manifest
-from bearing_data.metadata import read_table
-from bearing_data.output import PART_SUFFIX, write_atomic
+from bearing_data.io.codecs import PART_SUFFIX, write_atomic
+from bearing_data.io.manifest import read_manifest
+from bearing_data.io.tables import read_table
+from bearing_data.sources.georef import Georeference
 from bearing_data.uav.spec import dataset_spec, sample_camera
 
 __all__ = ["KML_NS", "POSE_COLUMNS", "PoseExport", "export_poses", "pose_table"]

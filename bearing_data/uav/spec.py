@@ -14,7 +14,7 @@ from numpy.typing import NDArray
 
 from bearing_data.errors import ParameterError
 from bearing_data.geometry import patch_corners
-from bearing_data.manifest import read_manifest
+from bearing_data.io.manifest import read_manifest
 from bearing_data.recipes import UavSpec
 from bearing_data.seeds import city_key
 from bearing_data.uav.camera import UavCamera

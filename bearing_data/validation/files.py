@@ -17,7 +17,7 @@ import pandas as pd
 
 from bearing_data import layout
 from bearing_data.errors import OutputPathError
-from bearing_data.output import STAGING_PREFIX, safe_relpath
+from bearing_data.io.staging import STAGING_PREFIX, safe_relpath
 from bearing_data.parallel import Scheduler, executor
 from bearing_data.progress import Progress
 from bearing_data.validation.inspection import _FilePlan, _FileResult, _inspect

@@ -12,7 +12,7 @@ from bearing_data import layout
 from bearing_data.dataset import city_ids
 from bearing_data.errors import BearingDataError
 from bearing_data.geometry import GridSpec
-from bearing_data.georef import Georeference
+from bearing_data.sources.georef import Georeference
 from bearing_data.validation.documents import _fast_reject, validate_json
 from bearing_data.validation.files import _escape_reason
 from bearing_data.validation.report import _Collector

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from bearing_data.output import json_bytes, write_atomic
+from bearing_data.io.codecs import json_bytes, write_atomic
 
 __all__ = ["CHECKS", "Finding", "ValidationReport"]
 

@@ -11,7 +11,7 @@ import pandas as pd
 from numpy.typing import NDArray
 
 from bearing_data.geometry import GridSpec, angle_difference
-from bearing_data.georef import Georeference
+from bearing_data.sources.georef import Georeference
 from bearing_data.validation.report import _Collector
 from bearing_data.validation.tables import _shown
 

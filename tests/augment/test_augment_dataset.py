@@ -21,9 +21,9 @@ from bearing_data.augment import (
 )
 from bearing_data.build import build
 from bearing_data.cli import app
-from bearing_data.manifest import update_manifest
-from bearing_data.metadata import read_table, table_to_csv
-from bearing_data.output import staged
+from bearing_data.io.manifest import update_manifest
+from bearing_data.io.staging import staged
+from bearing_data.io.tables import read_table, table_to_csv
 from bearing_data.recipes import parse_recipe
 from bearing_data.seeds import weather_seed
 

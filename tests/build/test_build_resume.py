@@ -19,11 +19,11 @@ import numpy as np
 import pytest
 import yaml
 
-from bearing_data import output
 from bearing_data.build import build
 from bearing_data.errors import OutputPathError
-from bearing_data.journal import Journal, write_unit_files
-from bearing_data.output import JOURNAL_DIR, STAGING_PREFIX, finish_interrupted, staged
+from bearing_data.io import staging as output
+from bearing_data.io.journal import Journal, write_unit_files
+from bearing_data.io.staging import JOURNAL_DIR, STAGING_PREFIX, finish_interrupted, staged
 from bearing_data.parallel import Scheduler
 from bearing_data.recipes import load_recipe
 

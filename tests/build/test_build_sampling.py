@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 
 from bearing_data.build.sampling import SampleContext, draw_poses, render_block
-from bearing_data.city import CityImage, NodataPolicy
 from bearing_data.geometry import BlockIndex, GridSpec, Window
-from bearing_data.georef import Georeference
 from bearing_data.recipes import CameraSpec, OutputOptions, SamplingOptions
 from bearing_data.seeds import block_seed
+from bearing_data.sources.city import CityImage, NodataPolicy
+from bearing_data.sources.georef import Georeference
 
 
 def make_context(

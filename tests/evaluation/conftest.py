@@ -13,7 +13,7 @@ import pandas as pd
 import pytest
 
 from bearing_data.build import build
-from bearing_data.metadata import table_to_csv
+from bearing_data.io.tables import table_to_csv
 from bearing_data.recipes import parse_recipe
 
 CITY = "e1bc"

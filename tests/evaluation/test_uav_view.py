@@ -29,7 +29,7 @@ from bearing_data.evaluation import (
     write_routes,
 )
 from bearing_data.evaluation.localizer import ImageBGR
-from bearing_data.metadata import table_to_csv
+from bearing_data.io.tables import table_to_csv
 from bearing_data.recipes import parse_recipe
 
 CITY = "v1bc"

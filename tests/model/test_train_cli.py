@@ -164,7 +164,7 @@ def test_feature_table_predictions_match_and_localizer(
     assert block_tile_ids(ctx) == [
         t.name(ctx.city_id) for t in ds.city(ctx.city_id).grid.block_tiles(ctx.block)
     ]
-    from bearing_data.output import read_image
+    from bearing_data.io.codecs import read_image
 
     p = loc.predict(read_image(tiny_dataset / str(row["target_path"])), ctx)
     ref = pa.set_index("sample_id").loc[str(row["sample_id"])]

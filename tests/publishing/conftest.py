@@ -28,9 +28,9 @@ from typer.testing import CliRunner, Result
 from bearing_data import layout
 from bearing_data.build import build
 from bearing_data.cli import app
-from bearing_data.manifest import update_manifest
-from bearing_data.metadata import table_to_csv
-from bearing_data.output import staged
+from bearing_data.io.manifest import update_manifest
+from bearing_data.io.staging import staged
+from bearing_data.io.tables import table_to_csv
 from bearing_data.publishing import PublishOptions, PublishReport, publish, validation_summary
 from bearing_data.recipes import parse_recipe
 

@@ -1,4 +1,4 @@
-"""Tests for the synthetic city generator (``bearing_data.synth.generate_city``).
+"""Tests for the synthetic city generator (``bearing_data.sources.synth.generate_city``).
 
 Cities are small (<= 1024 px) and cached per module so the whole file runs in seconds.
 Thresholds were set from measured values over several seeds with a wide margin, and each
@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from numpy.typing import NDArray
 
-from bearing_data.synth import SyntheticCity, generate_city
+from bearing_data.sources.synth import SyntheticCity, generate_city
 
 SEEDS = (0, 1, 2, 3)
 

@@ -26,10 +26,10 @@ from bearing_data.build import build
 from bearing_data.cli import app
 from bearing_data.errors import DatasetError, RecipeError
 from bearing_data.export import export_reference
-from bearing_data.georef import Georeference
 from bearing_data.preview import pick_samples, write_uav_sheet
 from bearing_data.recipes import UavSpec, parse_recipe
 from bearing_data.schemas import load_schema
+from bearing_data.sources.georef import Georeference
 from bearing_data.uav.attach import attach_uav, fit_image
 from bearing_data.uav.dataset import render_dataset
 from bearing_data.uav.poses import KML_NS, POSE_COLUMNS, export_poses
@@ -203,7 +203,7 @@ def test_render_per_block_and_overrides(ds_copy: Path, plain: UavSpec) -> None:
 def test_render_with_a_user_dsm_and_flat_ground(
     ds_copy: Path, tmp_path: Path, plain: UavSpec, psnr: Callable[[Image, Image], float]
 ) -> None:
-    from bearing_data.city import write_geotiff
+    from bearing_data.sources.city import write_geotiff
 
     record = json.loads((ds_copy / "cities/u1bc/city.json").read_text())
     georef = Georeference.from_record(record["georeference"])

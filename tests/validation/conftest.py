@@ -18,7 +18,7 @@ from affine import Affine
 from bearing_data import layout
 from bearing_data.build import sample_dataset, tile_into
 from bearing_data.export import export_reference
-from bearing_data.metadata import read_table
+from bearing_data.io.tables import read_table
 from bearing_data.recipes import parse_recipe
 
 CITY = "01bc"

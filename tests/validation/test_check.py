@@ -24,7 +24,7 @@ from bearing_data import layout
 from bearing_data.build import build, sample_dataset, tile_into
 from bearing_data.cli import app
 from bearing_data.errors import ParameterError
-from bearing_data.metadata import read_table, table_to_csv
+from bearing_data.io.tables import read_table, table_to_csv
 from bearing_data.recipes import load_recipe, parse_recipe
 from bearing_data.splits import split_dataset
 from bearing_data.validation import CHECKS, check_dataset, validate_json

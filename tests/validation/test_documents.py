@@ -17,9 +17,9 @@ import pytest
 from jsonschema import Draft202012Validator
 
 from bearing_data import layout
-from bearing_data.metadata import read_table
-from bearing_data.reference import SIDECAR_FIELDS
+from bearing_data.io.tables import read_table
 from bearing_data.schemas import load_schema, schema_dir
+from bearing_data.sources.reference import SIDECAR_FIELDS
 from bearing_data.validation.documents import _draft7, _fast_reject, validate_json
 
 SCHEMAS = [

@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from bearing_data import layout
-from bearing_data.metadata import read_table
+from bearing_data.io.tables import read_table
 from bearing_data.validation.documents import validate_json
 from bearing_data.validation.samples import validate_sample_jsons
 

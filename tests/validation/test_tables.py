@@ -15,7 +15,7 @@ import pytest
 from jsonschema import Draft202012Validator
 
 from bearing_data import layout
-from bearing_data.metadata import METADATA_COLUMNS, REFERENCE_COLUMNS, read_table
+from bearing_data.io.tables import METADATA_COLUMNS, REFERENCE_COLUMNS, read_table
 from bearing_data.schemas import load_schema
 from bearing_data.validation.tables import validate_csv, validate_table
 

@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from bearing_data.errors import GeoreferenceError
-from bearing_data.georef import Georeference
+from bearing_data.sources.georef import Georeference
 
 __all__ = [
     "SIDECAR_FIELDS",

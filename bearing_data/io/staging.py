@@ -1,8 +1,9 @@
-"""Safe output: checked roots, staged writes that land all at once, and file hashes.
+"""Safe output: checked roots and staged writes that land all at once.
 
 Every command writes into a staging folder inside the dataset root and moves the result into
 place only when the whole step succeeded, so a failed or interrupted command leaves the
-dataset as it was. Writers return :class:`FileRecord` (path, size, sha256) for the manifest.
+dataset as it was. Writers return :class:`~bearing_data.io.codecs.FileRecord` (path, size,
+sha256) for the manifest.
 """
 
 from __future__ import annotations
@@ -21,54 +22,43 @@ from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
 from typing import Any
 
-import cv2
-import numpy as np
 import orjson
-from numpy.typing import NDArray
 
-from bearing_data.errors import ImageReadError, OutputPathError, ParameterError
+from bearing_data.errors import OutputPathError
+from bearing_data.io.codecs import (
+    FileRecord,
+    hash_file,
+    json_bytes,
+    write_atomic,
+    write_bytes,
+)
 
 __all__ = [
-    "FileRecord",
     "Stage",
     "check_output_root",
-    "encode_image",
     "finish_interrupted",
-    "hash_file",
-    "json_bytes",
     "probe_writable",
     "relkey",
     "safe_relpath",
     "stage_file",
     "staged",
-    "write_atomic",
-    "write_bytes",
 ]
 
+
 STAGING_PREFIX = ".bearing-staging-"
+
+
 #: Inside a stage: the resume journal (and the commit marker), and the lock of its owner.
 JOURNAL_DIR = ".bearing-journal"
+
+
 LOCK_FILE = ".bearing-lock"
+
+
 COMMIT_MARKER = "commit.json"
+
+
 _PROBE_PREFIX = ".bearing-probe-"
-
-
-@dataclass(frozen=True)
-class FileRecord:
-    """A file written under the dataset root: POSIX relative path, size in bytes, sha256."""
-
-    path: str
-    size: int
-    sha256: str
-
-
-def hash_file(path: Path) -> str:
-    """sha256 hex digest of a file, read in chunks."""
-    h = hashlib.sha256()
-    with path.open("rb") as fh:
-        for chunk in iter(lambda: fh.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 def relkey(rel: str | PurePosixPath) -> str:
@@ -88,52 +78,6 @@ def relkey(rel: str | PurePosixPath) -> str:
 def safe_relpath(rel: str | PurePosixPath) -> PurePosixPath:
     """A relative POSIX path that cannot escape the root it is joined to (see :func:`relkey`)."""
     return PurePosixPath(relkey(rel))
-
-
-def _json_default(value: Any) -> Any:
-    if isinstance(value, np.generic | np.ndarray):
-        return value.tolist()  # the exact float64 value of a float32, like the json module
-    raise TypeError(f"{type(value).__name__} is not JSON serialisable")
-
-
-def json_bytes(obj: Any, *, indent: bool = False) -> bytes:
-    """``obj`` as UTF-8 JSON with a trailing newline: compact, or indented by 2 spaces.
-
-    orjson, because a build writes one JSON per sample and it serialises them about 15x
-    faster than the standard library (3.4 against 50.9 us for a sample's record). Numpy
-    values are unwrapped; keys that are not strings are written as strings.
-    """
-    option = orjson.OPT_APPEND_NEWLINE | orjson.OPT_NON_STR_KEYS
-    if indent:
-        option |= orjson.OPT_INDENT_2
-    return orjson.dumps(obj, default=_json_default, option=option)
-
-
-def read_image(path: Path, *, rgb: bool = False, fix: str | None = None) -> NDArray[np.uint8]:
-    """An image file as a uint8 BGR array (RGB with ``rgb``); :class:`ImageReadError` naming
-    the file (and ``fix``, if given) when OpenCV cannot decode it."""
-    bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
-    if bgr is None:
-        raise ImageReadError(path, "OpenCV could not decode it", fix)
-    img = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB) if rgb else bgr
-    return np.asarray(img, dtype=np.uint8)
-
-
-def encode_image(
-    image: NDArray[np.uint8], fmt: str, jpeg_quality: int = 95, *, bgr: bool = False
-) -> bytes:
-    """Encode an RGB (or, with ``bgr=True``, BGR) array as JPEG or PNG bytes (deterministic)."""
-    if not bgr:
-        image = np.asarray(cv2.cvtColor(image, cv2.COLOR_RGB2BGR), dtype=np.uint8)
-    if fmt == "jpg":
-        ok, buf = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, jpeg_quality])
-    elif fmt == "png":
-        ok, buf = cv2.imencode(".png", image, [cv2.IMWRITE_PNG_COMPRESSION, 3])
-    else:
-        raise ParameterError(f"unknown image format '{fmt}'", "use jpg or png")
-    if not ok:
-        raise OutputPathError(f"OpenCV could not encode a {fmt} image")
-    return bytes(buf.tobytes())
 
 
 def check_output_root(root: Path) -> None:
@@ -179,34 +123,6 @@ def _first_missing(path: Path) -> Path | None:
     return missing
 
 
-PART_SUFFIX = ".part"
-
-
-def write_atomic(path: str | Path, data: bytes) -> None:
-    """Write ``path`` under a temporary name, then rename it: a reader (or a resumed run)
-    never sees half a file."""
-    part = f"{os.fspath(path)}{PART_SUFFIX}"
-    write_bytes(part, data)
-    os.replace(part, path)
-
-
-#: Flags of :func:`write_bytes`: create or truncate, write only, no inheritance by children.
-_WRITE_FLAGS = os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_CLOEXEC | getattr(os, "O_BINARY", 0)
-
-
-def write_bytes(path: str, data: bytes) -> None:
-    """Write ``data`` to ``path`` (created or truncated) with the three system calls it
-    needs (open, write, close), not the six of a Python file object: a build writes two
-    files per sample."""
-    fd = os.open(path, _WRITE_FLAGS, 0o666)
-    try:
-        view = memoryview(data)
-        while view:
-            view = view[os.write(fd, view) :]
-    finally:
-        os.close(fd)
-
-
 def stage_file(
     stage_path: Path,
     rel: str,
@@ -239,7 +155,7 @@ class Stage:
 
     A resumable stage (``resumable=True``) has a fixed name derived from the command and its
     inputs; it survives an interruption, and the same command run again finds it
-    (``resumed=True``) and its journal (:mod:`bearing_data.journal`).
+    (``resumed=True``) and its journal (:mod:`bearing_data.io.journal`).
     """
 
     root: Path

@@ -6,12 +6,12 @@ import json
 from pathlib import Path
 from typing import TypedDict, Unpack
 
-from bearing_data.city import CityImage, write_geotiff
 from bearing_data.errors import OutputPathError, ParameterError
-from bearing_data.georef import Georeference
-from bearing_data.output import write_atomic
-from bearing_data.reference import sidecar_from_georeference
-from bearing_data.synth.city import generate_city
+from bearing_data.io.codecs import write_atomic
+from bearing_data.sources.city import CityImage, write_geotiff
+from bearing_data.sources.georef import Georeference
+from bearing_data.sources.reference import sidecar_from_georeference
+from bearing_data.sources.synth.city import generate_city
 
 __all__ = ["CityOptions", "synthetic_city", "write_synthetic_city"]
 

@@ -10,7 +10,7 @@ from typing import Any
 from bearing_data import __version__, layout
 from bearing_data.errors import DatasetError
 from bearing_data.geometry import P_SLOT_OFFSETS
-from bearing_data.output import Stage
+from bearing_data.io.staging import Stage
 
 __all__ = ["CONVENTIONS", "SEED_DERIVATION", "read_manifest", "update_manifest"]
 

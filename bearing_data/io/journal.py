@@ -18,15 +18,8 @@ from typing import Any
 
 import orjson
 
-from bearing_data.output import (
-    JOURNAL_DIR,
-    LOCK_FILE,
-    FileRecord,
-    hash_file,
-    json_bytes,
-    stage_file,
-    write_atomic,
-)
+from bearing_data.io.codecs import FileRecord, hash_file, json_bytes, write_atomic
+from bearing_data.io.staging import JOURNAL_DIR, LOCK_FILE, stage_file
 
 __all__ = ["Journal", "UnitRecord", "write_unit_files"]
 

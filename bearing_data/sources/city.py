@@ -25,8 +25,8 @@ from rasterio.enums import MaskFlags
 from rasterio.errors import NotGeoreferencedWarning, RasterioError
 
 from bearing_data.errors import GeoreferenceError, ImageReadError, OutputPathError, ParameterError
-from bearing_data.georef import Georeference
-from bearing_data.reference import (
+from bearing_data.sources.georef import Georeference
+from bearing_data.sources.reference import (
     georeference_from_name,
     georeference_from_sidecar,
     parse_reference_name,

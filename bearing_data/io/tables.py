@@ -15,7 +15,8 @@ import numpy as np
 import pandas as pd
 
 from bearing_data.errors import DatasetError
-from bearing_data.output import FileRecord, Stage
+from bearing_data.io.codecs import FileRecord
+from bearing_data.io.staging import Stage
 
 __all__ = [
     "METADATA_COLUMNS",

@@ -1,0 +1,123 @@
+"""Bytes in and out: the one atomic write, file hash, JSON encoder and image codec.
+
+Every file the toolkit writes goes through :func:`write_bytes` (inside a stage) or
+:func:`write_atomic` (a lone file: write a ``.part`` beside it, then rename); every image is
+read by :func:`read_image` and encoded by :func:`encode_image`.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+import orjson
+from numpy.typing import NDArray
+
+from bearing_data.errors import ImageReadError, OutputPathError, ParameterError
+
+__all__ = [
+    "FileRecord",
+    "encode_image",
+    "hash_file",
+    "json_bytes",
+    "read_image",
+    "write_atomic",
+    "write_bytes",
+]
+
+
+@dataclass(frozen=True)
+class FileRecord:
+    """A file written under the dataset root: POSIX relative path, size in bytes, sha256."""
+
+    path: str
+    size: int
+    sha256: str
+
+
+def hash_file(path: Path) -> str:
+    """sha256 hex digest of a file, read in chunks."""
+    h = hashlib.sha256()
+    with path.open("rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def _json_default(value: Any) -> Any:
+    if isinstance(value, np.generic | np.ndarray):
+        return value.tolist()  # the exact float64 value of a float32, like the json module
+    raise TypeError(f"{type(value).__name__} is not JSON serialisable")
+
+
+def json_bytes(obj: Any, *, indent: bool = False) -> bytes:
+    """``obj`` as UTF-8 JSON with a trailing newline: compact, or indented by 2 spaces.
+
+    orjson, because a build writes one JSON per sample and it serialises them about 15x
+    faster than the standard library (3.4 against 50.9 us for a sample's record). Numpy
+    values are unwrapped; keys that are not strings are written as strings.
+    """
+    option = orjson.OPT_APPEND_NEWLINE | orjson.OPT_NON_STR_KEYS
+    if indent:
+        option |= orjson.OPT_INDENT_2
+    return orjson.dumps(obj, default=_json_default, option=option)
+
+
+def read_image(path: Path, *, rgb: bool = False, fix: str | None = None) -> NDArray[np.uint8]:
+    """An image file as a uint8 BGR array (RGB with ``rgb``); :class:`ImageReadError` naming
+    the file (and ``fix``, if given) when OpenCV cannot decode it."""
+    bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if bgr is None:
+        raise ImageReadError(path, "OpenCV could not decode it", fix)
+    img = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB) if rgb else bgr
+    return np.asarray(img, dtype=np.uint8)
+
+
+def encode_image(
+    image: NDArray[np.uint8], fmt: str, jpeg_quality: int = 95, *, bgr: bool = False
+) -> bytes:
+    """Encode an RGB (or, with ``bgr=True``, BGR) array as JPEG or PNG bytes (deterministic)."""
+    if not bgr:
+        image = np.asarray(cv2.cvtColor(image, cv2.COLOR_RGB2BGR), dtype=np.uint8)
+    if fmt == "jpg":
+        ok, buf = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, jpeg_quality])
+    elif fmt == "png":
+        ok, buf = cv2.imencode(".png", image, [cv2.IMWRITE_PNG_COMPRESSION, 3])
+    else:
+        raise ParameterError(f"unknown image format '{fmt}'", "use jpg or png")
+    if not ok:
+        raise OutputPathError(f"OpenCV could not encode a {fmt} image")
+    return bytes(buf.tobytes())
+
+
+PART_SUFFIX = ".part"
+
+
+def write_atomic(path: str | Path, data: bytes) -> None:
+    """Write ``path`` under a temporary name, then rename it: a reader (or a resumed run)
+    never sees half a file."""
+    part = f"{os.fspath(path)}{PART_SUFFIX}"
+    write_bytes(part, data)
+    os.replace(part, path)
+
+
+#: Flags of :func:`write_bytes`: create or truncate, write only, no inheritance by children.
+_WRITE_FLAGS = os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_CLOEXEC | getattr(os, "O_BINARY", 0)
+
+
+def write_bytes(path: str, data: bytes) -> None:
+    """Write ``data`` to ``path`` (created or truncated) with the three system calls it
+    needs (open, write, close), not the six of a Python file object: a build writes two
+    files per sample."""
+    fd = os.open(path, _WRITE_FLAGS, 0o666)
+    try:
+        view = memoryview(data)
+        while view:
+            view = view[os.write(fd, view) :]
+    finally:
+        os.close(fd)
