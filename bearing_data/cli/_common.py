@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import sys
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Annotated, Any
@@ -32,6 +32,7 @@ __all__ = [
     "check_output_path",
     "console",
     "progress_bar",
+    "step_bar",
 ]
 
 console = Console(stderr=True)
@@ -138,17 +139,35 @@ class RichProgressAdapter(Progress):
             self.bar.advance(self.task, n)
 
 
-@contextmanager
-def progress_bar() -> Iterator[Progress]:
-    """A progress sink for library calls; drawn only when stderr is a terminal."""
-    bar = RichProgress(
-        TextColumn("{task.description:<18}"),
+def _rich_bar(label: str, *extra: TextColumn) -> RichProgress:
+    """A rich bar on stderr (label, bar, count, ``extra``, times), drawn only on a terminal."""
+    return RichProgress(
+        TextColumn(label),
         BarColumn(),
         MofNCompleteColumn(),
+        *extra,
         TimeElapsedColumn(),
         TimeRemainingColumn(),
         console=console,
         disable=not console.is_terminal,
     )
-    with bar:
+
+
+@contextmanager
+def progress_bar() -> Iterator[Progress]:
+    """A progress sink for library calls; drawn only when stderr is a terminal."""
+    with _rich_bar("{task.description:<18}") as bar:
         yield RichProgressAdapter(bar)
+
+
+@contextmanager
+def step_bar(label: str) -> Iterator[Callable[[int, int, str], None]]:
+    """One bar with a line of text, for loops that report more than a count (training):
+    yields ``update(completed, total, info)``."""
+    with _rich_bar(label, TextColumn("{task.fields[info]}")) as bar:
+        task = bar.add_task(label, total=None, info="")
+
+        def update(completed: int, total: int, info: str) -> None:
+            bar.update(task, completed=completed, total=total, info=info)
+
+        yield update

@@ -57,85 +57,57 @@ def _root(
     """Build, curate, validate and publish UAV-to-satellite cross-view datasets."""
 
 
-_COMMANDS: list[tuple[str, Callable[..., None], str]] = [
-    ("build", build_cmd, "bearing-data build recipes/demo.yaml --out demo-dataset"),
-    (
-        "synth",
-        synth_cmd,
-        "bearing-data synth city.tif --seed 3 --size 4096 --gsd 0.25 --lon 121.56 --lat 25.03",
-    ),
-    ("tile", tile_cmd, "bearing-data tile city.tif --out my-dataset --city-id 34bc"),
-    ("sample", sample_cmd, "bearing-data sample my-dataset --per-block 100 --seed 42"),
-    (
-        "export-reference",
-        export_reference_cmd,
-        "bearing-data export-reference demo-dataset --out demo-reference",
-    ),
-    ("preview", preview_cmd, "bearing-data preview demo-dataset --block 3,4 --out block.png"),
-    (
-        "evaluate",
-        evaluate_cmd,
-        "bearing-data evaluate demo-dataset pred.csv --split test --out eval --plots eval/plots",
-    ),
-    (
-        "baseline",
-        baseline_cmd,
-        "bearing-data baseline feature-matching demo-dataset --split test --out pred.csv",
-    ),
-    (
-        "routes",
-        routes_cmd,
-        "bearing-data routes demo-dataset --city d1bc --n 2 --out routes.geojson",
-    ),
-    (
-        "navigate",
-        navigate_cmd,
-        "bearing-data navigate demo-dataset --localizer oracle+noise --param sigma_m=5 "
-        "--routes routes.geojson --out nav --plots nav/plots",
-    ),
-    ("benchmark", benchmark_cmd, "bearing-data benchmark demo-dataset --split test --out bench"),
-    ("augment", augment_cmd, "bearing-data augment demo-dataset --condition rain --split test"),
-    ("split", split_cmd, "bearing-data split demo-dataset --strategy region --cell 2"),
-    ("validate", validate_cmd, "bearing-data validate demo-dataset --deep --json report.json"),
-    ("score", score_cmd, "bearing-data score demo-dataset --dup-distance 16 --dup-heading 10"),
-    (
-        "curate",
-        curate_cmd,
-        "bearing-data curate demo-dataset --min-texture 2.5 --max-nodata 0.05 --report blocks.csv",
-    ),
-    (
-        "publish",
-        publish_cmd,
-        "bearing-data publish demo-dataset --repo-id my-org/bearing-demo --dry-run",
-    ),
-    (
-        "train",
-        train_cmd,
-        "bearing-data train demo-dataset --config recipes/model-tiny.yaml --out run",
-    ),
-    (
-        "predict",
-        predict_cmd,
-        "bearing-data predict run demo-dataset --split test --out run/pred_test.csv",
-    ),
-    ("features", features_cmd, "bearing-data features run demo-dataset --out run/features.npz"),
-    ("model-info", model_info_cmd, "bearing-data model-info --config recipes/model-vgg16.yaml"),
-    ("render", render_cmd, "bearing-data render demo-dataset --view uav --tilt 0,30"),
-    (
-        "attach-uav",
-        attach_uav_cmd,
-        "bearing-data attach-uav demo-dataset --from captures/ --poses poses.csv --tolerance-m 5",
-    ),
-    (
-        "export-poses",
-        export_poses_cmd,
-        "bearing-data export-poses demo-dataset --format kml --out poses.kml",
-    ),
-    ("preview-uav", preview_uav_cmd, "bearing-data preview-uav demo-dataset --out uav.png"),
-]
+#: One example per command, shown under its --help (the second word names the command).
+_EXAMPLES = """
+bearing-data build recipes/demo.yaml --out demo-dataset
+bearing-data synth city.tif --seed 3 --size 4096 --gsd 0.25 --lon 121.56 --lat 25.03
+bearing-data tile city.tif --out my-dataset --city-id 34bc
+bearing-data sample my-dataset --per-block 100 --seed 42
+bearing-data export-reference demo-dataset --out demo-reference
+bearing-data preview demo-dataset --block 3,4 --out block.png
+bearing-data evaluate demo-dataset pred.csv --split test --out eval --plots eval/plots
+bearing-data baseline feature-matching demo-dataset --split test --out pred.csv
+bearing-data routes demo-dataset --city d1bc --n 2 --out routes.geojson
+bearing-data navigate demo-dataset --localizer oracle+noise --param sigma_m=5 \
+--routes routes.geojson --out nav --plots nav/plots
+bearing-data benchmark demo-dataset --split test --out bench
+bearing-data augment demo-dataset --condition rain --split test
+bearing-data split demo-dataset --strategy region --cell 2
+bearing-data validate demo-dataset --deep --json report.json
+bearing-data score demo-dataset --dup-distance 16 --dup-heading 10
+bearing-data curate demo-dataset --min-texture 2.5 --max-nodata 0.05 --report blocks.csv
+bearing-data publish demo-dataset --repo-id my-org/bearing-demo --dry-run
+bearing-data train demo-dataset --config recipes/model-tiny.yaml --out run
+bearing-data predict run demo-dataset --split test --out run/pred_test.csv
+bearing-data features run demo-dataset --out run/features.npz
+bearing-data model-info --config recipes/model-vgg16.yaml
+bearing-data render demo-dataset --view uav --tilt 0,30
+bearing-data attach-uav demo-dataset --from captures/ --poses poses.csv --tolerance-m 5
+bearing-data export-poses demo-dataset --format kml --out poses.kml
+bearing-data preview-uav demo-dataset --out uav.png
+"""
 
-for _name, _fn, _example in _COMMANDS:
-    app.command(_name, epilog=f"Example:  {_example}")(_fn)
+_COMMANDS: dict[str, Callable[..., None]] = {
+    "build": build_cmd, "synth": synth_cmd, "tile": tile_cmd, "sample": sample_cmd,
+    "export-reference": export_reference_cmd, "preview": preview_cmd, "evaluate": evaluate_cmd,
+    "baseline": baseline_cmd, "routes": routes_cmd, "navigate": navigate_cmd,
+    "benchmark": benchmark_cmd, "augment": augment_cmd, "split": split_cmd,
+    "validate": validate_cmd, "score": score_cmd, "curate": curate_cmd, "publish": publish_cmd,
+    "train": train_cmd, "predict": predict_cmd, "features": features_cmd,
+    "model-info": model_info_cmd, "render": render_cmd, "attach-uav": attach_uav_cmd,
+    "export-poses": export_poses_cmd, "preview-uav": preview_uav_cmd,
+}  # fmt: skip
+
+
+def _examples() -> dict[str, str]:
+    """Command name -> its example line (a trailing backslash continues a line)."""
+    lines = _EXAMPLES.replace("\\\n", "").strip().splitlines()
+    return {line.split()[1]: line for line in lines}
+
+
+_EXAMPLE_OF = _examples()
+for _name, _fn in _COMMANDS.items():
+    app.command(_name, epilog=f"Example:  {_EXAMPLE_OF[_name]}")(_fn)
 
 
 def main() -> None:

@@ -1,20 +1,17 @@
 """``evaluate``, ``baseline``, ``routes``, ``navigate`` and ``benchmark``: the evaluator's commands.
 
-Thin layers over :mod:`bearing_data.evaluation`; the library is imported inside each command so
-that ``bearing-data --help`` stays fast.
+Each parses its options, calls one function of :mod:`bearing_data.evaluation.commands` and
+prints; the library is imported inside each command so that ``bearing-data --help`` stays fast.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, Literal, cast
+from typing import Annotated
 
 import typer
 
 from bearing_data.cli._common import DatasetArg, check_output_path, console, progress_bar
-
-if TYPE_CHECKING:
-    from bearing_data.evaluation import EvalDataset, ViewRenderer
 
 __all__ = ["baseline_cmd", "benchmark_cmd", "evaluate_cmd", "navigate_cmd", "routes_cmd"]
 
@@ -53,24 +50,6 @@ HeadingOption = Annotated[
 ]
 
 
-def _heading_mode(text: str) -> Literal["reference", "estimated"]:
-    from bearing_data.errors import ParameterError
-
-    if text not in ("reference", "estimated"):
-        raise ParameterError(f"--heading '{text}' is unknown", "use reference or estimated")
-    return cast(Literal["reference", "estimated"], text)
-
-
-def _renderer(ds: EvalDataset, view: str, uav_tilt: float | None) -> ViewRenderer:
-    """The navigation renderer of ``--view`` (``--uav-tilt`` only with uav)."""
-    from bearing_data.errors import ParameterError
-    from bearing_data.evaluation import make_renderer
-
-    if uav_tilt is not None and view != "uav":
-        raise ParameterError("--uav-tilt needs --view uav")
-    return make_renderer(ds, view, tilt_deg=uav_tilt) if view == "uav" else make_renderer(ds)
-
-
 def evaluate_cmd(
     dataset: DatasetArg,
     predictions: Annotated[Path, typer.Argument(help="Predictions file (.csv or .parquet).")],
@@ -92,30 +71,19 @@ def evaluate_cmd(
     Distances are geodesic through each city's georeference. Writes evaluation.json
     (schemas/evaluation.schema.json), evaluation.md and the per-sample errors.csv.
     """
-    from bearing_data.evaluation import EvalDataset, evaluate, read_predictions
-    from bearing_data.evaluation._io import csv_text, json_text
-    from bearing_data.output import staged
+    from bearing_data.evaluation.commands import evaluate_command
 
     if plots is not None:
         check_output_path(plots, "--plots", folder=True)
-    ds = EvalDataset(dataset)
-    preds = read_predictions(predictions)
-    report = evaluate(
-        ds, preds, split, method=method, source=str(predictions), partial=partial, view=view
-    )
-    with staged(out) as stage:
-        stage.write_text("evaluation.json", json_text(report.to_dict()))
-        stage.write_text("evaluation.md", report.to_markdown())
-        stage.write_text("errors.csv", csv_text(report.errors))
+    report, figures = evaluate_command(
+        dataset, predictions, out, split=split, plots=plots, method=method, partial=partial,
+        view=view,
+    )  # fmt: skip
     typer.echo(report.to_markdown(), nl=False)
     for note in report.notes:
         console.print(f"note: {note}")
     if plots is not None:
-        from bearing_data.evaluation.plots import write_evaluation_plots
-
-        with staged(plots) as stage:
-            paths = write_evaluation_plots(report, ds, stage.path)
-        console.print(f"wrote {len(paths)} figures to {plots}")
+        console.print(f"wrote {len(figures)} figures to {plots}")
     console.print(f"wrote {out}/evaluation.json, evaluation.md, errors.csv")
 
 
@@ -140,29 +108,15 @@ def baseline_cmd(
 
     With --view uav the queries are the rendered UAV views (uav_path) of the split's samples.
     """
-    from bearing_data.evaluation import (
-        EvalDataset,
-        make_localizer,
-        parse_params,
-        predict_rows,
-        subsample,
-        write_predictions,
-    )
+    from bearing_data.evaluation.commands import baseline_command
 
     check_output_path(out, "--out")
-    ds = EvalDataset(dataset)
-    localizer = make_localizer(name, **parse_params(param))
-    queries, skipped = ds.queries(split, view)
-    if skipped:
-        console.print(
-            f"view uav: {skipped} of {len(queries) + skipped} samples of split '{split}' have "
-            "no UAV view; skipped"
-        )
-    rows = subsample(queries, limit)
     with progress_bar() as progress:
-        progress.start(name, len(rows))
-        preds, stats = predict_rows(localizer, ds, rows, progress.advance, view=view)
-    write_predictions(preds, out)
+        result = baseline_command(
+            name, dataset, out, split=split, limit=limit, params=param, view=view,
+            progress=progress, note=console.print,
+        )  # fmt: skip
+    stats = result.stats
     fails = "" if stats.failures is None else f", {stats.failures} matching failures"
     console.print(
         f"{name}: {stats.n} predictions in {stats.seconds:.2f} s "
@@ -187,20 +141,13 @@ def routes_cmd(
 
     Waypoints lie in the blocks' sampling areas; on small maps long routes wind.
     """
-    from bearing_data.evaluation import EvalDataset, generate_routes, write_routes
+    from bearing_data.evaluation.commands import routes_command
 
     check_output_path(out, "--out")
-    ds = EvalDataset(dataset)
-    cities = [city] if city else ds.city_ids
-    routes = []
-    for cid in cities:
-        routes.extend(
-            generate_routes(
-                ds, cid, n, seed=seed, min_length=min_length, max_length=max_length,
-                min_waypoints=min_waypoints, max_waypoints=max_waypoints,
-            )
-        )  # fmt: skip
-    write_routes(routes, out)
+    routes = routes_command(
+        dataset, out, city=city, n=n, seed=seed, min_length=min_length, max_length=max_length,
+        min_waypoints=min_waypoints, max_waypoints=max_waypoints,
+    )  # fmt: skip
     for r in routes:
         console.print(f"  {r.route_id}: {r.n_waypoints} waypoints, {r.length_m:.1f} m")
     console.print(f"wrote {len(routes)} routes to {out}")
@@ -240,49 +187,18 @@ def navigate_cmd(
     The view at the real pose is the satellite-view crop (--view sat) or the UAV view rendered
     with the dataset's recipe 'uav' settings (--view uav).
     """
-    from bearing_data.errors import ParameterError
-    from bearing_data.evaluation import (
-        EvalDataset,
-        NavigationConfig,
-        make_localizer,
-        navigate,
-        parse_params,
-        read_routes,
-    )
-    from bearing_data.evaluation._io import csv_text, json_text
-    from bearing_data.output import staged
+    from bearing_data.evaluation.commands import navigate_command
 
-    if coords not in ("auto", "lnglat", "xy"):
-        raise ParameterError(f"--coords '{coords}' is unknown", "use auto, lnglat or xy")
     if plots is not None:
         check_output_path(plots, "--plots", folder=True)
-    ds = EvalDataset(dataset)
-    coord_mode = cast(Literal["auto", "lnglat", "xy"], coords)
-    route_list = read_routes(routes, ds, city, coords=coord_mode)
-    config = NavigationConfig(
-        step_m=step,
-        threshold_m=threshold,
-        step_limit_factor=step_limit,
-        heading_mode=_heading_mode(heading),
-        heading_drift_deg=drift,
-    )
-    loc = make_localizer(localizer, **parse_params(param))
-    renderer = _renderer(ds, view, uav_tilt)
-    report = navigate(ds, loc, route_list, config, renderer=renderer)
-    report.notes.append(f"view: {view}")
-    for r in route_list:
-        report.notes.extend(f"{r.route_id}: {n}" for n in r.notes)
-    with staged(out) as stage:
-        stage.write_text("navigation.json", json_text(report.to_dict()))
-        stage.write_text("navigation.md", report.to_markdown())
-        stage.write_text("steps.csv", csv_text(report.steps_frame()))
+    report, figures = navigate_command(
+        dataset, localizer, routes, out, city=city, plots=plots, params=param, heading=heading,
+        step=step, threshold=threshold, step_limit=step_limit, drift=drift, coords=coords,
+        view=view, uav_tilt=uav_tilt,
+    )  # fmt: skip
     typer.echo(report.to_markdown(), nl=False)
     if plots is not None:
-        from bearing_data.evaluation.plots import write_navigation_plots
-
-        with staged(plots) as stage:
-            paths = write_navigation_plots(report, ds, stage.path)
-        console.print(f"wrote {len(paths)} trajectory figures to {plots}")
+        console.print(f"wrote {len(figures)} trajectory figures to {plots}")
     console.print(f"wrote {out}/navigation.json, navigation.md, steps.csv")
 
 
@@ -311,35 +227,15 @@ def benchmark_cmd(
 
     With --view uav both the localization queries and the navigation views are UAV views.
     """
-    from bearing_data.errors import ParameterError
-    from bearing_data.evaluation import (
-        BASELINES,
-        EvalDataset,
-        NavigationConfig,
-        read_routes,
-        run_benchmark,
-    )
+    from bearing_data.evaluation.commands import benchmark_command
 
-    if routes is None and n_routes < 1:
-        raise ParameterError(f"--n-routes is {n_routes}", "ask for at least one route")
     if out is not None:
         check_output_path(out, "--out", folder=True)
-    ds = EvalDataset(dataset)
-    route_list = read_routes(routes, ds) if routes is not None else None
-    report = run_benchmark(
-        ds,
-        split,
-        methods=method or BASELINES,
-        routes=route_list,
-        n_routes=n_routes,
-        route_seed=route_seed,
-        limit=limit,
-        nav_config=NavigationConfig(heading_mode=_heading_mode(heading)),
-        out_dir=out,
-        log=lambda s: console.print(s),
-        view=view,
-        renderer=_renderer(ds, view, uav_tilt),
-    )
+    report = benchmark_command(
+        dataset, split=split, out=out, methods=method, routes=routes, n_routes=n_routes,
+        route_seed=route_seed, limit=limit, heading=heading, view=view, uav_tilt=uav_tilt,
+        log=console.print,
+    )  # fmt: skip
     typer.echo(report.to_markdown(), nl=False)
     for note in report.notes:
         console.print(f"note: {note}")

@@ -1,8 +1,8 @@
 """``train``, ``predict``, ``features`` and ``model-info``: the reference model's commands.
 
+Each parses its options, calls one function of :mod:`bearing_data.model.commands` and prints.
 torch is imported inside each command (``bearing-data --help`` works without it); without the
-``model`` extra they fail with a one-line error naming it. This module also registers the
-evaluator localizer ``bearing-uav`` (see :func:`bearing_uav_localizer`).
+``model`` extra they fail with a one-line error naming it.
 """
 
 from __future__ import annotations
@@ -10,23 +10,19 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, Any
+from typing import Annotated, Any
 
 import typer
 
-from bearing_data.cli._common import DatasetArg, check_output_path, console, progress_bar
-from bearing_data.evaluation.localizer import register_localizer
+from bearing_data.cli._common import (
+    DatasetArg,
+    check_output_path,
+    console,
+    progress_bar,
+    step_bar,
+)
 
-if TYPE_CHECKING:
-    from bearing_data.evaluation.localizer import Localizer
-
-__all__ = [
-    "bearing_uav_localizer",
-    "features_cmd",
-    "model_info_cmd",
-    "predict_cmd",
-    "train_cmd",
-]
+__all__ = ["features_cmd", "model_info_cmd", "predict_cmd", "train_cmd"]
 
 RunArg = Annotated[Path, typer.Argument(help="Run folder (made by 'bearing-data train').")]
 DeviceOption = Annotated[
@@ -35,27 +31,11 @@ DeviceOption = Annotated[
 CheckpointOption = Annotated[str, typer.Option(help="Which checkpoint: best or last.")]
 
 
-def _model() -> Any:
-    """The model package, or a one-line error naming the extra when torch is missing."""
-    import bearing_data.model as model
+def _commands() -> Any:
+    """The model commands' module, or a one-line error naming the extra when torch is missing."""
+    import bearing_data.model.commands as commands
 
-    return model
-
-
-def bearing_uav_localizer(**params: Any) -> Localizer:
-    """Factory of the ``bearing-uav`` localizer: ``run=RUN`` (required), ``features=FILE``,
-    ``checkpoint=best|last``, ``device=cpu``, ``threads=N``, ``batch_size=N``."""
-    from bearing_data.errors import ParameterError
-
-    if "run" not in params:
-        raise ParameterError(
-            "the bearing-uav localizer needs its run folder", "pass --param run=RUN"
-        )
-    loc: Localizer = _model().ModelLocalizer(**params)
-    return loc
-
-
-register_localizer("bearing-uav", bearing_uav_localizer)
+    return commands
 
 
 def train_cmd(
@@ -86,57 +66,19 @@ def train_cmd(
     reference-layout metadata.csv. Writes RUN/config.yaml, last.pt, best.pt, metrics.csv,
     metrics.json and loss.png.
     """
-    m = _model()
-    cfg = m.load_config(config)
-    overrides = list(set_)
-    if backbone_weights is not None:
-        overrides.append(f"model.backbone_weights={json.dumps(str(backbone_weights))}")
-    if device is not None:
-        overrides.append(f"train.device={device}")
-    if max_minutes is not None:
-        overrides.append(f"train.max_minutes={max_minutes}")
-    cfg = m.apply_overrides(cfg, overrides)
-    from rich.progress import (
-        BarColumn,
-        MofNCompleteColumn,
-        Progress,
-        TextColumn,
-        TimeElapsedColumn,
-        TimeRemainingColumn,
-    )
-
-    bar = Progress(
-        TextColumn("train"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TextColumn("{task.fields[info]}"),
-        TimeElapsedColumn(),
-        TimeRemainingColumn(),
-        console=console,
-        disable=not console.is_terminal,
-    )
-    with bar:
-        task = bar.add_task("train", total=None, info="")
+    commands = _commands()
+    with step_bar("train") as update:
 
         def on_step(s: dict[str, Any]) -> None:
             best = "" if not math.isfinite(s["best"]) else f" best {s['best']:.4f}"
-            bar.update(
-                task,
-                completed=s["step"],
-                total=s["total"],
-                info=f"ep {s['epoch']} loss {s['loss']:.4f} lr {s['lr']:.1e}{best}",
-            )
+            info = f"ep {s['epoch']} loss {s['loss']:.4f} lr {s['lr']:.1e}{best}"
+            update(s["step"], s["total"], info)
 
-        result = m.train(
-            dataset,
-            cfg,
-            out,
-            resume=resume,
-            overwrite=overwrite,
-            progress=on_step,
-            log=lambda s: console.print(s),
-            path_root=path_root,
-        )
+        result = commands.train_from_config(
+            dataset, config, out, overrides=set_, backbone_weights=backbone_weights,
+            device=device, max_minutes=max_minutes, resume=resume, overwrite=overwrite,
+            progress=on_step, log=lambda s: console.print(s), path_root=path_root,
+        )  # fmt: skip
     console.print(
         f"wrote {out}/best.pt (step {result.best_step}, val loss {result.best_val_loss:.4f}), "
         "last.pt, metrics.csv, metrics.json, loss.png"
@@ -170,26 +112,15 @@ def predict_cmd(
 
     Score it with 'bearing-data evaluate DATASET PRED --split SPLIT'.
     """
-    m = _model()
-    from bearing_data.evaluation.predictions import write_predictions
-
+    commands = _commands()
     check_output_path(out, "--out")
-    loaded = m.load_run(run, checkpoint, device or "cpu", threads)
-    cfg = loaded.config
-    sample_table = m.SampleTable.from_source(
-        dataset, split, view=view or cfg.data.view, table=table, path_root=path_root
-    )
-    feats = tile_ids = None
-    if features is not None:
-        feats = m.FeatureTable.load(features)
-        tile_ids = m.dataset_tile_ids(dataset, sample_table)
     with progress_bar() as progress:
-        progress.start("predict", len(sample_table))
-        df, seconds = m.predict_table(
-            loaded, sample_table, batch_size=batch_size, features=feats, tile_ids=tile_ids,
-            progress=progress.advance,
+        result = commands.predict_split(
+            run, dataset, out, split=split, checkpoint=checkpoint, features=features, view=view,
+            table=table, batch_size=batch_size, device=device, threads=threads,
+            path_root=path_root, progress=progress,
         )  # fmt: skip
-    write_predictions(df, out)
+    df, seconds = result.predictions, result.seconds
     console.print(
         f"{len(df)} predictions ({split}) in {seconds:.1f} s "
         f"({len(df) / max(seconds, 1e-9):.1f} queries/s); wrote {out}"
@@ -212,20 +143,14 @@ def features_cmd(
     The 'bearing-uav' localizer reads it (--param features=FILE), so each navigation step
     encodes only the UAV view.
     """
-    m = _model()
-    target = out or (run if run.is_dir() else run.parent) / "features.npz"
+    commands = _commands()
+    target = commands.features_path(run, out)
     check_output_path(target, "--out")
-    loaded = m.load_run(run, checkpoint, device or "cpu", threads)
     with progress_bar() as progress:
-        from bearing_data.metadata import read_table
-
-        n = len(read_table(dataset / "tiles.csv"))
-        progress.start("features", n)
-        table = m.compute_features(
-            loaded.model, dataset, checkpoint=loaded.checkpoint, batch_size=batch_size,
-            device=loaded.device, progress=progress.advance,
+        table = commands.write_features(
+            run, dataset, target, checkpoint=checkpoint, batch_size=batch_size, device=device,
+            threads=threads, progress=progress,
         )  # fmt: skip
-    table.save(target)
     console.print(
         f"{len(table)} tile vectors of {table.vectors.shape[1]} in "
         f"{table.meta['seconds']:.1f} s; wrote {target}"
@@ -255,23 +180,13 @@ def model_info_cmd(
     navigation step with the feature table: encode the UAV view, fuse with four tile vectors,
     both heads (batch 1).
     """
-    from bearing_data.errors import ParameterError
-
-    m = _model()
-    if (config is None) == (run is None):
-        raise ParameterError("give exactly one of --config and --run")
-    if set_ and config is None:
-        raise ParameterError("--set needs --config")
+    commands = _commands()
     if json_out is not None:
         check_output_path(json_out, "--json")
-    if run is not None:
-        loaded = m.load_run(run, "best", device, threads)
-        model_cfg, net = loaded.config.model, loaded.model
-    else:
-        model_cfg, net = m.apply_overrides(m.load_config(config), list(set_)).model, None
-    info = m.model_info(
-        model_cfg, image_size=image_size, repeat=repeat, threads=threads, device=device, model=net
-    )
+    info = commands.measure_model(
+        config=config, run=run, overrides=set_, image_size=image_size, repeat=repeat,
+        threads=threads, device=device, json_out=json_out,
+    )  # fmt: skip
     from rich.table import Table
 
     t = Table(title=f"{info.backbone} at {image_size}x{image_size}, {info.device}")
@@ -285,6 +200,3 @@ def model_info_cmd(
     t.add_row("step time, ms (p90)", f"{info.step_ms_p90:.1f}")
     console.print(t)
     typer.echo(json.dumps(info.to_dict()))
-    if json_out is not None:
-        json_out.parent.mkdir(parents=True, exist_ok=True)
-        json_out.write_text(json.dumps(info.to_dict(), indent=2) + "\n", encoding="utf-8")

@@ -3,8 +3,9 @@
 A consumer of datasets: it never writes into one. Any localizer that writes a predictions file
 (``schemas/predictions.schema.json``) is scored with the paper's metrics (CONVENTIONS section
 7); localizers that implement :class:`Localizer` can also be run directly, on a split or in
-the navigation loop (CONVENTIONS section 8). Plots need matplotlib (Agg backend) and are only
-made when asked for. No torch.
+the navigation loop (CONVENTIONS section 8). :mod:`.reports` writes every file;
+:mod:`.commands` holds each evaluator command as one call. Plots need matplotlib (Agg
+backend) and are only made when asked for. No torch.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from .baselines import (
     subsample,
 )
 from .benchmark import BenchmarkReport, BenchmarkRow, run_benchmark
-from .dataset import SPLITS, VIEWS, CityInfo, EvalDataset, query_column, select_split, select_view
+from .dataset import VIEWS, CityInfo, EvalDataset, query_column, select_view
 from .localizer import (
     LOCALIZERS,
     BaseLocalizer,
@@ -50,36 +51,44 @@ from .metrics import (
     sample_errors,
 )
 from .navigation import (
+    HEADING_MODES,
     STEP_COLUMNS,
     NavigationConfig,
     NavigationReport,
     RouteResult,
-    SatelliteViewRenderer,
-    UavViewRenderer,
-    ViewRenderer,
     fly_route,
-    make_renderer,
+    heading_mode,
     navigate,
     navigation_summary,
 )
-from .predictions import PREDICTION_COLUMNS, predictions_frame, read_predictions, write_predictions
+from .predictions import PREDICTION_COLUMNS, predictions_frame, read_predictions
+from .reports import (
+    write_evaluation,
+    write_files,
+    write_navigation,
+    write_predictions,
+    write_routes,
+)
 from .routes import (
+    ROUTE_COORDS,
     Route,
     generate_routes,
     is_navigable,
     read_routes,
+    route_coords,
     route_length_m,
     routes_to_geojson,
-    write_routes,
 )
+from .views import SatelliteViewRenderer, UavViewRenderer, ViewRenderer, make_renderer
 
 __all__ = [
     "BASELINES",
+    "HEADING_MODES",
     "HSR_RADII_DEG",
     "LOCALIZERS",
     "LSR_RADII_M",
     "PREDICTION_COLUMNS",
-    "SPLITS",
+    "ROUTE_COORDS",
     "STEP_COLUMNS",
     "VIEWS",
     "BaseLocalizer",
@@ -112,6 +121,7 @@ __all__ = [
     "fly_route",
     "generate_routes",
     "heading_errors_deg",
+    "heading_mode",
     "is_navigable",
     "localization_errors_m",
     "make_localizer",
@@ -128,14 +138,17 @@ __all__ = [
     "read_routes",
     "recall_hits",
     "register_localizer",
+    "route_coords",
     "route_length_m",
     "routes_to_geojson",
     "run_baseline",
     "run_benchmark",
     "sample_errors",
-    "select_split",
     "select_view",
     "subsample",
+    "write_evaluation",
+    "write_files",
+    "write_navigation",
     "write_predictions",
     "write_routes",
 ]

@@ -30,6 +30,7 @@ from numpy.typing import NDArray
 from bearing_data.errors import ParameterError
 from bearing_data.geometry import P_SLOT_OFFSETS, BlockIndex, heading_to_vector
 from bearing_data.output import read_image
+from bearing_data.progress import NULL_PROGRESS, Progress
 
 from .dataset import EvalDataset, query_column
 from .localizer import (
@@ -350,7 +351,7 @@ def predict_rows(
     localizer: Localizer,
     ds: EvalDataset,
     rows: pd.DataFrame,
-    progress: Callable[[int], None] | None = None,
+    progress: Progress = NULL_PROGRESS,
     *,
     view: str = "sat",
 ) -> tuple[pd.DataFrame, RunStats]:
@@ -361,6 +362,7 @@ def predict_rows(
     :meth:`EvalDataset.queries`).
     """
     column = query_column(view)
+    progress.start(localizer.name, len(rows))
     t0 = time.perf_counter()
     spent = 0.0
     ids: list[str] = []
@@ -386,8 +388,7 @@ def predict_rows(
         preds.extend(localizer.predict_batch(queries, blocks))
         spent += time.perf_counter() - t1
         ids.extend(group["sample_id"].astype(str))
-        if progress:
-            progress(len(group))
+        progress.advance(len(group))
     df = predictions_frame(ids, preds)
     failures = int(df["failed"].fillna(False).astype(bool).sum()) if "failed" in df else None
     stats = RunStats(len(df), time.perf_counter() - t0, spent, failures)
@@ -401,7 +402,7 @@ def run_baseline(
     *,
     limit: int | None = None,
     params: dict[str, Any] | None = None,
-    progress: Callable[[int], None] | None = None,
+    progress: Progress = NULL_PROGRESS,
     view: str = "sat",
 ) -> tuple[pd.DataFrame, RunStats]:
     """Predictions of a registered localizer on a split (optionally an even subsample) with

@@ -5,7 +5,7 @@ Each method predicts the same samples (the whole split, or the same even subsamp
 same routes (``n_routes`` generated per city with a fixed seed, or a routes file). With
 ``view="uav"`` the queries are the samples' rendered UAV views (samples without one are
 skipped, with a note) and the routes are flown on UAV views rendered at the real pose
-(:class:`~bearing_data.evaluation.navigation.UavViewRenderer`). The table has the paper's
+(:class:`~bearing_data.evaluation.views.UavViewRenderer`). The table has the paper's
 columns: R@1, LSR@15, HSR@15, MLE, MHE, SR@20, SPL, NE.
 """
 
@@ -17,28 +17,32 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from bearing_data import __version__
-from bearing_data.output import staged
+import pandas as pd
 
-from ._io import csv_text, json_text
+from bearing_data.errors import ParameterError
+
 from .baselines import BASELINES, RunStats, predict_rows, subsample
 from .dataset import EvalDataset
+from .encoding import csv_text, json_text, report_header, safe_name
 from .localizer import make_localizer
 from .metrics import DASH, EvaluationReport, evaluate
-from .navigation import NavigationConfig, NavigationReport, ViewRenderer, make_renderer, navigate
+from .navigation import NavigationConfig, NavigationReport, navigate
+from .reports import write_files
 from .routes import Route, generate_routes, routes_to_geojson
+from .views import ViewRenderer, make_renderer
 
 __all__ = ["BenchmarkReport", "BenchmarkRow", "run_benchmark"]
 
 
 @dataclass
 class BenchmarkRow:
-    """One method's localization and navigation results."""
+    """One method's predictions and its localization and navigation results."""
 
     method: str
     evaluation: EvaluationReport
     run: RunStats
     navigation: NavigationReport | None
+    predictions: pd.DataFrame
 
     def to_dict(self) -> dict[str, Any]:
         nav = self.navigation.summary if self.navigation else None
@@ -68,10 +72,7 @@ class BenchmarkReport:
     def to_dict(self) -> dict[str, Any]:
         """JSON form (``schemas/evaluation.schema.json``, kind ``benchmark``)."""
         return {
-            "schema_version": "1.0",
-            "kind": "benchmark",
-            "bearing_data_version": __version__,
-            "dataset": self.dataset,
+            **report_header("benchmark", self.dataset),
             "split": self.split,
             "n_samples": self.n_samples,
             "routes": [r.route_id for r in self.routes],
@@ -112,6 +113,22 @@ class BenchmarkReport:
             )
         return "\n".join(lines) + "\n"
 
+    def files(self) -> dict[str, str]:
+        """Every file of the run: per method its predictions, evaluation and (with routes)
+        navigation report and steps; the routes; the benchmark table as JSON and Markdown."""
+        files: dict[str, str] = {}
+        for row in self.rows:
+            safe = safe_name(row.method)
+            files[f"predictions_{safe}.csv"] = csv_text(row.predictions)
+            files[f"evaluation_{safe}.json"] = json_text(row.evaluation.to_dict())
+            if row.navigation is not None:
+                files[f"navigation_{safe}.json"] = json_text(row.navigation.to_dict())
+                files[f"steps_{safe}.csv"] = csv_text(row.navigation.steps_frame())
+        files["routes.geojson"] = json_text(routes_to_geojson(self.routes))
+        files["benchmark.json"] = json_text(self.to_dict())
+        files["benchmark.md"] = self.to_markdown()
+        return files
+
 
 def run_benchmark(
     dataset: EvalDataset | Path,
@@ -132,8 +149,10 @@ def run_benchmark(
     """Run every method on a split and on the routes; write everything under ``out_dir``.
 
     ``view`` picks the query images (``sat`` or ``uav``) and, unless ``renderer`` is given,
-    the navigation renderer (:func:`~bearing_data.evaluation.navigation.make_renderer`).
+    the navigation renderer (:func:`~bearing_data.evaluation.views.make_renderer`).
     """
+    if routes is None and n_routes < 1:
+        raise ParameterError(f"--n-routes is {n_routes}", "ask for at least one route")
     t0 = time.perf_counter()
     ds = dataset if isinstance(dataset, EvalDataset) else EvalDataset(Path(dataset))
     queries, skipped = ds.queries(split, view)
@@ -151,7 +170,6 @@ def run_benchmark(
         )
     if limit is not None and limit < len(queries):
         report.notes.append(f"every method scored on the same {len(rows)} evenly spaced samples")
-    outputs: dict[str, str] = {}
     for name in methods:
         localizer = make_localizer(name, **(params or {}).get(name, {}))
         preds, stats = predict_rows(localizer, ds, rows, view=view)
@@ -161,21 +179,10 @@ def run_benchmark(
             nav = navigate(ds, make_localizer(name, **(params or {}).get(name, {})), routes,
                            nav_config, renderer=renderer)  # fmt: skip
             nav.notes.append(f"view: {view}")
-        report.rows.append(BenchmarkRow(name, ev, stats, nav))
+        report.rows.append(BenchmarkRow(name, ev, stats, nav, preds))
         if log:
             log(f"{name}: {stats.n} samples at {stats.queries_per_second:.1f} queries/s")
-        safe = name.replace("+", "_").replace(":", "_").replace("/", "_")
-        outputs[f"predictions_{safe}.csv"] = csv_text(preds)
-        outputs[f"evaluation_{safe}.json"] = json_text(ev.to_dict())
-        if nav is not None:
-            outputs[f"navigation_{safe}.json"] = json_text(nav.to_dict())
-            outputs[f"steps_{safe}.csv"] = csv_text(nav.steps_frame())
     report.seconds = time.perf_counter() - t0
     if out_dir is not None:
-        with staged(out_dir) as stage:
-            for rel, text in outputs.items():
-                stage.write_text(rel, text)
-            stage.write_text("routes.geojson", json_text(routes_to_geojson(routes)))
-            stage.write_text("benchmark.json", json_text(report.to_dict()))
-            stage.write_text("benchmark.md", report.to_markdown())
+        write_files(out_dir, report.files())
     return report

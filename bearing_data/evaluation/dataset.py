@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 
 from bearing_data import layout
 from bearing_data.city import CityImage
-from bearing_data.dataset import city_ids, load_dataset_city, read_city_record
+from bearing_data.dataset import city_ids, load_dataset_city, read_city_record, select_split
 from bearing_data.errors import DatasetError, ParameterError
 from bearing_data.geometry import BlockIndex, GridSpec
 from bearing_data.georef import Georeference
@@ -28,42 +28,12 @@ from bearing_data.output import read_image
 
 from .localizer import BlockContext, Pose, Tiles
 
-__all__ = [
-    "SPLITS",
-    "VIEWS",
-    "CityInfo",
-    "EvalDataset",
-    "query_column",
-    "select_split",
-    "select_view",
-]
+__all__ = ["VIEWS", "CityInfo", "EvalDataset", "query_column", "select_view"]
 
-#: Split names ``--split`` accepts; ``all`` takes every sample whether or not it has a split.
-SPLITS = ("train", "val", "test", "excluded", "all")
 #: Query views ``--view`` accepts: the satellite-view patch or the rendered UAV view (UVP).
 VIEWS = ("sat", "uav")
 #: The metadata column holding each view's query image.
 _VIEW_COLUMNS = {"sat": "target_path", "uav": "uav_path"}
-
-
-def select_split(meta: pd.DataFrame, split: str) -> pd.DataFrame:
-    """Rows of ``metadata.csv`` in a split; ``all`` keeps every row."""
-    if split not in SPLITS:
-        raise ParameterError(f"--split '{split}' is not a split", f"use one of {', '.join(SPLITS)}")
-    if split == "all":
-        return meta
-    if "split" not in meta.columns:
-        raise DatasetError(
-            "metadata.csv has no 'split' column",
-            "run 'bearing-data split DATASET' first, or pass --split all to use every sample",
-        )
-    rows = meta[meta["split"].astype(str) == split]
-    if rows.empty:
-        raise DatasetError(
-            f"the dataset has no samples in split '{split}'",
-            f"choose from {', '.join(sorted(meta['split'].astype(str).unique()))} or --split all",
-        )
-    return rows
 
 
 def query_column(view: str) -> str:
@@ -131,7 +101,10 @@ class EvalDataset:
 
     def __init__(self, root: Path) -> None:
         self.root = Path(root)
-        if not (self.root / layout.METADATA).is_file() and not (self.root / "cities").is_dir():
+        if (
+            not (self.root / layout.METADATA).is_file()
+            and not (self.root / layout.CITIES_DIR).is_dir()
+        ):
             raise DatasetError(
                 f"'{self.root}' is not a bearing-data dataset (no metadata.csv, no cities/)",
                 "build one with 'bearing-data build RECIPE --out DATASET'",
@@ -158,7 +131,7 @@ class EvalDataset:
         return city_ids(self.root)
 
     def split(self, split: str) -> pd.DataFrame:
-        """Metadata rows of a split (see :func:`select_split`)."""
+        """Metadata rows of a split (see :func:`bearing_data.dataset.select_split`)."""
         return select_split(self.metadata, split)
 
     def queries(self, split: str, view: str = "sat") -> tuple[pd.DataFrame, int]:

@@ -18,7 +18,7 @@ import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
-from importlib.metadata import entry_points
+from importlib.metadata import EntryPoint, entry_points
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
@@ -180,6 +180,17 @@ def register_localizer(name: str, factory: LocalizerFactory, *, replace: bool = 
     LOCALIZERS[name] = factory
 
 
+def _entry_point_factory(ep: EntryPoint) -> LocalizerFactory:
+    """A factory that imports an entry point's target only when the localizer is made, so a
+    plug-in whose dependencies are missing (``bearing-uav`` without torch) fails alone."""
+
+    def factory(**params: Any) -> Localizer:
+        target: LocalizerFactory = ep.load()
+        return target(**params)
+
+    return factory
+
+
 def _load_plugins() -> None:
     """Register the built-in baselines and any ``bearing_data.localizers`` entry points."""
     global _loaded_plugins
@@ -189,7 +200,7 @@ def _load_plugins() -> None:
     importlib.import_module("bearing_data.evaluation.baselines")
     for ep in entry_points(group=_ENTRY_POINT_GROUP):
         if ep.name not in LOCALIZERS:
-            LOCALIZERS[ep.name] = ep.load()
+            LOCALIZERS[ep.name] = _entry_point_factory(ep)
 
 
 def available_localizers() -> list[str]:

@@ -32,10 +32,10 @@ import numpy as np
 import pandas as pd
 from numpy.typing import ArrayLike, NDArray
 
-from bearing_data import __version__
 from bearing_data.errors import DatasetError
 
 from .dataset import EvalDataset
+from .encoding import csv_text, json_text, report_header
 
 __all__ = [
     "HSR_RADII_DEG",
@@ -57,6 +57,8 @@ LSR_RADII_M: tuple[int, ...] = (5, 10, 15, 20, 25, 30)
 HSR_RADII_DEG: tuple[int, ...] = (5, 10, 15, 20, 25, 30)
 MISSING_HEADING_ERROR_DEG = 180.0
 DASH = "—"
+#: Columns of ``errors.csv`` copied from the truth and the prediction, after ``v_pred``.
+_PREDICTED_COLUMNS = ("x_norm", "y_norm", "x_pred", "y_pred", "cos_pred", "sin_pred")
 
 
 # ----------------------------------------------------------------------------- per sample
@@ -117,30 +119,19 @@ def sample_errors(ds: EvalDataset, rows: pd.DataFrame, preds: pd.DataFrame) -> p
     head = heading_errors_deg(
         merged["x_cosa"], merged["y_sina"], merged["cos_pred"], merged["sin_pred"]
     )
-    out = pd.DataFrame(
-        {
-            "sample_id": merged["sample_id"].astype(str),
-            "city_id": merged["city_id"].astype(str),
-            "block_x": merged["block_x"].astype(int),
-            "block_y": merged["block_y"].astype(int),
-            "u": merged["u"].astype(float),
-            "v": merged["v"].astype(float),
-            "heading_deg": merged["heading_deg"].astype(float),
-            "u_pred": up,
-            "v_pred": vp,
-            "x_norm": merged["x_norm"].astype(float),
-            "y_norm": merged["y_norm"].astype(float),
-            "x_pred": merged["x_pred"].astype(float),
-            "y_pred": merged["y_pred"].astype(float),
-            "cos_pred": merged["cos_pred"].astype(float),
-            "sin_pred": merged["sin_pred"].astype(float),
-            "loc_error_m": loc,
-            "heading_error_deg": head,
-            "recall_hit": recall_hits(
-                merged["x_norm"], merged["y_norm"], merged["x_pred"], merged["y_pred"]
-            ),
-        }
-    )
+    columns: dict[str, Any] = {c: merged[c].astype(str) for c in ("sample_id", "city_id")}
+    columns |= {c: merged[c].astype(int) for c in ("block_x", "block_y")}
+    columns |= {c: merged[c].astype(float) for c in ("u", "v", "heading_deg")}
+    columns |= {"u_pred": up, "v_pred": vp}
+    columns |= {c: merged[c].astype(float) for c in _PREDICTED_COLUMNS}
+    columns |= {
+        "loc_error_m": loc,
+        "heading_error_deg": head,
+        "recall_hit": recall_hits(
+            merged["x_norm"], merged["y_norm"], merged["x_pred"], merged["y_pred"]
+        ),
+    }
+    out = pd.DataFrame(columns)
     for k in range(1, 5):
         col = f"iou_p{k}"
         if col in merged.columns:
@@ -242,10 +233,7 @@ class EvaluationReport:
     def to_dict(self) -> dict[str, Any]:
         """JSON form (``schemas/evaluation.schema.json``, kind ``localization``)."""
         return {
-            "schema_version": "1.0",
-            "kind": "localization",
-            "bearing_data_version": __version__,
-            "dataset": self.dataset,
+            **report_header("localization", self.dataset),
             "predictions": self.predictions,
             "method": self.method,
             "split": self.split,
@@ -269,6 +257,14 @@ class EvaluationReport:
         """A Markdown table: overall and one row per city, every metric."""
         rows = [("overall", self.overall), *sorted(self.per_city.items())]
         return metrics_markdown(rows, first="scope") + "\n"
+
+    def files(self) -> dict[str, str]:
+        """The report's files: ``evaluation.json``, ``evaluation.md``, ``errors.csv``."""
+        return {
+            "evaluation.json": json_text(self.to_dict()),
+            "evaluation.md": self.to_markdown(),
+            "errors.csv": csv_text(self.errors),
+        }
 
 
 def _fmt(v: float | None, digits: int = 2) -> str:

@@ -6,8 +6,7 @@ position n_i (where it believes it is). Each step:
 1. stop when the view at r_i is off the map (more than ``max_outside`` of the UVP footprint
    outside the image);
 2. take the block whose centre is nearest n_i and render the UVP at r_i with the real heading
-   (the satellite-view crop, the rendered UAV view of :class:`UavViewRenderer`, or any
-   :class:`ViewRenderer`);
+   (the satellite-view crop, the rendered UAV view, or any renderer: :mod:`.views`);
 3. predict (p_i, h_i) with the localizer;
 4. a waypoint is reached when r_i or p_i is within ``threshold_m`` of it (several may be passed
    at once); reaching the last one is success;
@@ -30,8 +29,8 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field, replace
-from typing import Any, Literal, Protocol
+from dataclasses import dataclass, field
+from typing import Any, Literal, cast
 
 import numpy as np
 import pandas as pd
@@ -39,143 +38,49 @@ from numpy.typing import NDArray
 
 from bearing_data.errors import ParameterError
 from bearing_data.geometry import Window, angle_difference, patch_corners, vector_to_heading
-from bearing_data.manifest import read_manifest
-from bearing_data.recipes import UavSpec
-from bearing_data.rendering import extract_patch, outside_fraction
-from bearing_data.seeds import city_key
-from bearing_data.uav import (
-    UavCamera,
-    ViewParams,
-    draw_view_params,
-    ground_height,
-    render_view,
-)
-from bearing_data.uav.dataset import dataset_spec
+from bearing_data.progress import NULL_PROGRESS, Progress
+from bearing_data.rendering import outside_fraction
 
 from .dataset import EvalDataset
-from .localizer import NO_IMAGE, ImageBGR, Localizer, Pose
+from .encoding import csv_text, json_text, report_header
+from .localizer import NO_IMAGE, Localizer, Pose
 from .routes import Route
+from .views import SatelliteViewRenderer, ViewRenderer
 
 __all__ = [
+    "HEADING_MODES",
     "STEP_COLUMNS",
     "NavigationConfig",
     "NavigationReport",
     "RouteResult",
-    "SatelliteViewRenderer",
-    "UavViewRenderer",
-    "ViewRenderer",
     "fly_route",
-    "make_renderer",
+    "heading_mode",
     "navigate",
     "navigation_summary",
 ]
 
-#: Columns of the per-step records (``steps.csv``), in order.
+#: Columns of the per-step records (``steps.csv``), in order, by what they describe; the
+#: block is named twice (``block_row``/``block_col``: the reference code's names, CONVENTIONS
+#: section 10).
 STEP_COLUMNS: tuple[str, ...] = (
-    "route_id", "step", "target_waypoint", "real_x", "real_y", "real_lon", "real_lat",
-    "nominal_x", "nominal_y", "pred_x", "pred_y", "pred_lon", "pred_lat", "block_x", "block_y",
-    "block_row", "block_col", "real_heading_deg", "pred_heading_deg", "command_azimuth_deg",
-    "loc_error_m", "heading_error_deg", "dist_to_waypoint_m", "dist_to_goal_m",
-    "reached_waypoints", "localizer_failed", "event",
-)  # fmt: skip
+    *("route_id", "step", "target_waypoint"),
+    *("real_x", "real_y", "real_lon", "real_lat", "nominal_x", "nominal_y"),
+    *("pred_x", "pred_y", "pred_lon", "pred_lat"),
+    *("block_x", "block_y", "block_row", "block_col"),
+    *("real_heading_deg", "pred_heading_deg", "command_azimuth_deg"),
+    *("loc_error_m", "heading_error_deg", "dist_to_waypoint_m", "dist_to_goal_m"),
+    *("reached_waypoints", "localizer_failed", "event"),
+)
+#: How the UAV turns: exactly to the commanded azimuth, or by it minus its believed heading.
+HEADING_MODES: tuple[str, ...] = ("reference", "estimated")
+HeadingMode = Literal["reference", "estimated"]
 
 
-class ViewRenderer(Protocol):
-    """Renders the UAV's view (BGR) at a real pose of a city."""
-
-    def render(self, city_id: str, u: float, v: float, heading_deg: float) -> ImageBGR:
-        """The view centred at (u, v) whose "up" points along the heading."""
-        ...
-
-
-class SatelliteViewRenderer:
-    """The satellite-view crop at any pose (what the dataset's satellite samples are)."""
-
-    def __init__(self, ds: EvalDataset, patch_size: int | None = None) -> None:
-        self.ds = ds
-        self.patch_size = patch_size
-
-    def render(self, city_id: str, u: float, v: float, heading_deg: float) -> ImageBGR:
-        size = self.patch_size or self.ds.patch_size(city_id)
-        return extract_patch(self.ds.city_image(city_id).bgr, u, v, heading_deg, size)
-
-
-#: Spawn-key word of the navigation views' seeds (apart from the dataset's own UVP seeds).
-NAV_UAV_STREAM = 0x4E415600
-
-
-class UavViewRenderer:
-    """The rendered UAV view (UVP) at any pose: bearing_data.uav's camera and ray caster.
-
-    The camera is the dataset's: the recipe's ``uav`` settings (manifest, else the defaults:
-    height, tilt range, photometric gap, haze, shadows), ``patch_size`` pixels with the nadir
-    footprint of the satellite-view patch, looking forward along the heading at (u, v), the
-    ground height from the DSM under the footprint. Per view, the nine values of
-    :func:`~bearing_data.uav.draw_view_params` (tilt, photometric, shadow) are drawn from
-    ``numpy.random.SeedSequence(seed, spawn_key=(city_key, 0x4E415600, u, v, heading))``
-    (u, v, heading in hundredths of a pixel / degree): one draw per step, the same view for
-    the same pose whatever the route, method or order. ``tilt_deg`` fixes the tilt instead of
-    drawing it from the recipe's range. ``seed`` defaults to the recipe's seed.
-    """
-
-    def __init__(
-        self,
-        ds: EvalDataset,
-        spec: UavSpec | None = None,
-        *,
-        tilt_deg: float | None = None,
-        seed: int | None = None,
-        patch_size: int | None = None,
-    ) -> None:
-        self.ds = ds
-        self.spec = spec or dataset_spec(ds.root)
-        self.tilt_deg = tilt_deg
-        if seed is None:
-            recipe = read_manifest(ds.root).get("recipe", {})
-            seed = int(recipe.get("seed", 0) or 0)
-        self.seed = seed
-        self.patch_size = patch_size
-        self._dsm_max: dict[str, float] = {}
-
-    def camera(self, city_id: str, u: float, v: float, heading_deg: float) -> UavCamera:
-        """The camera of the view at a pose, with its drawn (or fixed) tilt."""
-        return self._camera_and_params(city_id, u, v, heading_deg)[0]
-
-    def _camera_and_params(
-        self, city_id: str, u: float, v: float, heading_deg: float
-    ) -> tuple[UavCamera, ViewParams]:
-        size = self.patch_size or self.ds.patch_size(city_id)
-        key = [round(c * 100) % 2**32 for c in (u, v, heading_deg % 360.0)]
-        seq = np.random.SeedSequence(self.seed, spawn_key=(city_key(city_id), NAV_UAV_STREAM, *key))
-        params = draw_view_params(np.random.default_rng(seq), self.spec)
-        if self.tilt_deg is not None:
-            params = replace(params, tilt_deg=float(self.tilt_deg))
-        city = self.ds.city_image(city_id)
-        gsd = self.ds.city(city_id).gsd_m
-        ground = ground_height(city.dsm, patch_corners(u, v, size, heading_deg))
-        height = self.spec.height_for(size * gsd)
-        cam = UavCamera(u, v, gsd, size, heading_deg, params.tilt_deg, height, ground)
-        return cam, params
-
-    def render(self, city_id: str, u: float, v: float, heading_deg: float) -> ImageBGR:
-        cam, params = self._camera_and_params(city_id, u, v, heading_deg)
-        city = self.ds.city_image(city_id)
-        if city_id not in self._dsm_max:
-            self._dsm_max[city_id] = float(city.dsm.max()) if city.dsm is not None else 0.0
-        return render_view(
-            city.bgr, city.dsm, cam, params, self.spec, dsm_max=self._dsm_max[city_id]
-        )
-
-
-def make_renderer(ds: EvalDataset, view: str = "sat", **kwargs: Any) -> ViewRenderer:
-    """The renderer of a query view: ``sat`` (:class:`SatelliteViewRenderer`) or ``uav``
-    (:class:`UavViewRenderer`; ``kwargs`` go to it, e.g. ``tilt_deg``)."""
-    from .dataset import query_column
-
-    query_column(view)  # checks the name
-    if view == "uav":
-        return UavViewRenderer(ds, **kwargs)
-    return SatelliteViewRenderer(ds)
+def heading_mode(text: str) -> HeadingMode:
+    """A ``--heading`` value checked against :data:`HEADING_MODES`."""
+    if text not in HEADING_MODES:
+        raise ParameterError(f"--heading '{text}' is unknown", "use reference or estimated")
+    return cast(HeadingMode, text)
 
 
 @dataclass(frozen=True)
@@ -186,7 +91,7 @@ class NavigationConfig:
     threshold_m: float = 20.0
     step_limit_factor: float = 3.0
     max_outside: float = 0.5
-    heading_mode: Literal["reference", "estimated"] = "reference"
+    heading_mode: HeadingMode = "reference"
     heading_drift_deg: float = 0.0
     start_heading_deg: float = 0.0
     seed: int = 0
@@ -194,7 +99,7 @@ class NavigationConfig:
     def __post_init__(self) -> None:
         if self.step_m <= 0 or self.threshold_m <= 0 or self.step_limit_factor <= 0:
             raise ParameterError("step, threshold and step-limit factor must be positive")
-        if self.heading_mode not in ("reference", "estimated"):
+        if self.heading_mode not in HEADING_MODES:
             raise ParameterError(
                 f"heading mode '{self.heading_mode}' is unknown", "use reference or estimated"
             )
@@ -438,14 +343,9 @@ class NavigationReport:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON form (``schemas/evaluation.schema.json``, kind ``navigation``)."""
-        from bearing_data import __version__
-
         c = self.config
         return {
-            "schema_version": "1.0",
-            "kind": "navigation",
-            "bearing_data_version": __version__,
-            "dataset": self.dataset,
+            **report_header("navigation", self.dataset),
             "localizer": self.localizer,
             "config": {
                 "step_m": c.step_m,
@@ -482,6 +382,14 @@ class NavigationReport:
         )
         return "\n".join(lines) + "\n"
 
+    def files(self) -> dict[str, str]:
+        """The report's files: ``navigation.json``, ``navigation.md``, ``steps.csv``."""
+        return {
+            "navigation.json": json_text(self.to_dict()),
+            "navigation.md": self.to_markdown(),
+            "steps.csv": csv_text(self.steps_frame()),
+        }
+
 
 def navigate(
     ds: EvalDataset,
@@ -490,16 +398,16 @@ def navigate(
     config: NavigationConfig | None = None,
     *,
     renderer: ViewRenderer | None = None,
-    progress: Callable[[int], None] | None = None,
+    progress: Progress = NULL_PROGRESS,
 ) -> NavigationReport:
     """Fly every route with one localizer."""
     cfg = config or NavigationConfig()
     t0 = time.perf_counter()
     results = []
+    progress.start("navigate", len(routes))
     for route in routes:
         results.append(fly_route(route, localizer, ds, cfg, renderer))
-        if progress:
-            progress(1)
+        progress.advance()
     return NavigationReport(
         localizer=localizer.name,
         dataset=str(ds.root),

@@ -19,6 +19,7 @@ import pandas as pd
 from numpy.typing import NDArray
 
 from .dataset import EvalDataset
+from .encoding import safe_name
 from .metrics import HSR_RADII_DEG, LSR_RADII_M, EvaluationReport, quadrant
 
 if TYPE_CHECKING:
@@ -52,10 +53,18 @@ def _figure(ncols: int = 1, size: tuple[float, float] = (6.0, 4.5)) -> tuple[Fig
     return fig, axes
 
 
-def _save(fig: Figure, path: Path) -> Path:
+def _save(fig: Figure, path: Path, title: str = "") -> Path:
+    if title:
+        fig.suptitle(title)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(str(path), format="png")
     return path
+
+
+def _no_heading(ax: Axes) -> None:
+    """The heading panel of predictions without heading: a note instead of a plot."""
+    ax.text(0.5, 0.5, "no heading predicted", ha="center", va="center", transform=ax.transAxes)
+    ax.set_axis_off()
 
 
 def _background(ds: EvalDataset, city_id: str) -> tuple[NDArray[np.uint8], tuple[float, ...]]:
@@ -84,11 +93,8 @@ def plot_error_histograms(errors: pd.DataFrame, path: Path, title: str = "") -> 
         b.hist(head[np.isfinite(head)], bins=60, range=(0.0, 180.0), color="#c0504d")
         b.set(xlabel="heading error (deg)", ylabel="samples", title="heading error")
     else:
-        b.text(0.5, 0.5, "no heading predicted", ha="center", va="center", transform=b.transAxes)
-        b.set_axis_off()
-    if title:
-        fig.suptitle(title)
-    return _save(fig, path)
+        _no_heading(b)
+    return _save(fig, path, title)
 
 
 def plot_success_curves(errors: pd.DataFrame, path: Path, title: str = "") -> Path:
@@ -111,11 +117,8 @@ def plot_success_curves(errors: pd.DataFrame, path: Path, title: str = "") -> Pa
               title="heading success rate")  # fmt: skip
         b.grid(alpha=0.3)
     else:
-        b.text(0.5, 0.5, "no heading predicted", ha="center", va="center", transform=b.transAxes)
-        b.set_axis_off()
-    if title:
-        fig.suptitle(title)
-    return _save(fig, path)
+        _no_heading(b)
+    return _save(fig, path, title)
 
 
 def plot_block_heatmaps(errors: pd.DataFrame, ds: EvalDataset, city_id: str, path: Path) -> Path:
@@ -271,7 +274,7 @@ def plot_trajectory(result: RouteResult, ds: EvalDataset, path: Path, localizer:
 
 def write_navigation_plots(report: NavigationReport, ds: EvalDataset, out_dir: Path) -> list[Path]:
     """One trajectory PNG per route into ``out_dir``."""
-    safe = report.localizer.replace("+", "_").replace(":", "_").replace("/", "_")
+    safe = safe_name(report.localizer)
     paths = []
     for r in report.results:
         target = out_dir / f"trajectory_{safe}_{r.route.route_id}.png"

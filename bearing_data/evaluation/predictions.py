@@ -11,13 +11,12 @@ One row per sample (``schemas/predictions.schema.json``):
   (NaN) or absent for localizers without heading;
 * any further columns are kept as extras (e.g. ``failed``, ``n_inliers``).
 
-CSV (``.csv``) or Parquet (``.parquet``, needs pyarrow or fastparquet).
+CSV (``.csv``) or Parquet (``.parquet``, needs pyarrow or fastparquet); written by
+:func:`bearing_data.evaluation.reports.write_predictions`.
 """
 
 from __future__ import annotations
 
-import os
-import uuid
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -25,15 +24,16 @@ import numpy as np
 import pandas as pd
 
 from bearing_data.errors import DatasetError, ParameterError
-from bearing_data.metadata import table_to_csv
 
 from .localizer import Prediction
 
 __all__ = [
     "PREDICTION_COLUMNS",
+    "check_predictions",
     "predictions_frame",
+    "predictions_suffix",
     "read_predictions",
-    "write_predictions",
+    "require_parquet",
 ]
 
 #: Required columns of a predictions file, in order.
@@ -41,7 +41,8 @@ PREDICTION_COLUMNS: tuple[str, ...] = ("sample_id", "x_pred", "y_pred", "cos_pre
 _SUFFIXES = (".csv", ".parquet")
 
 
-def _check_suffix(path: Path) -> str:
+def predictions_suffix(path: Path) -> str:
+    """The file's suffix, ``.csv`` or ``.parquet``; any other is refused."""
     suffix = path.suffix.lower()
     if suffix not in _SUFFIXES:
         raise ParameterError(
@@ -70,25 +71,8 @@ def predictions_frame(sample_ids: Sequence[str], preds: Sequence[Prediction]) ->
     return df
 
 
-def write_predictions(df: pd.DataFrame, path: Path) -> Path:
-    """Write a predictions table (CSV or Parquet by suffix), atomically."""
-    suffix = _check_suffix(path)
-    _validate(df, str(path))
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex}.tmp")
-    try:
-        if suffix == ".csv":
-            tmp.write_text(table_to_csv(df), encoding="utf-8")
-        else:
-            _parquet_engine()
-            df.to_parquet(tmp, index=False)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return path
-
-
-def _parquet_engine() -> None:
+def require_parquet() -> None:
+    """Refuse Parquet, naming the package to install, when no Parquet engine is installed."""
     for mod in ("pyarrow", "fastparquet"):
         try:
             __import__(mod)
@@ -103,7 +87,7 @@ def _parquet_engine() -> None:
 
 def read_predictions(path: Path) -> pd.DataFrame:
     """Read and check a predictions file; heading columns are added as NaN when absent."""
-    suffix = _check_suffix(path)
+    suffix = predictions_suffix(path)
     if not path.is_file():
         raise DatasetError(f"predictions file '{path}' is missing", "write it first")
     if suffix == ".csv":
@@ -112,17 +96,17 @@ def read_predictions(path: Path) -> pd.DataFrame:
         except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
             raise DatasetError(f"cannot read predictions '{path}': {exc}") from exc
     else:
-        _parquet_engine()
+        require_parquet()
         df = pd.read_parquet(path)
     for col in ("cos_pred", "sin_pred"):
         if col not in df.columns:
             df[col] = np.nan
-    _validate(df, str(path))
+    check_predictions(df, str(path))
     df["sample_id"] = df["sample_id"].astype(str)
     return df
 
 
-def _validate(df: pd.DataFrame, where: str) -> None:
+def check_predictions(df: pd.DataFrame, where: str) -> None:
     """One-line errors for a predictions table that does not follow the schema."""
     missing = [c for c in PREDICTION_COLUMNS if c not in df.columns]
     if missing:

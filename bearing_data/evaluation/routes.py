@@ -1,8 +1,9 @@
-"""Navigation routes: generation inside a map's navigable area, reading and writing.
+"""Navigation routes: generation inside a map's navigable area, and the route files.
 
 Two file formats are read:
 
-* **bearing-data routes** (written here, ``schemas/routes.schema.json``): a GeoJSON
+* **bearing-data routes** (:func:`routes_to_geojson`, written by
+  :func:`~bearing_data.evaluation.reports.write_routes`; ``schemas/routes.schema.json``): a GeoJSON
   FeatureCollection, one LineString Feature per route with WGS84 ``[lng, lat]`` coordinates;
   its properties carry ``route_id``, ``city_id``, pixel waypoints ``xy``, ``length_m`` and the
   generator's ``seed``. GIS tools open it as it is.
@@ -21,7 +22,7 @@ import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -34,16 +35,27 @@ from bearing_data.seeds import city_key
 from .dataset import CityInfo, EvalDataset
 
 __all__ = [
+    "ROUTE_COORDS",
     "Route",
     "generate_routes",
     "is_navigable",
     "read_routes",
+    "route_coords",
     "route_length_m",
     "routes_to_geojson",
-    "write_routes",
 ]
 
 FloatArray = NDArray[np.float64]
+#: What ``coords`` accepts: waypoints from lon/lat when they fall on the image, else pixels.
+ROUTE_COORDS: tuple[str, ...] = ("auto", "lnglat", "xy")
+RouteCoords = Literal["auto", "lnglat", "xy"]
+
+
+def route_coords(text: str) -> RouteCoords:
+    """A ``--coords`` value checked against :data:`ROUTE_COORDS`."""
+    if text not in ROUTE_COORDS:
+        raise ParameterError(f"--coords '{text}' is unknown", "use auto, lnglat or xy")
+    return cast(RouteCoords, text)
 
 
 @dataclass(frozen=True)
@@ -70,6 +82,29 @@ def route_length_m(georef: Georeference, xy: FloatArray) -> float:
     if len(pts) < 2:
         return 0.0
     return float(georef.distances(pts[:-1], pts[1:]).sum())
+
+
+def _route(
+    info: CityInfo,
+    route_id: str,
+    pix: FloatArray,
+    *,
+    seed: int | None = None,
+    source: str = "generated",
+    notes: list[str] | None = None,
+) -> Route:
+    """A route of pixel waypoints on a city, with their lon/lat and geodesic length."""
+    lon, lat = info.georef.pixel_to_lonlat(pix[:, 0], pix[:, 1])
+    return Route(
+        route_id=route_id,
+        city_id=info.city_id,
+        xy=pix,
+        lnglat=np.column_stack([lon, lat]),
+        length_m=route_length_m(info.georef, pix),
+        seed=seed,
+        source=source,
+        notes=notes or [],
+    )
 
 
 def is_navigable(grid: GridSpec, x: float, y: float, margin: float = 0.0) -> bool:
@@ -174,17 +209,7 @@ def generate_routes(
                 f"{min_waypoints}-{max_waypoints} waypoints into city '{city_id}'",
                 "lower --min-length or use a larger map",
             )
-        lon, lat = info.georef.pixel_to_lonlat(xy[:, 0], xy[:, 1])
-        routes.append(
-            Route(
-                route_id=f"{city_id}_r{i:02d}",
-                city_id=city_id,
-                xy=xy,
-                lnglat=np.column_stack([lon, lat]),
-                length_m=route_length_m(info.georef, xy),
-                seed=seed,
-            )
-        )
+        routes.append(_route(info, f"{city_id}_r{i:02d}", xy, seed=seed))
     return routes
 
 
@@ -216,13 +241,6 @@ def routes_to_geojson(routes: list[Route]) -> dict[str, Any]:
     }
 
 
-def write_routes(routes: list[Route], path: Path) -> Path:
-    """Write routes as GeoJSON (bearing-data's route format)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(routes_to_geojson(routes), indent=2) + "\n", encoding="utf-8")
-    return path
-
-
 def _inside(info: CityInfo, xy: FloatArray) -> bool:
     w, h = info.grid.width, info.grid.height
     return bool(np.all((xy[:, 0] >= 0) & (xy[:, 0] <= w) & (xy[:, 1] >= 0) & (xy[:, 1] <= h)))
@@ -232,7 +250,7 @@ def _resolve_xy(
     info: CityInfo,
     xy: FloatArray | None,
     lnglat: FloatArray | None,
-    coords: Literal["auto", "lnglat", "xy"],
+    coords: RouteCoords,
     where: str,
 ) -> tuple[FloatArray, str]:
     """Pixel waypoints from lon/lat (through the city's georeference) or from pixel xy."""
@@ -256,7 +274,7 @@ def read_routes(
     ds: EvalDataset,
     city_id: str | None = None,
     *,
-    coords: Literal["auto", "lnglat", "xy"] = "auto",
+    coords: RouteCoords = "auto",
 ) -> list[Route]:
     """Routes from a bearing-data GeoJSON or a reference route JSON (needs ``city_id``).
 
@@ -264,6 +282,7 @@ def read_routes(
     (robust to crops), else from pixel ``xy`` (e.g. a reference route on a synthetic
     stand-in city); ``coords`` forces one.
     """
+    coords = route_coords(coords)
     if not path.is_file():
         raise DatasetError(
             f"routes file '{path}' is missing", "make one with 'bearing-data routes'"
@@ -286,7 +305,7 @@ def _read_geojson(
     doc: dict[str, Any],
     ds: EvalDataset,
     city_id: str | None,
-    coords: Literal["auto", "lnglat", "xy"],
+    coords: RouteCoords,
     path: Path,
 ) -> list[Route]:
     routes = []
@@ -303,17 +322,8 @@ def _read_geojson(
         xy = np.asarray(props["xy"], float) if props.get("xy") else None
         rid = str(props.get("route_id", f"{cid}_r{i:02d}"))
         pix, used = _resolve_xy(info, xy, ll, coords, rid)
-        lon, lat = info.georef.pixel_to_lonlat(pix[:, 0], pix[:, 1])
         routes.append(
-            Route(
-                route_id=rid,
-                city_id=cid,
-                xy=pix,
-                lnglat=np.column_stack([lon, lat]),
-                length_m=route_length_m(info.georef, pix),
-                seed=props.get("seed"),
-                source=f"{path.name} ({used})",
-            )
+            _route(info, rid, pix, seed=props.get("seed"), source=f"{path.name} ({used})")
         )
     if not routes:
         raise DatasetError(f"routes file '{path}' has no route for city '{city_id}'")
@@ -324,7 +334,7 @@ def _read_reference(
     doc: dict[str, Any],
     ds: EvalDataset,
     city_id: str | None,
-    coords: Literal["auto", "lnglat", "xy"],
+    coords: RouteCoords,
     path: Path,
 ) -> Route:
     if city_id is None:
@@ -346,18 +356,11 @@ def _read_reference(
     except (KeyError, TypeError, ValueError) as exc:
         raise DatasetError(f"reference route '{path}' has a malformed node: {exc}") from exc
     pix, used = _resolve_xy(info, xy, ll, coords, path.stem)
-    lon, lat = info.georef.pixel_to_lonlat(pix[:, 0], pix[:, 1])
-    length = route_length_m(info.georef, pix)
-    notes = []
+    route = _route(info, path.stem, pix, source=f"{path.name} (reference, {used})")
     stated = [float(n["total_length"]) for n in nodes if n.get("total_length") is not None]
+    length = route.length_m
     if stated and abs(max(stated) - length) > 0.05 * length:
-        notes.append(f"file states total_length {max(stated):.1f} m, waypoints give {length:.1f} m")
-    return Route(
-        route_id=path.stem,
-        city_id=city_id,
-        xy=pix,
-        lnglat=np.column_stack([lon, lat]),
-        length_m=length,
-        source=f"{path.name} (reference, {used})",
-        notes=notes,
-    )
+        route.notes.append(
+            f"file states total_length {max(stated):.1f} m, waypoints give {length:.1f} m"
+        )
+    return route

@@ -7,8 +7,9 @@ Nothing else in bearing-data imports torch, and no weights are ever downloaded.
 Modules: :mod:`.config` (YAML config), :mod:`.backbones` (vgg16, resnet18, mobilenet_v3_small
 with torchvision key names; tiny), :mod:`.modules` (non-local, GLUF, RCE, PSG, cross-attention,
 heads), :mod:`.network` (the model), :mod:`.data` (Dataset, block batches), :mod:`.train`,
-:mod:`.predict`, :mod:`.features` (tile feature table), :mod:`.localizer` (the evaluator's
-``bearing-uav`` localizer), :mod:`.info` (size, GFLOPs, step time).
+:mod:`.checkpoints` (the run folder, loading a run), :mod:`.predict`, :mod:`.features` (tile
+feature table), :mod:`.localizer` (the evaluator's ``bearing-uav`` localizer and its factory),
+:mod:`.info` (size, GFLOPs, step time), :mod:`.commands` (each model command as one call).
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from .backbones import (
     build_backbone,
     load_backbone_weights,
 )
+from .checkpoints import LoadedRun, load_run
 from .config import (
     BACKBONES,
     Config,
@@ -43,10 +45,10 @@ from .config import (
 from .data import BearingDataset, BlockBatchSampler, SampleTable, rotate_batch90
 from .features import FeatureTable, compute_features
 from .info import ModelInfo, model_info
-from .localizer import ModelLocalizer, block_tile_ids
+from .localizer import ModelLocalizer, bearing_uav_localizer, block_tile_ids
 from .modules import GLUF, MLP, PSG, RCE, CrossAttention, GlobalPool, NonLocalBlock
 from .network import BearingUAV, FusionOutput, build_model
-from .predict import LoadedRun, dataset_tile_ids, load_run, predict_table
+from .predict import dataset_tile_ids, predict_table
 from .train import TrainResult, ValMetrics, bearing_loss, train, validate
 
 __all__ = [
@@ -79,6 +81,7 @@ __all__ = [
     "ValMetrics",
     "apply_overrides",
     "bearing_loss",
+    "bearing_uav_localizer",
     "block_tile_ids",
     "build_backbone",
     "build_model",

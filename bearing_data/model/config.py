@@ -19,6 +19,7 @@ from typing import Any, Literal, Union
 import yaml
 
 from bearing_data.errors import ParameterError
+from bearing_data.output import write_atomic
 
 __all__ = [
     "BACKBONES",
@@ -375,7 +376,7 @@ def save_config(cfg: Config, path: Path, extra: dict[str, Any] | None = None) ->
     if extra:
         text += "# derived, for reference (not read back):\n"
         text += "".join(f"# {line}\n" for line in yaml.safe_dump(extra).splitlines())
-    path.write_text(text, encoding="utf-8")
+    write_atomic(path, text.encode("utf-8"))
 
 
 def apply_overrides(cfg: Config, items: list[str]) -> Config:

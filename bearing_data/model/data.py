@@ -31,8 +31,9 @@ from torch import Tensor
 from torch.utils.data import Dataset, Sampler
 
 from bearing_data import layout
+from bearing_data.dataset import select_split
 from bearing_data.errors import DatasetError, ParameterError
-from bearing_data.evaluation.dataset import EvalDataset, select_split
+from bearing_data.evaluation.dataset import EvalDataset
 from bearing_data.output import read_image
 
 __all__ = [

@@ -7,12 +7,9 @@ GLUF width, the dataset). With it, a localization or navigation step encodes onl
 
 from __future__ import annotations
 
-import hashlib
+import io
 import json
-import os
 import time
-import uuid
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -24,20 +21,14 @@ from numpy.typing import NDArray
 from bearing_data import __version__, layout
 from bearing_data.errors import DatasetError
 from bearing_data.metadata import read_table
+from bearing_data.output import hash_file, write_atomic
+from bearing_data.progress import NULL_PROGRESS, Progress
 
+from .checkpoints import LoadedRun
 from .data import load_rgb, to_tensor
 from .network import BearingUAV
 
-__all__ = ["FeatureTable", "compute_features", "encode_images", "file_sha256"]
-
-
-def file_sha256(path: Path) -> str:
-    """sha256 of a file's bytes (hex)."""
-    h = hashlib.sha256()
-    with path.open("rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
+__all__ = ["FeatureTable", "check_feature_table", "compute_features", "encode_images"]
 
 
 @dataclass
@@ -70,17 +61,14 @@ class FeatureTable:
     def save(self, path: Path) -> Path:
         """Write the table (``.npz``) atomically."""
         path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f".{path.stem}.{uuid.uuid4().hex}.npz")
-        try:
-            np.savez(
-                tmp,
-                tile_id=np.array(self.tile_ids, dtype=str),
-                vectors=self.vectors.astype(np.float32),
-                meta=np.array(json.dumps(self.meta)),
-            )
-            os.replace(tmp, path)
-        finally:
-            tmp.unlink(missing_ok=True)
+        buf = io.BytesIO()
+        np.savez(
+            buf,
+            tile_id=np.array(self.tile_ids, dtype=str),
+            vectors=self.vectors.astype(np.float32),
+            meta=np.array(json.dumps(self.meta)),
+        )
+        write_atomic(path, buf.getvalue())
         return path
 
     @classmethod
@@ -121,7 +109,7 @@ def compute_features(
     checkpoint: Path | None = None,
     batch_size: int = 64,
     device: torch.device | None = None,
-    progress: Callable[[int], None] | None = None,
+    progress: Progress = NULL_PROGRESS,
 ) -> FeatureTable:
     """GLUF vectors of every tile in ``dataset``'s ``tiles.csv``."""
     device = device or torch.device("cpu")
@@ -132,22 +120,37 @@ def compute_features(
     ids = tiles["tile_id"].astype(str).tolist()
     paths = [dataset / str(p) for p in tiles["path"]]
     t0 = time.perf_counter()
+    progress.start("features", len(paths))
     vectors = []
     chunk = max(batch_size, 1) * 4
     for k in range(0, len(paths), chunk):
         images = np.stack([load_rgb(p, size) for p in paths[k : k + chunk]])
         vectors.append(encode_images(model, images, batch_size, device))
-        if progress:
-            progress(len(images))
+        progress.advance(len(images))
     meta = {
         "format": "bearing-uav-features/1",
         "bearing_data_version": __version__,
         "dataset": str(dataset),
         "checkpoint": str(checkpoint) if checkpoint else None,
-        "checkpoint_sha256": file_sha256(checkpoint) if checkpoint else None,
+        "checkpoint_sha256": hash_file(checkpoint) if checkpoint else None,
         "image_size": size,
         "gluf_dim": model.config.gluf_dim,
         "tiles": len(ids),
         "seconds": time.perf_counter() - t0,
     }
     return FeatureTable(ids, np.concatenate(vectors), meta)
+
+
+def check_feature_table(features: FeatureTable, loaded: LoadedRun) -> None:
+    """Refuse a feature table made by another checkpoint or for another input size."""
+    sha = features.meta.get("checkpoint_sha256")
+    if sha and sha != hash_file(loaded.checkpoint):
+        raise DatasetError(
+            "the feature table was computed with another checkpoint",
+            "recompute it with 'bearing-data features RUN DATASET'",
+        )
+    if (
+        int(features.meta.get("gluf_dim", loaded.config.model.gluf_dim))
+        != loaded.config.model.gluf_dim
+    ):
+        raise DatasetError("the feature table's vector width differs from the model's")

@@ -24,9 +24,9 @@ from torch.utils.flop_counter import FlopCounterMode
 
 from bearing_data.errors import ParameterError
 
+from .checkpoints import resolve_device
 from .config import ModelConfig
 from .network import BearingUAV, build_model
-from .train import resolve_device
 
 __all__ = ["MIN_IMAGE_SIZE", "ModelInfo", "model_info"]
 

@@ -1,9 +1,12 @@
 """The trained model as an evaluator :class:`~bearing_data.evaluation.Localizer`.
 
-Registered as ``bearing-uav`` (``bearing-data navigate --localizer bearing-uav --param
+The ``bearing-uav`` localizer (``bearing-data navigate --localizer bearing-uav --param
 run=RUN --param features=RUN/features.npz``). Tile vectors come from the feature table
 (``bearing-data features``), so each step encodes only the query; a block whose tiles are not
-in the table is encoded from the tiles the evaluator passes, once, and cached.
+in the table is encoded from the tiles the evaluator passes, once, and cached. The package's
+``bearing_data.localizers`` entry point names :func:`bearing_uav_localizer`, which the
+evaluator's registry loads only when the localizer is asked for (so without torch only this
+localizer is missing, with an error naming the ``model`` extra).
 """
 
 from __future__ import annotations
@@ -11,18 +14,20 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
 from numpy.typing import NDArray
 
+from bearing_data.errors import ParameterError
 from bearing_data.evaluation.localizer import BlockContext, ImageBGR, Prediction
 
+from .checkpoints import load_run
 from .data import bgr_to_input, to_tensor
-from .features import FeatureTable, encode_images
-from .predict import _check_table, load_run
+from .features import FeatureTable, check_feature_table, encode_images
 
-__all__ = ["ModelLocalizer", "block_tile_ids"]
+__all__ = ["ModelLocalizer", "bearing_uav_localizer", "block_tile_ids"]
 
 
 def block_tile_ids(block: BlockContext) -> list[str]:
@@ -57,7 +62,7 @@ class ModelLocalizer:
         self.table: FeatureTable | None = None
         if features:
             self.table = FeatureTable.load(Path(features))
-            _check_table(self.table, self.loaded)
+            check_feature_table(self.table, self.loaded)
         self._cache: dict[str, NDArray[np.float32]] = {}
 
     def _tile_vectors(self, block: BlockContext) -> NDArray[np.float32]:
@@ -99,3 +104,13 @@ class ModelLocalizer:
     def predict(self, query_bgr: ImageBGR, block: BlockContext) -> Prediction:
         """The prediction for one query and its block."""
         return self.predict_batch([query_bgr], [block])[0]
+
+
+def bearing_uav_localizer(**params: Any) -> ModelLocalizer:
+    """Factory of the ``bearing-uav`` localizer: ``run=RUN`` (required), ``features=FILE``,
+    ``checkpoint=best|last``, ``device=cpu``, ``threads=N``, ``batch_size=N``."""
+    if "run" not in params:
+        raise ParameterError(
+            "the bearing-uav localizer needs its run folder", "pass --param run=RUN"
+        )
+    return ModelLocalizer(**params)

@@ -1,4 +1,4 @@
-"""Inference: load a run's checkpoint, predict a split, write the evaluator's predictions file.
+"""Inference: predict a split with a loaded run, in the evaluator's predictions columns.
 
 Tiles are encoded once each (or looked up in a feature table), queries in batches; the output
 has the columns of ``schemas/predictions.schema.json`` (``sample_id, x_pred, y_pred, cos_pred,
@@ -8,8 +8,6 @@ sin_pred``) plus ``psg_x``, ``psg_y`` (the PSG coordinate q, when the model has 
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -18,62 +16,13 @@ import torch
 from numpy.typing import NDArray
 
 from bearing_data.errors import DatasetError, ParameterError
+from bearing_data.progress import NULL_PROGRESS, Progress
 
-from .config import Config, config_from_dict
+from .checkpoints import LoadedRun
 from .data import SampleTable, load_many, load_rgb, to_tensor
-from .features import FeatureTable, encode_images, file_sha256
-from .network import BearingUAV, build_model
-from .train import CHECKPOINT_FORMAT, resolve_device
+from .features import FeatureTable, check_feature_table, encode_images
 
-__all__ = ["LoadedRun", "checkpoint_path", "dataset_tile_ids", "load_run", "predict_table"]
-
-
-@dataclass
-class LoadedRun:
-    """A model restored from a run folder (or a checkpoint file)."""
-
-    model: BearingUAV
-    config: Config
-    checkpoint: Path
-    device: torch.device
-
-
-def checkpoint_path(run: Path, which: str = "best") -> Path:
-    """The checkpoint file of a run: ``best`` / ``last`` in a run folder, or a ``.pt`` file."""
-    run = Path(run)
-    if run.is_file():
-        return run
-    if which not in ("best", "last"):
-        raise ParameterError(f"--checkpoint '{which}' is unknown", "use best or last")
-    path = run / f"{which}.pt"
-    if not path.is_file():
-        raise DatasetError(
-            f"'{run}' has no {which}.pt", "train a model first ('bearing-data train')"
-        )
-    return path
-
-
-def load_run(
-    run: Path | str, which: str = "best", device: str = "cpu", threads: int | None = None
-) -> LoadedRun:
-    """The model of a run folder (eval mode, on ``device``)."""
-    if threads is not None and threads < 0:
-        raise ParameterError(f"--threads is {threads}", "give 1 or more (0: torch's default)")
-    if threads:
-        torch.set_num_threads(threads)
-    path = checkpoint_path(Path(run), which)
-    dev = resolve_device(device)
-    try:
-        state = torch.load(path, map_location="cpu", weights_only=False)
-    except Exception as exc:  # corrupt or foreign files raise many kinds
-        raise DatasetError(f"cannot read checkpoint '{path}': {exc}") from exc
-    if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
-        raise DatasetError(f"'{path}' is not a bearing-data model checkpoint")
-    cfg = config_from_dict(state["config"])
-    model = build_model(cfg.model, load_weights=False)
-    model.load_state_dict(state["model"])
-    model.to(dev).eval()
-    return LoadedRun(model, cfg, path, dev)
+__all__ = ["dataset_tile_ids", "predict_table"]
 
 
 @torch.no_grad()
@@ -84,7 +33,7 @@ def predict_table(
     batch_size: int = 64,
     features: FeatureTable | None = None,
     tile_ids: list[str] | None = None,
-    progress: Callable[[int], None] | None = None,
+    progress: Progress = NULL_PROGRESS,
 ) -> tuple[pd.DataFrame, float]:
     """Predictions for every row of ``table``; returns the frame and the seconds spent.
 
@@ -95,10 +44,11 @@ def predict_table(
     size = loaded.config.model.image_size
     model.eval()
     t0 = time.perf_counter()
+    progress.start("predict", len(table))
     if features is not None:
         if tile_ids is None:
             raise ParameterError("tile_ids are needed to look tiles up in a feature table")
-        _check_table(features, loaded)
+        check_feature_table(features, loaded)
         tile_vec = features.lookup(tile_ids)
     else:
         tile_vec = encode_images(model, load_many(table.tile_paths, size), batch_size, dev)
@@ -114,8 +64,7 @@ def predict_table(
         head_all.append(out.heading.float().cpu().numpy())
         if out.psg_coord is not None:
             q_all.append(out.psg_coord.float().cpu().numpy())
-        if progress:
-            progress(len(paths))
+        progress.advance(len(paths))
     seconds = time.perf_counter() - t0
     pos: NDArray[np.float32] = np.concatenate(pos_all)
     head: NDArray[np.float32] = np.concatenate(head_all)
@@ -132,21 +81,6 @@ def predict_table(
         q = np.concatenate(q_all)
         df["psg_x"], df["psg_y"] = q[:, 0].astype(np.float64), q[:, 1].astype(np.float64)
     return df, seconds
-
-
-def _check_table(features: FeatureTable, loaded: LoadedRun) -> None:
-    """Refuse a feature table made by another checkpoint or for another input size."""
-    sha = features.meta.get("checkpoint_sha256")
-    if sha and sha != file_sha256(loaded.checkpoint):
-        raise DatasetError(
-            "the feature table was computed with another checkpoint",
-            "recompute it with 'bearing-data features RUN DATASET'",
-        )
-    if (
-        int(features.meta.get("gluf_dim", loaded.config.model.gluf_dim))
-        != loaded.config.model.gluf_dim
-    ):
-        raise DatasetError("the feature table's vector width differs from the model's")
 
 
 def dataset_tile_ids(dataset: Path, table: SampleTable) -> list[str]:

@@ -1,27 +1,17 @@
 """Training (paper Sec. 4.2): Smooth-L1, weighted position + heading loss, Adam, plateau schedule.
 
-A run folder holds everything a run writes::
-
-    RUN/config.yaml      the resolved config (loads back with load_config)
-    RUN/last.pt          the latest state: model, optimiser, scheduler, step, history (resume)
-    RUN/best.pt          the model with the lowest validation loss so far (small: no optimiser)
-    RUN/metrics.csv      one row per training log point and per validation
-    RUN/metrics.json     the same history plus the run summary
-    RUN/loss.png         training and validation loss curves
-
-``resume=True`` continues from ``last.pt`` (same config; the sampler's per-epoch order is
-deterministic, so an interrupted epoch continues where it stopped). Validation runs every
-``train.val_every`` steps (or once per epoch), on at most ``train.val_limit`` evenly spaced
-samples; the learning-rate plateau schedule and the best checkpoint follow its loss.
+A run writes its folder (config, checkpoints, metric history, loss curve: see
+:mod:`.checkpoints`). ``resume=True`` continues from ``last.pt`` (same config; the sampler's
+per-epoch order is deterministic, so an interrupted epoch continues where it stopped).
+Validation runs every ``train.val_every`` steps (or once per epoch), on at most
+``train.val_limit`` evenly spaced samples; the learning-rate plateau schedule and the best
+checkpoint follow its loss.
 """
 
 from __future__ import annotations
 
-import json
 import math
-import os
 import time
-import uuid
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -33,37 +23,14 @@ from torch import Tensor
 from torch.nn import functional as F  # noqa: N812
 
 from bearing_data import __version__
-from bearing_data.errors import OutputPathError, ParameterError
+from bearing_data.errors import ParameterError
 
+from .checkpoints import check_run_dir, plot_history, resolve_device, save_checkpoint, write_history
 from .config import Config, TrainConfig, config_from_dict, config_to_dict, save_config
 from .data import Batch, BearingDataset, BlockBatchSampler, SampleTable, rotate_batch90
 from .network import BearingUAV, build_model
 
-__all__ = [
-    "CHECKPOINT_FORMAT",
-    "TrainResult",
-    "ValMetrics",
-    "bearing_loss",
-    "resolve_device",
-    "save_checkpoint",
-    "train",
-    "validate",
-]
-
-CHECKPOINT_FORMAT = "bearing-uav-checkpoint/1"
-_METRIC_COLUMNS = (
-    "kind", "step", "epoch", "elapsed_s", "lr", "loss", "loss_pos", "loss_head",
-    "mle_m", "mhe_deg", "recall1", "samples_per_s",
-)  # fmt: skip
-
-
-def resolve_device(name: str) -> torch.device:
-    """A torch device from ``cpu`` / ``cuda`` / ``cuda:N``, refusing CUDA when absent."""
-    if name.startswith("cuda") and not torch.cuda.is_available():
-        raise ParameterError(f"device '{name}' was asked for but CUDA is not available", "use cpu")
-    if not (name == "cpu" or name.startswith("cuda")):
-        raise ParameterError(f"device '{name}' is unknown", "use cpu or cuda")
-    return torch.device(name)
+__all__ = ["TrainResult", "ValMetrics", "bearing_loss", "train", "validate"]
 
 
 def bearing_loss(
@@ -188,119 +155,6 @@ def _anneal(
     return base
 
 
-def _atomic_save(obj: Any, path: Path) -> None:
-    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex}.tmp")
-    try:
-        torch.save(obj, tmp)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-
-
-def _atomic_text(text: str, path: Path) -> None:
-    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex}.tmp")
-    try:
-        tmp.write_text(text, encoding="utf-8")
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-
-
-def save_checkpoint(
-    path: Path, model: BearingUAV, cfg: Config, extra: dict[str, Any] | None = None
-) -> None:
-    """A model checkpoint (config + weights + ``extra``) written atomically."""
-    state = {
-        "format": CHECKPOINT_FORMAT,
-        "bearing_data_version": __version__,
-        "config": config_to_dict(cfg),
-        "model": model.state_dict(),
-    }
-    _atomic_save({**state, **(extra or {})}, path)
-
-
-def _write_history(run: Path, history: list[dict[str, Any]], summary: dict[str, Any]) -> None:
-    lines = [",".join(_METRIC_COLUMNS)]
-    for rec in history:
-        cells = []
-        for c in _METRIC_COLUMNS:
-            v = rec.get(c, "")
-            cells.append(f"{v:.6g}" if isinstance(v, float) and math.isfinite(v) else str(v))
-        lines.append(",".join("" if c == "nan" else c for c in cells))
-    _atomic_text("\n".join(lines) + "\n", run / "metrics.csv")
-    payload = {"summary": summary, "history": history}
-    _atomic_text(
-        json.dumps(payload, indent=2, allow_nan=False, default=_json_safe), run / "metrics.json"
-    )
-
-
-def _json_safe(v: Any) -> Any:
-    return None if isinstance(v, float) and not math.isfinite(v) else str(v)
-
-
-def _clean(rec: dict[str, Any]) -> dict[str, Any]:
-    return {
-        k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in rec.items()
-    }
-
-
-def plot_history(history: list[dict[str, Any]], path: Path) -> None:
-    """Training and validation loss against the step (PNG, matplotlib's Agg backend)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    train = [r for r in history if r["kind"] == "train"]
-    val = [r for r in history if r["kind"] == "val"]
-    fig, ax = plt.subplots(figsize=(7, 4), dpi=110)
-    if train:
-        ax.plot([r["step"] for r in train], [r["loss"] for r in train], lw=1, label="train loss")
-    if val:
-        ax.plot([r["step"] for r in val], [r["loss"] for r in val], "o-", lw=1.5, label="val loss")
-    ax.set_xlabel("step")
-    ax.set_ylabel("weighted Smooth-L1 loss")
-    ax.set_yscale("log")
-    ax.grid(alpha=0.3)
-    ax.legend()
-    if val and any(r.get("mle_m") is not None for r in val):
-        ax2 = ax.twinx()
-        ax2.plot(
-            [r["step"] for r in val],
-            [r.get("mle_m") or math.nan for r in val],
-            "s--",
-            color="tab:green",
-            lw=1,
-            label="val MLE (m)",
-        )
-        ax2.set_ylabel("val MLE (m)")
-        ax2.legend(loc="upper center")
-    fig.tight_layout()
-    tmp = path.with_name(f".{path.stem}.{uuid.uuid4().hex}.png")
-    try:
-        fig.savefig(tmp)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-        plt.close(fig)
-
-
-def _check_run_dir(run: Path, resume: bool, overwrite: bool) -> None:
-    if run.exists() and not run.is_dir():
-        raise OutputPathError(f"'{run}' is a file", "give a folder for the run")
-    has_state = (run / "last.pt").is_file()
-    if resume and not has_state:
-        raise OutputPathError(f"'{run}' has no last.pt to resume from", "start without --resume")
-    if has_state and not resume and not overwrite:
-        raise OutputPathError(
-            f"'{run}' already holds a run (last.pt)",
-            "pass --resume to continue it or --overwrite to start again",
-        )
-    if overwrite and not resume:
-        for name in ("last.pt", "best.pt", "metrics.csv", "metrics.json", "loss.png"):
-            (run / name).unlink(missing_ok=True)
-
-
 def train(
     dataset: Path | str,
     config: Config,
@@ -314,7 +168,7 @@ def train(
 ) -> TrainResult:
     """Train a model on ``dataset``'s train split, validating on its val split."""
     run = Path(run_dir)
-    _check_run_dir(run, resume, overwrite)
+    check_run_dir(run, resume, overwrite)
     say = log or (lambda _s: None)
     state: dict[str, Any] | None = None
     if resume:
@@ -428,7 +282,7 @@ def train(
              "best_val_loss": best_loss, "best_step": best_step, "best": best_metrics,
              "history": history, "generator": gen.get_state(), "anneal_base": anneal_base},
         )  # fmt: skip
-        _write_history(run, [_clean(r) for r in history], summary(reason))
+        write_history(run, history, summary(reason))
         plot_history(history, run / "loss.png")
 
     def run_validation() -> None:
