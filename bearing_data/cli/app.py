@@ -87,7 +87,7 @@ bearing-data export-poses demo-dataset --format kml --out poses.kml
 bearing-data preview-uav demo-dataset --out uav.png
 """
 
-_COMMANDS: dict[str, Callable[..., None]] = {
+_FUNCTIONS: dict[str, Callable[..., None]] = {
     "build": build_cmd, "synth": synth_cmd, "tile": tile_cmd, "sample": sample_cmd,
     "export-reference": export_reference_cmd, "preview": preview_cmd, "evaluate": evaluate_cmd,
     "baseline": baseline_cmd, "routes": routes_cmd, "navigate": navigate_cmd,
@@ -105,9 +105,13 @@ def _examples() -> dict[str, str]:
     return {line.split()[1]: line for line in lines}
 
 
+#: Every command: name, function, example (in ``--help`` order).
 _EXAMPLE_OF = _examples()
-for _name, _fn in _COMMANDS.items():
-    app.command(_name, epilog=f"Example:  {_EXAMPLE_OF[_name]}")(_fn)
+_COMMANDS: list[tuple[str, Callable[..., None], str]] = [
+    (name, fn, _EXAMPLE_OF[name]) for name, fn in _FUNCTIONS.items()
+]
+for _name, _fn, _example in _COMMANDS:
+    app.command(_name, epilog=f"Example:  {_example}")(_fn)
 
 
 def main() -> None:

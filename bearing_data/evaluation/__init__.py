@@ -75,7 +75,6 @@ from .routes import (
     generate_routes,
     is_navigable,
     read_routes,
-    route_coords,
     route_length_m,
     routes_to_geojson,
 )
@@ -138,7 +137,6 @@ __all__ = [
     "read_routes",
     "recall_hits",
     "register_localizer",
-    "route_coords",
     "route_length_m",
     "routes_to_geojson",
     "run_baseline",

@@ -24,7 +24,7 @@ from .metrics import EvaluationReport, evaluate
 from .navigation import NavigationConfig, NavigationReport, heading_mode, navigate
 from .predictions import read_predictions
 from .reports import write_evaluation, write_navigation, write_predictions, write_routes
-from .routes import Route, generate_routes, read_routes, route_coords
+from .routes import Route, generate_routes, read_routes
 from .views import make_renderer
 
 __all__ = [
@@ -112,21 +112,14 @@ def routes_command(
     city: str | None = None,
     n: int = 2,
     seed: int = 0,
-    min_length: float = 500.0,
-    max_length: float = 1200.0,
-    min_waypoints: int = 10,
-    max_waypoints: int = 13,
+    **limits: Any,
 ) -> list[Route]:
-    """Seeded routes on one city (or every city); written as GeoJSON to ``out``."""
+    """Seeded routes on one city (or every city), written as GeoJSON to ``out``; ``limits``
+    are :func:`~.routes.generate_routes`'s (``min_length``, ``max_waypoints``, ...)."""
     ds = EvalDataset(dataset)
     routes: list[Route] = []
     for cid in [city] if city else ds.city_ids:
-        routes.extend(
-            generate_routes(
-                ds, cid, n, seed=seed, min_length=min_length, max_length=max_length,
-                min_waypoints=min_waypoints, max_waypoints=max_waypoints,
-            )
-        )  # fmt: skip
+        routes.extend(generate_routes(ds, cid, n, seed=seed, **limits))
     write_routes(routes, out)
     return routes
 
@@ -151,9 +144,8 @@ def navigate_command(
 ) -> tuple[NavigationReport, list[Path]]:
     """Fly the routes of a file with a localizer; write the report into ``out`` (and one
     trajectory figure per route into ``plots``). Returns the report and the figures."""
-    mode = route_coords(coords)
     ds = EvalDataset(dataset)
-    route_list = read_routes(routes, ds, city, coords=mode)
+    route_list = read_routes(routes, ds, city, coords=coords)
     config = NavigationConfig(
         step_m=step,
         threshold_m=threshold,

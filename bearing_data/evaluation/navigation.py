@@ -99,10 +99,7 @@ class NavigationConfig:
     def __post_init__(self) -> None:
         if self.step_m <= 0 or self.threshold_m <= 0 or self.step_limit_factor <= 0:
             raise ParameterError("step, threshold and step-limit factor must be positive")
-        if self.heading_mode not in HEADING_MODES:
-            raise ParameterError(
-                f"heading mode '{self.heading_mode}' is unknown", "use reference or estimated"
-            )
+        heading_mode(self.heading_mode)
         if not 0 < self.max_outside <= 1:
             raise ParameterError("max_outside must be in (0, 1]")
 

@@ -40,7 +40,6 @@ __all__ = [
     "generate_routes",
     "is_navigable",
     "read_routes",
-    "route_coords",
     "route_length_m",
     "routes_to_geojson",
 ]
@@ -49,13 +48,6 @@ FloatArray = NDArray[np.float64]
 #: What ``coords`` accepts: waypoints from lon/lat when they fall on the image, else pixels.
 ROUTE_COORDS: tuple[str, ...] = ("auto", "lnglat", "xy")
 RouteCoords = Literal["auto", "lnglat", "xy"]
-
-
-def route_coords(text: str) -> RouteCoords:
-    """A ``--coords`` value checked against :data:`ROUTE_COORDS`."""
-    if text not in ROUTE_COORDS:
-        raise ParameterError(f"--coords '{text}' is unknown", "use auto, lnglat or xy")
-    return cast(RouteCoords, text)
 
 
 @dataclass(frozen=True)
@@ -274,7 +266,7 @@ def read_routes(
     ds: EvalDataset,
     city_id: str | None = None,
     *,
-    coords: RouteCoords = "auto",
+    coords: str = "auto",
 ) -> list[Route]:
     """Routes from a bearing-data GeoJSON or a reference route JSON (needs ``city_id``).
 
@@ -282,7 +274,9 @@ def read_routes(
     (robust to crops), else from pixel ``xy`` (e.g. a reference route on a synthetic
     stand-in city); ``coords`` forces one.
     """
-    coords = route_coords(coords)
+    if coords not in ROUTE_COORDS:
+        raise ParameterError(f"--coords '{coords}' is unknown", "use auto, lnglat or xy")
+    mode = cast(RouteCoords, coords)
     if not path.is_file():
         raise DatasetError(
             f"routes file '{path}' is missing", "make one with 'bearing-data routes'"
@@ -292,9 +286,9 @@ def read_routes(
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise DatasetError(f"routes file '{path}' is not JSON: {exc}") from exc
     if isinstance(doc, dict) and doc.get("type") == "FeatureCollection":
-        return _read_geojson(doc, ds, city_id, coords, path)
+        return _read_geojson(doc, ds, city_id, mode, path)
     if isinstance(doc, dict) and doc and all(str(k).isdigit() for k in doc):
-        return [_read_reference(doc, ds, city_id, coords, path)]
+        return [_read_reference(doc, ds, city_id, mode, path)]
     raise DatasetError(
         f"routes file '{path}' is neither a bearing-data GeoJSON nor a reference route JSON",
         "see schemas/routes.schema.json and CONVENTIONS section 8",

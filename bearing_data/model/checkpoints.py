@@ -16,7 +16,6 @@ A run folder holds everything a run writes::
 from __future__ import annotations
 
 import io
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,7 +25,7 @@ import torch
 
 from bearing_data import __version__
 from bearing_data.errors import DatasetError, OutputPathError, ParameterError
-from bearing_data.output import write_atomic
+from bearing_data.output import json_bytes, write_atomic
 
 from .config import Config, config_from_dict, config_to_dict
 from .network import BearingUAV, build_model
@@ -147,10 +146,6 @@ def _finite_or_none(v: Any) -> Any:
     return None if isinstance(v, float) and not math.isfinite(v) else v
 
 
-def _json_safe(v: Any) -> Any:
-    return None if isinstance(v, float) and not math.isfinite(v) else str(v)
-
-
 def write_history(run: Path, history: list[dict[str, Any]], summary: dict[str, Any]) -> None:
     """``metrics.csv`` (one row per record, 6 significant digits) and ``metrics.json``
     (summary and history; non-finite numbers as null)."""
@@ -163,9 +158,9 @@ def write_history(run: Path, history: list[dict[str, Any]], summary: dict[str, A
             cells.append(f"{v:.6g}" if isinstance(v, float) and math.isfinite(v) else str(v))
         lines.append(",".join("" if c == "nan" else c for c in cells))
     write_atomic(run / "metrics.csv", ("\n".join(lines) + "\n").encode("utf-8"))
-    payload = {"summary": summary, "history": clean}
-    text = json.dumps(payload, indent=2, allow_nan=False, default=_json_safe)
-    write_atomic(run / "metrics.json", text.encode("utf-8"))
+    write_atomic(
+        run / "metrics.json", json_bytes({"summary": summary, "history": clean}, indent=True)
+    )
 
 
 def plot_history(history: list[dict[str, Any]], path: Path) -> None:

@@ -7,7 +7,7 @@ call one function here, so a Python caller gets the same checks, errors and file
 from __future__ import annotations
 
 import json
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -46,15 +46,12 @@ def train_from_config(
     backbone_weights: Path | None = None,
     device: str | None = None,
     max_minutes: float | None = None,
-    resume: bool = False,
-    overwrite: bool = False,
-    progress: Callable[[dict[str, Any]], None] | None = None,
-    log: Callable[[str], None] | None = None,
-    path_root: Path | None = None,
+    **options: Any,
 ) -> TrainResult:
     """Train with a config file plus ``SECTION.KEY=VALUE`` overrides; the weights file, the
     device and the time limit are overrides of ``model.backbone_weights``, ``train.device``
-    and ``train.max_minutes``."""
+    and ``train.max_minutes``. ``options`` go to :func:`~.train.train` (``resume``,
+    ``overwrite``, ``progress``, ``log``, ``path_root``)."""
     items = list(overrides)
     if backbone_weights is not None:
         items.append(f"model.backbone_weights={json.dumps(str(backbone_weights))}")
@@ -62,11 +59,7 @@ def train_from_config(
         items.append(f"train.device={device}")
     if max_minutes is not None:
         items.append(f"train.max_minutes={max_minutes}")
-    cfg = apply_overrides(load_config(config), items)
-    return train(
-        dataset, cfg, out, resume=resume, overwrite=overwrite, progress=progress, log=log,
-        path_root=path_root,
-    )  # fmt: skip
+    return train(dataset, apply_overrides(load_config(config), items), out, **options)
 
 
 @dataclass(frozen=True)

@@ -13,6 +13,7 @@ import pandas as pd
 import pytest
 
 from bearing_data.build import build
+from bearing_data.evaluation import EvalDataset, Route, generate_routes
 from bearing_data.metadata import table_to_csv
 from bearing_data.recipes import parse_recipe
 
@@ -43,3 +44,15 @@ def build_dataset(root: Path, *, size: int = 1024, per_block: int = 100, gsd: fl
 def sat_dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """900 satellite-view samples on a 1024 px city; 630 of them in the test split."""
     return build_dataset(tmp_path_factory.mktemp("eval") / "ds")
+
+
+@pytest.fixture(scope="module")
+def ds(sat_dataset: Path) -> EvalDataset:
+    """The satellite-view dataset as the evaluator opens it (a module may override it)."""
+    return EvalDataset(sat_dataset)
+
+
+@pytest.fixture(scope="module")
+def routes(ds: EvalDataset) -> list[Route]:
+    """Four generated routes on the city (seed 0)."""
+    return generate_routes(ds, CITY, 4, seed=0)

@@ -4,7 +4,6 @@ feature-matching accuracy, retrieval, oracle+noise calibration, and the plug-in 
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -27,11 +26,6 @@ from bearing_data.evaluation import (
 from bearing_data.evaluation.baselines import corner_distance_cdf, m2t_oracle_expectation
 
 Z = 4.0  # tolerance in standard errors
-
-
-@pytest.fixture(scope="module")
-def ds(sat_dataset: Path) -> EvalDataset:
-    return EvalDataset(sat_dataset)
 
 
 def quadrant_side_m(ds: EvalDataset) -> float:

@@ -1,5 +1,5 @@
-"""The paper's metrics on hand-computed cases, quadrant edge cases, heading wrap-around, and
-the predictions file format."""
+"""The paper's metrics on hand-computed cases, quadrant edge cases and heading wrap-around
+(the predictions file format: test_predictions.py)."""
 
 from __future__ import annotations
 
@@ -18,9 +18,7 @@ from bearing_data.evaluation import (
     heading_errors_deg,
     localization_errors_m,
     quadrant,
-    read_predictions,
     recall_hits,
-    write_predictions,
 )
 from bearing_data.geometry import heading_to_vector
 
@@ -169,40 +167,3 @@ def test_missing_split_column_is_one_clear_error(sat_dataset: Path, tmp_path: Pa
     assert len(ds.split("all")) == 2  # one block of a 512 px city
     with pytest.raises(ParameterError):
         ds.split("testing")
-
-
-# ----------------------------------------------------------------------------- file format
-def test_predictions_round_trip_and_checks(tmp_path: Path) -> None:
-    df = pd.DataFrame({
-        "sample_id": ["ab_b00_00_s000", "ab_b00_00_s001"], "x_pred": [0.5, -1.0],
-        "y_pred": [0.0, 2.5], "cos_pred": [math.nan, 1.0], "sin_pred": [math.nan, 0.0],
-        "failed": [True, False],
-    })  # fmt: skip
-    path = write_predictions(df, tmp_path / "p.csv")
-    back = read_predictions(path)
-    assert back["sample_id"].tolist() == df["sample_id"].tolist()
-    assert np.isnan(back["cos_pred"].iloc[0]) and back["cos_pred"].iloc[1] == 1.0
-    assert back["failed"].tolist() == [True, False]
-    # heading columns may be left out entirely (match-to-tile)
-    df[["sample_id", "x_pred", "y_pred"]].to_csv(tmp_path / "m2t.csv", index=False)
-    assert read_predictions(tmp_path / "m2t.csv")["sin_pred"].isna().all()
-    broken = {
-        "lack column": df.drop(columns="y_pred"),
-        "repeat sample_id": pd.concat([df, df]),
-        "only one of cos_pred/sin_pred": df.assign(sin_pred=[0.1, 0.0]),
-        "not finite": df.assign(x_pred=[math.nan, 0.0]),
-    }
-    for message, frame in broken.items():
-        frame.to_csv(tmp_path / "bad.csv", index=False)
-        with pytest.raises(DatasetError, match=message):
-            read_predictions(tmp_path / "bad.csv")
-    with pytest.raises(ParameterError, match=r"csv nor \.parquet"):
-        write_predictions(df, tmp_path / "p.txt")
-
-
-def test_predictions_parquet(tmp_path: Path) -> None:
-    pytest.importorskip("pyarrow")
-    df = pd.DataFrame({"sample_id": ["ab_b00_00_s000"], "x_pred": [0.5], "y_pred": [0.0],
-                       "cos_pred": [1.0], "sin_pred": [0.0]})  # fmt: skip
-    back = read_predictions(write_predictions(df, tmp_path / "p.parquet"))
-    assert back["x_pred"].tolist() == [0.5]

@@ -11,10 +11,13 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+import yaml
+from typer.testing import CliRunner
 
 pytest.importorskip("torch")
 
 from bearing_data.build import build
+from bearing_data.cli import app
 from bearing_data.recipes import parse_recipe
 from bearing_data.splits import parse_ratios, split_dataset
 
@@ -59,3 +62,30 @@ def tiny_dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def tiny_config() -> dict[str, Any]:
     """A fresh copy of the tiny config as a mapping (tests may edit it)."""
     return {k: dict(v) for k, v in TINY.items()}
+
+
+def ok(*args: object) -> Any:
+    """Run a command through the CLI; it must succeed."""
+    result = CliRunner().invoke(app, [str(a) for a in args])
+    assert result.exit_code == 0, result.output
+    return result
+
+
+@pytest.fixture(scope="session")
+def trained_run(tiny_dataset: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A run trained for 3 steps through the CLI (the tiny config with --set overrides)."""
+    run = tmp_path_factory.mktemp("run") / "run"
+    cfg = tmp_path_factory.mktemp("cfg") / "tiny.yaml"
+    cfg.write_text(
+        yaml.safe_dump(
+            {
+                "model": {"backbone": "tiny", "freeze_backbone": False, "image_size": 32,
+                          "tiny_channels": [8, 16], "tiny_strides": [2, 2], "clusters": 2,
+                          "dim": 16, "rce_hidden": [8], "head_hidden": [16]},
+                "data": {"samples_per_block": 2},
+                "train": {"batch_size": 4, "epochs": 1, "lr": 1e-3, "log_every": 1},
+            }
+        )
+    )  # fmt: skip
+    ok("train", tiny_dataset, "--config", cfg, "--out", run, "--set", "train.max_steps=3")
+    return run
