@@ -13,6 +13,15 @@ from jsonschema import Draft202012Validator
 from typer.testing import CliRunner
 
 from bearing_data.cli import app
+from bearing_data.errors import ParameterError
+from bearing_data.evaluation import (
+    EvalDataset,
+    Route,
+    make_renderer,
+    run_benchmark,
+    write_routes,
+)
+from bearing_data.evaluation.commands import baseline_command, evaluate_command, navigate_command
 from bearing_data.schemas import load_schema
 
 
@@ -137,3 +146,32 @@ def test_benchmark_prints_the_paper_table(sat_dataset: Path, tmp_path: Path, spl
         assert (out / name).is_file()
     for rel in ("evaluation_m2t-oracle.json", "navigation_feature-matching.json"):
         valid("evaluation", json.loads((out / rel).read_text()))
+
+
+def test_python_callers_get_the_commands_checks(
+    sat_dataset: Path, ds: EvalDataset, routes: list[Route], tmp_path: Path
+) -> None:
+    """The value checks live in the library: the same one-line errors without the CLI."""
+    path = write_routes(routes[:1], tmp_path / "routes.geojson")
+    out = tmp_path / "nav"
+    with pytest.raises(ParameterError, match="--heading 'sideways' is unknown"):
+        navigate_command(sat_dataset, "oracle+noise", path, out, heading="sideways")
+    with pytest.raises(ParameterError, match="--coords 'polar' is unknown"):
+        navigate_command(sat_dataset, "oracle+noise", path, out, coords="polar")
+    with pytest.raises(ParameterError, match="--uav-tilt needs --view uav"):
+        make_renderer(ds, "sat", tilt_deg=10.0)
+    with pytest.raises(ParameterError, match="--n-routes is 0"):
+        run_benchmark(ds, "test", n_routes=0)
+    with pytest.raises(ParameterError, match="sigma_m=x is not a number"):
+        baseline_command("oracle+noise", sat_dataset, tmp_path / "p.csv", params=["sigma_m=x"])
+    assert not out.exists() and not (tmp_path / "p.csv").exists()
+
+
+def test_evaluate_command_writes_the_reports_files(sat_dataset: Path, tmp_path: Path) -> None:
+    pred = tmp_path / "pred.csv"
+    run = baseline_command("m2t-oracle", sat_dataset, pred, limit=20, params={})
+    assert run.stats.n == 20 and run.skipped == 0 and pred.is_file()
+    report, figures = evaluate_command(sat_dataset, pred, tmp_path / "ev", partial=True)
+    assert figures == []
+    for name, text in report.files().items():
+        assert (tmp_path / "ev" / name).read_text(encoding="utf-8") == text

@@ -59,3 +59,13 @@ def test_package_without_torch_names_the_extra() -> None:
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert "bearing-data[model]" in out.stdout
+
+
+def test_measure_model_checks_its_inputs(tmp_path: Path) -> None:
+    from bearing_data.errors import ParameterError
+    from bearing_data.model.commands import measure_model
+
+    with pytest.raises(ParameterError, match="exactly one of --config and --run"):
+        measure_model()
+    with pytest.raises(ParameterError, match="--set needs --config"):
+        measure_model(run=tmp_path, overrides=["train.lr=1"])

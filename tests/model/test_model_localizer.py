@@ -55,3 +55,18 @@ def test_feature_table_predictions_match_and_localizer(
     no_table = make_localizer("bearing-uav", run=str(trained_run))  # tiles encoded on the fly
     q = no_table.predict(read_image(tiny_dataset / str(row["target_path"])), ctx)
     assert np.allclose([q.x, q.y], [p.x, p.y], atol=1e-4)
+
+
+def test_the_entry_point_loads_the_factory_only_when_asked() -> None:
+    from importlib.metadata import EntryPoint
+
+    from bearing_data.errors import ParameterError
+    from bearing_data.evaluation.localizer import _entry_point_factory
+
+    ep = EntryPoint(
+        "bearing-uav",
+        "bearing_data.model.localizer:bearing_uav_localizer",
+        "bearing_data.localizers",
+    )
+    with pytest.raises(ParameterError, match="needs its run folder"):
+        _entry_point_factory(ep)()
