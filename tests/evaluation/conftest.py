@@ -8,16 +8,31 @@ test, < 85 train, the rest val), as ``bearing-data split`` would.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import pandas as pd
 import pytest
+from typer.testing import CliRunner
 
 from bearing_data.build import build
+from bearing_data.cli import app
 from bearing_data.evaluation import EvalDataset, Route, generate_routes
 from bearing_data.metadata import table_to_csv
 from bearing_data.recipes import parse_recipe
 
 CITY = "e1bc"
+
+
+def invoke(*args: object) -> Any:
+    """Run a command through the CLI."""
+    return CliRunner().invoke(app, [str(a) for a in args])
+
+
+def ok(*args: object) -> Any:
+    """Run a command through the CLI; it must succeed."""
+    result = invoke(*args)
+    assert result.exit_code == 0, result.output
+    return result
 
 
 def build_dataset(root: Path, *, size: int = 1024, per_block: int = 100, gsd: float = 0.25,

@@ -10,9 +10,7 @@ import cv2
 import pandas as pd
 import pytest
 from jsonschema import Draft202012Validator
-from typer.testing import CliRunner
 
-from bearing_data.cli import app
 from bearing_data.errors import ParameterError
 from bearing_data.evaluation import (
     EvalDataset,
@@ -24,15 +22,7 @@ from bearing_data.evaluation import (
 from bearing_data.evaluation.commands import baseline_command, evaluate_command, navigate_command
 from bearing_data.schemas import load_schema
 
-
-def invoke(*args: object) -> Any:
-    return CliRunner().invoke(app, [str(a) for a in args])
-
-
-def ok(*args: object) -> Any:
-    result = invoke(*args)
-    assert result.exit_code == 0, result.output
-    return result
+from .conftest import invoke, ok
 
 
 def valid(name: str, doc: Any) -> None:

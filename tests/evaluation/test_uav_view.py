@@ -10,10 +10,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 import pytest
-from typer.testing import CliRunner
 
 from bearing_data.build import build
-from bearing_data.cli import app
 from bearing_data.errors import DatasetError, ParameterError
 from bearing_data.evaluation import (
     BaseLocalizer,
@@ -32,19 +30,11 @@ from bearing_data.evaluation.localizer import ImageBGR
 from bearing_data.metadata import table_to_csv
 from bearing_data.recipes import parse_recipe
 
+from .conftest import invoke, ok
+
 CITY = "v1bc"
 #: 9 blocks x 10 poses; UAV views for sample_index < 4 (36); test split sample_index < 7 (63).
 UAV_SECTION: dict[str, Any] = {"tilt_deg": [5, 25], "per_block": 4}
-
-
-def invoke(*args: object) -> Any:
-    return CliRunner().invoke(app, [str(a) for a in args])
-
-
-def ok(*args: object) -> Any:
-    result = invoke(*args)
-    assert result.exit_code == 0, result.output
-    return result
 
 
 @pytest.fixture(scope="module")
