@@ -29,6 +29,10 @@ DeviceOption = Annotated[
     str | None, typer.Option(help="cpu, cuda or cuda:N (default: the config's, cpu).")
 ]
 CheckpointOption = Annotated[str, typer.Option(help="Which checkpoint: best or last.")]
+PathRootOption = Annotated[
+    Path | None, typer.Option(help="Reference-layout CSV: folder its relative paths start.")
+]
+ThreadsOption = Annotated[int, typer.Option(help="CPU threads.")]
 
 
 def _commands() -> Any:
@@ -56,9 +60,7 @@ def train_cmd(
     max_minutes: Annotated[
         float | None, typer.Option(help="Stop after this many minutes (train.max_minutes).")
     ] = None,
-    path_root: Annotated[
-        Path | None, typer.Option(help="Reference-layout CSV: folder its relative paths start.")
-    ] = None,
+    path_root: PathRootOption = None,
 ) -> None:
     """Train Bearing-UAV on DATASET's train split, validating on val; best checkpoint by val loss.
 
@@ -103,10 +105,8 @@ def predict_cmd(
     ] = None,
     batch_size: Annotated[int, typer.Option(help="Queries per forward pass.")] = 64,
     device: DeviceOption = None,
-    threads: Annotated[int, typer.Option(help="CPU threads.")] = 2,
-    path_root: Annotated[
-        Path | None, typer.Option(help="Reference-layout CSV: folder its relative paths start.")
-    ] = None,
+    threads: ThreadsOption = 2,
+    path_root: PathRootOption = None,
 ) -> None:
     """Predict a split with a trained run; write the evaluator's predictions file.
 
@@ -136,7 +136,7 @@ def features_cmd(
     checkpoint: CheckpointOption = "best",
     batch_size: Annotated[int, typer.Option(help="Tiles per forward pass.")] = 64,
     device: DeviceOption = None,
-    threads: Annotated[int, typer.Option(help="CPU threads.")] = 2,
+    threads: ThreadsOption = 2,
 ) -> None:
     """Precompute every tile's GLUF vector (tiles.csv) into a feature table file.
 
@@ -168,7 +168,7 @@ def model_info_cmd(
     ] = [],  # noqa: B006 - typer reads the default, it is never mutated
     image_size: Annotated[int, typer.Option(help="Input side (px) for GFLOPs and timing.")] = 256,
     repeat: Annotated[int, typer.Option(help="Timed single steps (median reported).")] = 30,
-    threads: Annotated[int, typer.Option(help="CPU threads.")] = 2,
+    threads: ThreadsOption = 2,
     device: Annotated[str, typer.Option(help="cpu or cuda.")] = "cpu",
     json_out: Annotated[
         Path | None, typer.Option("--json", help="Also write the figures as JSON.")

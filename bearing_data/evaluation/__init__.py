@@ -23,19 +23,7 @@ from .baselines import (
 )
 from .benchmark import BenchmarkReport, BenchmarkRow, run_benchmark
 from .dataset import VIEWS, CityInfo, EvalDataset, query_column, select_view
-from .localizer import (
-    LOCALIZERS,
-    BaseLocalizer,
-    BlockContext,
-    Localizer,
-    LocalizerFactory,
-    Pose,
-    Prediction,
-    available_localizers,
-    make_localizer,
-    parse_params,
-    register_localizer,
-)
+from .localizer import BaseLocalizer, BlockContext, Localizer, Pose, Prediction
 from .metrics import (
     HSR_RADII_DEG,
     LSR_RADII_M,
@@ -62,6 +50,14 @@ from .navigation import (
     navigation_summary,
 )
 from .predictions import PREDICTION_COLUMNS, predictions_frame, read_predictions
+from .registry import (
+    LOCALIZERS,
+    LocalizerFactory,
+    available_localizers,
+    make_localizer,
+    parse_params,
+    register_localizer,
+)
 from .reports import (
     write_evaluation,
     write_files,

@@ -41,10 +41,10 @@ from .localizer import (
     Localizer,
     Pose,
     Prediction,
-    register_localizer,
 )
 from .metrics import quadrant
 from .predictions import predictions_frame
+from .registry import make_localizer, register_localizer
 
 __all__ = [
     "BASELINES",
@@ -407,8 +407,6 @@ def run_baseline(
 ) -> tuple[pd.DataFrame, RunStats]:
     """Predictions of a registered localizer on a split (optionally an even subsample) with
     the view's query images (``uav``: only the samples that have a UAV view)."""
-    from .localizer import make_localizer
-
     localizer = make_localizer(name, **(params or {}))
     rows = subsample(ds.queries(split, view)[0], limit)
     return predict_rows(localizer, ds, rows, progress, view=view)

@@ -24,9 +24,9 @@ from bearing_data.errors import ParameterError
 from .baselines import BASELINES, RunStats, predict_rows, subsample
 from .dataset import EvalDataset
 from .encoding import csv_text, json_text, report_header, safe_name
-from .localizer import make_localizer
 from .metrics import DASH, EvaluationReport, evaluate
 from .navigation import NavigationConfig, NavigationReport, navigate
+from .registry import make_localizer
 from .reports import write_files
 from .routes import Route, generate_routes, routes_to_geojson
 from .views import ViewRenderer, make_renderer

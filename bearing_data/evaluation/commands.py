@@ -19,10 +19,11 @@ from bearing_data.progress import NULL_PROGRESS, Progress
 from .baselines import BASELINES, RunStats, predict_rows, subsample
 from .benchmark import BenchmarkReport, run_benchmark
 from .dataset import EvalDataset
-from .localizer import Localizer, make_localizer, parse_params
+from .localizer import Localizer
 from .metrics import EvaluationReport, evaluate
 from .navigation import NavigationConfig, NavigationReport, heading_mode, navigate
 from .predictions import read_predictions
+from .registry import make_localizer, parse_params
 from .reports import write_evaluation, write_navigation, write_predictions, write_routes
 from .routes import Route, generate_routes, read_routes
 from .views import make_renderer

@@ -1,4 +1,4 @@
-"""The localizer plug-in interface: what a localizer sees, what it answers, and the registry.
+"""The localizer plug-in interface: what a localizer sees and what it answers.
 
 A localizer gets one query image (the UAV-view or satellite-view patch, BGR) and the block the
 UAV believes it is in (:class:`BlockContext`: the four tiles p1..p4 and the block geometry) and
@@ -6,20 +6,16 @@ answers a :class:`Prediction`: the position as an image-frame offset from the bl
 units of ``norm_unit_px`` (``x_norm``/``y_norm`` of CONVENTIONS section 3) and, optionally, the
 heading vector ``(cos theta, sin theta)`` with ``theta = (360 - heading) % 360``.
 
-Baselines, the calibration localizer ``oracle+noise`` and any model register a factory by name
-with :func:`register_localizer`; packages can also expose factories through the
-``bearing_data.localizers`` entry-point group, or be named as ``module:attribute``.
+Localizers are made by name through the registry (:mod:`.registry`).
 """
 
 from __future__ import annotations
 
-import importlib
 import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
-from importlib.metadata import EntryPoint, entry_points
-from typing import Any, Protocol, runtime_checkable
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
@@ -27,20 +23,7 @@ from numpy.typing import NDArray
 from bearing_data.errors import ParameterError
 from bearing_data.geometry import BlockIndex
 
-__all__ = [
-    "LOCALIZERS",
-    "BaseLocalizer",
-    "BlockContext",
-    "Localizer",
-    "LocalizerFactory",
-    "Pose",
-    "Prediction",
-    "Tiles",
-    "available_localizers",
-    "make_localizer",
-    "parse_params",
-    "register_localizer",
-]
+__all__ = ["NO_IMAGE", "BaseLocalizer", "BlockContext", "Localizer", "Pose", "Prediction", "Tiles"]
 
 ImageBGR = NDArray[np.uint8]
 #: An empty image, passed as the query to localizers that declare ``uses_images = False``.
@@ -163,96 +146,3 @@ class BaseLocalizer:
         self, queries: Sequence[ImageBGR], blocks: Sequence[BlockContext]
     ) -> list[Prediction]:
         return [self.predict(q, b) for q, b in zip(queries, blocks, strict=True)]
-
-
-LocalizerFactory = Callable[..., Localizer]
-
-#: Registered localizer factories by name (baselines, ``oracle+noise``, models).
-LOCALIZERS: dict[str, LocalizerFactory] = {}
-_ENTRY_POINT_GROUP = "bearing_data.localizers"
-_loaded_plugins = False
-
-
-def register_localizer(name: str, factory: LocalizerFactory, *, replace: bool = False) -> None:
-    """Register a localizer factory under ``name`` (keyword arguments become its parameters)."""
-    if name in LOCALIZERS and not replace and LOCALIZERS[name] is not factory:
-        raise ParameterError(f"a localizer named '{name}' is already registered")
-    LOCALIZERS[name] = factory
-
-
-def _entry_point_factory(ep: EntryPoint) -> LocalizerFactory:
-    """A factory that imports an entry point's target only when the localizer is made, so a
-    plug-in whose dependencies are missing (``bearing-uav`` without torch) fails alone."""
-
-    def factory(**params: Any) -> Localizer:
-        target: LocalizerFactory = ep.load()
-        return target(**params)
-
-    return factory
-
-
-def _load_plugins() -> None:
-    """Register the built-in baselines and any ``bearing_data.localizers`` entry points."""
-    global _loaded_plugins
-    if _loaded_plugins:
-        return
-    _loaded_plugins = True
-    importlib.import_module("bearing_data.evaluation.baselines")
-    for ep in entry_points(group=_ENTRY_POINT_GROUP):
-        if ep.name not in LOCALIZERS:
-            LOCALIZERS[ep.name] = _entry_point_factory(ep)
-
-
-def available_localizers() -> list[str]:
-    """Names of every registered localizer."""
-    _load_plugins()
-    return sorted(LOCALIZERS)
-
-
-def make_localizer(name: str, **params: Any) -> Localizer:
-    """Instantiate a registered localizer (or ``module:attribute`` factory) with parameters."""
-    _load_plugins()
-    factory = LOCALIZERS.get(name)
-    if factory is None and ":" in name:
-        module, _, attr = name.partition(":")
-        try:
-            factory = getattr(importlib.import_module(module), attr)
-        except (ImportError, AttributeError) as exc:
-            raise ParameterError(
-                f"cannot load localizer '{name}' ({exc})", "check the module:attribute path"
-            ) from exc
-    if factory is None:
-        raise ParameterError(
-            f"unknown localizer '{name}'", f"choose from {', '.join(sorted(LOCALIZERS))}"
-        )
-    try:
-        localizer = factory(**params)
-    except TypeError as exc:
-        raise ParameterError(
-            f"bad parameters for localizer '{name}': {exc}", "see docs/evaluation.md"
-        ) from exc
-    if not isinstance(localizer, Localizer):
-        raise ParameterError(f"'{name}' did not make a Localizer (predict, predict_batch, ...)")
-    return localizer
-
-
-def parse_params(items: Sequence[str]) -> dict[str, Any]:
-    """``KEY=VALUE`` strings as a dict; values become int, float or bool where they parse."""
-    out: dict[str, Any] = {}
-    for item in items:
-        key, sep, raw = item.partition("=")
-        if not sep or not key:
-            raise ParameterError(f"--param '{item}' is not KEY=VALUE", "write it like sigma_m=5")
-        value: Any = raw
-        low = raw.lower()
-        if low in ("true", "false"):
-            value = low == "true"
-        else:
-            for cast in (int, float):
-                try:
-                    value = cast(raw)
-                    break
-                except ValueError:
-                    continue
-        out[key.replace("-", "_")] = value
-    return out

@@ -61,7 +61,7 @@ def test_the_entry_point_loads_the_factory_only_when_asked() -> None:
     from importlib.metadata import EntryPoint
 
     from bearing_data.errors import ParameterError
-    from bearing_data.evaluation.localizer import _entry_point_factory
+    from bearing_data.evaluation.registry import _entry_point_factory
 
     ep = EntryPoint(
         "bearing-uav",
