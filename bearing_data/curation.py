@@ -45,7 +45,7 @@ from numpy.typing import ArrayLike, NDArray
 from bearing_data import layout
 from bearing_data.errors import DatasetError, ImageReadError, ParameterError
 from bearing_data.geometry import angle_difference
-from bearing_data.io.codecs import write_atomic
+from bearing_data.io.codecs import decode_image, write_atomic
 from bearing_data.io.manifest import read_manifest, update_manifest
 from bearing_data.io.staging import Stage, staged
 from bearing_data.io.tables import read_table, table_to_csv
@@ -89,7 +89,7 @@ def texture_density(gray: NDArray[np.uint8]) -> float:
 
 def patch_texture(data: bytes, name: str = "patch") -> float:
     """:func:`texture_density` of an encoded (JPEG/PNG) image, decoded in grey."""
-    gray = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_GRAYSCALE)
+    gray = decode_image(data, cv2.IMREAD_GRAYSCALE)
     if gray is None:
         raise ImageReadError(name, "OpenCV could not decode it", "run 'bearing-data validate'")
     return texture_density(np.asarray(gray, dtype=np.uint8))

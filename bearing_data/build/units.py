@@ -8,7 +8,6 @@ block units.
 from __future__ import annotations
 
 import json
-import os
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -24,6 +23,7 @@ from bearing_data.build.sampling import BlockResult, SampleContext, render_block
 from bearing_data.build.tiling import make_grid, tile_step
 from bearing_data.dataset import load_dataset_city, read_city_record, update_sample_json
 from bearing_data.geometry import BlockIndex, GridSpec
+from bearing_data.io.codecs import atomic_path
 from bearing_data.io.journal import Journal, UnitRecord, write_unit_files
 from bearing_data.io.staging import JOURNAL_DIR, Stage
 from bearing_data.io.tables import read_table
@@ -82,10 +82,8 @@ def cache_pixels(stage_path: Path, city: CityImage) -> None:
     arrays = {"bgr": city.bgr, "valid": city.valid, "dsm": city.dsm}
     for name, arr in arrays.items():
         if arr is not None:
-            part = folder / f"{name}.npy.part"
-            with open(part, "wb") as fh:
+            with atomic_path(folder / f"{name}.npy") as part, open(part, "wb") as fh:
                 np.save(fh, arr)
-            os.replace(part, folder / f"{name}.npy")
     (folder / "complete").touch()
 
 

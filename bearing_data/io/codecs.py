@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import hashlib
 import os
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -22,10 +24,13 @@ from bearing_data.errors import ImageReadError, OutputPathError, ParameterError
 
 __all__ = [
     "FileRecord",
+    "atomic_path",
+    "decode_image",
     "encode_image",
     "hash_file",
     "json_bytes",
     "read_image",
+    "sha256_hex",
     "write_atomic",
     "write_bytes",
 ]
@@ -38,6 +43,16 @@ class FileRecord:
     path: str
     size: int
     sha256: str
+
+    @classmethod
+    def of(cls, path: str, data: bytes) -> FileRecord:
+        """The record of ``data`` written at ``path``."""
+        return cls(path, len(data), sha256_hex(data))
+
+
+def sha256_hex(data: bytes) -> str:
+    """sha256 hex digest of bytes in memory (:func:`hash_file` for a file on disk)."""
+    return hashlib.sha256(data).hexdigest()
 
 
 def hash_file(path: Path) -> str:
@@ -68,10 +83,22 @@ def json_bytes(obj: Any, *, indent: bool = False) -> bytes:
     return orjson.dumps(obj, default=_json_default, option=option)
 
 
+def decode_image(data: bytes, mode: int = cv2.IMREAD_COLOR) -> NDArray[Any] | None:
+    """Encoded image bytes (JPEG, PNG, ...) as an array (BGR by default; ``mode`` is an
+    OpenCV ``IMREAD_*`` flag), or None when they do not decode."""
+    arr = np.frombuffer(data, dtype=np.uint8)
+    img = cv2.imdecode(arr, mode) if arr.size else None
+    return None if img is None else np.asarray(img)
+
+
 def read_image(path: Path, *, rgb: bool = False, fix: str | None = None) -> NDArray[np.uint8]:
     """An image file as a uint8 BGR array (RGB with ``rgb``); :class:`ImageReadError` naming
-    the file (and ``fix``, if given) when OpenCV cannot decode it."""
-    bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    the file (and ``fix``, if given) when it cannot be read or decoded."""
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise ImageReadError(path, exc.strerror or str(exc), fix) from exc
+    bgr = decode_image(data)
     if bgr is None:
         raise ImageReadError(path, "OpenCV could not decode it", fix)
     img = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB) if rgb else bgr
@@ -98,12 +125,23 @@ def encode_image(
 PART_SUFFIX = ".part"
 
 
+@contextmanager
+def atomic_path(path: str | Path) -> Iterator[Path]:
+    """A temporary path beside ``path`` for a writer that needs a file name (rasterio,
+    numpy, torch): renamed to ``path`` when the block succeeds, removed when it fails, so a
+    reader (or a resumed run) never sees half a file."""
+    part = Path(f"{os.fspath(path)}{PART_SUFFIX}")
+    try:
+        yield part
+        os.replace(part, path)
+    finally:
+        part.unlink(missing_ok=True)
+
+
 def write_atomic(path: str | Path, data: bytes) -> None:
-    """Write ``path`` under a temporary name, then rename it: a reader (or a resumed run)
-    never sees half a file."""
-    part = f"{os.fspath(path)}{PART_SUFFIX}"
-    write_bytes(part, data)
-    os.replace(part, path)
+    """Write ``data`` to ``path`` atomically (see :func:`atomic_path`)."""
+    with atomic_path(path) as part:
+        write_bytes(os.fspath(part), data)
 
 
 #: Flags of :func:`write_bytes`: create or truncate, write only, no inheritance by children.

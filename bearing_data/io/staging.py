@@ -8,7 +8,6 @@ sha256) for the manifest.
 
 from __future__ import annotations
 
-import hashlib
 import os
 import shutil
 import sys
@@ -146,7 +145,7 @@ def stage_file(
         write_atomic(target, data)
     else:
         write_bytes(target, data)
-    return FileRecord(key, len(data), hashlib.sha256(data).hexdigest())
+    return FileRecord.of(key, data)
 
 
 @dataclass

@@ -9,7 +9,6 @@ config/split is one work unit.
 
 from __future__ import annotations
 
-import hashlib
 from contextlib import suppress
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,6 +18,7 @@ import pandas as pd
 from bearing_data.errors import ParameterError
 from bearing_data.io.codecs import FileRecord, write_atomic
 from bearing_data.io.staging import Stage, relkey, safe_relpath
+from bearing_data.io.tables import table_to_csv
 from bearing_data.parallel import Executor
 from bearing_data.progress import Progress
 from bearing_data.publishing.source import (
@@ -67,7 +67,7 @@ def _put(stage: Path, rel: str, data: bytes, made: set[str]) -> FileRecord:
                 p.mkdir()
         made.add(folder)
     write_atomic(stage / key, data)
-    return FileRecord(key, len(data), hashlib.sha256(data).hexdigest())
+    return FileRecord.of(key, data)
 
 
 def _write_folder(task: _FolderTask) -> tuple[FileRecord, ...]:
@@ -81,7 +81,7 @@ def _write_folder(task: _FolderTask) -> tuple[FileRecord, ...]:
     table[SAMPLE_JSON.name] = [
         read_file(task.root, p).decode("utf-8").rstrip("\n") for p in task.json_paths
     ]
-    text = table.to_csv(index=False, lineterminator="\n")
+    text = table_to_csv(table)
     records.append(_put(task.stage, f"{task.folder}/metadata.csv", text.encode("utf-8"), made))
     return tuple(records)
 

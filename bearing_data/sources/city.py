@@ -8,7 +8,6 @@ cropped (centred) or refused, as the recipe's :class:`FitPolicy` says; nothing i
 from __future__ import annotations
 
 import json
-import os
 import warnings
 from dataclasses import dataclass
 from functools import cached_property
@@ -25,6 +24,7 @@ from rasterio.enums import MaskFlags
 from rasterio.errors import NotGeoreferencedWarning, RasterioError
 
 from bearing_data.errors import GeoreferenceError, ImageReadError, OutputPathError, ParameterError
+from bearing_data.io.codecs import atomic_path
 from bearing_data.sources.georef import Georeference
 from bearing_data.sources.reference import (
     georeference_from_name,
@@ -327,7 +327,6 @@ def write_geotiff(
 ) -> None:
     """Write a (H, W, bands) or (H, W) array as a tiled, deflate-compressed GeoTIFF, atomically."""
     arr = data if data.ndim == 3 else data[:, :, None]
-    tmp = path.with_name(f".{path.name}.tmp")
     profile = {
         "driver": "GTiff",
         "width": georef.width,
@@ -345,15 +344,12 @@ def write_geotiff(
         "nodata": nodata,
     }
     try:
-        with rasterio.open(tmp, "w", **profile) as ds:
+        with atomic_path(path) as tmp, rasterio.open(tmp, "w", **profile) as ds:
             ds.write(np.moveaxis(arr, -1, 0))
             if valid is not None:
                 ds.write_mask(valid.astype(np.uint8) * 255)
-        os.replace(tmp, path)
     except RasterioError as exc:
         raise OutputPathError(
             f"cannot write GeoTIFF '{path}' ({_rasterio_reason(exc)})",
             "choose a folder you can write to",
         ) from exc
-    finally:
-        tmp.unlink(missing_ok=True)

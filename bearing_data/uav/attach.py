@@ -11,7 +11,6 @@ the source file, its size and hash, the fit and the match.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 import time
@@ -28,7 +27,7 @@ from bearing_data import layout
 from bearing_data.dataset import read_city_record, read_sample_json, update_sample_json
 from bearing_data.errors import DatasetError, ParameterError
 from bearing_data.geometry import angle_difference
-from bearing_data.io.codecs import encode_image, json_bytes, write_atomic
+from bearing_data.io.codecs import decode_image, encode_image, json_bytes, sha256_hex, write_atomic
 from bearing_data.io.manifest import read_manifest, update_manifest
 from bearing_data.io.staging import staged
 from bearing_data.io.tables import read_table
@@ -86,12 +85,6 @@ def fit_image(
     interp = cv2.INTER_AREA if min(img.shape[:2]) > size else cv2.INTER_LINEAR
     out = cv2.resize(img, (size, size), interpolation=interp)
     return np.asarray(out, dtype=np.uint8), box
-
-
-def _decode(data: bytes) -> NDArray[np.uint8] | None:
-    arr = np.frombuffer(data, dtype=np.uint8)
-    img = cv2.imdecode(arr, cv2.IMREAD_COLOR) if arr.size else None
-    return None if img is None else np.asarray(img, dtype=np.uint8)
 
 
 _POSE_ALIASES = {
@@ -296,7 +289,7 @@ def attach_uav(
             except OSError as exc:
                 report.rejected[label] = f"unreadable ({exc.strerror or exc})"
                 continue
-            img = _decode(data)
+            img = decode_image(data)
             if img is None:
                 report.rejected[label] = "not a decodable JPEG/PNG"
                 continue
@@ -334,7 +327,7 @@ def attach_uav(
                 "renderer": None,
                 "capture": {
                     "file": label,
-                    "sha256": hashlib.sha256(data).hexdigest(),
+                    "sha256": sha256_hex(data),
                     "original_size_px": [int(img.shape[1]), int(img.shape[0])],
                     "fit": fit,
                     "crop_box_px": box,

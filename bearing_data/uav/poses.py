@@ -35,7 +35,7 @@ from bearing_data.dataset import read_city_record, read_sample_json, select_spli
 from bearing_data.errors import DatasetError, OutputPathError, ParameterError
 from bearing_data.io.codecs import PART_SUFFIX, write_atomic
 from bearing_data.io.manifest import read_manifest
-from bearing_data.io.tables import read_table
+from bearing_data.io.tables import read_table, table_to_csv
 from bearing_data.sources.georef import Georeference
 from bearing_data.uav.spec import dataset_spec, sample_camera
 
@@ -212,7 +212,7 @@ def export_poses(
     if fmt == "kml":
         data = _kml(table, f"{root.name} UAV poses")
     elif fmt == "csv":
-        data = table.to_csv(index=False, lineterminator="\n").encode()
+        data = table_to_csv(table).encode()
     else:
         doc = {"format": "bearing-data-poses", "version": "1.0", "altitude_mode": altitude_mode,
                "columns": list(POSE_COLUMNS), "poses": table.to_dict(orient="records")}  # fmt: skip

@@ -4,14 +4,13 @@ for a per-sample JSON its schema and consistency.
 
 from __future__ import annotations
 
-import hashlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import cv2
-import numpy as np
 
+from bearing_data.io.codecs import decode_image, sha256_hex
 from bearing_data.validation.documents import _loads
 from bearing_data.validation.samples import _MATCH, _sample_issues
 
@@ -62,7 +61,7 @@ def _format_problem(ext: str, data: bytes) -> tuple[str, str] | None:
 def _decoded_shape(ext: str, data: bytes) -> tuple[int, int] | None:
     """(height, width) of a decoded image, or None when it does not decode."""
     if ext not in ("tif", "tiff"):
-        image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
+        image = decode_image(data, cv2.IMREAD_UNCHANGED)
         return None if image is None else (int(image.shape[0]), int(image.shape[1]))
     import warnings
 
@@ -93,7 +92,7 @@ def _inspect(root: Path, plan: _FilePlan, deep: bool) -> _FileResult:
         size, sha = plan.entry
         if len(data) != size:
             res.raws.append(("files.size", rel, f"{len(data)} bytes", f"{size} bytes (manifest)"))
-        digest = hashlib.sha256(data).hexdigest()
+        digest = sha256_hex(data)
         if digest != sha:
             res.raws.append(("manifest.checksum", rel, f"sha256 {digest}", f"{sha} (manifest)"))
     ext = rel.rsplit(".", 1)[-1].lower()
