@@ -16,13 +16,12 @@ import shutil
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
 
 import pandas as pd
 
 from bearing_data import layout
 from bearing_data.dataset import read_city_record
-from bearing_data.errors import DatasetError, OutputPathError
+from bearing_data.errors import DatasetError, OutputPathError, ParameterError
 from bearing_data.io.staging import Stage, staged
 from bearing_data.io.tables import REFERENCE_COLUMNS, read_table, table_to_csv
 from bearing_data.sources.reference import resolution_tag
@@ -75,14 +74,18 @@ def export_reference(
     dataset: Path,
     out: Path,
     *,
-    paths: Literal["absolute", "relative"] = "absolute",
-    view: Literal["sat", "uav"] = "sat",
+    paths: str = "absolute",
+    view: str = "sat",
 ) -> ExportReport:
     """Write the reference folders and metadata for every city of a built dataset.
 
     ``view="uav"`` adds, per city, ``uav_{res}_{city}_b{N}_s{K}`` (UVPs and sample JSON, K the
     most UVPs of a block) and the merged ``..._v3d`` set whose target_path points at the UVPs.
     """
+    if paths not in ("absolute", "relative"):
+        raise ParameterError(f"--paths is '{paths}'", "use 'absolute' or 'relative'")
+    if view not in ("sat", "uav"):
+        raise ParameterError(f"--view is '{view}'", "use 'sat' or 'uav'")
     meta = read_table(dataset / layout.METADATA)
     if meta.empty:
         raise DatasetError(f"'{dataset}' has no samples", "run 'bearing-data sample' first")

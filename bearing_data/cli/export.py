@@ -8,7 +8,6 @@ from typing import Annotated
 import typer
 
 from bearing_data.cli._common import DatasetArg, OutOption, console
-from bearing_data.errors import ParameterError
 
 __all__ = ["export_reference_cmd"]
 
@@ -29,11 +28,7 @@ def export_reference_cmd(
     """Write sat_{res}_{city}_b{N}_s{K} folders with tiles, patches and metadata/metadata.csv."""
     from bearing_data.export import export_reference
 
-    if paths not in ("absolute", "relative"):
-        raise ParameterError(f"--paths is '{paths}'", "use 'absolute' or 'relative'")
-    if view not in ("sat", "uav"):
-        raise ParameterError(f"--view is '{view}'", "use 'sat' or 'uav'")
-    report = export_reference(dataset, out, paths=paths, view=view)  # type: ignore[arg-type]
+    report = export_reference(dataset, out, paths=paths, view=view)
     console.print(
         f"exported {report.samples} samples ({report.files} files) to {Path(report.root)}: "
         + ", ".join(report.sets)
