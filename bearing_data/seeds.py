@@ -32,11 +32,16 @@ import numpy as np
 from bearing_data.geometry import BlockIndex
 
 __all__ = [
+    "NAV_UAV_STREAM",
+    "UAV_STREAM",
     "block_seed",
     "city_key",
     "condition_stream",
+    "route_rng",
     "split_rng",
     "text_key",
+    "uav_seed",
+    "view_seed",
     "weather_rank",
     "weather_seed",
 ]
@@ -80,3 +85,33 @@ def weather_rank(seed: int, sample_id: str) -> int:
 def condition_stream(sample_seed: int, condition: str) -> np.random.SeedSequence:
     """The seed sequence of one weather condition (or of ``mixed``'s pick) for a sample."""
     return np.random.SeedSequence(sample_seed, spawn_key=(text_key(condition, 8),))
+
+
+#: Spawn-key word that separates a sample's UAV stream from its block's pose stream.
+UAV_STREAM = 0x55415600
+#: Spawn-key word of the navigation views' seeds (apart from the dataset's own UVP seeds).
+NAV_UAV_STREAM = 0x4E415600
+
+
+def uav_seed(
+    seed: int, city_id: str, block_x: int, block_y: int, index: int, offset: int = 0
+) -> np.random.SeedSequence:
+    """The seed of one sample's UAV view: independent of sample order, blocks and workers."""
+    return np.random.SeedSequence(
+        seed, spawn_key=(city_key(city_id), block_x, block_y, UAV_STREAM + offset, index)
+    )
+
+
+def view_seed(
+    seed: int, city_id: str, u: float, v: float, heading_deg: float
+) -> np.random.SeedSequence:
+    """The seed of the navigation view at a pose (the ``navigation`` row above): u, v and
+    the heading in hundredths of a pixel / degree, so the same pose gets the same view
+    whatever the route, method or order."""
+    key = [round(c * 100) % 2**32 for c in (u, v, heading_deg % 360.0)]
+    return np.random.SeedSequence(seed, spawn_key=(city_key(city_id), NAV_UAV_STREAM, *key))
+
+
+def route_rng(seed: int, city_id: str, index: int) -> np.random.Generator:
+    """The generator of a city's ``index``-th generated route."""
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(city_key(city_id), index)))

@@ -29,7 +29,7 @@ from numpy.typing import NDArray
 
 from bearing_data.errors import DatasetError, ParameterError
 from bearing_data.geometry import GridSpec
-from bearing_data.seeds import city_key
+from bearing_data.seeds import route_rng
 from bearing_data.sources.georef import Georeference
 
 from .dataset import CityInfo, EvalDataset
@@ -186,7 +186,7 @@ def generate_routes(
     info = ds.city(city_id)
     routes: list[Route] = []
     for i in range(n):
-        rng = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(city_key(city_id), i)))
+        rng = route_rng(seed, city_id, i)
         for _ in range(max_attempts):
             xy = _make_route(
                 info, rng, min_length=min_length, max_length=max_length,

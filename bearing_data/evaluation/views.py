@@ -17,7 +17,7 @@ from bearing_data.errors import ParameterError
 from bearing_data.geometry import patch_corners
 from bearing_data.io.manifest import read_manifest
 from bearing_data.recipes import UavSpec
-from bearing_data.seeds import city_key
+from bearing_data.seeds import view_seed
 from bearing_data.uav import UavCamera, ViewParams, draw_view_params, ground_height, render_view
 from bearing_data.uav.spec import dataset_spec
 
@@ -25,12 +25,10 @@ from .dataset import EvalDataset, query_column
 from .localizer import ImageBGR
 
 __all__ = [
-    "NAV_UAV_STREAM",
     "SatelliteViewRenderer",
     "UavViewRenderer",
     "ViewRenderer",
     "make_renderer",
-    "view_seed",
 ]
 
 
@@ -52,20 +50,6 @@ class SatelliteViewRenderer:
     def render(self, city_id: str, u: float, v: float, heading_deg: float) -> ImageBGR:
         size = self.patch_size or self.ds.patch_size(city_id)
         return extract_patch(self.ds.city_image(city_id).bgr, u, v, heading_deg, size)
-
-
-#: Spawn-key word of the navigation views' seeds (apart from the dataset's own UVP seeds).
-NAV_UAV_STREAM = 0x4E415600
-
-
-def view_seed(
-    seed: int, city_id: str, u: float, v: float, heading_deg: float
-) -> np.random.SeedSequence:
-    """The seed of the navigation view at a pose (the ``navigation`` row of :mod:`bearing_data.
-    seeds`): u, v and the heading in hundredths of a pixel / degree, so the same pose gets the
-    same view whatever the route, method or order."""
-    key = [round(c * 100) % 2**32 for c in (u, v, heading_deg % 360.0)]
-    return np.random.SeedSequence(seed, spawn_key=(city_key(city_id), NAV_UAV_STREAM, *key))
 
 
 class UavViewRenderer:

@@ -16,28 +16,24 @@ from bearing_data.errors import ParameterError
 from bearing_data.geometry import patch_corners
 from bearing_data.io.manifest import read_manifest
 from bearing_data.recipes import UavSpec
-from bearing_data.seeds import city_key
+from bearing_data.seeds import uav_seed
 from bearing_data.uav.camera import UavCamera
 from bearing_data.uav.render import ViewParams, draw_view_params, ground_height
 
 __all__ = [
     "FRAMES",
     "SEED_DERIVATION",
-    "UAV_STREAM",
     "SpecOverrides",
     "dataset_spec",
     "manifest_section",
     "sample_camera",
     "sample_params",
     "spec_record",
-    "uav_seed",
 ]
 
 #: Largest tilt from nadir a render accepts, degrees.
 MAX_TILT_DEG = 60.0
 
-#: Spawn-key word that separates a sample's UAV stream from its block's pose stream.
-UAV_STREAM = 0x55415600
 SEED_DERIVATION = (
     "per sample: numpy.random.SeedSequence(seed, spawn_key=(city_key, block_x, block_y, "
     "0x55415600 + uav.seed_offset, sample_index)); nine uniforms in order: tilt, exposure, "
@@ -49,15 +45,6 @@ FRAMES = (
     "(OpenCV): x image right, y image down, z optical axis; X_cam = R X_local + t; continuous "
     "UVP pixel = (fx X/Z + cx, fy Y/Z + cy), OpenCV index = continuous - 0.5"
 )
-
-
-def uav_seed(
-    seed: int, city_id: str, block_x: int, block_y: int, index: int, offset: int = 0
-) -> np.random.SeedSequence:
-    """The seed of one sample's UAV view: independent of sample order, blocks and workers."""
-    return np.random.SeedSequence(
-        seed, spawn_key=(city_key(city_id), block_x, block_y, UAV_STREAM + offset, index)
-    )
 
 
 def spec_record(spec: UavSpec) -> dict[str, Any]:

@@ -17,8 +17,8 @@ from numpy.typing import NDArray
 from bearing_data.build.rendering import extract_patch
 from bearing_data.geometry import patch_corners
 from bearing_data.recipes import UavSpec
+from bearing_data.seeds import uav_seed
 from bearing_data.uav import UavCamera, ViewParams, draw_view_params, render_view
-from bearing_data.uav.spec import uav_seed
 
 Image = NDArray[np.uint8]
 
