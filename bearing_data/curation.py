@@ -47,7 +47,7 @@ from bearing_data.errors import DatasetError, ImageReadError, ParameterError
 from bearing_data.geometry import angle_difference
 from bearing_data.io.codecs import write_atomic
 from bearing_data.io.manifest import read_manifest, update_manifest
-from bearing_data.io.staging import Stage, staged
+from bearing_data.io.staging import Stage, check_output_path, staged
 from bearing_data.io.tables import read_table, table_to_csv
 from bearing_data.progress import NULL_PROGRESS, Progress
 
@@ -339,6 +339,8 @@ def curate_dataset(
     updates the manifest's counts; the samples' files stay (listed in the manifest). ``report``
     receives the per-block counts as CSV; the report lists the ``top`` blocks with most flags.
     """
+    if report is not None:
+        check_output_path(report, "--report")
     if min_texture is None and max_nodata is None:
         raise ParameterError("no curation rule given", "pass --min-texture and/or --max-nodata")
     if max_nodata is not None and not 0 <= max_nodata <= 1:
@@ -371,6 +373,7 @@ def curate_dataset(
         update_manifest(stage, section)
     dropped = int(flagged.sum()) if drop else 0
     if report is not None:
+        report.parent.mkdir(parents=True, exist_ok=True)
         write_atomic(report, table_to_csv(blocks).encode())
     worst = blocks[blocks["flagged"] > 0].sort_values(
         ["flagged", "city_id", "block_y", "block_x"], ascending=[False, True, True, True]

@@ -187,7 +187,8 @@ def test_curate_flags_then_drops(dataset: Path, tmp_path: Path) -> None:
     assert f"flagged {low} of {len(meta)}" in " ".join(output.split())
     assert check_dataset(dataset).ok
 
-    result = curate_dataset(dataset, min_texture=cut, drop=True, report=tmp_path / "dropped.csv")
+    dropped_csv = tmp_path / "new" / "dropped.csv"  # the library creates the folder
+    result = curate_dataset(dataset, min_texture=cut, drop=True, report=dropped_csv)
     assert result.dropped == low
     # the library writes the block table with pandas' exact text
     assert result.report is not None

@@ -21,15 +21,13 @@ from rich.progress import (
 from rich.progress import Progress as RichProgress
 from typer.core import TyperGroup
 
-from bearing_data.errors import BearingDataError, OutputPathError
-from bearing_data.io.staging import probe_writable
+from bearing_data.errors import BearingDataError
 from bearing_data.progress import Progress
 
 __all__ = [
     "BearingGroup",
     "DatasetArg",
     "OutOption",
-    "check_output_path",
     "console",
     "progress_bar",
     "step_bar",
@@ -45,29 +43,6 @@ OutOption = Annotated[Path, typer.Option("--out", "-o", help="Output folder.")]
 
 def _one_line(text: str) -> str:
     return " ".join(str(text).split())
-
-
-def check_output_path(path: Path, option: str, *, folder: bool = False) -> None:
-    """Refuse an output path before any work is done: a folder given for a file (or a file for
-    a folder), or a place that cannot be created or written to. Leaves nothing behind."""
-    if folder and path.exists() and not path.is_dir():
-        raise OutputPathError(f"{option} '{path}' is a file", "give a folder path")
-    if not folder and path.is_dir():
-        raise OutputPathError(f"{option} '{path}' is a folder", "give a file path")
-    where = path if folder else path.parent
-    existing = next(p for p in (where, *where.parents, Path(".")) if p.exists())
-    if not existing.is_dir():
-        raise OutputPathError(
-            f"cannot write {option} '{path}': '{existing}' is a file",
-            "choose a folder you can write to",
-        )
-    try:
-        probe_writable(where)
-    except OSError as exc:
-        raise OutputPathError(
-            f"cannot write {option} '{path}' ({exc.strerror or exc})",
-            "choose a folder you can write to",
-        ) from exc
 
 
 class BearingGroup(TyperGroup):

@@ -9,7 +9,7 @@ import pandas as pd
 import typer
 from rich.table import Table
 
-from bearing_data.cli._common import DatasetArg, check_output_path, console, progress_bar
+from bearing_data.cli._common import DatasetArg, console, progress_bar
 from bearing_data.curation import DUP_DISTANCE_PX, DUP_HEADING_DEG
 
 __all__ = ["curate_cmd", "score_cmd"]
@@ -71,8 +71,6 @@ def curate_cmd(
     report how many per city and per block. Run 'bearing-data score' first for texture."""
     from bearing_data.curation import curate_dataset
 
-    if report is not None:
-        check_output_path(report, "--report")
     result = curate_dataset(
         dataset,
         min_texture=min_texture,

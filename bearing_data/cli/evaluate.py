@@ -11,7 +11,7 @@ from typing import Annotated
 
 import typer
 
-from bearing_data.cli._common import DatasetArg, check_output_path, console, progress_bar
+from bearing_data.cli._common import DatasetArg, console, progress_bar
 
 __all__ = ["baseline_cmd", "benchmark_cmd", "evaluate_cmd", "navigate_cmd", "routes_cmd"]
 
@@ -73,8 +73,6 @@ def evaluate_cmd(
     """
     from bearing_data.evaluation.commands import evaluate_command
 
-    if plots is not None:
-        check_output_path(plots, "--plots", folder=True)
     report, figures = evaluate_command(
         dataset, predictions, out, split=split, plots=plots, method=method, partial=partial,
         view=view,
@@ -110,7 +108,6 @@ def baseline_cmd(
     """
     from bearing_data.evaluation.commands import baseline_command
 
-    check_output_path(out, "--out")
     with progress_bar() as progress:
         result = baseline_command(
             name, dataset, out, split=split, limit=limit, params=param, view=view,
@@ -143,7 +140,6 @@ def routes_cmd(
     """
     from bearing_data.evaluation.commands import routes_command
 
-    check_output_path(out, "--out")
     routes = routes_command(
         dataset, out, city=city, n=n, seed=seed, min_length=min_length, max_length=max_length,
         min_waypoints=min_waypoints, max_waypoints=max_waypoints,
@@ -189,8 +185,6 @@ def navigate_cmd(
     """
     from bearing_data.evaluation.commands import navigate_command
 
-    if plots is not None:
-        check_output_path(plots, "--plots", folder=True)
     report, figures = navigate_command(
         dataset, localizer, routes, out, city=city, plots=plots, params=param, heading=heading,
         step=step, threshold=threshold, step_limit=step_limit, drift=drift, coords=coords,
@@ -229,8 +223,6 @@ def benchmark_cmd(
     """
     from bearing_data.evaluation.commands import benchmark_command
 
-    if out is not None:
-        check_output_path(out, "--out", folder=True)
     report = benchmark_command(
         dataset, split=split, out=out, methods=method, routes=routes, n_routes=n_routes,
         route_seed=route_seed, limit=limit, heading=heading, view=view, uav_tilt=uav_tilt,

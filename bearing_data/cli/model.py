@@ -16,7 +16,6 @@ import typer
 
 from bearing_data.cli._common import (
     DatasetArg,
-    check_output_path,
     console,
     progress_bar,
     step_bar,
@@ -113,7 +112,6 @@ def predict_cmd(
     Score it with 'bearing-data evaluate DATASET PRED --split SPLIT'.
     """
     commands = _commands()
-    check_output_path(out, "--out")
     with progress_bar() as progress:
         result = commands.predict_split(
             run, dataset, out, split=split, checkpoint=checkpoint, features=features, view=view,
@@ -145,7 +143,6 @@ def features_cmd(
     """
     commands = _commands()
     target = commands.features_path(run, out)
-    check_output_path(target, "--out")
     with progress_bar() as progress:
         table = commands.write_features(
             run, dataset, target, checkpoint=checkpoint, batch_size=batch_size, device=device,
@@ -181,8 +178,6 @@ def model_info_cmd(
     both heads (batch 1).
     """
     commands = _commands()
-    if json_out is not None:
-        check_output_path(json_out, "--json")
     info = commands.measure_model(
         config=config, run=run, overrides=set_, image_size=image_size, repeat=repeat,
         threads=threads, device=device, json_out=json_out,

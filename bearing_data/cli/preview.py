@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from bearing_data.cli._common import DatasetArg, check_output_path, console
+from bearing_data.cli._common import DatasetArg, console
 from bearing_data.errors import ParameterError
 from bearing_data.geometry import BlockIndex
 
@@ -40,7 +40,6 @@ def preview_cmd(
     """
     from bearing_data.preview import write_contact_sheet, write_weather_sheet
 
-    check_output_path(out, "--out")
     if weather:
         console.print(f"wrote {write_weather_sheet(dataset, out, sample)}")
         return

@@ -11,7 +11,7 @@ from typing import Annotated, Literal, cast
 
 import typer
 
-from bearing_data.cli._common import DatasetArg, check_output_path, console, progress_bar
+from bearing_data.cli._common import DatasetArg, console, progress_bar
 from bearing_data.cli._parallel import AddressOption, SchedulerOption, WorkersOption, scheduler_from
 from bearing_data.errors import ParameterError
 
@@ -135,8 +135,6 @@ def attach_uav_cmd(
     """Attach captured or externally rendered UAV images to samples (by id or by pose)."""
     from bearing_data.uav.attach import attach_uav
 
-    if report is not None:
-        check_output_path(report, "--report")
     result = attach_uav(
         dataset,
         src,
@@ -198,5 +196,4 @@ def preview_uav_cmd(
     most leaning view first, so a tall building is in it)."""
     from bearing_data.preview import write_uav_sheet
 
-    check_output_path(out, "--out")
     console.print(f"wrote {write_uav_sheet(dataset, out, n, sample or None)}")

@@ -9,7 +9,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from bearing_data.cli._common import DatasetArg, check_output_path, progress_bar
+from bearing_data.cli._common import DatasetArg, progress_bar
 from bearing_data.validation import ValidationReport
 
 __all__ = ["print_report", "validate_cmd"]
@@ -75,18 +75,20 @@ def validate_cmd(
     from bearing_data.parallel import Scheduler
     from bearing_data.validation import check_dataset
 
-    if json_out is not None and json_out != "-":
-        check_output_path(Path(json_out), "--json")
+    json_path = None if json_out in (None, "-") else Path(str(json_out))
     sched = Scheduler(workers=workers) if deep else None
     with progress_bar() as progress:
         report = check_dataset(
-            dataset, deep=deep, max_errors=max_errors, progress=progress, scheduler=sched
+            dataset,
+            deep=deep,
+            max_errors=max_errors,
+            progress=progress,
+            scheduler=sched,
+            json_out=json_path,
         )
     # The table goes to stdout, unless the JSON report does.
     print_report(Console(stderr=json_out == "-"), report)
     if json_out == "-":
         typer.echo(report.to_json().decode("utf-8"), nl=False)
-    elif json_out is not None:
-        report.write_json(Path(json_out))
     if not report.ok:
         raise typer.Exit(1)

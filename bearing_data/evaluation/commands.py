@@ -14,6 +14,7 @@ from typing import Any
 
 import pandas as pd
 
+from bearing_data.io.staging import check_output_path
 from bearing_data.progress import NULL_PROGRESS, Progress
 
 from .baselines import BASELINES, RunStats, predict_rows, subsample
@@ -59,6 +60,8 @@ def evaluate_command(
 ) -> tuple[EvaluationReport, list[Path]]:
     """Score a predictions file on a split; write the report into ``out`` (and figures into
     ``plots``). Returns the report and the figures."""
+    if plots is not None:
+        check_output_path(plots, "--plots", folder=True)
     ds = EvalDataset(dataset)
     preds = read_predictions(predictions)
     report = evaluate(
@@ -92,6 +95,7 @@ def baseline_command(
     """Run a registered localizer on a split (at most ``limit`` evenly spaced samples) and
     write its predictions file; ``note`` hears, before the run, how many samples lack the
     view."""
+    check_output_path(out, "--out")
     ds = EvalDataset(dataset)
     localizer = _localizer(name, params)
     queries, skipped = ds.queries(split, view)
@@ -117,6 +121,7 @@ def routes_command(
 ) -> list[Route]:
     """Seeded routes on one city (or every city), written as GeoJSON to ``out``; ``limits``
     are :func:`~.routes.generate_routes`'s (``min_length``, ``max_waypoints``, ...)."""
+    check_output_path(out, "--out")
     ds = EvalDataset(dataset)
     routes: list[Route] = []
     for cid in [city] if city else ds.city_ids:
@@ -145,6 +150,8 @@ def navigate_command(
 ) -> tuple[NavigationReport, list[Path]]:
     """Fly the routes of a file with a localizer; write the report into ``out`` (and one
     trajectory figure per route into ``plots``). Returns the report and the figures."""
+    if plots is not None:
+        check_output_path(plots, "--plots", folder=True)
     ds = EvalDataset(dataset)
     route_list = read_routes(routes, ds, city, coords=coords)
     config = NavigationConfig(
@@ -180,6 +187,8 @@ def benchmark_command(
 ) -> BenchmarkReport:
     """Every method (default: the baselines) on a split and on the same routes (a file, or
     ``n_routes`` generated per city); every output into ``out``."""
+    if out is not None:
+        check_output_path(out, "--out", folder=True)
     ds = EvalDataset(dataset)
     route_list = read_routes(routes, ds) if routes is not None else None
     return run_benchmark(

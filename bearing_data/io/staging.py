@@ -35,6 +35,7 @@ from bearing_data.io.codecs import (
 
 __all__ = [
     "Stage",
+    "check_output_path",
     "check_output_root",
     "finish_interrupted",
     "probe_writable",
@@ -91,6 +92,30 @@ def check_output_root(root: Path) -> None:
     except OSError as exc:
         raise OutputPathError(
             f"cannot write to output folder '{root}' ({exc.strerror or exc})",
+            "choose a folder you can write to",
+        ) from exc
+
+
+def check_output_path(path: Path, option: str, *, folder: bool = False) -> None:
+    """Refuse an output path before any work is done: a folder given for a file (or a file for
+    a folder), or a place that cannot be created or written to. Leaves nothing behind.
+    ``option`` names the path in the message: the command-line option it stands for."""
+    if folder and path.exists() and not path.is_dir():
+        raise OutputPathError(f"{option} '{path}' is a file", "give a folder path")
+    if not folder and path.is_dir():
+        raise OutputPathError(f"{option} '{path}' is a folder", "give a file path")
+    where = path if folder else path.parent
+    existing = next(p for p in (where, *where.parents, Path(".")) if p.exists())
+    if not existing.is_dir():
+        raise OutputPathError(
+            f"cannot write {option} '{path}': '{existing}' is a file",
+            "choose a folder you can write to",
+        )
+    try:
+        probe_writable(where)
+    except OSError as exc:
+        raise OutputPathError(
+            f"cannot write {option} '{path}' ({exc.strerror or exc})",
             "choose a folder you can write to",
         ) from exc
 

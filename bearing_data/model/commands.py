@@ -17,6 +17,7 @@ import pandas as pd
 from bearing_data.errors import ParameterError
 from bearing_data.evaluation.reports import write_predictions
 from bearing_data.io.codecs import json_bytes, write_atomic
+from bearing_data.io.staging import check_output_path
 from bearing_data.progress import NULL_PROGRESS, Progress
 
 from .checkpoints import load_run
@@ -88,6 +89,7 @@ def predict_split(
     progress: Progress = NULL_PROGRESS,
 ) -> PredictResult:
     """Predict a split with a trained run and write the evaluator's predictions file."""
+    check_output_path(out, "--out")
     loaded = load_run(run, checkpoint, device or "cpu", threads)
     sample_table = SampleTable.from_source(
         dataset, split, view=view or loaded.config.data.view, table=table, path_root=path_root
@@ -121,6 +123,7 @@ def write_features(
     progress: Progress = NULL_PROGRESS,
 ) -> FeatureTable:
     """Every tile's GLUF vector into a feature table file (``out``)."""
+    check_output_path(out, "--out")
     loaded = load_run(run, checkpoint, device or "cpu", threads)
     table = compute_features(
         loaded.model, dataset, checkpoint=loaded.checkpoint, batch_size=batch_size,
@@ -143,6 +146,8 @@ def measure_model(
 ) -> ModelInfo:
     """The efficiency figures of a config (random weights) or of a run's best checkpoint;
     also written as JSON to ``json_out``."""
+    if json_out is not None:
+        check_output_path(json_out, "--json")
     if (config is None) == (run is None):
         raise ParameterError("give exactly one of --config and --run")
     if overrides and config is None:

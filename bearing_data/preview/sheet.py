@@ -12,6 +12,7 @@ from numpy.typing import NDArray
 
 from bearing_data.errors import ImageReadError, ParameterError
 from bearing_data.io.codecs import write_atomic
+from bearing_data.io.staging import check_output_path
 
 __all__ = ["write_sheet"]
 
@@ -19,6 +20,7 @@ __all__ = ["write_sheet"]
 def write_sheet(out: Path, example: str, draw: Callable[[], NDArray[np.uint8]]) -> Path:
     """Draw an RGB sheet with ``draw`` and write it to ``out`` as PNG; ``example`` is the file
     name suggested when ``out`` is not a ``.png`` path."""
+    check_output_path(out, "--out")
     if out.suffix.lower() != ".png":
         raise ParameterError(f"'{out}' is not a .png path", f"name the output like {example}")
     sheet = draw()

@@ -30,7 +30,7 @@ from bearing_data.errors import DatasetError, ParameterError
 from bearing_data.geometry import angle_difference
 from bearing_data.io.codecs import encode_image, json_bytes, write_atomic
 from bearing_data.io.manifest import read_manifest, update_manifest
-from bearing_data.io.staging import staged
+from bearing_data.io.staging import check_output_path, staged
 from bearing_data.io.tables import read_table
 from bearing_data.sources.georef import Georeference
 from bearing_data.uav.camera import UavCamera
@@ -226,6 +226,8 @@ def attach_uav(
     """Attach the UAV images under ``src`` to the dataset's samples; see the module docstring.
 
     ``report_path``: also write the report (:meth:`AttachReport.to_dict`) there as JSON."""
+    if report_path is not None:
+        check_output_path(report_path, "--report")
     t0 = time.perf_counter()
     if not (root / layout.MANIFEST).is_file():
         raise DatasetError(f"'{root}' is not a bearing-data dataset (no manifest.json)")

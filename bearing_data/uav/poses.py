@@ -35,6 +35,7 @@ from bearing_data.dataset import read_city_record, read_sample_json, select_spli
 from bearing_data.errors import DatasetError, OutputPathError, ParameterError
 from bearing_data.io.codecs import PART_SUFFIX, write_atomic
 from bearing_data.io.manifest import read_manifest
+from bearing_data.io.staging import check_output_path
 from bearing_data.io.tables import read_table
 from bearing_data.sources.georef import Georeference
 from bearing_data.uav.spec import dataset_spec, sample_camera
@@ -204,10 +205,9 @@ def export_poses(
     split: str | None = None,
 ) -> PoseExport:
     """Write the poses of a dataset's samples as ``kml``, ``csv`` or ``json`` (atomically)."""
+    check_output_path(out, "--out")
     if fmt not in ("kml", "csv", "json"):
         raise ParameterError(f"--format '{fmt}' is unknown", "use kml, csv or json")
-    if out.exists() and out.is_dir():
-        raise OutputPathError(f"'{out}' is a folder", f"give a file path such as poses.{fmt}")
     table = pose_table(root, altitude_mode=altitude_mode, cities=cities, split=split)
     if fmt == "kml":
         data = _kml(table, f"{root.name} UAV poses")

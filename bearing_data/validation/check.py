@@ -12,6 +12,7 @@ import pandas as pd
 
 from bearing_data import layout
 from bearing_data.errors import DatasetError, ParameterError
+from bearing_data.io.staging import check_output_path
 from bearing_data.parallel import Scheduler
 from bearing_data.progress import NULL_PROGRESS, Progress
 from bearing_data.validation.counts import _check_counts
@@ -58,6 +59,7 @@ def check_dataset(
     threads: int | None = None,
     progress: Progress = NULL_PROGRESS,
     scheduler: Scheduler | None = None,
+    json_out: Path | None = None,
 ) -> ValidationReport:
     """Run every check of :data:`CHECKS` over a dataset (``files.decode`` only with ``deep``).
 
@@ -66,8 +68,11 @@ def check_dataset(
     sha256 and header bytes; ``deep`` also decodes every image. With a ``scheduler`` of more
     than one worker the reads run on worker processes instead (decoding is CPU-bound).
     A negative ``max_errors`` is a :class:`ParameterError`, a missing ``root`` a
-    :class:`DatasetError`.
+    :class:`DatasetError`. With ``json_out`` the report is also written there as JSON (the
+    path is checked before any work).
     """
+    if json_out is not None:
+        check_output_path(json_out, "--json")
     if max_errors < 0:
         raise ParameterError(f"--max-errors is {max_errors}", "give 0 or more")
     if not root.is_dir():
@@ -158,7 +163,7 @@ def check_dataset(
     if split_files:
         with col.guard("splits", *_SPLIT_CHECKS):
             _check_splits(col, split_files, meta)
-    return ValidationReport(
+    report = ValidationReport(
         root=str(root),
         findings=tuple(col.findings),
         counts={k: n for k, n in col.counts.items() if n},
@@ -168,3 +173,6 @@ def check_dataset(
         max_errors=max_errors,
         stats=stats,
     )
+    if json_out is not None:
+        report.write_json(json_out)
+    return report

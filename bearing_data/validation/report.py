@@ -134,7 +134,9 @@ class ValidationReport:
         return json_bytes(self.to_dict(), indent=True)
 
     def write_json(self, path: Path) -> None:
-        """Write :meth:`to_json` to ``path`` (atomically: a reader never sees half of it)."""
+        """Write :meth:`to_json` to ``path`` (atomically: a reader never sees half of it),
+        creating its folder."""
+        path.parent.mkdir(parents=True, exist_ok=True)
         write_atomic(path, self.to_json())
 
 

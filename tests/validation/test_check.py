@@ -339,6 +339,13 @@ def test_json_report_bytes(built: Path, tmp_path: Path) -> None:
     assert written == report.to_json() == (json.dumps(report.to_dict(), indent=2) + "\n").encode()
 
 
+def test_json_out_writes_the_report(tmp_path: Path) -> None:
+    """``json_out`` (the ``--json`` option) writes the report's JSON, folders created."""
+    (tmp_path / "empty").mkdir()
+    report = check_dataset(tmp_path / "empty", json_out=tmp_path / "out" / "report.json")
+    assert (tmp_path / "out" / "report.json").read_bytes() == report.to_json()
+
+
 def test_sidecar_of_a_broken_city_record_is_checked(demo_copy: Path) -> None:
     city_record(demo_copy)  # the record fails its schema ...
     sidecar = demo_copy / layout.city_sidecar("d1bc")
