@@ -7,6 +7,16 @@ lists them all. The reference loader opens paths with ``cv2.imread`` as written,
 absolute by default, or relative to the export root (run the reference code from there).
 With ``view="uav"`` each city also gets ``uav_{res}_{city}_b{blocks}_s{K}`` (UVPs + sample JSON)
 and a merged ``..._v3d`` set (the UAV cross-view set) whose target_path points at the UVPs.
+
+``{res}`` is the reference's tag (``124k``, ``254k``, ``504k``, ``1m4k``) for its resolutions
+0.125 / 0.25 / 0.5 / 1 m/px at 4096 px or at the pyramid sizes 8192 / 4096 / 2048 / 1024 px, else
+made of the resolution and size (``sources.reference.resolution_tag``). After the reference
+columns come the optional ``pyr, alt, alt_norm, fov`` the reference loader reads (else it falls
+back to 1, 200 m, 1.0, 64 m for every level): ``pyr`` 1 / 2 / 4 / 8 for those resolutions (else
+gsd / 0.125 m), ``alt`` = 102.2628 m x pyr (the level's camera altitude), ``fov`` = the patch's
+ground width at the level (32 / 64 / 128 / 256 m for 256 px), and ``alt_norm`` = the sample's
+camera height (the recipe's camera, or UAV camera for the ``uav`` sets) over ``alt``: 1.0 when
+the camera flies at the level's altitude, as the loader's defaults assume.
 """
 
 from __future__ import annotations
@@ -21,11 +31,17 @@ from typing import Literal
 import pandas as pd
 
 from bearing_data import layout
-from bearing_data.dataset import read_city_record
+from bearing_data.dataset import dataset_recipe, read_city_record
 from bearing_data.errors import DatasetError, OutputPathError
 from bearing_data.io.staging import Stage, staged
-from bearing_data.io.tables import REFERENCE_COLUMNS, read_table, table_to_csv
-from bearing_data.sources.reference import resolution_tag
+from bearing_data.io.tables import (
+    REFERENCE_COLUMNS,
+    REFERENCE_PYRAMID_COLUMNS,
+    read_table,
+    table_to_csv,
+)
+from bearing_data.recipes import UavSpec
+from bearing_data.sources.reference import pyramid_columns, resolution_tag
 
 __all__ = ["ExportReport", "export_reference", "reference_set_name"]
 
@@ -52,9 +68,23 @@ def _place(src: Path, dest: Path) -> None:
         shutil.copyfile(src, dest)
 
 
+def _with_pyramid(
+    ref: pd.DataFrame, rows: pd.DataFrame, height_for: Callable[[float], float]
+) -> pd.DataFrame:
+    """The reference columns plus ``pyr, alt, alt_norm, fov`` of each row (camera height of a
+    patch ``patch_size * gsd_m`` wide from ``height_for``)."""
+    cols = [
+        pyramid_columns(float(g), int(n), height_for(float(n) * float(g)))
+        for g, n in zip(rows["gsd_m"], rows["patch_size"], strict=True)
+    ]
+    out = ref[list(REFERENCE_COLUMNS)].reset_index(drop=True)
+    extra = pd.DataFrame(cols, columns=list(REFERENCE_PYRAMID_COLUMNS))
+    return pd.concat([out, extra], axis=1)
+
+
 def _uav_set(
     dataset: Path, stage: Stage, rows: pd.DataFrame, name: str, final: dict[str, str],
-    resolve: Callable[[str], str],
+    resolve: Callable[[str], str], height_for: Callable[[float], float],
 ) -> tuple[pd.DataFrame, int]:  # fmt: skip
     """Stage a city's ``uav_...`` set (UVPs + sample JSON in ``patches/``, metadata whose
     target_path is the UVP and whose p1..p4 are the sat set's tiles); return its table."""
@@ -66,7 +96,7 @@ def _uav_set(
     for col in ("p1_path", "p2_path", "p3_path", "p4_path"):
         ref[col] = ref[col].map(final)
     ref["target_path"] = [resolve(f"{name}/patches/{Path(r).name}") for r in rows["uav_path"]]
-    ref = ref[list(REFERENCE_COLUMNS)].reset_index(drop=True)
+    ref = _with_pyramid(ref, rows, height_for)
     stage.write_text(f"{name}/metadata/metadata.csv", table_to_csv(ref))
     return ref, 2 * len(rows)
 
@@ -101,6 +131,7 @@ def export_reference(
             f"export folder '{out}' is inside the dataset", "export next to the dataset instead"
         )
     root = out.resolve()
+    recipe = dataset_recipe(dataset)
     frames: list[pd.DataFrame] = []
     sets: list[str] = []
     n_files = 0
@@ -140,7 +171,7 @@ def export_reference(
             for col in ("p1_path", "p2_path", "p3_path", "p4_path"):
                 ref[col] = ref[col].map(final)
             ref["target_path"] = ref["sat_path"].map(final)
-            ref = ref[list(REFERENCE_COLUMNS)].reset_index(drop=True)
+            ref = _with_pyramid(ref, rows, recipe.camera.height_for)
             stage.write_text(f"{name}/metadata/metadata.csv", table_to_csv(ref))
             frames.append(ref)
             with_uav = rows.iloc[:0]
@@ -152,6 +183,7 @@ def export_reference(
                 frame, n = _uav_set(
                     dataset, stage, rows, uav_name, final,
                     lambda d: str(root / d) if paths == "absolute" else d,
+                    (recipe.uav or UavSpec()).height_for,
                 )  # fmt: skip
                 sets.append(uav_name)
                 uav_frames.append(frame)

@@ -2,11 +2,14 @@
 
 A recipe names the cities (a real image, or a synthetic city) and the tiling, sampling, output,
 fit and nodata settings. Loading resolves defaults and paths (relative to the recipe file) into
-frozen dataclasses, so the rest of the toolkit never sees raw dictionaries.
+frozen dataclasses, so the rest of the toolkit never sees raw dictionaries. What a dataset
+records of an input path is :meth:`Recipe.written_path`: relative to the recipe's folder, never
+an absolute path of the building machine.
 """
 
 from __future__ import annotations
 
+import os
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
@@ -185,9 +188,20 @@ class Recipe:
     camera: CameraSpec = field(default_factory=CameraSpec)
     uav: UavSpec | None = None
     source: Path | None = None
+    base_dir: Path | None = None
+
+    def written_path(self, path: Path) -> str:
+        """An input path as the dataset records it: relative to the folder the recipe's paths
+        are resolved from (with ``..`` when outside it), POSIX, never absolute."""
+        base = os.path.abspath(self.base_dir or Path.cwd())
+        try:
+            return Path(os.path.relpath(os.path.abspath(path), base)).as_posix()
+        except ValueError:  # on another drive (Windows): the file name is all that is portable
+            return path.name
 
     def to_dict(self) -> dict[str, Any]:
-        """JSON-ready form of the resolved recipe (paths as strings), for the manifest."""
+        """JSON-ready form of the resolved recipe, for the manifest: input paths relative to the
+        recipe (:meth:`written_path`)."""
 
         def clean(obj: Any) -> Any:
             if isinstance(obj, dict):
@@ -198,9 +212,15 @@ class Recipe:
                 return str(obj)
             return obj
 
-        data = clean(asdict(self))
+        data: dict[str, Any] = clean(asdict(self))
         data.pop("source", None)
-        return data  # type: ignore[no-any-return]
+        data.pop("base_dir", None)
+        for spec, city in zip(self.cities, data["cities"], strict=True):
+            for key in ("image", "dsm"):
+                value = getattr(spec, key)
+                if value is not None:
+                    city[key] = self.written_path(value)
+        return data
 
     def with_city_images(self, overrides: dict[str, Path]) -> Recipe:
         """Swap the listed cities' sources for real image files (``--city ID=PATH``)."""
@@ -285,6 +305,7 @@ def parse_recipe(data: Any, base_dir: Path, source: str = "recipe") -> Recipe:
         nodata=NodataPolicy(**data.get("nodata", {})),
         camera=CameraSpec(**data.get("camera", {})),
         uav=uav,
+        base_dir=base_dir,
     )
 
 

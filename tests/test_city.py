@@ -87,14 +87,14 @@ def test_crop_centred_and_square(tmp_path: Path) -> None:
 
 
 def test_geographic_geotiff(tmp_path: Path) -> None:
-    tf = Affine(2.5e-6, 0, 139.69, 0, -2.0e-6, 35.68)
+    tf = Affine(2.45e-6, 0, 139.69, 0, -2.0e-6, 35.68)  # square on the ground (0.22 m)
     city = load_city(
         write(tmp_path / "g.tif", np.full((3, 512, 512), 50, np.uint8), "EPSG:4326", tf), "34bc"
     )
     assert city.georef.is_geographic
     lon, lat = city.georef.pixel_to_lonlat(256.0, 256.0)
-    assert (float(lon), float(lat)) == pytest.approx((139.69 + 256 * 2.5e-6, 35.68 - 256 * 2.0e-6))
+    assert (float(lon), float(lat)) == pytest.approx((139.69 + 256 * 2.45e-6, 35.68 - 256 * 2.0e-6))
     mx, my = city.georef.meters_per_pixel()
-    assert mx == pytest.approx(2.5e-6 * 90_540, rel=2e-3)  # metres per degree lon at 35.68 N
+    assert mx == pytest.approx(2.45e-6 * 90_540, rel=2e-3)  # metres per degree lon at 35.68 N
     assert my == pytest.approx(2.0e-6 * 110_950, rel=2e-3)
     assert city.georef.meridian_convergence(256, 256) == pytest.approx(0.0, abs=1e-6)

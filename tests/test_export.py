@@ -2,18 +2,21 @@
 
 from __future__ import annotations
 
+import json
 import re
 from pathlib import Path
 
 import cv2
+import numpy as np
 import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
 from bearing_data.build import build
 from bearing_data.cli import app
-from bearing_data.io.tables import REFERENCE_COLUMNS
+from bearing_data.io.tables import REFERENCE_COLUMNS, REFERENCE_PYRAMID_COLUMNS
 from bearing_data.recipes import parse_recipe
+from bearing_data.validation.tables import validate_table
 
 
 @pytest.fixture(scope="module")
@@ -49,7 +52,7 @@ def test_export_reference_layout(dataset: Path, tmp_path: Path) -> None:
     city_set = next(n for n in sets if n.startswith("sat_") and "_37bc_" in n)
     assert re.fullmatch(r"sat_\w+_37bc_b2_s4", city_set)
     meta = pd.read_csv(sets[city_set] / "metadata" / "metadata.csv")
-    assert tuple(meta.columns) == REFERENCE_COLUMNS
+    assert tuple(meta.columns) == REFERENCE_COLUMNS + REFERENCE_PYRAMID_COLUMNS
     assert len(meta) == 4 * 4
     tag = city_set.split("_")[1]
     for _, row in meta.iterrows():
@@ -75,6 +78,30 @@ def test_export_relative_paths(dataset: Path, tmp_path: Path) -> None:
     csv = next(out.glob("sat_*_38bc_*/metadata/metadata.csv"))
     meta = pd.read_csv(csv)
     assert all(not Path(p).is_absolute() and (out / p).is_file() for p in meta["target_path"])
+
+
+def test_export_pyramid_columns(dataset: Path, tmp_path: Path) -> None:
+    """pyr / alt / alt_norm / fov of a 0.25 m city: level 2 of the reference pyramid, its
+    camera altitude 102.2628 m x 2, a 64 m patch, and the sample's camera height over alt."""
+    out = tmp_path / "ref"
+    assert (
+        CliRunner().invoke(app, ["export-reference", str(dataset), "--out", str(out)]).exit_code
+        == 0
+    )
+    csv = next(out.glob("sat_*_37bc_*/metadata/metadata.csv"))
+    meta = pd.read_csv(csv)
+    assert validate_table("reference-metadata", meta) == []
+    assert (meta["pyr"] == 2).all()
+    assert np.allclose(meta["alt"], 102.2628 * 2)
+    assert np.allclose(meta["fov"], 64.0)
+    own = pd.read_csv(dataset / "metadata.csv")
+    own = own[own.city_id == "37bc"].reset_index(drop=True)
+    heights = [
+        json.loads((dataset / rel).read_text())["camera"]["height_above_ground_m"]
+        for rel in own["json_path"]
+    ]
+    assert np.allclose(meta["alt_norm"], np.array(heights) / (102.2628 * 2))
+    assert np.allclose(meta["alt_norm"], 1.0, atol=2e-3)  # the default camera flies at the level
 
 
 def test_export_refuses_non_empty_folder(dataset: Path, tmp_path: Path) -> None:

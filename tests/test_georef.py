@@ -88,8 +88,10 @@ def test_reference_name_without_sidecar(tmp_path: Path) -> None:
     path = tmp_path / f"{stem}.jpg"
     Image.fromarray(np.zeros((4096, 4096, 3), np.uint8) + 100).save(path, quality=50)
     city = load_city(path, "34bc")
-    assert city.georef.distance((0, 2048), (4096, 2048)) == pytest.approx(1024, rel=1e-4)
-    assert city.georef.distance((2048, 0), (2048, 4096)) == pytest.approx(1024, rel=1e-4)
+    # the reference's 111,000 m per degree grid: true metres differ by 0.04 % (north) and 0.4 %
+    # (east) at 35.7 N (CONVENTIONS section 1; tests/sources/test_sources_reference.py)
+    assert city.georef.distance((0, 2048), (4096, 2048)) == pytest.approx(1024, rel=5e-3)
+    assert city.georef.distance((2048, 0), (2048, 4096)) == pytest.approx(1024, rel=1e-3)
     assert city.alt == 1791.95
     assert parse_reference_name(path) is not None
 

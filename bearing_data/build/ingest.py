@@ -3,6 +3,7 @@ provenance record that ``city.json`` keeps of it."""
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 from bearing_data.errors import ParameterError
@@ -12,7 +13,7 @@ from bearing_data.recipes import CitySpec, Recipe
 from bearing_data.sources.city import CityImage, load_city
 from bearing_data.sources.synth.io import synthetic_city
 
-__all__ = ["ingest_city", "ingest_with_progress"]
+__all__ = ["ingest_city", "ingest_with_progress", "input_record"]
 
 
 def ingest_city(spec: CitySpec, recipe: Recipe) -> tuple[CityImage, dict[str, Any]]:
@@ -32,7 +33,21 @@ def ingest_city(spec: CitySpec, recipe: Recipe) -> tuple[CityImage, dict[str, An
         nodata=recipe.nodata,
         dsm_path=spec.dsm,
     )
-    return city, {"kind": "file", "path": str(spec.image), "sha256": hash_file(spec.image)}
+    source: dict[str, Any] = {"kind": "file", **input_record(spec.image, recipe)}
+    if spec.dsm is not None:
+        source["dsm"] = input_record(spec.dsm, recipe)
+    return city, source
+
+
+def input_record(path: Path, recipe: Recipe) -> dict[str, Any]:
+    """What a dataset records of an input file: name, size, sha256 and the path as the recipe
+    names it (relative to the recipe), never an absolute path of the building machine."""
+    return {
+        "path": recipe.written_path(path),
+        "name": path.name,
+        "size": path.stat().st_size,
+        "sha256": hash_file(path),
+    }
 
 
 def ingest_with_progress(

@@ -21,6 +21,7 @@ from bearing_data.io.staging import Stage
 __all__ = [
     "METADATA_COLUMNS",
     "REFERENCE_COLUMNS",
+    "REFERENCE_PYRAMID_COLUMNS",
     "merge_city_table",
     "read_table",
     "table_to_csv",
@@ -41,6 +42,10 @@ REFERENCE_COLUMNS: tuple[str, ...] = (
     "p1_path", "p2_path", "p3_path", "p4_path", "target_path",
     "x_norm", "y_norm", "x_uccs", "y_uccs", "x_cosa", "y_sina", "theta", "block_x", "block_y",
 )  # fmt: skip
+
+#: The reference loader's optional columns, written after :data:`REFERENCE_COLUMNS`
+#: (CONVENTIONS section 1; ``sources.reference.pyramid_columns``).
+REFERENCE_PYRAMID_COLUMNS: tuple[str, ...] = ("pyr", "alt", "alt_norm", "fov")
 
 _SORT_KEYS = {
     "metadata.csv": ["city_id", "block_y", "block_x", "sample_index"],

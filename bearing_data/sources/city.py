@@ -3,6 +3,9 @@
 A loaded :class:`CityImage` holds the RGB pixels, a validity mask (nodata), the georeference and,
 when there is one, a DSM on the same grid. Sizes that are not a multiple of the tile size are
 cropped (centred) or refused, as the recipe's :class:`FitPolicy` says; nothing is resampled.
+A mirrored geotransform (row 0 at the south edge, or column 0 at the east edge) is flipped to
+north-up on read, pixels, mask and DSM alike, so tiles and heading labels are never mirrored;
+pixels that are not square on the ground are refused (see :func:`check_square_pixels`).
 """
 
 from __future__ import annotations
@@ -25,7 +28,7 @@ from rasterio.errors import NotGeoreferencedWarning, RasterioError
 
 from bearing_data.errors import GeoreferenceError, ImageReadError, OutputPathError, ParameterError
 from bearing_data.io.codecs import atomic_path
-from bearing_data.sources.georef import Georeference
+from bearing_data.sources.georef import Georeference, north_up_flips
 from bearing_data.sources.reference import (
     georeference_from_name,
     georeference_from_sidecar,
@@ -36,6 +39,7 @@ __all__ = [
     "CityImage",
     "FitPolicy",
     "NodataPolicy",
+    "check_square_pixels",
     "geotiff_georeference",
     "load_city",
     "load_dsm",
@@ -43,6 +47,9 @@ __all__ = [
 ]
 
 RASTER_SUFFIXES = (".tif", ".tiff")
+#: Largest relative difference between a pixel's ground width and height taken as square: above
+#: the 0.4 % of the reference's 111,000 m per degree grid, far below a real 0.25 x 0.3 m pixel.
+SQUARE_TOLERANCE = 0.01
 PLAIN_SUFFIXES = (".jpg", ".jpeg", ".png")
 Image.MAX_IMAGE_PIXELS = 1 << 31  # city images are large on purpose
 
@@ -152,6 +159,36 @@ def _read_geotiff(path: Path) -> tuple[NDArray[np.uint8], NDArray[np.bool_] | No
     return rgb, (None if mask is None or mask.all() else mask), crs, transform
 
 
+def _flip(arr: NDArray[Any], rows: bool, cols: bool) -> NDArray[Any]:
+    """``arr`` (rows first) with its rows and/or columns reversed."""
+    if rows:
+        arr = arr[::-1]
+    if cols:
+        arr = arr[:, ::-1]
+    return np.ascontiguousarray(arr) if rows or cols else arr
+
+
+def check_square_pixels(georef: Georeference, path: Path) -> None:
+    """Refuse pixels whose ground width and height differ (labels assume square pixels)."""
+    mx, my = georef.meters_per_pixel()
+    if abs(mx - my) <= SQUARE_TOLERANCE * max(mx, my):
+        return
+    if georef.is_geographic:
+        sizes = f"{mx:.4g} m (x) by {my:.4g} m (y) on the ground"
+        fix = f"gdalwarp -t_srs EPSG:<UTM zone> -tr {min(mx, my):.4g} {min(mx, my):.4g}"
+    else:
+        a, b, _, d, e, _ = tuple(georef.transform)[:6]
+        sx, sy = float(np.hypot(a, d)), float(np.hypot(b, e))
+        unit = georef.crs.axis_info[0].unit_name if georef.crs.axis_info else "CRS units"
+        unit = "m" if unit == "metre" else unit
+        sizes = f"{sx:.6g} {unit} (x) by {sy:.6g} {unit} (y)"
+        fix = f"gdalwarp -tr {min(sx, sy):.6g} {min(sx, sy):.6g}"
+    raise GeoreferenceError(
+        f"image '{path}' has non-square pixels: {sizes}",
+        f"resample to square pixels, e.g. {fix}, or set gsd: in the recipe",
+    )
+
+
 def _read_plain(path: Path) -> NDArray[np.uint8]:
     """RGB pixels of a JPEG/PNG, refusing truncated or corrupt files."""
     try:
@@ -230,8 +267,12 @@ def _black_border_mask(rgb: NDArray[np.uint8], threshold: int) -> NDArray[np.boo
     return ~np.isin(labels, border)
 
 
-def load_dsm(path: Path, georef: Georeference) -> NDArray[np.float32]:
-    """A single-band DSM GeoTIFF on the same grid as the city image (heights in metres)."""
+def load_dsm(
+    path: Path, georef: Georeference, flips: tuple[bool, bool] = (False, False)
+) -> NDArray[np.float32]:
+    """A single-band DSM GeoTIFF on the same grid as the city image (heights in metres), made
+    north-up like the image: by its own geotransform, or by ``flips`` (the image's) when it has
+    no CRS."""
     try:
         with rasterio.open(path) as ds:
             if (ds.width, ds.height) != (georef.width, georef.height):
@@ -241,9 +282,10 @@ def load_dsm(path: Path, georef: Georeference) -> NDArray[np.float32]:
                     "give a DSM on the same grid as the city image",
                 )
             dsm: NDArray[np.float32] = ds.read(1).astype(np.float32)
+            own = north_up_flips(ds.transform) if ds.crs else flips
     except RasterioError as exc:
         raise ImageReadError(path, _rasterio_reason(exc)) from exc
-    return dsm
+    return _flip(dsm, *own)
 
 
 def load_city(
@@ -263,11 +305,15 @@ def load_city(
         raise ImageReadError(path, "no such file", "check the path in the recipe or command")
     suffix = path.suffix.lower()
     extra: dict[str, Any] = {}
+    flips = (False, False)
     if suffix in RASTER_SUFFIXES:
         rgb, valid, crs, transform = _read_geotiff(path)
         h, w = rgb.shape[:2]
         if crs is not None:
-            georef = Georeference(crs, transform, w, h)
+            flips = north_up_flips(transform)
+            georef = Georeference(crs, transform, w, h).flipped(*flips)
+            rgb = _flip(rgb, *flips)
+            valid = None if valid is None else _flip(valid, *flips)
         else:
             try:
                 georef, extra = _plain_georeference(path, w, h)
@@ -287,6 +333,7 @@ def load_city(
             path, f"unsupported file type '{path.suffix}'", "use a GeoTIFF, JPEG or PNG"
         )
 
+    check_square_pixels(georef, path)
     col, row, new_w, new_h = _fit_window(w, h, tile_size, fit, path)
     if (new_w, new_h) != (w, h):
         rgb = np.ascontiguousarray(rgb[row : row + new_h, col : col + new_w])
@@ -301,7 +348,7 @@ def load_city(
 
     dsm = None
     if dsm_path is not None:
-        full = load_dsm(Path(dsm_path), Georeference(georef.crs, georef.transform, w, h))
+        full = load_dsm(Path(dsm_path), Georeference(georef.crs, georef.transform, w, h), flips)
         dsm = np.ascontiguousarray(full[row : row + new_h, col : col + new_w])
     alt = extra.get("alt", 0.0)
     return CityImage(

@@ -20,11 +20,30 @@ from pyproj import CRS, Geod, Transformer
 
 from bearing_data.errors import GeoreferenceError
 
-__all__ = ["WGS84", "Georeference", "utm_crs_for"]
+__all__ = ["WGS84", "Georeference", "normalize_lon", "north_up_flips", "utm_crs_for"]
 
 FloatArray = NDArray[np.float64]
 WGS84 = CRS.from_epsg(4326)
 _GEOD = Geod(ellps="WGS84")
+
+
+def normalize_lon(lon: ArrayLike) -> FloatArray:
+    """Longitudes wrapped into [-180, 180); values already inside are returned bit for bit."""
+    lo = np.asarray(lon, float)
+    outside = (lo < -180.0) | (lo >= 180.0)
+    return np.where(outside, (lo + 180.0) % 360.0 - 180.0, lo) if outside.any() else lo
+
+
+def north_up_flips(transform: Affine) -> tuple[bool, bool]:
+    """(flip rows, flip columns) that turn a mirrored geotransform into a north-up one.
+
+    Row 0 must be the north edge (``e < 0``) and column 0 the west edge (``a > 0``); a rotated
+    transform is only flipped (rows) when it mirrors, i.e. its determinant is positive.
+    """
+    a, b, _, d, e, _ = tuple(transform)[:6]
+    if b == 0 and d == 0:
+        return e > 0, a < 0
+    return transform.determinant > 0, False
 
 
 def utm_crs_for(lon: float, lat: float) -> CRS:
@@ -88,6 +107,15 @@ class Georeference:
         tf = Affine(gsd, 0.0, east - width / 2 * gsd, 0.0, -gsd, north + height / 2 * gsd)
         return cls(crs, tf, width, height)
 
+    def flipped(self, rows: bool, cols: bool) -> Georeference:
+        """Georeference of this image with its rows and/or columns reversed."""
+        tf = self.transform
+        if rows:
+            tf = tf @ Affine(1.0, 0.0, 0.0, 0.0, -1.0, float(self.height))
+        if cols:
+            tf = tf @ Affine(-1.0, 0.0, float(self.width), 0.0, 1.0, 0.0)
+        return Georeference(self.crs, tf, self.width, self.height)
+
     def cropped(self, col_off: int, row_off: int, width: int, height: int) -> Georeference:
         """Georeference of a sub-window of this image."""
         return Georeference(
@@ -123,14 +151,21 @@ class Georeference:
         """WGS84 (lon, lat) in degrees of pixel coordinates."""
         cx, cy = self.pixel_to_crs(x, y)
         if self.crs == WGS84:
-            return cx, cy
+            return normalize_lon(cx), cy
         lon, lat = self._to_wgs84.transform(cx, cy)
-        return np.asarray(lon, float), np.asarray(lat, float)
+        return normalize_lon(lon), np.asarray(lat, float)
 
     def lonlat_to_pixel(self, lon: ArrayLike, lat: ArrayLike) -> tuple[FloatArray, FloatArray]:
-        """Pixel coordinates of WGS84 (lon, lat) degrees."""
+        """Pixel coordinates of WGS84 (lon, lat) degrees (any longitude branch: on a lon/lat
+        grid each is taken within 180 degrees of the image centre, across the antimeridian)."""
         if self.crs == WGS84:
-            return self.crs_to_pixel(lon, lat)
+            lo = np.asarray(lon, float)
+            c_lon = float(self.pixel_to_crs(self.width / 2, self.height / 2)[0])
+            off = lo - c_lon
+            far = np.abs(off) > 180.0
+            if far.any():
+                lo = np.where(far, c_lon + (off + 180.0) % 360.0 - 180.0, lo)
+            return self.crs_to_pixel(lo, lat)
         cx, cy = self._from_wgs84.transform(np.asarray(lon, float), np.asarray(lat, float))
         return self.crs_to_pixel(cx, cy)
 

@@ -22,6 +22,7 @@ __all__ = [
     "georeference_from_name",
     "georeference_from_sidecar",
     "parse_reference_name",
+    "pyramid_columns",
     "reference_name",
     "resolution_tag",
     "sidecar_from_georeference",
@@ -39,13 +40,25 @@ _NAME_RE = re.compile(
     rf"^(?P<lat>{_NUM})_(?P<lng>{_NUM})_(?P<alt>{_NUM})_(?P<h>{_NUM})_(?P<w>{_NUM})_4326_city$"
 )
 
-#: Resolution tags of the reference datasets, keyed by (gsd in m/px, image size in px).
-_KNOWN_TAGS = {
-    (0.125, 4096): "124k",
-    (0.25, 4096): "254k",
-    (0.5, 4096): "504k",
-    (1.0, 4096): "1m4k",
+#: Metres per degree of the reference's lon/lat grid (of latitude; of longitude times cos lat).
+REFERENCE_M_PER_DEGREE = 111_000.0
+
+#: The reference's pyramid levels of one city (CONVENTIONS section 1, reference config): ground
+#: resolution in m/px -> (resolution tag, ``pyr``). Level ``pyr`` flies at ``pyr`` times
+#: :data:`REFERENCE_ALT_UNIT` and its 256 px patch covers ``32 * pyr`` m.
+REFERENCE_LEVELS: dict[float, tuple[str, int]] = {
+    0.125: ("124k", 1),
+    0.25: ("254k", 2),
+    0.5: ("504k", 4),
+    1.0: ("1m4k", 8),
 }
+#: Camera altitude (m) of pyramid level 1 (0.125 m/px) in the reference config.
+REFERENCE_ALT_UNIT = 102.2628
+#: Relative difference from a reference resolution still counted as that level.
+_LEVEL_TOLERANCE = 0.02
+#: Image sizes (px) that carry a reference tag: the reference's 4096 px cities and the
+#: pyramid levels of one 1024 m city (8192 / 4096 / 2048 / 1024 px).
+_TAGGED_SIZES = {0.125: (4096, 8192), 0.25: (4096,), 0.5: (4096, 2048), 1.0: (4096, 1024)}
 
 
 @dataclass(frozen=True)
@@ -78,14 +91,40 @@ def reference_name(lat: float, lng: float, alt: float, height_m: float, width_m:
     return f"{lat!r}_{lng!r}_{alt:.2f}_{fmt(height_m)}_{fmt(width_m)}_4326_city"
 
 
+def _reference_gsd(gsd: float) -> float | None:
+    """The reference resolution ``gsd`` is (within 2 %), else None."""
+    return next((g for g in REFERENCE_LEVELS if math.isclose(gsd, g, rel_tol=_LEVEL_TOLERANCE)),
+                None)  # fmt: skip
+
+
 def resolution_tag(gsd: float, size: int) -> str:
-    """Tag such as ``254k`` (0.25 m/px, 4096 px): ground resolution digits plus size in k."""
-    for (g, s), tag in _KNOWN_TAGS.items():
-        if math.isclose(gsd, g, rel_tol=0.02) and size == s:
-            return tag
+    """Tag such as ``254k`` (0.25 m/px, 4096 px): ground resolution digits plus size in k.
+
+    The reference's own tags (``124k``, ``254k``, ``504k``, ``1m4k``) for its 4096 px cities and
+    for the pyramid levels of one 1024 m city (0.125 m at 8192 px ... 1 m at 1024 px).
+    """
+    ref = _reference_gsd(gsd)
+    if ref is not None and size in _TAGGED_SIZES[ref]:
+        return REFERENCE_LEVELS[ref][0]
     size_k = f"{round(size / 1024)}k" if size >= 1024 else f"{size}p"
     res = f"{round(gsd)}m" if gsd >= 1 else f"{int(gsd * 100):02d}"
     return f"{res}{size_k}"
+
+
+def pyramid_columns(gsd: float, patch_size: int, camera_height_m: float) -> dict[str, float]:
+    """The reference loader's optional columns for a sample (CONVENTIONS section 1).
+
+    ``pyr``: the pyramid level, 1 / 2 / 4 / 8 at 0.125 / 0.25 / 0.5 / 1 m/px (within 2 %), else
+    ``gsd / 0.125``; ``alt``: the level's camera altitude, ``102.2628 m * pyr``; ``fov``: the
+    patch's ground width at the level's resolution, ``patch_size * 0.125 m * pyr`` (64 m for a
+    256 px patch at 0.25 m); ``alt_norm``: the sample's camera height over ``alt`` (1.0 when the
+    camera flies at the level's altitude, the reference loader's default).
+    """
+    ref = _reference_gsd(gsd)
+    pyr = float(REFERENCE_LEVELS[ref][1]) if ref is not None else gsd / 0.125
+    alt = REFERENCE_ALT_UNIT * pyr
+    return {"pyr": pyr, "alt": alt, "alt_norm": camera_height_m / alt,
+            "fov": patch_size * 0.125 * pyr}  # fmt: skip
 
 
 def _number(sidecar: dict[str, Any], key: str, source: Path) -> float:
@@ -135,17 +174,24 @@ def georeference_from_sidecar(
 
 
 def georeference_from_name(name: ReferenceName, width: int, height: int) -> Georeference:
-    """Georeference from a reference file name alone (extent in metres over the pixel size)."""
-    if not -90.0 <= name.lat <= 90.0 or not -180.0 <= name.lng <= 180.0:
+    """Georeference from a reference file name alone: the reference's own grid (CONVENTIONS
+    section 1), ``lat_per_pixel = height_m / H / 111000`` and ``lng_per_pixel = width_m / W /
+    (111000 cos lat0)``, so the reference labels (route files' ``xy``/``lnglat``) land where the
+    reference code puts them. True metres still come from the geodesic on this grid."""
+    if not -90.0 < name.lat < 90.0 or not -180.0 <= name.lng <= 180.0:
         raise GeoreferenceError(
             f"file name gives lat {name.lat}, lng {name.lng}, outside the valid range",
             "rename the file with the centre's real latitude and longitude",
         )
-    probe = Georeference.from_reference_grid(name.lat, name.lng, 1.0, 1.0, 1, 1)
-    m_lng, m_lat = probe.meters_per_degree(name.lng, name.lat)
-    lat_pp = name.height_m / height / float(m_lat)
-    lng_pp = name.width_m / width / float(m_lng)
+    lat_pp = name.height_m / height / REFERENCE_M_PER_DEGREE
+    lng_pp = name.width_m / width / (REFERENCE_M_PER_DEGREE * math.cos(math.radians(name.lat)))
     return Georeference.from_reference_grid(name.lat, name.lng, lat_pp, lng_pp, width, height)
+
+
+def _lon_span(west: float, east: float) -> float:
+    """Degrees of longitude from ``west`` to ``east``, across the antimeridian when needed."""
+    span = east - west
+    return span + 360.0 if span < -180.0 else span
 
 
 def sidecar_from_georeference(
@@ -178,7 +224,7 @@ def sidecar_from_georeference(
         "width_pixel": w,
         "coorsys": 4326,
         "lat_per_pixel": float(lat_t - lat_b) / h,
-        "lng_per_pixel": float(lon_r - lon_l) / w,
+        "lng_per_pixel": _lon_span(float(lon_l), float(lon_r)) / w,
         "latm_per_pixel": height_m / h,
         "lngm_per_pixel": width_m / w,
         "left_mid": [float(lat_l), float(lon_l)],

@@ -16,7 +16,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 import pytest
+import rasterio
 import yaml
+from affine import Affine
 from PIL import Image
 
 from tests.cli.cli_support import (
@@ -299,6 +301,14 @@ def geotiff_no_crs(ctx: Ctx) -> Path:
     return geotiff(ctx, size=512, crs=None)
 
 
+def non_square(ctx: Ctx) -> Path:
+    """A GeoTIFF of 0.25 x 0.5 m pixels."""
+    path = geotiff(ctx, size=512)
+    with rasterio.open(path, "r+") as ds:
+        ds.transform = Affine(0.25, 0.0, 380_000.0, 0.0, -0.5, 3_950_000.0)
+    return path
+
+
 def sidecar_missing_field(ctx: Ctx) -> Path:
     return reference_with(ctx, lambda d: d.pop("lng_per_pixel"))
 
@@ -471,6 +481,8 @@ def _synth_to(target: Path | str) -> Callable[[Ctx], list[object]]:
     return setup
 
 
+NON_SQUARE = ("non-square pixels", "0.25 m (x) by 0.5 m (y)", "gdalwarp -tr 0.25 0.25", "gsd:")
+
 CASES = [
     # ---- tile: unreadable images
     Case("tile-corrupt-jpg", _tile(corrupt_jpg), BAD_DATA, IMAGE_READ),
@@ -481,6 +493,7 @@ CASES = [
     # ---- tile: georeference
     Case("tile-plain-jpeg", _tile(plain_jpeg), BAD_DATA, ("holiday_photo.jpg", "no georeference")),
     Case("tile-geotiff-no-crs", _tile(geotiff_no_crs), BAD_DATA, ("has no CRS",)),
+    Case("tile-non-square-pixels", _tile(non_square), BAD_DATA, NON_SQUARE),
     Case(
         "tile-sidecar-missing-field",
         _tile(sidecar_missing_field),
@@ -557,6 +570,7 @@ CASES = [
     Case("build-truncated-geotiff", _build(truncated_geotiff), BAD_DATA, IMAGE_READ),
     Case("build-plain-jpeg", _build(plain_jpeg), BAD_DATA, ("no georeference",)),
     Case("build-geotiff-no-crs", _build(geotiff_no_crs), BAD_DATA, ("has no CRS",)),
+    Case("build-non-square-pixels", _build(non_square), BAD_DATA, NON_SQUARE),
     Case(
         "build-sidecar-missing-field",
         _build(sidecar_missing_field),
