@@ -15,6 +15,9 @@
 
 from __future__ import annotations
 
+import os
+from pathlib import Path
+
 __all__ = [
     "BLOCKS_TABLE",
     "CITIES_DIR",
@@ -33,6 +36,7 @@ __all__ = [
     "city_image",
     "city_record",
     "city_sidecar",
+    "portable_path",
     "sample_dir",
     "split_table",
     "tile_path",
@@ -87,3 +91,12 @@ def tile_path(city_id: str, tile_id: str, ext: str) -> str:
 
 def sample_dir(view: str, city_id: str, block_id: str) -> str:
     return f"{view}/{city_id}/{block_id}"
+
+
+def portable_path(path: Path | str, base: Path | str) -> str:
+    """``path`` relative to ``base`` (with ``..`` when outside it), POSIX: how a dataset names a
+    file outside it, never by an absolute path of the building machine."""
+    try:
+        return Path(os.path.relpath(os.path.abspath(path), os.path.abspath(base))).as_posix()
+    except ValueError:  # on another drive (Windows): the file name is all that is portable
+        return Path(path).name

@@ -9,7 +9,6 @@ an absolute path of the building machine.
 
 from __future__ import annotations
 
-import os
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
@@ -17,6 +16,7 @@ from typing import Any, Literal
 import yaml
 
 from bearing_data.errors import RecipeError
+from bearing_data.layout import portable_path
 from bearing_data.schemas import describe_error, validator
 from bearing_data.sources.city import FitPolicy, NodataPolicy
 
@@ -193,11 +193,7 @@ class Recipe:
     def written_path(self, path: Path) -> str:
         """An input path as the dataset records it: relative to the folder the recipe's paths
         are resolved from (with ``..`` when outside it), POSIX, never absolute."""
-        base = os.path.abspath(self.base_dir or Path.cwd())
-        try:
-            return Path(os.path.relpath(os.path.abspath(path), base)).as_posix()
-        except ValueError:  # on another drive (Windows): the file name is all that is portable
-            return path.name
+        return portable_path(path, self.base_dir or Path.cwd())
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready form of the resolved recipe, for the manifest: input paths relative to the

@@ -350,7 +350,8 @@ def attach_uav(
             report.without_uav = int((table_out.loc[mine, "uav_path"] == "").sum())
             per_city = _source_counts(root, table_out, touched, set(paths))
             section = manifest_section(spec, per_city)
-            section["attach"] = {"source": str(src), **report.to_dict()}
+            # the photos' folder relative to the dataset, never an absolute path of this machine
+            section["attach"] = {"source": layout.portable_path(src, root), **report.to_dict()}
             update_manifest(stage, {"uav": section})
     if not paths:
         why = "; ".join(f"{k}: {v}" for k, v in list(report.rejected.items())[:3])

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import shutil
 import xml.etree.ElementTree as ET
 from collections.abc import Callable
@@ -330,6 +331,8 @@ def test_attach_by_sample_id(ds_copy: Path, tmp_path: Path) -> None:
     assert img.shape == (256, 256, 3) and abs(int(img.mean()) - 80) <= 2
     manifest = json.loads((ds_copy / "manifest.json").read_text())
     assert manifest["uav"]["cities"]["u1bc"]["captured"] == 3
+    # the photos' folder relative to the dataset, never this machine's absolute path
+    assert manifest["uav"]["attach"]["source"] == Path(os.path.relpath(src, ds_copy)).as_posix()
     assert (
         manifest["files"][uav["image_path"]]["sha256"]
         == hashlib.sha256((ds_copy / uav["image_path"]).read_bytes()).hexdigest()
