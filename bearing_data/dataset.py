@@ -7,15 +7,18 @@ Every command that opens an existing dataset goes through here, so the layout is
 from __future__ import annotations
 
 import json
+import os
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
 
 from bearing_data import layout
-from bearing_data.errors import DatasetError, ParameterError
+from bearing_data.errors import DatasetError, OutputPathError, ParameterError
 from bearing_data.io.codecs import json_bytes
 from bearing_data.io.manifest import read_manifest
+from bearing_data.io.staging import relkey, resolves_inside
 from bearing_data.recipes import Recipe, parse_recipe
 from bearing_data.sources.city import (
     CityImage,
@@ -29,6 +32,8 @@ __all__ = [
     "SPLIT_CHOICES",
     "city_ids",
     "dataset_city_size",
+    "dataset_file",
+    "dataset_files",
     "dataset_recipe",
     "load_dataset_city",
     "read_city_record",
@@ -44,6 +49,45 @@ SPLIT_CHOICES: tuple[str, ...] = (*layout.SPLITS, layout.EXCLUDED, "all")
 def city_ids(root: Path) -> list[str]:
     """Ids of the cities that have a record (``cities/{id}/city.json``), sorted."""
     return sorted(p.parent.name for p in (root / layout.CITIES_DIR).glob(f"*/{layout.CITY_JSON}"))
+
+
+def _escapes(root: Path, rel: str, table: str) -> DatasetError:
+    if not str(rel).strip("/."):
+        return DatasetError(f"{table} has an empty file path ({rel!r})", f"fix the path in {table}")
+    target = os.path.realpath(os.path.join(root, rel))
+    return DatasetError(
+        f"the dataset refers to '{rel}', which resolves outside the dataset root "
+        f"('{target}', not under '{os.path.realpath(root)}')",
+        f"copy the file into the dataset or fix the path in {table}",
+    )
+
+
+def dataset_files(root: Path, rels: Iterable[str], *, table: str = layout.METADATA) -> list[Path]:
+    """The files that dataset-relative paths (as a table of ``table`` names them) stand for,
+    each refused with a DatasetError naming it when it leaves the dataset root: an absolute
+    path, a ``..``, or a symbolic link (of the file or of a folder on the way) out of it.
+
+    Every command that hands dataset files to others (publish, export-reference, augment)
+    checks them here before it writes anything, whatever ``--force`` says: a file outside the
+    dataset never leaves through it.
+    """
+    top = os.path.realpath(root)
+    paths: list[Path] = []
+    for rel in rels:
+        try:
+            key = relkey(rel)
+        except OutputPathError:
+            raise _escapes(root, rel, table) from None
+        path = root / key
+        if not resolves_inside(path, top):
+            raise _escapes(root, rel, table)
+        paths.append(path)
+    return paths
+
+
+def dataset_file(root: Path, rel: str, *, table: str = layout.METADATA) -> Path:
+    """The file a dataset-relative path stands for, checked by :func:`dataset_files`."""
+    return dataset_files(root, (rel,), table=table)[0]
 
 
 def dataset_recipe(root: Path) -> Recipe:

@@ -6,18 +6,24 @@ Library code raises these; the CLI prints ``str(error)`` as a single line and ex
 
 from __future__ import annotations
 
+import errno
+import os
+import shutil
 from pathlib import Path
 
 __all__ = [
     "BearingDataError",
     "DatasetError",
+    "DiskFullError",
     "GeoreferenceError",
     "ImageReadError",
     "MissingDependencyError",
     "OutputPathError",
     "ParameterError",
     "RecipeError",
+    "StorageError",
     "WorkerError",
+    "environment_error",
 ]
 
 
@@ -99,3 +105,68 @@ class WorkerError(BearingDataError):
     work units are kept, so running the same command again resumes."""
 
     keeps_progress = True
+
+
+class StorageError(BearingDataError):
+    """The machine, not the input: a permission or a read-only file system stopped a write.
+    A resumable command keeps its finished work units, so the same command resumes."""
+
+    keeps_progress = True
+
+
+class DiskFullError(StorageError):
+    """The disk filled up while a command wrote its output."""
+
+
+#: Errnos :func:`environment_error` names: the disk is full, or writing is not allowed.
+_NO_SPACE = frozenset({errno.ENOSPC, getattr(errno, "EDQUOT", errno.ENOSPC)})
+_NOT_ALLOWED = frozenset({errno.EACCES, errno.EPERM, errno.EROFS})
+
+
+def _size(n: int) -> str:
+    """A byte count for people: ``1.4 GB``, ``512 kB``."""
+    for unit, scale in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+        if n >= scale:
+            return f"{n / scale:.1f} {unit}"
+    return f"{n} bytes"
+
+
+def _free(path: Path) -> str:
+    """Free space on the file system of ``path`` (or of its nearest existing parent)."""
+    for p in (path, *path.parents):
+        try:
+            return f"{_size(shutil.disk_usage(p).free)} free there"
+        except OSError:
+            continue
+    return "free space unknown"
+
+
+def environment_error(
+    exc: OSError, where: Path | None = None, *, resumes: bool = False, written: int | None = None
+) -> StorageError | None:
+    """The one-line error for an ``OSError`` the environment caused while a command wrote
+    ``where`` (a full disk, a permission, a read-only file system), or None for any other.
+
+    The one translation of these errnos: the staging writer calls it with what it knows (the
+    output root, whether the command resumes, how much it had written), the CLI for the rest.
+    """
+    named = Path(os.fsdecode(exc.filename)) if exc.filename is not None else None
+    path = where or named
+    again = "run the same command again" + (": it resumes" if resumes else "")
+    if exc.errno in _NO_SPACE:
+        place = f" of '{path}'" if path is not None else ""
+        done = f"{_size(written)} written by this step so far" if written else ""
+        known = ", ".join(filter(None, (_free(path) if path is not None else "", done)))
+        return DiskFullError(
+            f"the disk is full: no space left on the device{place}" + (f" ({known})" * bool(known)),
+            f"free space and {again}",
+        )
+    if exc.errno in _NOT_ALLOWED:
+        target = named or path
+        what = "is on a read-only file system" if exc.errno == errno.EROFS else "is not writable"
+        return StorageError(
+            f"cannot write '{target}': it {what} ({exc.strerror or exc})",
+            "make it writable (chmod u+w, or a writable mount) or choose another output "
+            f"folder, then {again}",
+        )
+    return None

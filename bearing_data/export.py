@@ -20,7 +20,7 @@ from pathlib import Path
 import pandas as pd
 
 from bearing_data import layout
-from bearing_data.dataset import read_city_record
+from bearing_data.dataset import dataset_files, read_city_record
 from bearing_data.errors import DatasetError, OutputPathError, ParameterError
 from bearing_data.io.staging import Stage, staged
 from bearing_data.io.tables import REFERENCE_COLUMNS, read_table, table_to_csv
@@ -70,6 +70,15 @@ def _uav_set(
     return ref, 2 * len(rows)
 
 
+def _check_sources(dataset: Path, meta: pd.DataFrame, view: str) -> None:
+    """Refuse, before the export folder exists, a file to copy that leaves the dataset root."""
+    columns = ["p1_path", "p2_path", "p3_path", "p4_path", "sat_path", "json_path"]
+    if view == "uav":
+        columns.append("uav_path")
+    rels = (str(p) for c in columns for p in meta[c].fillna("").unique() if str(p))
+    dataset_files(dataset, rels)
+
+
 def export_reference(
     dataset: Path,
     out: Path,
@@ -103,6 +112,7 @@ def export_reference(
         raise OutputPathError(
             f"export folder '{out}' is inside the dataset", "export next to the dataset instead"
         )
+    _check_sources(dataset, meta, view)
     root = out.resolve()
     frames: list[pd.DataFrame] = []
     sets: list[str] = []

@@ -21,7 +21,12 @@ import pandas as pd
 from bearing_data import layout
 from bearing_data.augment.functional import apply_weather, mixed_condition
 from bearing_data.augment.specs import ALBUMENTATIONS_VERSION, CONDITIONS, EVAL_CONDITIONS, SPECS
-from bearing_data.dataset import read_sample_json, select_split, update_sample_json
+from bearing_data.dataset import (
+    dataset_files,
+    read_sample_json,
+    select_split,
+    update_sample_json,
+)
 from bearing_data.errors import DatasetError, ParameterError
 from bearing_data.io.codecs import encode_image, read_image
 from bearing_data.io.manifest import read_manifest, update_manifest
@@ -301,6 +306,10 @@ def augment_dataset(
         _Task(sid, src_of[sid], augmented_path(src_of[sid], c), c, weather_seed(seed, sid))
         for sid, c in sorted(_assign(rows, condition, seed, fraction).items())
     ]
+    # A query image or sample JSON outside the dataset never gets in (or out) through here.
+    dataset_files(root, dict.fromkeys(t.src for t in tasks))
+    if condition is None:
+        dataset_files(root, dict.fromkeys(meta["json_path"].astype(str)))
     table_name = layout.METADATA if condition is None else variant_table(condition)
     old_table = root / table_name
     old_paths = _weather_paths(read_table(old_table)) if old_table.is_file() else set()

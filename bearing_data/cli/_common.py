@@ -21,7 +21,7 @@ from rich.progress import (
 from rich.progress import Progress as RichProgress
 from typer.core import TyperGroup
 
-from bearing_data.errors import BearingDataError
+from bearing_data.errors import BearingDataError, environment_error
 from bearing_data.progress import Progress
 
 __all__ = [
@@ -87,8 +87,8 @@ class BearingGroup(TyperGroup):
                 err=True,
             )
             code = 130
-        except OSError as exc:
-            typer.echo(f"Error: {_one_line(str(exc))}", err=True)
+        except OSError as exc:  # a full disk or a permission outside a staged write
+            typer.echo(f"Error: {_one_line(str(environment_error(exc) or exc))}", err=True)
             code = 1
         else:
             code = rv if isinstance(rv, int) else 0

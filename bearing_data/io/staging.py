@@ -23,7 +23,7 @@ from typing import Any
 
 import orjson
 
-from bearing_data.errors import OutputPathError
+from bearing_data.errors import OutputPathError, environment_error
 from bearing_data.io.codecs import (
     FileRecord,
     hash_file,
@@ -39,6 +39,7 @@ __all__ = [
     "finish_interrupted",
     "probe_writable",
     "relkey",
+    "resolves_inside",
     "safe_relpath",
     "stage_file",
     "staged",
@@ -78,6 +79,24 @@ def relkey(rel: str | PurePosixPath) -> str:
 def safe_relpath(rel: str | PurePosixPath) -> PurePosixPath:
     """A relative POSIX path that cannot escape the root it is joined to (see :func:`relkey`)."""
     return PurePosixPath(relkey(rel))
+
+
+def resolves_inside(path: str | Path, top: str) -> bool:
+    """Whether ``path``, every symbolic link on the way followed, lies in the folder ``top``
+    (itself a resolved path): the check that keeps a file outside a dataset from leaving
+    through it."""
+    real = os.path.realpath(path)
+    return real == top or real.startswith(top.rstrip(os.sep) + os.sep)
+
+
+def _tree_bytes(folder: Path) -> int:
+    """Bytes of the files under ``folder`` (what a failed step had written)."""
+    total = 0
+    for dirpath, _, filenames in os.walk(folder):
+        for name in filenames:
+            with suppress(OSError):
+                total += os.lstat(os.path.join(dirpath, name)).st_size
+    return total
 
 
 def check_output_root(root: Path) -> None:
@@ -385,11 +404,19 @@ def staged(root: Path, *, resume_key: str | None = None) -> Iterator[Stage]:
     except BaseException as exc:
         with suppress(BaseException):
             stage.flush()
-        interrupted = isinstance(exc, KeyboardInterrupt) or getattr(exc, "keeps_progress", False)
+        err = None
+        if isinstance(exc, OSError):  # a full disk or a permission: say so, with the fix
+            written = _tree_bytes(stage.path)
+            err = environment_error(exc, root, resumes=stage.resumable, written=written)
+        interrupted = isinstance(exc, KeyboardInterrupt) or getattr(
+            err or exc, "keeps_progress", False
+        )
         if not (stage.resumable and interrupted):  # else: kept for the same command to resume
             shutil.rmtree(stage.path, ignore_errors=True)
             if created is not None:
                 shutil.rmtree(created, ignore_errors=True)
+        if err is not None:
+            raise err from exc
         raise
     finally:
         os.close(fd)

@@ -22,7 +22,7 @@ from bearing_data.errors import (
 from bearing_data.progress import Progress
 from bearing_data.publishing.arrow import import_pyarrow
 from bearing_data.publishing.options import PublishOptions
-from bearing_data.publishing.source import require_dataset, validation_summary
+from bearing_data.publishing.source import load_source, require_dataset, validation_summary
 from bearing_data.publishing.stage import (
     STAGING_MARKER,
     PublishReport,
@@ -165,6 +165,7 @@ def publish(
     else:
         require_dataset(root)
         check_out(root, out)
+        src = load_source(root)  # refuses a file that leaves the dataset, even with --force
         passed, problems, messages = validation_summary(root, progress)
         if not passed and not force:
             first = f": {messages[0]}" if messages else ""
@@ -173,7 +174,7 @@ def publish(
                 f"run bearing-data validate {root} and fix them, or pass --force to publish anyway",
             )
         report = stage_hub_folder(
-            root, out, options, validation=(passed, problems, force), progress=progress
+            root, out, options, validation=(passed, problems, force), progress=progress, source=src
         )
         report.validation = (passed, problems)
     if not dry_run:

@@ -20,6 +20,7 @@ import pandas as pd
 from numpy.typing import NDArray
 
 from bearing_data import layout
+from bearing_data.dataset import dataset_files
 from bearing_data.errors import DatasetError
 from bearing_data.io.manifest import read_manifest
 from bearing_data.io.staging import relkey, safe_relpath
@@ -211,6 +212,7 @@ def load_source(root: Path) -> Source:
     views = {"satellite-view": VIEWS["satellite-view"]}
     if "uav_path" in meta.columns and (meta["uav_path"] != "").any():
         views["uav-view"] = VIEWS["uav-view"]
+    _check_paths(root, meta, tiles, views)
     return Source(
         root=root,
         manifest=manifest,
@@ -224,6 +226,17 @@ def load_source(root: Path) -> Source:
         excluded=excluded,
         notes=notes,
     )
+
+
+def _check_paths(
+    root: Path, meta: pd.DataFrame, tiles: pd.DataFrame, views: dict[str, str]
+) -> None:
+    """Refuse, before anything is staged, a file to publish that leaves the dataset root
+    (``--force`` overrides validation findings, never this)."""
+    columns = dict.fromkeys(["json_path", *(f"{s}_path" for s in TILE_SLOTS), *views.values()])
+    for column in columns:
+        dataset_files(root, (p for p in dict.fromkeys(meta[column]) if p))
+    dataset_files(root, (p for p in dict.fromkeys(tiles["path"]) if p), table=layout.TILES_TABLE)
 
 
 def tile_id(src: Source, path: str) -> str:

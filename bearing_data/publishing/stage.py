@@ -23,7 +23,7 @@ from bearing_data.publishing.card import CardInput, card_text
 from bearing_data.publishing.imagefolder import stage_imagefolder
 from bearing_data.publishing.options import PublishOptions
 from bearing_data.publishing.parquet import stage_parquet
-from bearing_data.publishing.source import VIEWS, Part, load_source
+from bearing_data.publishing.source import VIEWS, Part, Source, load_source
 
 __all__ = [
     "STAGING_MARKER",
@@ -113,16 +113,18 @@ def stage_hub_folder(
     *,
     validation: tuple[bool, int, bool] = (True, 0, False),
     progress: Progress | None = None,
+    source: Source | None = None,
 ) -> PublishReport:
     """Write the Hub-ready folder for ``root`` into ``out`` (new or empty), all at once.
 
     ``validation`` (passed, problems, forced) is only reported in the card. Shards (and
     imagefolder splits) are work units run by ``options.scheduler`` (default: in this
-    process); the staged bytes do not depend on it.
+    process); the staged bytes do not depend on it. ``source``: the dataset as
+    :func:`~bearing_data.publishing.source.load_source` read it, if the caller has.
     """
     import_pyarrow()
     progress = progress or NULL_PROGRESS
-    src = load_source(root)
+    src = source or load_source(root)
     check_out(root, out)
     t0 = time.perf_counter()
     name = src.manifest.get("recipe", {}).get("name") or root.resolve().name

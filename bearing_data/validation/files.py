@@ -17,7 +17,7 @@ import pandas as pd
 
 from bearing_data import layout
 from bearing_data.errors import OutputPathError
-from bearing_data.io.staging import STAGING_PREFIX, safe_relpath
+from bearing_data.io.staging import STAGING_PREFIX, resolves_inside, safe_relpath
 from bearing_data.parallel import Scheduler, executor
 from bearing_data.progress import Progress
 from bearing_data.validation.inspection import _FilePlan, _FileResult, _inspect
@@ -57,14 +57,14 @@ def _walk(root: Path) -> tuple[set[str], list[str]]:
     symbolic links that point outside it."""
     files: set[str] = set()
     escaping: list[str] = []
-    top = root.resolve()
+    top = str(root.resolve())
     stack: list[tuple[str, str]] = [("", str(root))]
     while stack:
         prefix, folder = stack.pop()
         with os.scandir(folder) as entries:
             for entry in entries:
                 rel = prefix + entry.name
-                if entry.is_symlink() and not Path(entry.path).resolve().is_relative_to(top):
+                if entry.is_symlink() and not resolves_inside(entry.path, top):
                     escaping.append(rel)
                 elif entry.is_dir(follow_symlinks=False):
                     if not (prefix == "" and entry.name.startswith(STAGING_PREFIX)):

@@ -6,6 +6,7 @@ removed, and a second command on the same output is refused while the first is r
 
 from __future__ import annotations
 
+import errno
 import json
 import os
 import signal
@@ -18,8 +19,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from typer.testing import CliRunner
 
 from bearing_data.build import build
+from bearing_data.cli import app
 from bearing_data.errors import OutputPathError
 from bearing_data.io import staging as output
 from bearing_data.io.journal import Journal, write_unit_files
@@ -245,3 +248,44 @@ def test_a_second_command_on_the_same_output_is_refused(tmp_path: Path) -> None:
         staged(root, resume_key="job-1"),
     ):
         pass
+
+
+def test_a_full_disk_names_the_problem_and_the_same_command_resumes(
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    file_hashes: Callable[[Path], dict[str, str]],
+) -> None:
+    """The disk fills up in the middle of a build (every write after the 40th fails with
+    ENOSPC): one line that says so and how to go on; once there is space again, the same
+    command resumes from the units it finished and ends with the bytes of a clean build."""
+    recipe_file = tmp_path / "small.yaml"
+    city = {"id": "d1bc", "synthetic": {"seed": 3, "size": 768, "gsd": 0.25}}
+    recipe_file.write_text(yaml.safe_dump({**RECIPE, "sampling": {"per_block": 8},
+                                           "cities": [city], "uav": {"per_block": 1}}))  # fmt: skip
+    build(load_recipe(recipe_file), tmp_path / "clean", scheduler=Scheduler(workers=1))
+    reference = file_hashes(tmp_path / "clean")
+    root = tmp_path / "ds"
+    args = ["build", str(recipe_file), "--out", str(root), "--workers", "1"]
+    real_write = os.write
+    writes = {"n": 0}
+
+    def full_disk(fd: int, data: bytes) -> int:
+        writes["n"] += 1
+        if writes["n"] > 40:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        return real_write(fd, data)
+
+    monkeypatch.setattr(os, "write", full_disk)
+    result = CliRunner().invoke(app, args)
+    monkeypatch.setattr(os, "write", real_write)
+    lines = [line for line in result.output.splitlines() if line.strip()]
+    assert result.exit_code == 1 and len(lines) == 1, result.output
+    assert "Traceback" not in result.output and writes["n"] > 40
+    assert "the disk is full: no space left on the device" in lines[0], lines[0]
+    assert f"'{root}'" in lines[0] and "free there" in lines[0], lines[0]
+    assert lines[0].endswith("Free space and run the same command again: it resumes."), lines[0]
+    assert _journaled(root) > 0, "the finished units are kept for the resume"
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 0, result.output
+    assert not list(root.glob(f"{STAGING_PREFIX}*")), "the stage must be gone"
+    assert file_hashes(root) == reference

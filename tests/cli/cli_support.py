@@ -218,6 +218,43 @@ def garbage(name: str) -> Callable[[Ctx], Path]:
     return lambda ctx: random_bytes(inputs(ctx) / name, 3000)
 
 
+#: In the file outside the dataset that a link or a ``..`` path points at: a failed command
+#: must not have copied a byte of it anywhere (:func:`run_case` greps for it).
+OUTSIDE_MARKER = b"bearing-outside-marker-5c1e0a"
+OUTSIDE_NAME = "outside-secret.jpg"
+ESCAPES = ("resolves outside the dataset root", OUTSIDE_NAME)
+
+
+def _outside(ctx: Ctx) -> Path:
+    path = inputs(ctx) / OUTSIDE_NAME
+    path.write_bytes(b"\xff\xd8" + OUTSIDE_MARKER * 64)
+    return path
+
+
+def _first_query(ds_root: Path) -> str:
+    """The sat_path of the dataset's first sample."""
+    header, first = (ds_root / "metadata.csv").read_text().splitlines()[:2]
+    return first.split(",")[header.split(",").index("sat_path")]
+
+
+def ds_link_out(ctx: Ctx) -> Path:
+    """The dataset copy with its first query image a symbolic link to a file outside it."""
+    root = ctx.dataset()
+    link = root / _first_query(root)
+    link.unlink()
+    link.symlink_to(_outside(ctx))
+    return root
+
+
+def ds_dotdot(ctx: Ctx) -> Path:
+    """The dataset copy whose metadata.csv names its first query image '../inputs/...'."""
+    root = ctx.dataset()
+    table = root / "metadata.csv"
+    rel = _first_query(root)
+    table.write_text(table.read_text().replace(rel, f"../inputs/{_outside(ctx).name}", 1))
+    return root
+
+
 def plain_folder(ctx: Ctx) -> Path:
     """A folder that is not a dataset (one text file)."""
     folder = ctx.tmp / "plain"
@@ -261,6 +298,9 @@ def run_case(case: Case, ctx: Ctx) -> None:
     assert snapshot(tmp_path) == before, "the failed command changed files on disk"
     assert PROC_OUT.exists() == proc_before
     assert not list(tmp_path.rglob(".bearing-staging-*")), "staging folder left behind"
+    for p in tmp_path.rglob("*"):
+        if p.is_file() and not p.is_symlink() and p.name != OUTSIDE_NAME:
+            assert OUTSIDE_MARKER not in p.read_bytes(), f"{p} holds bytes from outside"
 
 
 def case_modules() -> dict[str, ModuleType]:

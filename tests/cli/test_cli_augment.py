@@ -7,12 +7,15 @@ import pytest
 from tests.cli.cli_support import (
     BAD_DATA,
     BAD_USAGE,
+    ESCAPES,
     NOT_DATASET,
     Case,
     Ctx,
     argv,
     case_id,
     ds,
+    ds_dotdot,
+    ds_link_out,
     plain_folder,
     run_case,
 )
@@ -21,6 +24,15 @@ COMMANDS = ("augment",)
 
 
 CASES = [
+    *(
+        Case(
+            f"augment-escape-{kind}",
+            argv("augment", make, "--condition", "fog", "--split", "all"),
+            BAD_DATA,
+            ESCAPES,
+        )
+        for kind, make in (("link", ds_link_out), ("dotdot", ds_dotdot))
+    ),
     Case(
         "augment-fraction-2",
         argv("augment", ds, "--fraction", 2),

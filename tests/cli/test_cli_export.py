@@ -8,6 +8,7 @@ from tests.cli.cli_support import (
     BAD_DATA,
     BAD_USAGE,
     CANNOT_WRITE,
+    ESCAPES,
     PROC_OUT,
     Case,
     Ctx,
@@ -15,6 +16,8 @@ from tests.cli.cli_support import (
     at,
     case_id,
     ds,
+    ds_dotdot,
+    ds_link_out,
     in_ds,
     out_dir,
     run_case,
@@ -53,6 +56,16 @@ CASES = [
         argv("export-reference", ds, "--out", in_ds("sat")),
         BAD_DATA,
         ("exists and is not empty",),
+    ),
+    *(
+        Case(
+            f"export-reference-escape-{kind}-{view}",
+            argv("export-reference", make, "--out", at("exp"), "--view", view),
+            BAD_DATA,
+            ESCAPES,
+        )
+        for kind, make in (("link", ds_link_out), ("dotdot", ds_dotdot))
+        for view in ("sat", "uav")
     ),
     Case(
         "export-reference-out-under-proc",

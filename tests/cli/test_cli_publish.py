@@ -10,6 +10,7 @@ from tests.cli.cli_support import (
     BAD_DATA,
     BAD_USAGE,
     CANNOT_WRITE,
+    ESCAPES,
     NOT_DATASET,
     PROC_OUT,
     Case,
@@ -18,6 +19,8 @@ from tests.cli.cli_support import (
     at,
     case_id,
     ds,
+    ds_dotdot,
+    ds_link_out,
     in_ds,
     plain_folder,
     run_case,
@@ -25,6 +28,8 @@ from tests.cli.cli_support import (
 
 COMMANDS = ("publish",)
 PUBLISH = ("pyarrow", "huggingface_hub")
+STAGE_ONLY = ("--repo-id", "a/b", "--dry-run", "--out", at("hub"))
+FORCE, IMAGEFOLDER = ("--force",), ("--format", "imagefolder")
 
 
 def _publish_no_token(ctx: Ctx) -> list[object]:
@@ -90,6 +95,18 @@ CASES = [
         BAD_DATA,
         CANNOT_WRITE,
         PUBLISH,
+    ),
+    # ---- a file outside the dataset never leaves, --force or not (it overrides findings only)
+    *(
+        Case(
+            f"publish-escape-{kind}{'-force' * force}{'-imagefolder' * folder}",
+            argv("publish", make, *STAGE_ONLY, *FORCE[:force], *IMAGEFOLDER[: 2 * folder]),
+            BAD_DATA,
+            ESCAPES,
+            PUBLISH,
+        )
+        for kind, make in (("link", ds_link_out), ("dotdot", ds_dotdot))
+        for force, folder in ((False, False), (True, False), (True, True))
     ),
     Case(
         "publish-no-token",

@@ -1,7 +1,10 @@
-"""check_output_path, and the library functions that call it before any work."""
+"""check_output_path, and the library functions that call it before any work; a full disk
+or a refused write inside a staged step."""
 
 from __future__ import annotations
 
+import errno
+import os
 import re
 from collections.abc import Callable
 from pathlib import Path
@@ -9,8 +12,8 @@ from pathlib import Path
 import pytest
 
 from bearing_data.curation import curate_dataset
-from bearing_data.errors import OutputPathError
-from bearing_data.io.staging import check_output_path
+from bearing_data.errors import DiskFullError, OutputPathError, StorageError
+from bearing_data.io.staging import STAGING_PREFIX, check_output_path, staged
 from bearing_data.preview import write_uav_sheet
 from bearing_data.uav.poses import export_poses
 from bearing_data.validation import check_dataset
@@ -83,3 +86,39 @@ def test_library_checks_output_before_any_work(
     with pytest.raises(OutputPathError, match=message):
         call(tmp_path / "no-dataset", tmp_path)
     assert _tree(tmp_path) == before
+
+
+@pytest.mark.parametrize("resume_key", [None, "job-1"])
+def test_a_full_disk_in_a_stage_is_named_and_only_a_resumable_stage_is_kept(
+    tmp_path: Path, resume_key: str | None
+) -> None:
+    root = tmp_path / "ds"
+
+    def fill_up() -> None:
+        with staged(root, resume_key=resume_key) as stage:
+            stage.write_bytes("sat/a.jpg", b"x" * 5000)
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    with pytest.raises(DiskFullError) as info:
+        fill_up()
+    text = str(info.value)
+    assert f"no space left on the device of '{root}'" in text and "5.0 kB written" in text
+    stages = list(root.glob(f"{STAGING_PREFIX}*")) if root.exists() else []
+    if resume_key is None:
+        assert not root.exists(), "a step that does not resume leaves nothing behind"
+        assert text.endswith("run the same command again.")
+    else:
+        assert len(stages) == 1 and (stages[0] / "sat" / "a.jpg").is_file()
+        assert text.endswith("run the same command again: it resumes.")
+
+
+def test_a_refused_write_in_a_stage_names_the_file(tmp_path: Path) -> None:
+    target = str(tmp_path / "ds" / "sat" / "a.jpg")
+
+    def refuse() -> None:
+        with staged(tmp_path / "ds"):
+            raise PermissionError(errno.EACCES, os.strerror(errno.EACCES), target)
+
+    with pytest.raises(StorageError, match=re.escape(f"cannot write '{target}'")):
+        refuse()
+    assert not (tmp_path / "ds").exists()
