@@ -6,10 +6,14 @@ or argument is; every ``test_cli_*.py`` file checks them for its own commands' b
 
 from __future__ import annotations
 
+import errno
+import os
+from pathlib import Path
+
 import pytest
 
-from bearing_data import __version__
-from tests.cli.cli_support import COMMAND_NAMES, case_modules, command_names, ok
+from bearing_data import __version__, validation
+from tests.cli.cli_support import COMMAND_NAMES, case_modules, command_names, invoke, ok
 
 
 def test_version() -> None:
@@ -48,3 +52,21 @@ def test_every_command_has_cases() -> None:
             per_command[case.command] += 1
     thin = {name: n for name, n in per_command.items() if n < 2}
     assert not thin, f"commands with fewer than two bad-input cases: {thin}"
+
+
+@pytest.mark.parametrize(
+    ("code", "needle"),
+    [(errno.ENOSPC, "no space left on the device"), (errno.EACCES, "cannot write '/x/y'")],
+)
+def test_an_environment_failure_outside_a_stage_is_one_line_with_the_fix(
+    code: int, needle: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    def fail(*_: object, **__: object) -> None:
+        raise OSError(code, os.strerror(code), "/x/y")
+
+    monkeypatch.setattr(validation, "check_dataset", fail)
+    result = invoke("validate", tmp_path)
+    lines = [line for line in result.output.splitlines() if line.strip()]
+    assert result.exit_code == 1 and len(lines) == 1, result.output
+    assert lines[0].startswith("Error: ") and needle in lines[0], lines[0]
+    assert "run the same command again" in lines[0] and "[Errno" not in lines[0]
