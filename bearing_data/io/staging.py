@@ -405,7 +405,8 @@ def staged(root: Path, *, resume_key: str | None = None) -> Iterator[Stage]:
         with suppress(BaseException):
             stage.flush()
         err = None
-        if isinstance(exc, OSError):  # a full disk or a permission: say so, with the fix
+        if isinstance(exc, OSError) and environment_error(exc) is not None:
+            # a full disk or a refused write: say so, with what was written and the fix
             written = _tree_bytes(stage.path)
             err = environment_error(exc, root, resumes=stage.resumable, written=written)
         interrupted = isinstance(exc, KeyboardInterrupt) or getattr(
