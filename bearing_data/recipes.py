@@ -13,9 +13,12 @@ from typing import Any, Literal
 
 import yaml
 
-from bearing_data.errors import RecipeError
+from bearing_data.errors import ParameterError, RecipeError
 from bearing_data.schemas import describe_error, validator
 from bearing_data.sources.city import FitPolicy, NodataPolicy
+from bearing_data.sources.grid import Aoi, GridRequest
+from bearing_data.sources.scaling import Scale
+from bearing_data.sources.warp import WarpSpec
 
 __all__ = [
     "CameraSpec",
@@ -47,13 +50,20 @@ class SyntheticSpec:
 
 @dataclass(frozen=True)
 class CitySpec:
-    """One city: exactly one of ``image`` (a file) or ``synthetic`` (generated)."""
+    """One city: exactly one of ``image`` (a file) or ``synthetic`` (generated).
+
+    ``images`` lists every file of a mosaic (``image`` is the first); ``warp`` is set when the
+    city is put onto a target grid (any of aoi, gsd, crs, resampling, bands, scale; a list or a
+    VRT), None for a file read as it is.
+    """
 
     id: str
     image: Path | None = None
     dsm: Path | None = None
     synthetic: SyntheticSpec | None = None
     name: str = ""
+    images: tuple[Path, ...] | None = None
+    warp: WarpSpec | None = None
 
 
 @dataclass(frozen=True)
@@ -212,7 +222,25 @@ class Recipe:
                 f"the recipe's cities are: {', '.join(sorted(known))}",
             )
         cities = tuple(
-            replace(c, image=overrides[c.id], synthetic=None, dsm=None) if c.id in overrides else c
+            replace(c, image=overrides[c.id], synthetic=None, dsm=None, images=None)
+            if c.id in overrides
+            else c
+            for c in self.cities
+        )
+        return replace(self, cities=cities)
+
+    def with_gsd(self, gsd: float) -> Recipe:
+        """Every image city put onto a grid of ``gsd`` m per pixel (``--gsd``, pyramid levels)."""
+        if not gsd > 0:
+            raise RecipeError(f"--gsd {gsd} is not positive", "give --gsd in metres, > 0")
+        if not any(c.image is not None for c in self.cities):
+            raise RecipeError(
+                "--gsd needs a city with an image", "synthetic cities take synthetic.gsd"
+            )
+        cities = tuple(
+            c
+            if c.image is None
+            else replace(c, warp=replace(w := c.warp or WarpSpec(), grid=replace(w.grid, gsd=gsd)))
             for c in self.cities
         )
         return replace(self, cities=cities)
@@ -223,6 +251,23 @@ def _resolve(base: Path, value: str | None) -> Path | None:
         return None
     p = Path(value).expanduser()
     return p if p.is_absolute() else (base / p)
+
+
+WARP_KEYS = ("aoi", "gsd", "crs", "resampling", "bands", "scale")
+
+
+def _warp_spec(c: dict[str, Any], images: tuple[Path, ...]) -> WarpSpec | None:
+    """The city's target-grid settings; None when it has none of the keys and one plain file."""
+    mosaic = isinstance(c.get("image"), list) or any(p.suffix.lower() == ".vrt" for p in images)
+    if not mosaic and not any(k in c for k in WARP_KEYS):
+        return None
+    aoi = None if "aoi" not in c else Aoi.from_dict(c["aoi"])
+    return WarpSpec(
+        grid=GridRequest(aoi=aoi, gsd=c.get("gsd"), crs=c.get("crs")),
+        resampling=c.get("resampling"),
+        bands=None if "bands" not in c else tuple(c["bands"]),
+        scale=None if "scale" not in c else Scale.from_dict(c["scale"]),
+    )
 
 
 def parse_recipe(data: Any, base_dir: Path, source: str = "recipe") -> Recipe:
@@ -241,11 +286,20 @@ def parse_recipe(data: Any, base_dir: Path, source: str = "recipe") -> Recipe:
             )
         seen.add(c["id"])
         synth = c.get("synthetic")
+        given = c.get("image")
+        listed = given if isinstance(given, list) else ([] if given is None else [given])
+        images = tuple(p for p in (_resolve(base_dir, v) for v in listed) if p is not None)
+        try:
+            warp = _warp_spec(c, images)
+        except ParameterError as exc:
+            raise RecipeError(f"{source}: city '{c['id']}': {exc.problem}", exc.fix) from exc
         cities.append(
             CitySpec(
                 id=c["id"],
                 name=c.get("name", ""),
-                image=_resolve(base_dir, c.get("image")),
+                image=images[0] if images else None,
+                images=images if isinstance(given, list) else None,
+                warp=warp,
                 dsm=_resolve(base_dir, c.get("dsm")),
                 synthetic=None
                 if synth is None

@@ -11,6 +11,7 @@ from bearing_data.progress import Progress
 from bearing_data.recipes import CitySpec, Recipe
 from bearing_data.sources.city import CityImage, load_city
 from bearing_data.sources.synth.io import synthetic_city
+from bearing_data.sources.warp import load_warped_city
 
 __all__ = ["ingest_city", "ingest_with_progress"]
 
@@ -24,6 +25,16 @@ def ingest_city(spec: CitySpec, recipe: Recipe) -> tuple[CityImage, dict[str, An
                       "center_lonlat": list(s.center)}  # fmt: skip
     if spec.image is None:  # the recipe schema rules this out; kept for direct API callers
         raise ParameterError(f"city '{spec.id}' has neither image nor synthetic source")
+    if spec.warp is not None:  # put onto a target grid (sources.warp)
+        city = load_warped_city(
+            spec.images or (spec.image,),
+            spec.id,
+            spec.warp,
+            tile_size=recipe.grid.tile_size,
+            nodata=recipe.nodata,
+            dsm_path=spec.dsm,
+        )
+        return city, {"kind": "file", "path": str(spec.image), "sha256": hash_file(spec.image)}
     city = load_city(
         spec.image,
         spec.id,

@@ -50,7 +50,9 @@ def write_city(
     write_geotiff(stage.file(layout.city_image(cid)), city.rgb, city.georef, valid=city.valid)
     stage.add_existing(layout.city_image(cid))
     if city.dsm is not None:
-        write_geotiff(stage.file(layout.city_dsm(cid)), city.dsm, city.georef)
+        holes = bool(np.isnan(city.dsm).any())  # nodata of a reprojected DSM stays nodata
+        write_geotiff(stage.file(layout.city_dsm(cid)), city.dsm, city.georef,
+                      nodata=float("nan") if holes else None)  # fmt: skip
         stage.add_existing(layout.city_dsm(cid))
     sidecar = sidecar_from_georeference(city.georef, "rsi.tif", alt=city.alt, time=city.time)
     stage.write_json(layout.city_sidecar(cid), sidecar)
@@ -83,6 +85,8 @@ def write_city(
             "n_blocks_y": grid.n_blocks_y,
         },
     }
+    if city.target is not None:
+        record["target"] = city.target
     stage.write_json(layout.city_record(cid), record)
     return record
 

@@ -78,6 +78,7 @@ class CityImage:
     alt: float = 0.0
     time: str = ""
     crop_offset: tuple[int, int] = (0, 0)
+    target: dict[str, Any] | None = None  # how it was put onto a metric grid (sources.warp)
 
     @property
     def width(self) -> int:

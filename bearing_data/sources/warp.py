@@ -1,0 +1,280 @@
+"""The windowed, warped read: any source raster (one file, a mosaic of files in any CRSs, or a
+GDAL VRT) put onto a city's :class:`~bearing_data.sources.grid.TargetGrid`.
+
+Each file is read through a rasterio ``WarpedVRT`` whose output is the target grid, so GDAL's
+warper reads only the source blocks the grid needs, chunk by chunk: memory is bounded by the
+city, never by the source. When downsampling, the source is opened at the overview level that
+gdalwarp's ``-ovr AUTO`` would pick (the coarsest overview still at least as fine as the target,
+via rasterio's ``overview_level``). Mosaic files are warped one after the other onto the grid;
+the first file that has a valid pixel gives it. Nodata, masks and pixels outside every file
+end up in the validity mask.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import rasterio
+from numpy.typing import NDArray
+from pyproj import CRS
+from rasterio.enums import ColorInterp, Resampling
+from rasterio.errors import NotGeoreferencedWarning, RasterioError
+from rasterio.vrt import WarpedVRT
+
+from bearing_data.errors import GeoreferenceError, ImageReadError, ParameterError
+from bearing_data.io.codecs import hash_file
+from bearing_data.sources.city import CityImage, NodataPolicy
+from bearing_data.sources.city import _black_border_mask as black_border_mask
+from bearing_data.sources.grid import GridRequest, SourceExtent, TargetGrid, target_grid
+from bearing_data.sources.scaling import Scale, band_ranges, to_uint8
+
+__all__ = [
+    "RESAMPLING",
+    "WarpSpec",
+    "load_warped_city",
+    "read_onto_grid",
+    "reproject_dsm",
+    "source_extent",
+    "warp_sources",
+]
+
+#: rasterio Resampling names the recipe's ``resampling`` may take.
+RESAMPLING = ("nearest", "bilinear", "cubic", "cubic_spline", "lanczos", "average", "mode",
+              "max", "min", "med", "q1", "q3")  # fmt: skip
+
+
+@dataclass(frozen=True)
+class WarpSpec:
+    """How a file city is put onto a metric grid: the grid request, resampling (None = cubic
+    when upsampling, average when downsampling), bands (None = by colour interpretation) and
+    the scale of non-8-bit sources (None = 2-98 % percentiles for them, none for 8-bit)."""
+
+    grid: GridRequest = field(default_factory=GridRequest)
+    resampling: str | None = None
+    bands: tuple[int, int, int] | None = None
+    scale: Scale | None = None
+
+
+def _reason(exc: RasterioError) -> str:
+    cause = exc.__cause__
+    text = str(cause) if cause is not None and "previous exception" in str(exc) else str(exc)
+    return (text.strip().splitlines() or [type(exc).__name__])[0]
+
+
+def _open(path: Path, **kw: Any) -> Any:
+    """A rasterio dataset, with missing files and GDAL errors as one-line image errors."""
+    if not path.is_file():
+        raise ImageReadError(path, "no such file", "check the path in the recipe")
+    try:
+        return rasterio.open(path, **kw)
+    except RasterioError as exc:
+        raise ImageReadError(path, _reason(exc)) from exc
+
+
+def _pyproj_crs(ds: Any, path: Path) -> CRS:
+    if not ds.crs:
+        raise GeoreferenceError(
+            f"'{path}' has no CRS", "assign one (gdal_edit.py -a_srs) or use a GeoTIFF with a CRS"
+        )
+    return CRS.from_wkt(ds.crs.to_wkt())
+
+
+def source_extent(paths: tuple[Path, ...]) -> tuple[SourceExtent, int, str]:
+    """The union extent of the files (in the first file's CRS), their band count and dtype;
+    refuses files whose band counts differ."""
+    first: SourceExtent | None = None
+    count, dtype, bounds = 0, "", [np.inf, np.inf, -np.inf, -np.inf]
+    for path in paths:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", NotGeoreferencedWarning)
+            with _open(path) as ds:
+                crs = _pyproj_crs(ds, path)
+                ext = SourceExtent(crs, tuple(ds.bounds), ds.transform, ds.width, ds.height)
+                if first is None:
+                    first, count, dtype = ext, ds.count, ds.dtypes[0]
+                elif ds.count != count:
+                    raise ImageReadError(
+                        path,
+                        f"{ds.count} bands, but '{paths[0].name}' has {count}",
+                        "give mosaic files with the same bands",
+                    )
+                b = ext.bounds_in(first.crs)
+                bounds = [min(bounds[0], b[0]), min(bounds[1], b[1]),
+                          max(bounds[2], b[2]), max(bounds[3], b[3])]  # fmt: skip
+    assert first is not None
+    union = SourceExtent(first.crs, tuple(bounds), first.transform, first.width, first.height)  # type: ignore[arg-type]
+    return union, count, dtype
+
+
+def choose_bands(path: Path, count: int, bands: tuple[int, int, int] | None) -> tuple[int, ...]:
+    """The 1-based bands that become R, G, B: as asked, else by colour interpretation, else
+    1, 2, 3 (a one-band source is grey: 1, 1, 1)."""
+    if bands is not None:
+        bad = [b for b in bands if not 1 <= b <= count]
+        if bad:
+            raise ParameterError(
+                f"bands {list(bands)}: band {bad[0]} does not exist in '{path.name}' "
+                f"({count} bands)",
+                f"give bands between 1 and {count}",
+            )
+        return bands
+    with _open(path) as ds:
+        interp = list(ds.colorinterp)
+    wanted = (ColorInterp.red, ColorInterp.green, ColorInterp.blue)
+    if all(c in interp for c in wanted):
+        return tuple(interp.index(c) + 1 for c in wanted)
+    return (1, 2, 3) if count >= 3 else (1, 1, 1)
+
+
+def overview_level(path: Path, ratio: float) -> int | None:
+    """The overview to read for a target ``ratio`` times coarser than the source (gdalwarp's
+    ``-ovr AUTO``: the coarsest overview at most that coarse); None = full resolution."""
+    with _open(path) as ds:
+        factors = ds.overviews(1)
+    usable = [i for i, f in enumerate(factors) if f <= ratio * (1 + 1e-6)]
+    return usable[-1] if usable else None
+
+
+def read_onto_grid(
+    path: Path,
+    grid: TargetGrid,
+    bands: tuple[int, ...],
+    resampling: str,
+    *,
+    overview: int | None = None,
+) -> tuple[NDArray[Any], NDArray[np.bool_]]:
+    """One file warped onto the grid: (bands, H, W) pixels in the source's type, and where
+    they are valid (inside the file, not nodata, not masked)."""
+    kw = {} if overview is None else {"overview_level": overview}
+    try:
+        with (
+            rasterio.Env(GDAL_NUM_THREADS="ALL_CPUS"),
+            _open(path, **kw) as src,
+            WarpedVRT(
+                src,
+                crs=grid.crs.to_wkt(),
+                transform=grid.transform,
+                width=grid.width,
+                height=grid.height,
+                resampling=Resampling[resampling],
+                add_alpha=src.nodata is None,
+            ) as vrt,
+        ):
+            data = vrt.read(list(bands))
+            valid = vrt.dataset_mask() > 0
+    except RasterioError as exc:
+        raise ImageReadError(path, _reason(exc)) from exc
+    if data.dtype.kind == "f":
+        valid &= np.isfinite(data).all(axis=0)
+    return data, valid
+
+
+def warp_sources(
+    paths: tuple[Path, ...], spec: WarpSpec, tile_size: int
+) -> tuple[NDArray[np.uint8], NDArray[np.bool_], TargetGrid, dict[str, Any]]:
+    """The files put onto the city's target grid as 8-bit RGB, with their validity mask, the
+    grid, and the record of how (grid, crs, gsd, resampling, overview, bands, scale, files)."""
+    extent, count, dtype = source_extent(paths)
+    grid = target_grid(spec.grid, extent, tile_size)
+    bands = choose_bands(paths[0], count, spec.bands)
+    ground = grid.georeference().gsd
+    ratio = ground / extent.ground_gsd
+    resampling = spec.resampling or ("average" if ratio > 1 + 1e-6 else "cubic")
+    scale = spec.scale or (None if dtype == "uint8" else Scale("percentile"))
+    ranges = None if scale is None else band_ranges(paths, bands, scale)
+    out = np.zeros((3, grid.height, grid.width), np.uint8)
+    valid = np.zeros((grid.height, grid.width), bool)
+    levels: list[int | None] = []
+    for path in paths:
+        level = overview_level(path, ratio) if ratio > 1 + 1e-6 else None
+        levels.append(level)
+        data, ok = read_onto_grid(path, grid, bands, resampling, overview=level)
+        pixels = data if ranges is None else to_uint8(data, ranges)
+        take = ok & ~valid
+        out[:, take] = pixels[:, take]
+        valid |= take
+    record = {
+        "grid": grid.to_record(),
+        "crs": grid.crs.to_string(),
+        "crs_choice": spec.grid.crs_choice,
+        "gsd": spec.grid.gsd if spec.grid.gsd is not None else extent.ground_gsd,
+        "ground_gsd_m": ground,
+        "resampling": resampling,
+        "overview_levels": levels,
+        "aoi": None if spec.grid.aoi is None else spec.grid.aoi.to_record(),
+        "bands": list(bands),
+        "source_dtype": dtype,
+        "scale": None if scale is None else scale.to_record(ranges),
+        "files": [
+            {"name": p.name, "size": p.stat().st_size, "sha256": hash_file(p)} for p in paths
+        ],
+    }
+    return np.ascontiguousarray(np.moveaxis(out, 0, -1)), valid, grid, record
+
+
+def reproject_dsm(path: Path, grid: TargetGrid) -> tuple[NDArray[np.float32], dict[str, Any]]:
+    """A DSM on any grid and CRS reprojected bilinearly onto the city grid; nodata (and
+    everything outside the DSM) becomes NaN. Returns it with its record."""
+    try:
+        with (
+            _open(path) as src,
+            WarpedVRT(
+                src,
+                crs=grid.crs.to_wkt(),
+                transform=grid.transform,
+                width=grid.width,
+                height=grid.height,
+                resampling=Resampling.bilinear,
+                dtype="float32",
+                nodata=float("nan"),
+            ) as vrt,
+        ):
+            dsm = vrt.read(1).astype(np.float32)
+            nodata = src.nodata
+    except RasterioError as exc:
+        raise ImageReadError(path, _reason(exc)) from exc
+    record = {"name": path.name, "sha256": hash_file(path), "resampling": "bilinear",
+              "source_nodata": nodata, "nodata_fraction": float(np.isnan(dsm).mean())}  # fmt: skip
+    return dsm, record
+
+
+def load_warped_city(
+    paths: tuple[Path, ...],
+    city_id: str,
+    spec: WarpSpec,
+    *,
+    tile_size: int = 256,
+    nodata: NodataPolicy | None = None,
+    dsm_path: Path | None = None,
+) -> CityImage:
+    """A city cut from the files onto its target grid (with its DSM reprojected there);
+    refuses an AOI whose nodata share exceeds ``nodata.max_fraction``."""
+    nodata = nodata or NodataPolicy()
+    rgb, valid, grid, record = warp_sources(paths, spec, tile_size)
+    if nodata.black_border:
+        border = black_border_mask(rgb, nodata.black_threshold)
+        if border is not None:
+            valid &= border
+    share = float(1.0 - valid.mean())
+    if spec.grid.aoi is not None and share > nodata.max_fraction:
+        raise GeoreferenceError(
+            f"the AOI of city '{city_id}' is {share:.1%} nodata (outside the source or masked), "
+            f"more than nodata.max_fraction {nodata.max_fraction:g}",
+            "move the AOI inside the source's valid area or raise nodata.max_fraction",
+        )
+    dsm = None
+    if dsm_path is not None:
+        dsm, record["dsm"] = reproject_dsm(dsm_path, grid)
+    return CityImage(
+        city_id=city_id,
+        rgb=rgb,
+        georef=grid.georeference(),
+        valid=None if valid.all() else valid,
+        source=paths[0],
+        dsm=dsm,
+        target=record,
+    )
