@@ -1,0 +1,254 @@
+"""The warped read: every source kind against an independent rasterio.warp.reproject of the
+source onto the recorded grid (mean abs difference <= 2 grey levels, before any JPEG)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import rasterio
+from affine import Affine
+from numpy.typing import NDArray
+from pyproj import Transformer
+from rasterio.enums import ColorInterp, Resampling
+from rasterio.warp import reproject
+
+from bearing_data.errors import GeoreferenceError, ImageReadError, ParameterError
+from bearing_data.sources.grid import Aoi, GridRequest
+from bearing_data.sources.scaling import Scale
+from bearing_data.sources.warp import WarpSpec, load_warped_city
+
+TOKYO = (139.69, 35.67)
+
+
+def world(lon: NDArray[np.float64], lat: NDArray[np.float64], band: int) -> NDArray[np.float64]:
+    """A smooth pattern on the ground (about 40-90 m wavelengths), in [0, 1]."""
+    x, y = lon * 111_000 * np.cos(np.radians(lat)), lat * 111_000
+    return 0.5 + 0.25 * np.sin(x / (7 + 3 * band) + band) + 0.25 * np.cos(y / (9 + 2 * band))
+
+
+def write_tif(
+    path: Path,
+    crs: str,
+    tf: Affine,
+    size: tuple[int, int],
+    *,
+    count: int = 3,
+    dtype: str = "uint8",
+    scale: float = 255.0,
+    nodata: float | None = None,
+    interp: list[ColorInterp] | None = None,
+    overviews: list[int] | None = None,
+) -> NDArray[Any]:
+    """A GeoTIFF whose pixels sample :func:`world` at their centres; returns them (bands, H, W)."""
+    w, h = size
+    cols, rows = np.meshgrid(np.arange(w) + 0.5, np.arange(h) + 0.5)
+    x, y = tf @ (cols, rows)
+    lon, lat = Transformer.from_crs(crs, 4326, always_xy=True).transform(x, y)
+    data = np.stack([world(lon, lat, b) * scale for b in range(count)]).astype(dtype)
+    with rasterio.open(path, "w", driver="GTiff", width=w, height=h, count=count, dtype=dtype,
+                       crs=crs, transform=tf, nodata=nodata) as ds:  # fmt: skip
+        ds.write(data)
+        if interp is not None:
+            ds.colorinterp = interp
+        if overviews:
+            ds.build_overviews(overviews, Resampling.average)
+    return data
+
+
+def centred(crs: str, center: tuple[float, float], px: float, n: int) -> Affine:
+    """A north-up transform of n x n pixels of size px centred on a lon/lat."""
+    x, y = Transformer.from_crs(4326, crs, always_xy=True).transform(*center)
+    return Affine(px, 0.0, x - n / 2 * px, 0.0, -px, y + n / 2 * px)
+
+
+def expected(
+    paths: list[Path], record: dict[str, Any], dtype: str = "float32"
+) -> NDArray[np.float32]:
+    """An independent reproject of every file onto the recorded grid (first file wins), and
+    the recorded scale applied: (3, H, W) float grey levels."""
+    g = record["grid"]
+    out = np.full((3, g["height"], g["width"]), np.nan, np.float32)
+    for p in paths:
+        with rasterio.open(p) as ds:
+            src = ds.read(record["bands"]).astype(np.float32)
+            if ds.nodata is not None:
+                src[src == ds.nodata] = np.nan
+            dst = np.full(out.shape, np.nan, np.float32)
+            reproject(src, dst, src_transform=ds.transform, src_crs=ds.crs, src_nodata=np.nan,
+                      dst_transform=Affine(*g["transform"]), dst_crs=g["crs"], dst_nodata=np.nan,
+                      resampling=Resampling[record["resampling"]])  # fmt: skip
+        out = np.where(np.isnan(out), dst, out)
+    if record["scale"] is not None:
+        for i, (lo, hi) in enumerate(record["scale"]["ranges"]):
+            out[i] = np.clip((out[i] - lo) * 255.0 / (hi - lo), 0, 255)
+    return out
+
+
+def assert_matches(city: Any, paths: list[Path], min_valid: float = 0.99) -> None:
+    assert city.target is not None
+    ref = expected(paths, city.target)
+    got = np.moveaxis(city.rgb, -1, 0).astype(np.float32)
+    valid = np.ones(city.rgb.shape[:2], bool) if city.valid is None else city.valid
+    both = valid & np.isfinite(ref).all(axis=0)
+    assert both.mean() >= min_valid
+    assert np.abs(got[:, both] - ref[:, both]).mean() <= 2.0
+    # the georeference is the recorded grid; block centres to lon/lat as pyproj says
+    g = city.target["grid"]
+    assert tuple(city.georef.transform)[:6] == tuple(g["transform"])
+    px = np.array([256.0, 512.0]), np.array([256.0, 256.0])
+    lon, lat = city.georef.pixel_to_lonlat(*px)
+    x, y = Affine(*g["transform"]) @ px
+    elon, elat = Transformer.from_crs(g["crs"], 4326, always_xy=True).transform(x, y)
+    np.testing.assert_allclose(lon, elon, atol=1e-9)
+    np.testing.assert_allclose(lat, elat, atol=1e-9)
+
+
+def aoi(center: tuple[float, float], size: float = 256.0) -> Aoi:
+    return Aoi(center=center, size_m=(size, size))
+
+
+def test_web_mercator(tmp_path: Path) -> None:
+    p = tmp_path / "merc.tif"
+    write_tif(p, "EPSG:3857", centred("EPSG:3857", TOKYO, 0.6, 700), (700, 700))
+    city = load_warped_city((p,), "ab", WarpSpec(GridRequest(aoi=aoi(TOKYO), gsd=0.5)))
+    assert city.target is not None and city.target["crs"] == "EPSG:32654"
+    assert city.target["resampling"] == "average" and city.rgb.shape == (512, 512, 3)
+    assert_matches(city, [p])
+
+
+def test_geographic_at_78_north(tmp_path: Path) -> None:
+    c = (15.6, 78.2)
+    p = tmp_path / "svalbard.tif"
+    tf = Affine(2.5e-5, 0.0, c[0] - 0.01, 0.0, -5e-6, c[1] + 0.002)  # ~0.57 x 0.56 m
+    write_tif(p, "EPSG:4326", tf, (800, 800))
+    city = load_warped_city((p,), "ab", WarpSpec(GridRequest(aoi=aoi(c), gsd=0.5)))
+    assert city.georef.crs.to_epsg() == 32633
+    assert_matches(city, [p])
+
+
+def test_utm_south_upsampled_cubic(tmp_path: Path) -> None:
+    c = (-46.63, -23.55)
+    p = tmp_path / "sp.tif"
+    write_tif(p, "EPSG:32723", centred("EPSG:32723", c, 0.3, 1000), (1000, 1000))
+    city = load_warped_city((p,), "ab", WarpSpec(GridRequest(aoi=aoi(c, 256.0), gsd=0.25)))
+    assert city.target is not None and city.target["resampling"] == "cubic"
+    assert city.georef.crs.to_epsg() == 32723 and city.width == 1024
+    assert_matches(city, [p])
+
+
+def test_mosaic_in_two_utm_zones(tmp_path: Path) -> None:
+    c = (144.0, 35.0)  # the zone 54 / 55 boundary
+    paths = []
+    for i, (dx, dy) in enumerate([(-1, 1), (1, 1), (-1, -1), (1, -1)]):
+        crs = "EPSG:32654" if dx < 0 else "EPSG:32655"
+        centre = (c[0] + dx * 0.0015, c[1] + dy * 0.0012)
+        paths.append(tmp_path / f"m{i}.tif")
+        write_tif(paths[-1], crs, centred(crs, centre, 1.0, 320), (320, 320))
+    city = load_warped_city(tuple(paths), "ab", WarpSpec(GridRequest(aoi=aoi(c, 512.0), gsd=1.0)))
+    assert city.target is not None and city.target["files"][0]["name"] == "m0.tif"
+    assert_matches(city, paths)
+
+
+def test_vrt(tmp_path: Path) -> None:
+    tf = centred("EPSG:32654", TOKYO, 0.5, 600)
+    left, right = tmp_path / "l.tif", tmp_path / "r.tif"
+    write_tif(left, "EPSG:32654", tf, (300, 600))
+    write_tif(right, "EPSG:32654", tf @ Affine.translation(300, 0), (300, 600))
+    with rasterio.open(left) as ds:
+        srs = ds.crs.to_wkt()
+    bands = "".join(
+        f'<VRTRasterBand dataType="Byte" band="{b}">'
+        + "".join(
+            f'<SimpleSource><SourceFilename relativeToVRT="1">{n}</SourceFilename>'
+            f'<SourceBand>{b}</SourceBand><SrcRect xOff="0" yOff="0" xSize="300" '
+            f'ySize="600"/><DstRect xOff="{o}" yOff="0" xSize="300" ySize="600"/>'
+            "</SimpleSource>"
+            for n, o in (("l.tif", 0), ("r.tif", 300))
+        )
+        + "</VRTRasterBand>"
+        for b in (1, 2, 3)
+    )
+    vrt = tmp_path / "all.vrt"
+    gt = ", ".join(str(v) for v in tf.to_gdal())
+    vrt.write_text(f'<VRTDataset rasterXSize="600" rasterYSize="600"><SRS>{srs}</SRS>'
+                   f"<GeoTransform>{gt}</GeoTransform>{bands}</VRTDataset>")  # fmt: skip
+    city = load_warped_city((vrt,), "ab", WarpSpec(GridRequest(aoi=aoi(TOKYO), gsd=0.5)))
+    assert_matches(city, [vrt])
+
+
+@pytest.mark.parametrize(("dtype", "scale"), [("uint16", 10000.0), ("float32", 1.0)])
+def test_16_bit_and_float(tmp_path: Path, dtype: str, scale: float) -> None:
+    p = tmp_path / f"{dtype}.tif"
+    data = write_tif(p, "EPSG:32654", centred("EPSG:32654", TOKYO, 0.5, 600), (600, 600),
+                     dtype=dtype, scale=scale)  # fmt: skip
+    city = load_warped_city((p,), "ab", WarpSpec(GridRequest(aoi=aoi(TOKYO), gsd=0.5)))
+    assert city.target is not None and city.target["scale"]["method"] == "percentile"
+    for band, (lo, hi) in zip(data, city.target["scale"]["ranges"], strict=True):
+        elo, ehi = np.percentile(band, [2, 98])  # the whole source, not decimated
+        assert abs(lo - elo) < 0.01 * (ehi - elo) and abs(hi - ehi) < 0.01 * (ehi - elo)
+    assert_matches(city, [p])
+
+
+def test_rgbn_band_selection(tmp_path: Path) -> None:
+    p = tmp_path / "rgbn.tif"
+    ci = ColorInterp
+    write_tif(p, "EPSG:32654", centred("EPSG:32654", TOKYO, 0.5, 600), (600, 600), count=4,
+              interp=[ci.blue, ci.green, ci.red, ci.undefined])  # fmt: skip
+    city = load_warped_city((p,), "ab", WarpSpec(GridRequest(aoi=aoi(TOKYO), gsd=0.5)))
+    assert city.target is not None and city.target["bands"] == [3, 2, 1]
+    assert_matches(city, [p])
+    spec = WarpSpec(GridRequest(aoi=aoi(TOKYO), gsd=0.5), bands=(4, 1, 2))
+    city = load_warped_city((p,), "ab", spec)
+    assert city.target is not None and city.target["bands"] == [4, 1, 2]
+    assert_matches(city, [p])
+
+
+def test_overviews_when_downsampling(tmp_path: Path) -> None:
+    p = tmp_path / "ovr.tif"
+    write_tif(p, "EPSG:32654", centred("EPSG:32654", TOKYO, 0.25, 1200), (1200, 1200),
+              overviews=[2, 4, 8])  # fmt: skip
+    spec = WarpSpec(GridRequest(aoi=aoi(TOKYO), gsd=1.0))
+    city = load_warped_city((p,), "ab", spec, tile_size=128)
+    assert city.target is not None and city.target["overview_levels"] == [1]  # factor 4
+    assert_matches(city, [p])  # against the full-resolution source
+
+
+def test_dsm_on_its_own_grid(tmp_path: Path) -> None:
+    img, dsm = tmp_path / "rgb.tif", tmp_path / "dsm.tif"
+    write_tif(img, "EPSG:32654", centred("EPSG:32654", TOKYO, 0.5, 600), (600, 600))
+    heights = write_tif(dsm, "EPSG:3857", centred("EPSG:3857", TOKYO, 1.0, 400), (400, 400),
+                        count=1, dtype="float32", scale=50.0, nodata=-9999.0)  # fmt: skip
+    with rasterio.open(dsm, "r+") as ds:
+        heights[0, :60, :60] = -9999.0
+        ds.write(heights)
+    city = load_warped_city((img,), "ab", WarpSpec(GridRequest(aoi=aoi(TOKYO), gsd=0.5)),
+                            dsm_path=dsm)  # fmt: skip
+    assert city.dsm is not None
+    ref = np.full(city.dsm.shape, np.nan, np.float32)
+    with rasterio.open(dsm) as ds:
+        reproject(rasterio.band(ds, 1), ref, dst_transform=city.georef.transform,
+                  dst_crs=city.georef.crs.to_wkt(), dst_nodata=np.nan,
+                  resampling=Resampling.bilinear)  # fmt: skip
+    both = np.isfinite(ref) & np.isfinite(city.dsm)
+    assert both.mean() > 0.9 and np.isnan(city.dsm).any()
+    np.testing.assert_allclose(city.dsm[both], ref[both], atol=0.05)
+    assert np.isnan(city.dsm[:20, :20]).all()  # the nodata corner stays nodata
+
+
+def test_bad_inputs(tmp_path: Path) -> None:
+    p, q = tmp_path / "a.tif", tmp_path / "b.tif"
+    write_tif(p, "EPSG:32654", centred("EPSG:32654", TOKYO, 0.5, 600), (600, 600))
+    write_tif(q, "EPSG:32654", centred("EPSG:32654", TOKYO, 0.5, 600), (600, 600), count=4)
+    with pytest.raises(GeoreferenceError, match="outside the source"):
+        load_warped_city((p,), "ab", WarpSpec(GridRequest(aoi=aoi((139.8, 35.67)), gsd=0.5)))
+    with pytest.raises(GeoreferenceError, match="nodata"):
+        load_warped_city((p,), "ab", WarpSpec(GridRequest(aoi=aoi((139.6915, 35.67)), gsd=0.5)))
+    with pytest.raises(ParameterError, match="band 4 does not exist"):
+        load_warped_city((p,), "ab", WarpSpec(GridRequest(gsd=0.5), bands=(4, 1, 2)))
+    with pytest.raises(ImageReadError, match=r"4 bands, but 'a\.tif' has 3"):
+        load_warped_city((p, q), "ab", WarpSpec(GridRequest(gsd=0.5)))
+    with pytest.raises(ParameterError, match="needs min < max"):
+        Scale.from_dict({"method": "fixed", "min": 10, "max": 10})
