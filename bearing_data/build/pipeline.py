@@ -86,10 +86,12 @@ def tile_image(
     black_border: bool = False,
     dsm: Path | None = None,
     image_format: str = "jpg",
+    gsd: float | None = None,
     progress: Progress | None = None,
 ) -> BuildReport:
     """Tile one city image (GeoTIFF, or JPEG/PNG with a sidecar) into the dataset at ``root``:
-    :func:`tile_into` with a one-city recipe made of these settings (the ``tile`` command)."""
+    :func:`tile_into` with a one-city recipe made of these settings (the ``tile`` command);
+    ``gsd`` puts it onto a UTM grid of that many metres per pixel first."""
     if not re.fullmatch(r"[A-Za-z0-9]{2,4}", city_id):
         raise ParameterError(
             f"--city-id '{city_id}' is not 2-4 letters or digits",
@@ -98,6 +100,8 @@ def tile_image(
     city_entry: dict[str, object] = {"id": city_id, "image": str(image.resolve())}
     if dsm is not None:
         city_entry["dsm"] = str(dsm.resolve())
+    if gsd is not None:
+        city_entry["gsd"] = gsd
     recipe = parse_recipe(
         {
             "name": root.resolve().name or "dataset",
@@ -274,15 +278,19 @@ def build_recipe_file(
     root: Path,
     *,
     city_images: dict[str, Path] | None = None,
+    gsd: float | None = None,
     overwrite: bool = False,
     progress: Progress | None = None,
     scheduler: Scheduler | None = None,
 ) -> BuildReport:
     """:func:`build` from a recipe file (the ``build`` command); ``city_images`` gives real
-    images for some of its cities, by id."""
+    images for some of its cities, by id; ``gsd`` overrides every image city's (a pyramid
+    level)."""
     r = load_recipe(recipe)
     if city_images:
         r = r.with_city_images(city_images)
+    if gsd is not None:
+        r = r.with_gsd(gsd)
     return build(r, root, overwrite=overwrite, progress=progress, scheduler=scheduler)
 
 

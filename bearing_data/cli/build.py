@@ -16,6 +16,10 @@ if TYPE_CHECKING:
 
 __all__ = ["build_cmd", "sample_cmd", "tile_cmd"]
 
+GsdOption = Annotated[
+    float | None,
+    typer.Option(help="Metres per pixel of the city grid, overriding the recipe (pyramid levels)."),
+]
 OverwriteOption = Annotated[
     bool, typer.Option(help="Replace an existing bearing-data dataset in --out.")
 ]
@@ -57,6 +61,7 @@ def build_cmd(
         list[str],
         typer.Option(help="Use a real image for a recipe city: ID=PATH (repeatable)."),
     ] = [],  # noqa: B006 - typer reads the default, it is never mutated
+    gsd: GsdOption = None,
     overwrite: OverwriteOption = False,
     workers: WorkersOption = 0,
     scheduler: SchedulerOption = "local",
@@ -77,6 +82,7 @@ def build_cmd(
             recipe,
             out,
             city_images=_city_overrides(city),
+            gsd=gsd,
             overwrite=overwrite,
             progress=progress,
             scheduler=sched,
@@ -100,6 +106,7 @@ def tile_cmd(
     ] = False,
     dsm: Annotated[Path | None, typer.Option(help="DSM GeoTIFF on the same grid.")] = None,
     image_format: Annotated[str, typer.Option("--format", help="jpg or png.")] = "jpg",
+    gsd: GsdOption = None,
 ) -> None:
     """Cut a city image into tiles and index its 2x2 blocks inside a dataset folder.
 
@@ -118,6 +125,7 @@ def tile_cmd(
             black_border=black_border,
             dsm=dsm,
             image_format=image_format,
+            gsd=gsd,
             progress=progress,
         )
     _summary(report, "tiled")

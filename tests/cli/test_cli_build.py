@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 import pytest
+import rasterio
 import yaml
 from PIL import Image
 
@@ -270,6 +271,22 @@ def _build_recipe(
         return ["build", write_recipe(ctx, data_fn(ctx)), "--out", out_dir(ctx), *extra]
 
     return setup
+
+
+def _warped(**keys: object) -> Callable[[Ctx], dict[str, Any]]:
+    """A recipe whose city (a 512 px GeoTIFF near lon 139.6745, lat 35.686) has target-grid keys."""
+    return lambda ctx: recipe_for(geotiff(ctx, size=512), **keys)
+
+
+def _mosaic_band_counts(ctx: Ctx) -> dict[str, Any]:
+    first = geotiff(ctx, size=512)
+    second = inputs(ctx) / "rgbn.tif"
+    with rasterio.open(first) as src:
+        profile = {**src.profile, "count": 4}
+        data = np.concatenate([src.read(), src.read(1)[None]])
+    with rasterio.open(second, "w", **profile) as dst:
+        dst.write(data)
+    return recipe_for(image=None) | {"cities": [{"id": "t1", "image": [str(first), str(second)]}]}
 
 
 def _sample(*extra: object) -> Callable[[Ctx], list[object]]:
@@ -612,6 +629,45 @@ CASES = [
         BAD_USAGE,
         ("cannot read recipe",),
     ),
+    # ---- build: a city put onto a target grid (aoi, gsd, bands, scale, mosaics)
+    Case(
+        "build-aoi-outside-source",
+        _build_recipe(_warped(aoi={"center": [139.8, 35.69], "size_m": 128}, gsd=0.25)),
+        BAD_DATA,
+        ("outside the source",),
+    ),
+    Case(
+        "build-aoi-mostly-nodata",
+        _build_recipe(_warped(aoi={"center": [139.6752, 35.6866], "size_m": 128}, gsd=0.25)),
+        BAD_DATA,
+        ("nodata", "max_fraction"),
+    ),
+    Case("build-gsd-zero", _build_recipe(_warped(gsd=0)), BAD_USAGE, ("gsd",)),
+    Case(
+        "build-gsd-option-negative",
+        _build_recipe(_warped(), "--gsd", -1),
+        BAD_USAGE,
+        ("--gsd -1", "> 0"),
+    ),
+    Case(
+        "build-bands-out-of-range",
+        _build_recipe(_warped(bands=[1, 2, 5])),
+        BAD_USAGE,
+        ("band 5 does not exist", "3 bands"),
+    ),
+    Case(
+        "build-scale-min-above-max",
+        _build_recipe(_warped(scale={"method": "fixed", "min": 500, "max": 100})),
+        BAD_USAGE,
+        ("min < max",),
+    ),
+    Case(
+        "build-mosaic-band-counts",
+        _build_recipe(_mosaic_band_counts),
+        BAD_DATA,
+        ("4 bands, but", "same bands"),
+    ),
+    Case("tile-gsd-zero", _tile(lambda c: geotiff(c, size=512), "--gsd", 0), BAD_USAGE, ("gsd",)),
     # ---- build: output paths
     Case("build-out-is-file", _out_is_file("build"), BAD_DATA, ("is a file",)),
     Case("build-out-under-proc", _out_proc("build"), BAD_DATA, ("cannot write", str(PROC_OUT))),

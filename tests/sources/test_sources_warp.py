@@ -100,7 +100,8 @@ def assert_matches(city: Any, paths: list[Path], min_valid: float = 0.99) -> Non
     assert tuple(city.georef.transform)[:6] == tuple(g["transform"])
     px = np.array([256.0, 512.0]), np.array([256.0, 256.0])
     lon, lat = city.georef.pixel_to_lonlat(*px)
-    x, y = Affine(*g["transform"]) @ px
+    a, _, c, _, e, f = g["transform"]
+    x, y = a * px[0] + c, e * px[1] + f
     elon, elat = Transformer.from_crs(g["crs"], 4326, always_xy=True).transform(x, y)
     np.testing.assert_allclose(lon, elon, atol=1e-9)
     np.testing.assert_allclose(lat, elat, atol=1e-9)
