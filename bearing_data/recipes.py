@@ -258,6 +258,9 @@ WARP_KEYS = ("aoi", "gsd", "crs", "resampling", "bands", "scale")
 
 def _warp_spec(c: dict[str, Any], images: tuple[Path, ...]) -> WarpSpec | None:
     """The city's target-grid settings; None when it has none of the keys and one plain file."""
+    given = [k for k in WARP_KEYS if k in c]
+    if given and "image" not in c:
+        raise ParameterError(f"'{given[0]}' needs an image", "a synthetic city takes synthetic.gsd")
     mosaic = isinstance(c.get("image"), list) or any(p.suffix.lower() == ".vrt" for p in images)
     if not mosaic and not any(k in c for k in WARP_KEYS):
         return None

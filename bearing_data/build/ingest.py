@@ -34,7 +34,8 @@ def ingest_city(spec: CitySpec, recipe: Recipe) -> tuple[CityImage, dict[str, An
             nodata=recipe.nodata,
             dsm_path=spec.dsm,
         )
-        return city, {"kind": "file", "path": str(spec.image), "sha256": hash_file(spec.image)}
+        sha = city.target["files"][0]["sha256"] if city.target else hash_file(spec.image)
+        return city, {"kind": "file", "path": str(spec.image), "sha256": sha}
     city = load_city(
         spec.image,
         spec.id,

@@ -21,7 +21,15 @@ from pyproj.exceptions import CRSError
 from bearing_data.errors import GeoreferenceError, ParameterError
 from bearing_data.sources.georef import WGS84, Georeference, utm_crs_for
 
-__all__ = ["Aoi", "GridRequest", "SourceExtent", "TargetGrid", "target_crs", "target_grid"]
+__all__ = [
+    "Aoi",
+    "GridRequest",
+    "SourceExtent",
+    "TargetGrid",
+    "overlaps",
+    "target_crs",
+    "target_grid",
+]
 
 _GEOD = Geod(ellps="WGS84")
 Bounds = tuple[float, float, float, float]
@@ -157,7 +165,8 @@ def _tiles(n_px: float, tile: int, *, round_down: bool) -> int:
     return max(n, 2) * tile
 
 
-def _overlap(a: Bounds, b: Bounds) -> bool:
+def overlaps(a: Bounds, b: Bounds) -> bool:
+    """Whether two (xmin, ymin, xmax, ymax) rectangles share an area."""
     return a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]
 
 
@@ -197,6 +206,12 @@ def target_grid(request: GridRequest, source: SourceExtent, tile_size: int) -> T
         x0, y0, x1, y1 = source.bounds_in(crs)
         cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
         w_px, h_px, down = (x1 - x0) / px, (y1 - y0) / py, True
+    if down and min(w_px, h_px) < 2 * tile_size:
+        raise ParameterError(
+            f"the source is {w_px:.0f}x{h_px:.0f} px at {gsd_m:g} m per pixel, smaller than one "
+            f"block ({2 * tile_size}x{2 * tile_size} px)",
+            "use a smaller gsd or tile_size, or give an aoi",
+        )
     width, height = (
         _tiles(w_px, tile_size, round_down=down),
         _tiles(h_px, tile_size, round_down=down),
@@ -207,7 +222,7 @@ def target_grid(request: GridRequest, source: SourceExtent, tile_size: int) -> T
         ox = t.c + round((ox - t.c) / px) * px  # onto the source's pixel lattice
         oy = t.f - round((t.f - oy) / py) * py
     grid = TargetGrid(crs, Affine(px, 0.0, ox, 0.0, -py, oy), width, height)
-    if not _overlap(grid.bounds, source.bounds_in(crs)):
+    if not overlaps(grid.bounds, source.bounds_in(crs)):
         raise GeoreferenceError(
             f"the AOI (centre lon {center[0]:.6f}, lat {center[1]:.6f}) lies outside the source "
             f"(lon {src_ll[0]:.6f}..{src_ll[2]:.6f}, lat {src_ll[1]:.6f}..{src_ll[3]:.6f})",

@@ -14,11 +14,13 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import rasterio
+from affine import Affine
 from numpy.typing import NDArray
 from pyproj import CRS
 from rasterio.enums import ColorInterp, Resampling
@@ -29,7 +31,8 @@ from bearing_data.errors import GeoreferenceError, ImageReadError, ParameterErro
 from bearing_data.io.codecs import hash_file
 from bearing_data.sources.city import CityImage, NodataPolicy
 from bearing_data.sources.city import _black_border_mask as black_border_mask
-from bearing_data.sources.grid import GridRequest, SourceExtent, TargetGrid, target_grid
+from bearing_data.sources.city import _plain_georeference as plain_georeference
+from bearing_data.sources.grid import GridRequest, SourceExtent, TargetGrid, overlaps, target_grid
 from bearing_data.sources.scaling import Scale, band_ranges, to_uint8
 
 __all__ = [
@@ -70,44 +73,54 @@ def _open(path: Path, **kw: Any) -> Any:
     if not path.is_file():
         raise ImageReadError(path, "no such file", "check the path in the recipe")
     try:
-        return rasterio.open(path, **kw)
+        with warnings.catch_warnings():  # a JPEG with a sidecar has no georeference of its own
+            warnings.simplefilter("ignore", NotGeoreferencedWarning)
+            return rasterio.open(path, **kw)
     except RasterioError as exc:
         raise ImageReadError(path, _reason(exc)) from exc
 
 
-def _pyproj_crs(ds: Any, path: Path) -> CRS:
-    if not ds.crs:
-        raise GeoreferenceError(
-            f"'{path}' has no CRS", "assign one (gdal_edit.py -a_srs) or use a GeoTIFF with a CRS"
-        )
-    return CRS.from_wkt(ds.crs.to_wkt())
+def _georeference(ds: Any, path: Path) -> tuple[CRS, Affine]:
+    """A file's CRS and transform: its own, else (a JPEG/PNG, a GeoTIFF without CRS) from its
+    reference sidecar or reference file name, as :func:`sources.city.load_city` reads them."""
+    if ds.crs:
+        return CRS.from_wkt(ds.crs.to_wkt()), ds.transform
+    georef, _ = plain_georeference(path, ds.width, ds.height)
+    return georef.crs, georef.transform
 
 
-def source_extent(paths: tuple[Path, ...]) -> tuple[SourceExtent, int, str]:
-    """The union extent of the files (in the first file's CRS), their band count and dtype;
-    refuses files whose band counts differ."""
+def _corner_bounds(tf: Affine, width: int, height: int) -> tuple[float, float, float, float]:
+    """(xmin, ymin, xmax, ymax) of an image's four corners (rotated or mirrored transforms too)."""
+    xs, ys = zip(*(tf @ (c, r) for c in (0, width) for r in (0, height)), strict=True)
+    return min(xs), min(ys), max(xs), max(ys)
+
+
+def source_extent(paths: tuple[Path, ...]) -> tuple[SourceExtent, int, str, list[SourceExtent]]:
+    """The union extent of the files (in the first file's CRS), their band count and dtype,
+    and each file's own extent; refuses files whose band counts differ."""
     first: SourceExtent | None = None
+    each: list[SourceExtent] = []
     count, dtype, bounds = 0, "", [np.inf, np.inf, -np.inf, -np.inf]
     for path in paths:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", NotGeoreferencedWarning)
-            with _open(path) as ds:
-                crs = _pyproj_crs(ds, path)
-                ext = SourceExtent(crs, tuple(ds.bounds), ds.transform, ds.width, ds.height)
-                if first is None:
-                    first, count, dtype = ext, ds.count, ds.dtypes[0]
-                elif ds.count != count:
-                    raise ImageReadError(
-                        path,
-                        f"{ds.count} bands, but '{paths[0].name}' has {count}",
-                        "give mosaic files with the same bands",
-                    )
-                b = ext.bounds_in(first.crs)
-                bounds = [min(bounds[0], b[0]), min(bounds[1], b[1]),
-                          max(bounds[2], b[2]), max(bounds[3], b[3])]  # fmt: skip
+        with _open(path) as ds:
+            crs, tf = _georeference(ds, path)
+            box = _corner_bounds(tf, ds.width, ds.height)
+            ext = SourceExtent(crs, box, tf, ds.width, ds.height)
+            each.append(ext)
+            if first is None:
+                first, count, dtype = ext, ds.count, ds.dtypes[0]
+            elif ds.count != count:
+                raise ImageReadError(
+                    path,
+                    f"{ds.count} bands, but '{paths[0].name}' has {count}",
+                    "give mosaic files with the same bands",
+                )
+            b = ext.bounds_in(first.crs)
+            bounds = [min(bounds[0], b[0]), min(bounds[1], b[1]),
+                      max(bounds[2], b[2]), max(bounds[3], b[3])]  # fmt: skip
     assert first is not None
     union = SourceExtent(first.crs, tuple(bounds), first.transform, first.width, first.height)  # type: ignore[arg-type]
-    return union, count, dtype
+    return union, count, dtype, each
 
 
 def choose_bands(path: Path, count: int, bands: tuple[int, int, int] | None) -> tuple[int, ...]:
@@ -134,9 +147,17 @@ def overview_level(path: Path, ratio: float) -> int | None:
     """The overview to read for a target ``ratio`` times coarser than the source (gdalwarp's
     ``-ovr AUTO``: the coarsest overview at most that coarse); None = full resolution."""
     with _open(path) as ds:
-        factors = ds.overviews(1)
+        factors = ds.overviews(1) if ds.crs else []  # sidecar grids are for full resolution
     usable = [i for i, f in enumerate(factors) if f <= ratio * (1 + 1e-6)]
     return usable[-1] if usable else None
+
+
+def _source_georeference(src: Any, path: Path) -> dict[str, Any]:
+    """WarpedVRT's src_crs/src_transform for a file georeferenced by a sidecar (else none)."""
+    if src.crs:
+        return {}
+    crs, tf = _georeference(src, path)
+    return {"src_crs": crs.to_wkt(), "src_transform": tf}
 
 
 def read_onto_grid(
@@ -156,6 +177,7 @@ def read_onto_grid(
             _open(path, **kw) as src,
             WarpedVRT(
                 src,
+                **_source_georeference(src, path),
                 crs=grid.crs.to_wkt(),
                 transform=grid.transform,
                 width=grid.width,
@@ -178,7 +200,7 @@ def warp_sources(
 ) -> tuple[NDArray[np.uint8], NDArray[np.bool_], TargetGrid, dict[str, Any]]:
     """The files put onto the city's target grid as 8-bit RGB, with their validity mask, the
     grid, and the record of how (grid, crs, gsd, resampling, overview, bands, scale, files)."""
-    extent, count, dtype = source_extent(paths)
+    extent, count, dtype, each = source_extent(paths)
     grid = target_grid(spec.grid, extent, tile_size)
     bands = choose_bands(paths[0], count, spec.bands)
     ground = grid.georeference().gsd
@@ -189,7 +211,10 @@ def warp_sources(
     out = np.zeros((3, grid.height, grid.width), np.uint8)
     valid = np.zeros((grid.height, grid.width), bool)
     levels: list[int | None] = []
-    for path in paths:
+    for path, ext in zip(paths, each, strict=True):
+        if not overlaps(grid.bounds, ext.bounds_in(grid.crs)):
+            levels.append(None)  # a mosaic file away from this city: not opened
+            continue
         level = overview_level(path, ratio) if ratio > 1 + 1e-6 else None
         levels.append(level)
         data, ok = read_onto_grid(path, grid, bands, resampling, overview=level)
@@ -209,11 +234,16 @@ def warp_sources(
         "bands": list(bands),
         "source_dtype": dtype,
         "scale": None if scale is None else scale.to_record(ranges),
-        "files": [
-            {"name": p.name, "size": p.stat().st_size, "sha256": hash_file(p)} for p in paths
-        ],
+        "files": [dict(file_record(p, p.stat().st_size, p.stat().st_mtime_ns)) for p in paths],
     }
     return np.ascontiguousarray(np.moveaxis(out, 0, -1)), valid, grid, record
+
+
+@lru_cache(maxsize=256)
+def file_record(path: Path, size: int, mtime_ns: int) -> dict[str, Any]:
+    """A source file by name, size and sha256, hashed once per process for the many cities
+    cut from one large file (``size`` and ``mtime_ns`` key the cache)."""
+    return {"name": path.name, "size": size, "sha256": hash_file(path)}
 
 
 def reproject_dsm(path: Path, grid: TargetGrid) -> tuple[NDArray[np.float32], dict[str, Any]]:
@@ -224,6 +254,7 @@ def reproject_dsm(path: Path, grid: TargetGrid) -> tuple[NDArray[np.float32], di
             _open(path) as src,
             WarpedVRT(
                 src,
+                **_source_georeference(src, path),
                 crs=grid.crs.to_wkt(),
                 transform=grid.transform,
                 width=grid.width,
@@ -237,7 +268,8 @@ def reproject_dsm(path: Path, grid: TargetGrid) -> tuple[NDArray[np.float32], di
             nodata = src.nodata
     except RasterioError as exc:
         raise ImageReadError(path, _reason(exc)) from exc
-    record = {"name": path.name, "sha256": hash_file(path), "resampling": "bilinear",
+    st = path.stat()
+    record = {**file_record(path, st.st_size, st.st_mtime_ns), "resampling": "bilinear",
               "source_nodata": nodata, "nodata_fraction": float(np.isnan(dsm).mean())}  # fmt: skip
     return dsm, record
 

@@ -253,3 +253,23 @@ def test_bad_inputs(tmp_path: Path) -> None:
         load_warped_city((p, q), "ab", WarpSpec(GridRequest(gsd=0.5)))
     with pytest.raises(ParameterError, match="needs min < max"):
         Scale.from_dict({"method": "fixed", "min": 10, "max": 10})
+
+
+def test_reference_jpeg_with_sidecar(tmp_path: Path, make_reference_city: Any) -> None:
+    ref = make_reference_city(tmp_path, 768, gsd=0.25)
+    city = load_warped_city((ref.image,), "ab", WarpSpec(GridRequest(gsd=0.5)), tile_size=128)
+    assert city.target is not None and city.target["resampling"] == "average"
+    assert city.georef.crs.to_epsg() == 32654 and city.width == 384  # the source's 192 m
+    valid = np.ones((384, 384), bool) if city.valid is None else city.valid
+    assert valid.mean() > 0.97  # the lon/lat rectangle is turned a little on the UTM grid
+    g = city.target["grid"]
+    lat0, lng0 = ref.sidecar["lat"], ref.sidecar["lng"]
+    dx, dy = ref.sidecar["lng_per_pixel"], ref.sidecar["lat_per_pixel"]
+    src_tf = Affine(dx, 0.0, lng0 - 384 * dx, 0.0, -dy, lat0 + 384 * dy)
+    dst = np.zeros((3, g["height"], g["width"]), np.float32)
+    src = np.moveaxis(ref.rgb, -1, 0).astype(np.float32)
+    reproject(src, dst, src_transform=src_tf, src_crs="EPSG:4326",
+              dst_transform=Affine(*g["transform"]), dst_crs=g["crs"],
+              resampling=Resampling.average)  # fmt: skip
+    got = np.moveaxis(city.rgb, -1, 0).astype(np.float32)
+    assert np.abs(got[:, valid] - dst[:, valid]).mean() <= 2.0
