@@ -152,12 +152,14 @@ def overview_level(path: Path, ratio: float) -> int | None:
     return usable[-1] if usable else None
 
 
-def _source_georeference(src: Any, path: Path) -> dict[str, Any]:
-    """WarpedVRT's src_crs/src_transform for a file georeferenced by a sidecar (else none)."""
-    if src.crs:
-        return {}
-    crs, tf = _georeference(src, path)
-    return {"src_crs": crs.to_wkt(), "src_transform": tf}
+def _warped(src: Any, path: Path, grid: TargetGrid, resampling: Resampling, **kw: Any) -> Any:
+    """A WarpedVRT of an open file whose output is the grid (with the sidecar georeference
+    of a file that has none of its own)."""
+    if not src.crs:
+        crs, tf = _georeference(src, path)
+        kw.update(src_crs=crs.to_wkt(), src_transform=tf)
+    return WarpedVRT(src, crs=grid.crs.to_wkt(), transform=grid.transform, width=grid.width,
+                     height=grid.height, resampling=resampling, **kw)  # fmt: skip
 
 
 def read_onto_grid(
@@ -175,16 +177,7 @@ def read_onto_grid(
         with (
             rasterio.Env(GDAL_NUM_THREADS="ALL_CPUS"),
             _open(path, **kw) as src,
-            WarpedVRT(
-                src,
-                **_source_georeference(src, path),
-                crs=grid.crs.to_wkt(),
-                transform=grid.transform,
-                width=grid.width,
-                height=grid.height,
-                resampling=Resampling[resampling],
-                add_alpha=src.nodata is None,
-            ) as vrt,
+            _warped(src, path, grid, Resampling[resampling], add_alpha=src.nodata is None) as vrt,
         ):
             data = vrt.read(list(bands))
             valid = vrt.dataset_mask() > 0
@@ -252,17 +245,7 @@ def reproject_dsm(path: Path, grid: TargetGrid) -> tuple[NDArray[np.float32], di
     try:
         with (
             _open(path) as src,
-            WarpedVRT(
-                src,
-                **_source_georeference(src, path),
-                crs=grid.crs.to_wkt(),
-                transform=grid.transform,
-                width=grid.width,
-                height=grid.height,
-                resampling=Resampling.bilinear,
-                dtype="float32",
-                nodata=float("nan"),
-            ) as vrt,
+            _warped(src, path, grid, Resampling.bilinear, dtype="float32", nodata=np.nan) as vrt,
         ):
             dsm = vrt.read(1).astype(np.float32)
             nodata = src.nodata

@@ -488,6 +488,15 @@ def _synth_to(target: Path | str) -> Callable[[Ctx], list[object]]:
     return setup
 
 
+def test_tile_gsd_puts_the_image_on_a_utm_grid(tmp_path: Path, make_geotiff: Any) -> None:
+    image = tmp_path / "city.tif"
+    make_geotiff(image, size=1024, gsd=0.25)
+    ok("tile", image, "--out", tmp_path / "ds", "--gsd", 0.5)
+    record = json.loads((tmp_path / "ds/cities/01bc/city.json").read_text())
+    assert record["target"]["gsd"] == 0.5 and record["width"] == 512
+    assert record["target"]["resampling"] == "average"
+
+
 CASES = [
     # ---- tile: unreadable images
     Case("tile-corrupt-jpg", _tile(corrupt_jpg), BAD_DATA, IMAGE_READ),

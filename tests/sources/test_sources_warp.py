@@ -16,6 +16,7 @@ from rasterio.enums import ColorInterp, Resampling
 from rasterio.warp import reproject
 
 from bearing_data.errors import GeoreferenceError, ImageReadError, ParameterError
+from bearing_data.sources.city import NodataPolicy
 from bearing_data.sources.grid import Aoi, GridRequest
 from bearing_data.sources.scaling import Scale
 from bearing_data.sources.warp import WarpSpec, load_warped_city
@@ -273,3 +274,20 @@ def test_reference_jpeg_with_sidecar(tmp_path: Path, make_reference_city: Any) -
               resampling=Resampling.average)  # fmt: skip
     got = np.moveaxis(city.rgb, -1, 0).astype(np.float32)
     assert np.abs(got[:, valid] - dst[:, valid]).mean() <= 2.0
+
+
+def test_source_nodata_becomes_the_validity_mask(tmp_path: Path) -> None:
+    p = tmp_path / "holes.tif"
+    data = write_tif(p, "EPSG:32654", centred("EPSG:32654", TOKYO, 0.5, 600), (600, 600),
+                     nodata=0.0)  # fmt: skip
+    data[:, 250:350, 250:350] = 0  # a 50 m hole in the middle
+    with rasterio.open(p, "r+") as ds:
+        ds.write(data)
+    spec = WarpSpec(GridRequest(aoi=aoi(TOKYO), gsd=0.5))
+    with pytest.raises(GeoreferenceError, match="nodata"):
+        load_warped_city((p,), "ab", spec)
+    city = load_warped_city((p,), "ab", spec, nodata=NodataPolicy(max_fraction=0.2))
+    assert city.valid is not None
+    hole = 1.0 - city.valid.mean()
+    assert 0.9 * 100 * 100 / 512**2 < hole < 1.2 * 100 * 100 / 512**2
+    assert_matches(city, [p], min_valid=0.95)
