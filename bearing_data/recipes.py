@@ -210,6 +210,12 @@ class Recipe:
 
         data = clean(asdict(self))
         data.pop("source", None)
+        for entry, spec in zip(data["cities"], self.cities, strict=True):
+            entry.pop("warp", None)  # written back as the recipe keys it came from
+            if entry.pop("images", None) is not None:
+                entry["image"] = [str(p) for p in spec.images or ()]
+            if spec.warp is not None:
+                entry.update(spec.warp.to_recipe())
         return data  # type: ignore[no-any-return]
 
     def with_city_images(self, overrides: dict[str, Path]) -> Recipe:

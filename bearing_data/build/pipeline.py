@@ -215,7 +215,8 @@ def build(
     if root.exists() and not root.is_dir():
         raise OutputPathError(f"output path '{root}' is a file, not a folder", "choose a folder")
     t0 = time.perf_counter()
-    inputs = [[file_state(c.image), file_state(c.dsm)] for c in recipe.cities]
+    inputs = [[file_state(c.image), file_state(c.dsm), *map(file_state, (c.images or ())[1:])]
+              for c in recipe.cities]  # fmt: skip
     key = job_key("build", recipe=recipe.to_dict(), inputs=inputs, overwrite=overwrite)
     if finish_interrupted(root, key):
         return completed_report(root, time.perf_counter() - t0)

@@ -53,6 +53,14 @@ class Scale:
             )
         return scale
 
+    def to_recipe(self) -> dict[str, Any]:
+        """The recipe's ``scale:`` mapping of this scale."""
+        if self.method == "percentile":
+            return {"method": self.method, "low": self.low, "high": self.high}
+        if self.method == "fixed":
+            return {"method": self.method, "min": self.min, "max": self.max}
+        return {"method": self.method}
+
     def to_record(self, ranges: Ranges | None) -> dict[str, Any]:
         rec: dict[str, Any] = {"method": self.method}
         if self.method == "percentile":

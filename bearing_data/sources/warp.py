@@ -61,6 +61,19 @@ class WarpSpec:
     bands: tuple[int, int, int] | None = None
     scale: Scale | None = None
 
+    def to_recipe(self) -> dict[str, Any]:
+        """The recipe keys this spec was read from (for the manifest's resolved recipe)."""
+        g = self.grid
+        keys: dict[str, Any] = {
+            "aoi": None if g.aoi is None else g.aoi.to_record(),
+            "gsd": g.gsd,
+            "crs": g.crs,
+            "resampling": self.resampling,
+            "bands": None if self.bands is None else list(self.bands),
+            "scale": None if self.scale is None else self.scale.to_recipe(),
+        }
+        return {k: v for k, v in keys.items() if v is not None}
+
 
 def _reason(exc: RasterioError) -> str:
     cause = exc.__cause__

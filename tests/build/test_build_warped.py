@@ -18,6 +18,7 @@ from rasterio.warp import reproject
 from bearing_data.build import build_recipe_file
 from bearing_data.errors import RecipeError
 from bearing_data.schemas import validator
+from bearing_data.validation import check_dataset
 
 TOKYO = (139.69, 35.67)
 
@@ -73,6 +74,12 @@ def test_city_record_and_pixels(levels: dict[float, Path]) -> None:
                   dst_transform=Affine(*target["grid"]["transform"]), dst_crs=target["crs"],
                   resampling=rasterio.enums.Resampling.average)  # fmt: skip
     assert np.abs(stored.astype(int) - ref).mean() <= 2.0
+
+
+def test_levels_validate(levels: dict[float, Path]) -> None:
+    for root in levels.values():
+        report = check_dataset(root)
+        assert report.ok, report.findings
 
 
 def test_block_centres_are_pyprojs(levels: dict[float, Path]) -> None:
