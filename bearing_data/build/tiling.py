@@ -50,9 +50,8 @@ def write_city(
     write_geotiff(stage.file(layout.city_image(cid)), city.rgb, city.georef, valid=city.valid)
     stage.add_existing(layout.city_image(cid))
     if city.dsm is not None:
-        holes = bool(np.isnan(city.dsm).any())  # nodata of a reprojected DSM stays nodata
-        write_geotiff(stage.file(layout.city_dsm(cid)), city.dsm, city.georef,
-                      nodata=float("nan") if holes else None)  # fmt: skip
+        # a reprojected DSM's nodata stays nodata: the file's mask band (sources.warp)
+        write_geotiff(stage.file(layout.city_dsm(cid)), city.dsm, city.georef, valid=city.dsm_valid)
         stage.add_existing(layout.city_dsm(cid))
     sidecar = sidecar_from_georeference(city.georef, "rsi.tif", alt=city.alt, time=city.time)
     stage.write_json(layout.city_sidecar(cid), sidecar)

@@ -79,6 +79,7 @@ class CityImage:
     time: str = ""
     crop_offset: tuple[int, int] = (0, 0)
     target: dict[str, Any] | None = None  # how it was put onto a metric grid (sources.warp)
+    dsm_valid: NDArray[np.bool_] | None = None  # where a reprojected DSM had heights
 
     @property
     def width(self) -> int:

@@ -245,6 +245,23 @@ def warp_sources(
     return np.ascontiguousarray(np.moveaxis(out, 0, -1)), valid, grid, record
 
 
+def fill_dsm(
+    dsm: NDArray[np.float32], path: Path, record: dict[str, Any]
+) -> tuple[NDArray[np.float32], NDArray[np.bool_] | None]:
+    """Heights the renderers can ray-cast (nodata filled with the lowest valid height: flat
+    ground) and where the DSM had heights (None: everywhere), written as the DSM's mask."""
+    valid = np.isfinite(dsm)
+    if valid.all():
+        return dsm, None
+    if not valid.any():
+        raise GeoreferenceError(
+            f"DSM '{path.name}' has no heights on the city's grid",
+            "give a DSM that covers the city (or none)",
+        )
+    record["filled_with_m"] = floor = float(dsm[valid].min())
+    return np.where(valid, dsm, np.float32(floor)).astype(np.float32), valid
+
+
 @lru_cache(maxsize=256)
 def file_record(path: Path, size: int, mtime_ns: int) -> dict[str, Any]:
     """A source file by name, size and sha256, hashed once per process for the many cities
@@ -294,9 +311,10 @@ def load_warped_city(
             f"more than nodata.max_fraction {nodata.max_fraction:g}",
             "move the AOI inside the source's valid area or raise nodata.max_fraction",
         )
-    dsm = None
+    dsm = dsm_valid = None
     if dsm_path is not None:
         dsm, record["dsm"] = reproject_dsm(dsm_path, grid)
+        dsm, dsm_valid = fill_dsm(dsm, dsm_path, record["dsm"])
     return CityImage(
         city_id=city_id,
         rgb=rgb,
@@ -305,4 +323,5 @@ def load_warped_city(
         source=paths[0],
         dsm=dsm,
         target=record,
+        dsm_valid=dsm_valid,
     )

@@ -228,16 +228,17 @@ def test_dsm_on_its_own_grid(tmp_path: Path) -> None:
         ds.write(heights)
     city = load_warped_city((img,), "ab", WarpSpec(GridRequest(aoi=aoi(TOKYO), gsd=0.5)),
                             dsm_path=dsm)  # fmt: skip
-    assert city.dsm is not None
+    assert city.dsm is not None and city.dsm_valid is not None
     ref = np.full(city.dsm.shape, np.nan, np.float32)
     with rasterio.open(dsm) as ds:
         reproject(rasterio.band(ds, 1), ref, dst_transform=city.georef.transform,
                   dst_crs=city.georef.crs.to_wkt(), dst_nodata=np.nan,
                   resampling=Resampling.bilinear)  # fmt: skip
-    both = np.isfinite(ref) & np.isfinite(city.dsm)
-    assert both.mean() > 0.9 and np.isnan(city.dsm).any()
+    both = np.isfinite(ref) & city.dsm_valid
+    assert both.mean() > 0.9 and np.isfinite(city.dsm).all()
     np.testing.assert_allclose(city.dsm[both], ref[both], atol=0.05)
-    assert np.isnan(city.dsm[:20, :20]).all()  # the nodata corner stays nodata
+    assert not city.dsm_valid[:20, :20].any()  # the nodata corner stays nodata (the mask)
+    assert (city.dsm[:20, :20] == np.nanmin(ref)).all()  # flat ground for the renderers
 
 
 def test_bad_inputs(tmp_path: Path) -> None:
