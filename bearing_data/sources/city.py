@@ -85,6 +85,8 @@ class CityImage:
     alt: float = 0.0
     time: str = ""
     crop_offset: tuple[int, int] = (0, 0)
+    target: dict[str, Any] | None = None  # how it was put onto a metric grid (sources.warp)
+    dsm_valid: NDArray[np.bool_] | None = None  # where a reprojected DSM had heights
 
     @property
     def width(self) -> int:
@@ -138,13 +140,16 @@ def _read_geotiff(path: Path) -> tuple[NDArray[np.uint8], NDArray[np.bool_] | No
             with rasterio.Env(GDAL_NUM_THREADS="ALL_CPUS"), rasterio.open(path) as ds:
                 if ds.count not in (1, 3, 4):
                     raise ImageReadError(
-                        path, f"{ds.count} bands; expected 1 (grey), 3 or 4 (RGB[A])"
+                        path,
+                        f"{ds.count} bands; expected 1 (grey), 3 or 4 (RGB[A])",
+                        "pick the bands in the recipe (bands: [r, g, b])",
                     )
                 if ds.dtypes[0] != "uint8":
                     raise ImageReadError(
                         path,
-                        f"pixel type {ds.dtypes[0]}; only 8-bit imagery is supported",
-                        "convert it first, e.g. gdal_translate -ot Byte -scale IN OUT",
+                        f"pixel type {ds.dtypes[0]}; read natively, only 8-bit imagery works",
+                        "give the city a scale: in the recipe (e.g. scale: {method: percentile}) "
+                        "to map it to 8 bits",
                     )
                 data = ds.read()
                 # no nodata value, mask band or alpha: every pixel is valid, nothing to read

@@ -274,6 +274,22 @@ def _build_recipe(
     return setup
 
 
+def _warped(**keys: object) -> Callable[[Ctx], dict[str, Any]]:
+    """A recipe whose city (a 512 px GeoTIFF near lon 139.6745, lat 35.686) has target-grid keys."""
+    return lambda ctx: recipe_for(geotiff(ctx, size=512), **keys)
+
+
+def _mosaic_band_counts(ctx: Ctx) -> dict[str, Any]:
+    first = geotiff(ctx, size=512)
+    second = inputs(ctx) / "rgbn.tif"
+    with rasterio.open(first) as src:
+        profile = {**src.profile, "count": 4}
+        data = np.concatenate([src.read(), src.read(1)[None]])
+    with rasterio.open(second, "w", **profile) as dst:
+        dst.write(data)
+    return recipe_for(image=None) | {"cities": [{"id": "t1", "image": [str(first), str(second)]}]}
+
+
 def _sample(*extra: object) -> Callable[[Ctx], list[object]]:
     def setup(ctx: Ctx) -> list[object]:
         ds = ctx.tmp / "out" / "ds"
@@ -481,6 +497,15 @@ def _synth_to(target: Path | str) -> Callable[[Ctx], list[object]]:
     return setup
 
 
+def test_tile_gsd_puts_the_image_on_a_utm_grid(tmp_path: Path, make_geotiff: Any) -> None:
+    image = tmp_path / "city.tif"
+    make_geotiff(image, size=1024, gsd=0.25)
+    ok("tile", image, "--out", tmp_path / "ds", "--gsd", 0.5)
+    record = json.loads((tmp_path / "ds/cities/01bc/city.json").read_text())
+    assert record["target"]["gsd"] == 0.5 and record["width"] == 512
+    assert record["target"]["resampling"] == "average"
+
+
 NON_SQUARE = ("non-square pixels", "0.25 m (x) by 0.5 m (y)", "gdalwarp -tr 0.25 0.25", "gsd:")
 
 CASES = [
@@ -626,6 +651,45 @@ CASES = [
         BAD_USAGE,
         ("cannot read recipe",),
     ),
+    # ---- build: a city put onto a target grid (aoi, gsd, bands, scale, mosaics)
+    Case(
+        "build-aoi-outside-source",
+        _build_recipe(_warped(aoi={"center": [139.8, 35.69], "size_m": 128}, gsd=0.25)),
+        BAD_DATA,
+        ("outside the source",),
+    ),
+    Case(
+        "build-aoi-mostly-nodata",
+        _build_recipe(_warped(aoi={"center": [139.6752, 35.6866], "size_m": 128}, gsd=0.25)),
+        BAD_DATA,
+        ("nodata", "max_fraction"),
+    ),
+    Case("build-gsd-zero", _build_recipe(_warped(gsd=0)), BAD_USAGE, ("gsd",)),
+    Case(
+        "build-gsd-option-negative",
+        _build_recipe(_warped(), "--gsd", -1),
+        BAD_USAGE,
+        ("--gsd -1", "> 0"),
+    ),
+    Case(
+        "build-bands-out-of-range",
+        _build_recipe(_warped(bands=[1, 2, 5])),
+        BAD_USAGE,
+        ("band 5 does not exist", "3 bands"),
+    ),
+    Case(
+        "build-scale-min-above-max",
+        _build_recipe(_warped(scale={"method": "fixed", "min": 500, "max": 100})),
+        BAD_USAGE,
+        ("min < max",),
+    ),
+    Case(
+        "build-mosaic-band-counts",
+        _build_recipe(_mosaic_band_counts),
+        BAD_DATA,
+        ("4 bands, but", "same bands"),
+    ),
+    Case("tile-gsd-zero", _tile(lambda c: geotiff(c, size=512), "--gsd", 0), BAD_USAGE, ("gsd",)),
     # ---- build: output paths
     Case("build-out-is-file", _out_is_file("build"), BAD_DATA, ("is a file",)),
     Case("build-out-under-proc", _out_proc("build"), BAD_DATA, ("cannot write", str(PROC_OUT))),
