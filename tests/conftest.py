@@ -223,3 +223,25 @@ def small_geotiff(tmp_path: Path) -> Path:
 def reference_city(tmp_path: Path) -> ReferenceCity:
     """A 768x768 px reference-layout JPEG + sidecar near Tokyo at 0.25 m/px."""
     return make_reference_city(tmp_path / "inputs")
+
+
+# The README's test command installs every extra the suite needs; a test module skipped because
+# one of them failed to import would hide untested code, so the skip counts as a failure.
+# BEARING_DATA_ALLOW_MISSING_EXTRAS=1 restores the skip (a partial install, on purpose).
+pytest_plugins = ["pytester"]
+TEST_EXTRA_FIX = 'pip install torch==2.13.0 && pip install -e ".[test]"'
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_make_collect_report(collector: pytest.Collector) -> Any:
+    """Turn a collection skip for a missing import into a failure that names the install."""
+    outcome = yield
+    report = outcome.get_result()
+    if (
+        report.skipped
+        and "could not import" in str(report.longrepr)
+        and os.environ.get("BEARING_DATA_ALLOW_MISSING_EXTRAS") != "1"
+    ):
+        reason = report.longrepr[2] if isinstance(report.longrepr, tuple) else report.longrepr
+        report.outcome = "failed"
+        report.longrepr = f"{reason}: the test extra is not fully installed; run {TEST_EXTRA_FIX}"
