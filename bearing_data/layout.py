@@ -11,6 +11,7 @@
     cities/{city}/dsm.tif               DSM on the same grid, when the city has one
     tiles/{city}/{city}_rRR_cCC.jpg     remote-sensing tiles (RSTs)
     sat/{city}/{block}/{sample}.jpg     satellite-view patch of a pose, with {sample}.json beside
+    poses/report.csv                    sample --poses: every given pose, sampled or why not
 """
 
 from __future__ import annotations
@@ -26,6 +27,8 @@ __all__ = [
     "LEAKAGE_JSON",
     "MANIFEST",
     "METADATA",
+    "POSES_DIR",
+    "POSE_REPORT",
     "SPLITS",
     "SPLITS_DIR",
     "SPLIT_COLUMN",
@@ -59,6 +62,9 @@ SPLITS_DIR = "splits"
 LEAKAGE_JSON = f"{SPLITS_DIR}/leakage.json"
 #: Folder of ``augment`` outputs (weather images).
 WEATHER_DIR = "weather"
+#: Folder of ``sample --poses`` outputs: the report of every given pose.
+POSES_DIR = "poses"
+POSE_REPORT = f"{POSES_DIR}/report.csv"
 
 
 def city_dir(city_id: str) -> str:

@@ -16,6 +16,7 @@ from pathlib import Path
 import pandas as pd
 
 from bearing_data import layout
+from bearing_data.build.given import POSES_SECTION, plan_poses
 from bearing_data.build.ingest import ingest_with_progress
 from bearing_data.build.records import metadata_frame
 from bearing_data.build.reports import BuildReport, CityReport, completed_report
@@ -37,6 +38,7 @@ from bearing_data.io.tables import merge_city_table, sort_table, table_to_csv
 from bearing_data.parallel import Scheduler, executor
 from bearing_data.progress import NULL_PROGRESS, Progress
 from bearing_data.recipes import Recipe, load_recipe, parse_recipe
+from bearing_data.uav.pose_table import read_pose_file
 
 __all__ = ["build", "build_recipe_file", "sample_dataset", "tile_image", "tile_into"]
 
@@ -124,14 +126,22 @@ def sample_dataset(
     seed: int | None = None,
     patch_size: int | None = None,
     cities: list[str] | None = None,
+    poses: Path | None = None,
     progress: Progress | None = None,
     scheduler: Scheduler | None = None,
 ) -> BuildReport:
     """Draw poses and write satellite-view samples for the tiled cities of a dataset.
 
-    Blocks are work units run by ``scheduler`` (default: in this process); an interrupted run
-    resumes where it stopped when called again with the same arguments.
+    ``poses``: a poses file (:mod:`bearing_data.uav.pose_table`); one sample per pose exactly
+    there instead of drawn ones, the cities it reaches re-sampled, every pose reported in
+    ``poses/report.csv`` (:mod:`bearing_data.build.given`). Blocks are work units run by
+    ``scheduler`` (default: in this process); an interrupted run resumes where it stopped
+    when called again with the same arguments.
     """
+    if poses is not None and per_block is not None:
+        raise ParameterError(
+            "--per-block and --poses do not go together", "give one pose per row in --poses"
+        )
     if per_block is not None and per_block <= 0:
         raise ParameterError(f"--per-block is {per_block}", "give a whole number of at least 1")
     if seed is not None and seed < 0:
@@ -164,9 +174,14 @@ def sample_dataset(
     for cid in chosen:
         if cid not in ids:
             raise ParameterError(f"dataset has no city '{cid}'", f"choose from {', '.join(ids)}")
+    plan = None
+    if poses is not None:
+        plan = plan_poses(root, read_pose_file(poses), recipe, sorted(chosen))
+        chosen = sorted(plan.blocks)
     t0 = time.perf_counter()
     key = job_key("sample", recipe=recipe.to_dict(), cities=chosen,
-                   manifest=hash_file(root / layout.MANIFEST))  # fmt: skip
+                   manifest=hash_file(root / layout.MANIFEST),
+                   poses=None if plan is None else plan.file.sha256)  # fmt: skip
     if finish_interrupted(root, key):
         return completed_report(root, time.perf_counter() - t0)
     report = BuildReport(root)
@@ -179,7 +194,10 @@ def sample_dataset(
             width, height = dataset_city_size(root, cid)
             grid = grid_for(width, height, recipe.grid)
             creport = CityReport(cid, width, height)
-            started.append(start_sampling(stage, ex, done, root, cid, grid, creport, recipe))
+            given = None if plan is None else plan.blocks[cid]
+            started.append(
+                start_sampling(stage, ex, done, root, cid, grid, creport, recipe, poses=given)
+            )
         frames = {}
         for s in started:
             creport, frames[s.city_id] = finish_sampling(stage, s, recipe, progress)
@@ -187,11 +205,17 @@ def sample_dataset(
         meta = _merge_samples(stage, frames)
         report.invalidated = invalidate_derived(stage, meta)
         counts = table_counts(stage, {layout.METADATA: len(meta)})
-        update_manifest(
-            stage,
-            manifest_sections(recipe, report.cities, stage, counts),
-            drop=frozenset(DERIVED_SECTIONS) if report.invalidated else frozenset(),
-        )
+        sections = manifest_sections(recipe, report.cities, stage, counts)
+        drop = set(DERIVED_SECTIONS) if report.invalidated else set()
+        if plan is not None:
+            stage.replace_dir(layout.POSES_DIR)
+            stage.write_text(layout.POSE_REPORT, table_to_csv(plan.report))
+            sections[POSES_SECTION] = plan.manifest_section(root)
+            report.poses = plan.counts
+        elif set(read_manifest(root).get(POSES_SECTION, {}).get("cities", [])) & set(chosen):
+            stage.replace_dir(layout.POSES_DIR)  # drawn samples replace the given ones
+            drop.add(POSES_SECTION)
+        update_manifest(stage, sections, drop=frozenset(drop))
     report.seconds = time.perf_counter() - t0
     return report
 

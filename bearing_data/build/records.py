@@ -80,12 +80,14 @@ class SampleValues:
     m_per_deg_lat: float
     #: Height of the orthographic camera whose footprint is the patch.
     camera_height_m: float
+    #: Where a given pose came from (``sample --poses``); None for a drawn pose.
+    pose: dict[str, Any] | None = None
 
 
 def sample_record(f: BlockFrame, s: SampleValues) -> dict[str, Any]:
     """The sample's JSON record (schemas/sample.schema.json)."""
     patch_m = f.patch_size * s.gsd
-    return {
+    record: dict[str, Any] = {
         "schema_version": SAMPLE_SCHEMA_VERSION,
         "sample_id": s.sample_id,
         "image": f"{s.sample_id}.{f.image_format}",
@@ -122,6 +124,9 @@ def sample_record(f: BlockFrame, s: SampleValues) -> dict[str, Any]:
         "draws": s.draws,
         "meters_per_degree": {"lon": s.m_per_deg_lon, "lat": s.m_per_deg_lat},
     }
+    if s.pose is not None:
+        record["pose"] = s.pose
+    return record
 
 
 def metadata_row(f: BlockFrame, s: SampleValues) -> dict[str, Any]:

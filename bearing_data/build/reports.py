@@ -38,6 +38,8 @@ class BuildReport:
     resumed_units: int = 0
     #: The previous run had finished everything but moving its files into place.
     resumed_commit: bool = False
+    #: ``sample --poses``: the given poses per status (sampled, outside_city, ...).
+    poses: dict[str, int] | None = None
 
     @property
     def samples(self) -> int:
@@ -61,4 +63,7 @@ def completed_report(root: Path, seconds: float) -> BuildReport:
             int(c.get("blocks", 0)), int(c.get("samples", 0)), int(c.get("redraws", 0)),
             int(c.get("dropped", 0)),
         ))  # fmt: skip
+    section = read_manifest(root).get("poses")
+    if isinstance(section, dict) and "sampled" in section:
+        report.poses = {"sampled": int(section["sampled"]), **section.get("not_sampled", {})}
     return report

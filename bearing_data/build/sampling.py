@@ -6,7 +6,7 @@ so any subset of blocks, in any order or on any worker, reproduces the same samp
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -46,6 +46,7 @@ from bearing_data.sources.city import CityImage, NodataPolicy
 
 __all__ = [
     "BlockResult",
+    "GivenPose",
     "Pose",
     "SampleContext",
     "draw_poses",
@@ -64,6 +65,17 @@ class Pose:
     v: float
     heading_deg: float
     draws: int = 1
+
+
+@dataclass(frozen=True)
+class GivenPose:
+    """A pose given by the user (``sample --poses``, :mod:`bearing_data.build.given`): centre
+    pixel, grid heading, and its sample JSON ``pose`` object (where it came from)."""
+
+    u: float
+    v: float
+    heading_deg: float
+    record: dict[str, Any] = field(compare=False, hash=False)
 
 
 def sample_id(city_id: str, block: BlockIndex, index: int) -> str:
@@ -133,8 +145,11 @@ class BlockResult:
     dropped: int = 0
 
 
-def render_block(ctx: SampleContext, block: BlockIndex) -> BlockResult:
-    """Draw a block's poses and produce each pose's patch, per-sample JSON and metadata row."""
+def render_block(
+    ctx: SampleContext, block: BlockIndex, given: Sequence[GivenPose] | None = None
+) -> BlockResult:
+    """Draw a block's poses (or take the ``given`` ones, already checked for nodata) and
+    produce each pose's patch, per-sample JSON and metadata row."""
     city, grid, size = ctx.city, ctx.grid, ctx.sampling.patch_size
     cid = city.city_id
     valid = city.valid
@@ -146,13 +161,16 @@ def render_block(ctx: SampleContext, block: BlockIndex) -> BlockResult:
         def accept(u: float, v: float, h: float) -> bool:
             return footprint_fraction_invalid(valid, u, v, h, size) <= max_frac
 
-    poses, dropped = draw_poses(
-        grid.sampling_window(block),
-        ctx.sampling.per_block,
-        block_seed(ctx.seed, cid, block),
-        accept=accept,
-        max_tries=ctx.nodata.max_tries,
-    )
+    if given is None:
+        poses, dropped = draw_poses(
+            grid.sampling_window(block),
+            ctx.sampling.per_block,
+            block_seed(ctx.seed, cid, block),
+            accept=accept,
+            max_tries=ctx.nodata.max_tries,
+        )
+    else:
+        poses, dropped = [Pose(g.u, g.v, g.heading_deg) for g in given], 0
     result = BlockResult(dropped=dropped, redraws=sum(p.draws - 1 for p in poses))
     if not poses:
         return result
@@ -242,6 +260,7 @@ def render_block(ctx: SampleContext, block: BlockIndex) -> BlockResult:
             m_per_deg_lon=m_lons[i],
             m_per_deg_lat=m_lats[i],
             camera_height_m=ctx.camera.height_for(size * gsd),
+            pose=None if given is None else given[i].record,
         )
         result.files.append((frame.json_path(sid), json_bytes(sample_record(frame, values))))
         result.rows.append(metadata_row(frame, values))

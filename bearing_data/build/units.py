@@ -19,7 +19,7 @@ from bearing_data import layout
 from bearing_data.build.ingest import ingest_with_progress
 from bearing_data.build.records import metadata_frame
 from bearing_data.build.reports import CityReport
-from bearing_data.build.sampling import BlockResult, SampleContext, render_block
+from bearing_data.build.sampling import BlockResult, GivenPose, SampleContext, render_block
 from bearing_data.build.tiling import make_grid, tile_step
 from bearing_data.dataset import load_dataset_city, read_city_record, update_sample_json
 from bearing_data.geometry import BlockIndex, GridSpec
@@ -64,6 +64,8 @@ class BlockTask:
 
     job: BlockJob
     block: BlockIndex
+    #: The block's given poses (``sample --poses``); None: draw them.
+    poses: tuple[GivenPose, ...] | None = None
 
     @property
     def key(self) -> str:
@@ -173,7 +175,7 @@ def run_block_task(task: BlockTask) -> UnitRecord:
     """Run one block unit: render its samples, write its files into the stage, record it in
     the journal; return the record."""
     ctx, uav = _BLOCK_CONTEXT.get(task.job)
-    result = render_block(ctx, task.block)
+    result = render_block(ctx, task.block, task.poses)
     n_uav = add_uav_views(uav, result) if uav is not None else 0
     files = write_unit_files(task.job.stage_path, result.files)
     payload = Journal(task.job.stage_path).record(task.key, files, {
@@ -241,9 +243,11 @@ def start_sampling(
     report: CityReport,
     recipe: Recipe,
     tiles: pd.DataFrame | None = None,
+    poses: dict[BlockIndex, tuple[GivenPose, ...]] | None = None,
 ) -> CitySampling:
     """Submit the block units of a city that the journal does not hold yet (``tiles``: the
-    city's tiles table, read from the dataset when not given)."""
+    city's tiles table, read from the dataset when not given; ``poses``: the given poses of
+    each block, and then only blocks with poses are units)."""
     if tiles is None:
         tiles = read_table(stage.current(layout.TILES_TABLE))
         tiles = tiles[tiles["city_id"].astype(str) == city_id]
@@ -256,7 +260,11 @@ def start_sampling(
     )
     stage.replace_dir(f"sat/{city_id}")
     stage.replace_dir(f"uav/{city_id}")  # UAV views of the old samples are stale
-    tasks = [BlockTask(job, b) for b in grid.blocks()]
+    if poses is None:
+        tasks = [BlockTask(job, b) for b in grid.blocks()]
+    else:
+        tasks = [BlockTask(job, b, poses[b]) for b in grid.blocks() if b in poses]
+    report.blocks = len(grid.blocks())
     records = {t.key: done[t.key] for t in tasks if t.key in done}
     todo = [t for t in tasks if t.key not in records]
     return CitySampling(city_id, report, tasks, records, ex.submit(run_block_task, todo))
@@ -268,12 +276,12 @@ def finish_sampling(
     """Collect a city's block units (progress as they end); its report, completed with the
     sampling counts, and its metadata rows."""
     per = recipe.sampling.per_block
-    progress.start(f"sampling {s.city_id}", len(s.tasks) * per)
-    progress.advance(len(s.records) * per)
-    for rec in s.pending.results(lambda _i, _r: progress.advance(per)):
+    weight = {t.key: per if t.poses is None else len(t.poses) for t in s.tasks}
+    progress.start(f"sampling {s.city_id}", sum(weight.values()))
+    progress.advance(sum(weight[k] for k in s.records))
+    for rec in s.pending.results(lambda _i, r: progress.advance(weight[r.key])):
         s.records[rec.key] = rec
     report = s.report
-    report.blocks = len(s.tasks)
     rows: list[dict[str, Any]] = []
     for t in s.tasks:
         rec = s.records[t.key]

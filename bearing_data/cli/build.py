@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING, Annotated
 
 import typer
 
+from bearing_data import layout
 from bearing_data.cli._common import DatasetArg, OutOption, console, progress_bar
 from bearing_data.cli._parallel import AddressOption, SchedulerOption, WorkersOption, scheduler_from
 from bearing_data.errors import ParameterError
@@ -139,6 +140,13 @@ def sample_cmd(
     seed: Annotated[int | None, typer.Option(help="Root seed (default: the recipe's).")] = None,
     patch_size: Annotated[int | None, typer.Option(help="Patch size in pixels.")] = None,
     city: Annotated[list[str], typer.Option(help="Only these city ids (repeatable).")] = [],  # noqa: B006 - typer reads the default, it is never mutated
+    poses: Annotated[
+        Path | None,
+        typer.Option(
+            help="CSV/JSON of poses (lon, lat, heading from true north; optional tilt, "
+            "altitude, image, sample_id): one sample at each, none drawn."
+        ),
+    ] = None,
     workers: WorkersOption = 0,
     scheduler: SchedulerOption = "local",
     scheduler_address: AddressOption = None,
@@ -146,6 +154,9 @@ def sample_cmd(
     """Draw poses in every block and write satellite-view patches, JSON and metadata.csv.
 
     Each block's poses come from its own seed, so re-running any subset gives the same samples.
+    With --poses (e.g. from poses-from-images) every pose gets one sample exactly there, in the
+    block whose sampling area holds it; poses outside every block or over nodata are listed
+    in poses/report.csv with the reason.
     """
     from bearing_data.build import sample_dataset
 
@@ -157,10 +168,19 @@ def sample_cmd(
             seed=seed,
             patch_size=patch_size,
             cities=city or None,
+            poses=poses,
             progress=progress,
             scheduler=sched,
         )
     _summary(report, "sampled")
+    if report.poses is not None:
+        missed = {k: n for k, n in report.poses.items() if k != "sampled" and n}
+        why = ", ".join(f"{n} {k.replace('_', ' ')}" for k, n in missed.items())
+        console.print(
+            f"poses: {report.poses['sampled']} sampled, {sum(missed.values())} not sampled"
+            + (f" ({why})" if why else "")
+            + f"; every pose with its reason in {report.root / layout.POSE_REPORT}"
+        )
     if report.invalidated:
         console.print(
             f"note: new samples made {', '.join(report.invalidated)} stale; they were removed "
