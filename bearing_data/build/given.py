@@ -147,13 +147,13 @@ def plan_poses(root: Path, pf: PoseFile, recipe: Recipe, cities: list[str]) -> P
             valid = load_dataset_city(root, cid, with_dsm=False)[0].valid
         for i in np.flatnonzero(inside).tolist():
             r = rows[i]
-            r.update(city_id=cid, u=float(u[i]), v=float(v[i]),
-                     ground_lon=float(glon[i]), ground_lat=float(glat[i]))  # fmt: skip
+            r.update(city_id=cid, u=float(u[i]), v=float(v[i]))
+            r.update(ground_lon=float(glon[i]), ground_lat=float(glat[i]))
             dx, dy = u[i] - centres[:, 0], v[i] - centres[:, 1]
             ok = (dx >= -grid.half) & (dx < grid.half) & (dy >= -grid.half) & (dy < grid.half)
             if not ok.any():
-                r.update(status="outside_blocks",
-                         reason=f"in city {cid} but outside every block's sampling area")  # fmt: skip
+                why = f"in city {cid} but outside every block's sampling area"
+                r.update(status="outside_blocks", reason=why)
                 continue
             cand = np.flatnonzero(ok)
             block = blocks[int(cand[np.argmin(np.hypot(dx[cand], dy[cand]))])]
@@ -161,17 +161,15 @@ def plan_poses(root: Path, pf: PoseFile, recipe: Recipe, cities: list[str]) -> P
             if valid is not None:
                 frac = footprint_fraction_invalid(valid, u[i], v[i], grid_heading[i], size)
             r.update(block_x=block.block_x, block_y=block.block_y, nodata_fraction=frac)
-            if frac > recipe.nodata.max_fraction:
-                r.update(status="nodata", reason=f"{frac:.1%} of the footprint on nodata (the "
-                         f"recipe allows {recipe.nodata.max_fraction:.1%})")  # fmt: skip
+            limit = recipe.nodata.max_fraction
+            if frac > limit:
+                why = f"{frac:.1%} of the footprint on nodata (the recipe allows {limit:.1%})"
+                r.update(status="nodata", reason=why)
                 continue
             in_block = placed.setdefault(cid, {}).setdefault(block, [])
-            r.update(status="sampled", reason="",
-                     sample_id=sample_id(cid, block, len(in_block)))  # fmt: skip
-            in_block.append(
-                GivenPose(float(u[i]), float(v[i]), float(grid_heading[i]),
-                          _pose_record(pf, i, r, float(ahead[i])))  # fmt: skip
-            )
+            r.update(status="sampled", reason="", sample_id=sample_id(cid, block, len(in_block)))
+            record = _pose_record(pf, i, r, float(ahead[i]))
+            in_block.append(GivenPose(float(u[i]), float(v[i]), float(grid_heading[i]), record))
     report = pd.DataFrame(rows).reindex(columns=list(REPORT_COLUMNS))
     for col in ("block_x", "block_y"):
         report[col] = report[col].astype("Int64")

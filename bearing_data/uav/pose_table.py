@@ -113,7 +113,9 @@ def _numbers(path: Path, table: pd.DataFrame, col: str) -> NDArray[np.float64]:
     return np.where(given, vals, np.nan)
 
 
-def _check_range(path: Path, col: str, vals: NDArray[np.float64], ok: NDArray[Any], want: str) -> None:
+def _check_range(
+    path: Path, col: str, vals: NDArray[np.float64], ok: NDArray[Any], want: str
+) -> None:
     bad = np.flatnonzero(np.isfinite(vals) & ~ok)
     if len(bad):
         i = int(bad[0])
@@ -204,4 +206,3 @@ def ground_points(
             ahead = ahead.copy()
             ahead[has] = d
     return glon, glat, np.asarray(ahead, dtype=float)
-
