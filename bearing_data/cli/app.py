@@ -21,6 +21,7 @@ from bearing_data.cli.evaluate import (
 )
 from bearing_data.cli.export import export_reference_cmd
 from bearing_data.cli.model import features_cmd, model_info_cmd, predict_cmd, train_cmd
+from bearing_data.cli.poses import poses_from_images_cmd
 from bearing_data.cli.preview import preview_cmd
 from bearing_data.cli.publish import publish_cmd
 from bearing_data.cli.split import split_cmd
@@ -84,6 +85,7 @@ bearing-data model-info --config recipes/model-vgg16.yaml
 bearing-data render demo-dataset --view uav --tilt 0,30
 bearing-data attach-uav demo-dataset --from captures/ --poses poses.csv --tolerance-m 5
 bearing-data export-poses demo-dataset --format kml --out poses.kml
+bearing-data poses-from-images flight/ --out poses.csv --declination 0
 bearing-data preview-uav demo-dataset --out uav.png
 """
 
@@ -96,6 +98,7 @@ _FUNCTIONS: dict[str, Callable[..., None]] = {
     "train": train_cmd, "predict": predict_cmd, "features": features_cmd,
     "model-info": model_info_cmd, "render": render_cmd, "attach-uav": attach_uav_cmd,
     "export-poses": export_poses_cmd, "preview-uav": preview_uav_cmd,
+    "poses-from-images": poses_from_images_cmd,
 }  # fmt: skip
 
 

@@ -166,6 +166,46 @@ def _match(
     return int(best), float(dist[best]), float(dh[best])
 
 
+def _own_samples(root: Path, meta: pd.DataFrame) -> dict[tuple[str, str], int]:
+    """Row positions in ``meta`` of the samples made at given poses (``sample --poses``), by
+    ("image", the pose's image) and ("pose_id", its sample_id column), from poses/report.csv."""
+    path = root / layout.POSE_REPORT
+    if not path.is_file():
+        return {}
+    report = read_table(path)
+    report = report[report["status"].astype(str) == "sampled"]
+    pos = {sid: i for i, sid in enumerate(meta["sample_id"].astype(str))}
+    out: dict[tuple[str, str], int] = {}
+    for col, kind in (("image", "image"), ("pose_id", "pose_id")):
+        for key, sid in zip(report[col], report["sample_id"].astype(str), strict=True):
+            if isinstance(key, str) and key and sid in pos:
+                out[(kind, key)] = pos[sid]
+    return out
+
+
+_INTRINSIC_KEYS = ("fx_px", "fy_px", "cx_px", "cy_px")
+
+
+def _intrinsics(row: dict[str, Any]) -> dict[str, Any] | None:
+    """The photo's own intrinsics from its poses row (poses-from-images), or None."""
+    vals = [row.get(k) for k in _INTRINSIC_KEYS]
+    if not all(isinstance(v, float | int) and math.isfinite(v) for v in vals):
+        return None
+    return {"source": dict(zip(_INTRINSIC_KEYS, map(float, vals), strict=True))}
+
+
+def _fitted(
+    icpt: dict[str, Any], shape: tuple[int, ...], box: list[int] | None, size: int
+) -> dict[str, Any]:
+    """The intrinsics of the fitted image: the photo's, moved by the crop, scaled by the resize."""
+    h, w = shape[:2]
+    x0, y0, x1, y1 = box if box is not None else (0, 0, w, h)
+    sx, sy = size / (x1 - x0), size / (y1 - y0)
+    fx, fy, cx, cy = (icpt["source"][k] for k in _INTRINSIC_KEYS)
+    fitted = {"fx_px": fx * sx, "fy_px": fy * sy, "cx_px": (cx - x0) * sx, "cy_px": (cy - y0) * sy}
+    return {**icpt, "fitted": fitted}
+
+
 def _files_by_id(src: Path, ids: set[str]) -> tuple[dict[str, Path], list[str]]:
     found: dict[str, Path] = {}
     unmatched: list[str] = []
@@ -255,8 +295,25 @@ def attach_uav(
         default_h = spec.height_for(float(meta["patch_size"].iloc[0] * meta["gsd_m"].iloc[0]))
         tlon, tlat = _targets(table, default_h)
         dist_of: dict[int, float] = {}
+        own = _own_samples(root, meta)
         for k, row in enumerate(table.to_dict(orient="records")):
             name = str(row["file"])
+            row_pose = {
+                key: (float(row[key]) if key != "file" else name)
+                for key in ("file", "lon", "lat", "heading", "tilt", "altitude")
+                if key in row and not (key != "file" and pd.isna(row[key]))
+            }
+            mine = own.get(("image", name))
+            pose_id = row.get("sample_id")
+            if mine is None and pose_id is not None and not pd.isna(pose_id):
+                mine = own.get(("pose_id", str(pose_id)))
+            if mine is not None:  # the sample made from this photo's own pose
+                info = {"pose_source": "sample_pose", "pose": row_pose}
+                if (icpt := _intrinsics(row)) is not None:
+                    info["intrinsics"] = icpt
+                chosen[mine] = (Path(name) if Path(name).is_absolute() else src / name, info)
+                dist_of[mine] = -1.0
+                continue
             hit = _match(meta, tlon[k], tlat[k], float(row["heading"]), tolerance_m, tolerance_deg)
             if hit is None:
                 report.unmatched.append(name)
@@ -267,11 +324,6 @@ def attach_uav(
                 continue
             if i in chosen:
                 report.unmatched.append(str(chosen[i][1]["pose"]["file"]))
-            row_pose = {
-                key: (float(row[key]) if key != "file" else name)
-                for key in ("file", "lon", "lat", "heading", "tilt", "altitude")
-                if key in row and not (key != "file" and pd.isna(row[key]))
-            }
             info = {"pose_source": "poses", "pose": row_pose, "match_distance_m": dist,
                     "match_heading_diff_deg": dh}  # fmt: skip
             p = Path(name) if Path(name).is_absolute() else src / name
@@ -318,6 +370,8 @@ def attach_uav(
                 camera = _camera_record(doc, georefs[cid], size, height, tilt)
             elif isinstance(doc.get("uav"), dict) and doc["uav"].get("camera"):
                 camera = doc["uav"]["camera"]  # the camera the sample's poses were exported with
+            if "intrinsics" in info:
+                info = {**info, "intrinsics": _fitted(info["intrinsics"], img.shape, box, size)}
             uav = {
                 "schema_version": UAV_SCHEMA_VERSION,
                 "image": f"{sid}.{ext}",
