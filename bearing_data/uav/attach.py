@@ -188,10 +188,9 @@ _INTRINSIC_KEYS = ("fx_px", "fy_px", "cx_px", "cy_px")
 
 def _intrinsics(row: dict[str, Any]) -> dict[str, Any] | None:
     """The photo's own intrinsics from its poses row (poses-from-images), or None."""
-    vals = [row.get(k) for k in _INTRINSIC_KEYS]
-    if not all(isinstance(v, float | int) and math.isfinite(v) for v in vals):
-        return None
-    return {"source": dict(zip(_INTRINSIC_KEYS, map(float, vals), strict=True))}
+    vals = {k: row.get(k) for k in _INTRINSIC_KEYS}
+    out = {k: float(v) for k, v in vals.items() if isinstance(v, float | int) and math.isfinite(v)}
+    return {"source": out} if len(out) == len(_INTRINSIC_KEYS) else None
 
 
 def _fitted(
@@ -303,16 +302,16 @@ def attach_uav(
                 for key in ("file", "lon", "lat", "heading", "tilt", "altitude")
                 if key in row and not (key != "file" and pd.isna(row[key]))
             }
-            mine = own.get(("image", name))
+            hit_own = own.get(("image", name))
             pose_id = row.get("sample_id")
-            if mine is None and pose_id is not None and not pd.isna(pose_id):
-                mine = own.get(("pose_id", str(pose_id)))
-            if mine is not None:  # the sample made from this photo's own pose
+            if hit_own is None and pose_id is not None and not pd.isna(pose_id):
+                hit_own = own.get(("pose_id", str(pose_id)))
+            if hit_own is not None:  # the sample made from this photo's own pose
                 info = {"pose_source": "sample_pose", "pose": row_pose}
-                if (icpt := _intrinsics(row)) is not None:
+                if (icpt := _intrinsics({str(c): v for c, v in row.items()})) is not None:
                     info["intrinsics"] = icpt
-                chosen[mine] = (Path(name) if Path(name).is_absolute() else src / name, info)
-                dist_of[mine] = -1.0
+                chosen[hit_own] = (Path(name) if Path(name).is_absolute() else src / name, info)
+                dist_of[hit_own] = -1.0
                 continue
             hit = _match(meta, tlon[k], tlat[k], float(row["heading"]), tolerance_m, tolerance_deg)
             if hit is None:
