@@ -179,9 +179,9 @@ def sample_dataset(
         plan = plan_poses(root, read_pose_file(poses), recipe, sorted(chosen))
         chosen = sorted(plan.blocks)
     t0 = time.perf_counter()
+    given = {} if plan is None else {"poses": plan.file.sha256}
     key = job_key("sample", recipe=recipe.to_dict(), cities=chosen,
-                   manifest=hash_file(root / layout.MANIFEST),
-                   poses=None if plan is None else plan.file.sha256)  # fmt: skip
+                   manifest=hash_file(root / layout.MANIFEST), **given)  # fmt: skip
     if finish_interrupted(root, key):
         return completed_report(root, time.perf_counter() - t0)
     report = BuildReport(root)
@@ -194,9 +194,9 @@ def sample_dataset(
             width, height = dataset_city_size(root, cid)
             grid = grid_for(width, height, recipe.grid)
             creport = CityReport(cid, width, height)
-            given = None if plan is None else plan.blocks[cid]
+            at = None if plan is None else plan.blocks[cid]
             started.append(
-                start_sampling(stage, ex, done, root, cid, grid, creport, recipe, poses=given)
+                start_sampling(stage, ex, done, root, cid, grid, creport, recipe, poses=at)
             )
         frames = {}
         for s in started:
