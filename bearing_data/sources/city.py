@@ -40,6 +40,7 @@ __all__ = [
     "FitPolicy",
     "NodataPolicy",
     "check_square_pixels",
+    "control_points",
     "geotiff_georeference",
     "load_city",
     "load_dsm",
@@ -118,6 +119,24 @@ def _crs_of(ds: Any) -> CRS | None:
     return CRS.from_wkt(ds.crs.to_wkt()) if ds.crs else None
 
 
+def control_points(ds: Any) -> str | None:
+    """'N GCPs' or 'RPCs' when a dataset without a CRS is georeferenced by ground control
+    points or rational polynomial coefficients (warped by :mod:`sources.warp`), else None."""
+    if ds.crs:
+        return None
+    if ds.gcps[0]:
+        return f"{len(ds.gcps[0])} GCPs"
+    return "RPCs" if ds.rpcs else None
+
+
+def refuse_control_points(path: Path, kind: str) -> GeoreferenceError:
+    """The one-line refusal of a GCP/RPC source that is not put onto a target grid."""
+    return GeoreferenceError(
+        f"image '{path}' is georeferenced by {kind}, not a geotransform",
+        f"set gsd: (or crs:) in the recipe so it is warped through its {kind.split()[-1]}",
+    )
+
+
 def geotiff_georeference(path: Path) -> Georeference:
     """The georeference of a GeoTIFF that has a CRS, read from its header: no pixels decoded
     (workers reopening a city whose pixels they already have)."""
@@ -138,6 +157,9 @@ def _read_geotiff(path: Path) -> tuple[NDArray[np.uint8], NDArray[np.bool_] | No
             warnings.simplefilter("ignore", NotGeoreferencedWarning)
             # GDAL decompresses the GeoTIFF's blocks on every core (about half the time on 2)
             with rasterio.Env(GDAL_NUM_THREADS="ALL_CPUS"), rasterio.open(path) as ds:
+                tied = control_points(ds)
+                if tied is not None:
+                    raise refuse_control_points(path, tied)
                 if ds.count not in (1, 3, 4):
                     raise ImageReadError(
                         path,

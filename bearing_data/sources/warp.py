@@ -8,10 +8,16 @@ gdalwarp's ``-ovr AUTO`` would pick (the coarsest overview still at least as fin
 via rasterio's ``overview_level``). Mosaic files are warped one after the other onto the grid;
 the first file that has a valid pixel gives it. Nodata, masks and pixels outside every file
 end up in the validity mask.
+
+A file georeferenced by GCPs or RPCs (no geotransform) is warped through GDAL's own GCP
+(polynomial) or RPC transformer instead, via ``rasterio.warp.reproject`` from the open file
+(GDAL still reads it chunk by chunk); its extent and ground GSD come from an affine fitted to
+those points. It needs ``gsd`` or ``crs`` in the recipe (the grid is then asked for, not guessed).
 """
 
 from __future__ import annotations
 
+import os
 import warnings
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -23,15 +29,19 @@ import rasterio
 from affine import Affine
 from numpy.typing import NDArray
 from pyproj import CRS
+from rasterio.control import GroundControlPoint
 from rasterio.enums import ColorInterp, Resampling
 from rasterio.errors import NotGeoreferencedWarning, RasterioError
+from rasterio.transform import RPCTransformer, from_gcps
 from rasterio.vrt import WarpedVRT
+from rasterio.warp import reproject
 
 from bearing_data.errors import GeoreferenceError, ImageReadError, ParameterError
 from bearing_data.io.codecs import hash_file
-from bearing_data.sources.city import CityImage, NodataPolicy
+from bearing_data.sources.city import CityImage, NodataPolicy, control_points, refuse_control_points
 from bearing_data.sources.city import _black_border_mask as black_border_mask
 from bearing_data.sources.city import _plain_georeference as plain_georeference
+from bearing_data.sources.georef import WGS84
 from bearing_data.sources.grid import GridRequest, SourceExtent, TargetGrid, overlaps, target_grid
 from bearing_data.sources.scaling import Scale, band_ranges, to_uint8
 
@@ -98,8 +108,29 @@ def _georeference(ds: Any, path: Path) -> tuple[CRS, Affine]:
     reference sidecar or reference file name, as :func:`sources.city.load_city` reads them."""
     if ds.crs:
         return CRS.from_wkt(ds.crs.to_wkt()), ds.transform
+    if control_points(ds) is not None:
+        return _fitted_georeference(ds, path)
     georef, _ = plain_georeference(path, ds.width, ds.height)
     return georef.crs, georef.transform
+
+
+def _fitted_georeference(ds: Any, path: Path) -> tuple[CRS, Affine]:
+    """The affine best fitting a GCP or RPC source (its GCPs, or its RPCs at the corners and
+    centre at height 0, GDAL's default): for its extent and ground GSD only."""
+    if ds.gcps[0]:
+        gcps, crs = ds.gcps
+        if crs is None:
+            raise GeoreferenceError(
+                f"image '{path.name}' has GCPs but no CRS for them",
+                "assign the GCPs' CRS (gdal_edit.py -a_srs EPSG:nnnn)",
+            )
+        return CRS.from_wkt(crs.to_wkt()), from_gcps(gcps)
+    rows = [0.0, 0.0, ds.height, ds.height, ds.height / 2]
+    cols = [0.0, ds.width, 0.0, ds.width, ds.width / 2]
+    with RPCTransformer(ds.rpcs) as rpc:
+        xs, ys = rpc.xy(rows, cols, zs=[0.0] * 5, offset="ul")
+    pts = [GroundControlPoint(r, c, x, y) for r, c, x, y in zip(rows, cols, xs, ys, strict=True)]
+    return WGS84, from_gcps(pts)
 
 
 def _corner_bounds(tf: Affine, width: int, height: int) -> tuple[float, float, float, float]:
@@ -160,9 +191,21 @@ def overview_level(path: Path, ratio: float) -> int | None:
     """The overview to read for a target ``ratio`` times coarser than the source (gdalwarp's
     ``-ovr AUTO``: the coarsest overview at most that coarse); None = full resolution."""
     with _open(path) as ds:
-        factors = ds.overviews(1) if ds.crs else []  # sidecar grids are for full resolution
+        factors = ds.overviews(1) if ds.crs else []  # sidecar and GCP/RPC: full resolution
     usable = [i for i, f in enumerate(factors) if f <= ratio * (1 + 1e-6)]
     return usable[-1] if usable else None
+
+
+def _reproject_tied(
+    src: Any, grid: TargetGrid, bands: tuple[int, ...], resampling: Resampling
+) -> NDArray[np.float32]:
+    """A GCP or RPC file warped onto the grid through GDAL's GCP or RPC transformer: (bands,
+    H, W) float32, NaN where the file has no valid pixel."""
+    dst = np.full((len(bands), grid.height, grid.width), np.nan, np.float32)
+    reproject(rasterio.band(src, list(bands)), dst, rpcs=None if src.gcps[0] else src.rpcs,
+              dst_transform=grid.transform, dst_crs=grid.crs.to_wkt(), dst_nodata=np.nan,
+              resampling=resampling, num_threads=os.cpu_count() or 1)  # fmt: skip
+    return dst
 
 
 def _warped(src: Any, path: Path, grid: TargetGrid, resampling: Resampling, **kw: Any) -> Any:
@@ -187,13 +230,14 @@ def read_onto_grid(
     they are valid (inside the file, not nodata, not masked)."""
     kw = {} if overview is None else {"overview_level": overview}
     try:
-        with (
-            rasterio.Env(GDAL_NUM_THREADS="ALL_CPUS"),
-            _open(path, **kw) as src,
-            _warped(src, path, grid, Resampling[resampling], add_alpha=src.nodata is None) as vrt,
-        ):
-            data = vrt.read(list(bands))
-            valid = vrt.dataset_mask() > 0
+        with rasterio.Env(GDAL_NUM_THREADS="ALL_CPUS"), _open(path, **kw) as src:
+            if control_points(src) is not None:
+                return _tied_pixels(_reproject_tied(src, grid, bands, Resampling[resampling]),
+                                    src.dtypes[0])  # fmt: skip
+            add_alpha = src.nodata is None
+            with _warped(src, path, grid, Resampling[resampling], add_alpha=add_alpha) as vrt:
+                data = vrt.read(list(bands))
+                valid = vrt.dataset_mask() > 0
     except RasterioError as exc:
         raise ImageReadError(path, _reason(exc)) from exc
     if data.dtype.kind == "f":
@@ -201,11 +245,31 @@ def read_onto_grid(
     return data, valid
 
 
+def _tied_pixels(data: NDArray[np.float32], dtype: str) -> tuple[NDArray[Any], NDArray[np.bool_]]:
+    """Warped float pixels and their validity; 8-bit sources rounded back to 8 bits."""
+    valid = np.isfinite(data).all(axis=0)
+    if dtype != "uint8":
+        return data, valid
+    return np.clip(np.rint(np.nan_to_num(data)), 0, 255).astype(np.uint8), valid
+
+
+def check_tied(paths: tuple[Path, ...], request: GridRequest) -> None:
+    """Refuse a GCP or RPC file when the grid is not asked for (no ``gsd`` and no ``crs``)."""
+    if request.gsd is not None or request.crs is not None:
+        return
+    for path in paths:
+        with _open(path) as ds:
+            kind = control_points(ds)
+        if kind is not None:
+            raise refuse_control_points(path, kind)
+
+
 def warp_sources(
     paths: tuple[Path, ...], spec: WarpSpec, tile_size: int
 ) -> tuple[NDArray[np.uint8], NDArray[np.bool_], TargetGrid, dict[str, Any]]:
     """The files put onto the city's target grid as 8-bit RGB, with their validity mask, the
     grid, and the record of how (grid, crs, gsd, resampling, overview, bands, scale, files)."""
+    check_tied(paths, spec.grid)
     extent, count, dtype, each = source_extent(paths)
     grid = target_grid(spec.grid, extent, tile_size)
     bands = choose_bands(paths[0], count, spec.bands)
@@ -273,12 +337,14 @@ def reproject_dsm(path: Path, grid: TargetGrid) -> tuple[NDArray[np.float32], di
     """A DSM on any grid and CRS reprojected bilinearly onto the city grid; nodata (and
     everything outside the DSM) becomes NaN. Returns it with its record."""
     try:
-        with (
-            _open(path) as src,
-            _warped(src, path, grid, Resampling.bilinear, dtype="float32", nodata=np.nan) as vrt,
-        ):
-            dsm = vrt.read(1).astype(np.float32)
+        with _open(path) as src:
             nodata = src.nodata
+            if control_points(src) is not None:
+                dsm = _reproject_tied(src, grid, (1,), Resampling.bilinear)[0]
+            else:
+                with _warped(src, path, grid, Resampling.bilinear, dtype="float32",
+                             nodata=np.nan) as vrt:  # fmt: skip
+                    dsm = vrt.read(1).astype(np.float32)
     except RasterioError as exc:
         raise ImageReadError(path, _reason(exc)) from exc
     st = path.stat()

@@ -3,6 +3,7 @@ source onto the recorded grid (mean abs difference <= 2 grey levels, before any 
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -12,7 +13,9 @@ import rasterio
 from affine import Affine
 from numpy.typing import NDArray
 from pyproj import Transformer
+from rasterio.control import GroundControlPoint
 from rasterio.enums import ColorInterp, Resampling
+from rasterio.errors import NotGeoreferencedWarning
 from rasterio.warp import reproject
 
 from bearing_data.errors import GeoreferenceError, ImageReadError, ParameterError
@@ -292,3 +295,55 @@ def test_source_nodata_becomes_the_validity_mask(tmp_path: Path) -> None:
     hole = 1.0 - city.valid.mean()
     assert 0.9 * 100 * 100 / 512**2 < hole < 1.2 * 100 * 100 / 512**2
     assert_matches(city, [p], min_valid=0.95)
+
+
+def write_gcp_tif(path: Path, crs: str, tf: Affine, size: tuple[int, int]) -> list[Any]:
+    """A GeoTIFF without a geotransform, georeferenced by 5 GCPs lying on the affine ``tf``
+    (so its true grid is known); pixels sample :func:`world` there. Returns the GCPs."""
+    w, h = size
+    tmp = path.with_suffix(".affine.tif")
+    data = write_tif(tmp, crs, tf, size)
+    spots = [(0, 0), (w, 0), (0, h), (w, h), (w / 3, h / 2)]
+    gcps = [GroundControlPoint(r, c, *(tf @ (c, r))) for c, r in spots]
+    with (
+        warnings.catch_warnings(action="ignore", category=NotGeoreferencedWarning),  # on purpose
+        rasterio.open(path, "w", driver="GTiff", width=w, height=h, count=3, dtype="uint8") as ds,
+    ):
+        ds.write(data)
+        ds.gcps = (gcps, rasterio.crs.CRS.from_user_input(crs))
+    tmp.unlink()
+    return gcps
+
+
+def test_gcp_source_is_warped_through_its_gcps(tmp_path: Path) -> None:
+    p = tmp_path / "gcp.tif"
+    tf = centred("EPSG:32654", TOKYO, 0.5, 600)
+    gcps = write_gcp_tif(p, "EPSG:32654", tf, (600, 600))
+    with rasterio.open(p) as ds:
+        assert ds.crs is None and ds.transform.is_identity and len(ds.gcps[0]) == 5
+        src = ds.read().astype(np.float32)
+    city = load_warped_city((p,), "ab", WarpSpec(GridRequest(aoi=aoi(TOKYO), gsd=0.5)))
+    assert city.target is not None and city.georef.crs.to_epsg() == 32654
+    g = city.target["grid"]
+    for kw in ({"gcps": gcps}, {"src_transform": tf}):  # GDAL's GCP transformer, the affine
+        ref = np.full((3, g["height"], g["width"]), np.nan, np.float32)
+        reproject(src, ref, src_crs="EPSG:32654", dst_transform=Affine(*g["transform"]),
+                  dst_crs=g["crs"], dst_nodata=np.nan,
+                  resampling=Resampling[city.target["resampling"]], **kw)  # fmt: skip
+        both = np.isfinite(ref).all(axis=0)
+        assert both.mean() > 0.99
+        got = np.moveaxis(city.rgb, -1, 0).astype(np.float32)
+        assert np.abs(got[:, both] - ref[:, both]).mean() <= 2.0
+    # block centres to lon/lat as pyproj says, on the grid the GCPs give
+    e, n = Transformer.from_crs(4326, 32654, always_xy=True).transform(*TOKYO)
+    assert city.georef.transform.c == pytest.approx(e - 256 * 0.5, abs=1e-6)
+    lon, lat = city.georef.pixel_to_lonlat(256.0, 256.0)
+    elon, elat = Transformer.from_crs(32654, 4326, always_xy=True).transform(e, n)
+    assert (float(lon), float(lat)) == pytest.approx((elon, elat), abs=1e-9)
+
+
+def test_gcp_source_without_gsd_is_refused(tmp_path: Path) -> None:
+    p = tmp_path / "gcp.tif"
+    write_gcp_tif(p, "EPSG:32654", centred("EPSG:32654", TOKYO, 0.5, 600), (600, 600))
+    with pytest.raises(GeoreferenceError, match=r"(?i)set gsd: \(or crs:\) in the recipe so it is"):
+        load_warped_city((p,), "ab", WarpSpec(GridRequest(aoi=aoi(TOKYO))))
