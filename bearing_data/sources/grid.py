@@ -6,6 +6,10 @@ CRS) and its size is the AOI size in pixels rounded to whole tiles (nearest whol
 least two tiles, a block); without an AOI the source's extent is used, rounded down to whole
 tiles so the city stays inside the source. When the target CRS is the source's own with the
 source's pixel size, the origin snaps to the source's pixel lattice (the read is then a copy).
+
+Across the antimeridian: AOI longitudes are normalised to [-180, 180) and bounds whose west is
+east of their east cross it (as in GeoJSON); bounds in a geographic CRS are unwrapped (east may
+pass 180) so their centre, the UTM zone and the overlap tests see one continuous rectangle.
 """
 
 from __future__ import annotations
@@ -19,7 +23,7 @@ from pyproj import CRS, Geod, Transformer
 from pyproj.exceptions import CRSError
 
 from bearing_data.errors import GeoreferenceError, ParameterError
-from bearing_data.sources.georef import WGS84, Georeference, utm_crs_for
+from bearing_data.sources.georef import WGS84, Georeference, normalize_lon, utm_crs_for
 
 __all__ = [
     "Aoi",
@@ -35,6 +39,22 @@ _GEOD = Geod(ellps="WGS84")
 Bounds = tuple[float, float, float, float]
 
 
+def _lon(value: float) -> float:
+    return float(normalize_lon(value))
+
+
+def _unwrapped(bounds: Bounds) -> Bounds:
+    """Lon/lat bounds with east >= west: east + 360 when they cross the antimeridian."""
+    w, s, e, n = bounds
+    return (w, s, e + 360.0, n) if w > e else bounds
+
+
+def _mid_lon(bounds: Bounds) -> float:
+    """The centre longitude of lon/lat bounds (across the antimeridian too), in [-180, 180)."""
+    w, _, e, _ = _unwrapped(bounds)
+    return _lon((w + e) / 2)
+
+
 @dataclass(frozen=True)
 class Aoi:
     """The area of interest in WGS84: a centre and a size in metres, or lon/lat bounds."""
@@ -48,23 +68,23 @@ class Aoi:
         """An AOI from the recipe's ``aoi:`` mapping (already schema-checked)."""
         if "bounds" in data:
             w, s, e, n = (float(v) for v in data["bounds"])
-            if not (w < e and s < n):
+            w, e = _lon(w), _lon(e)  # west > east now: across the antimeridian
+            if not (w != e and s < n):
                 raise ParameterError(
-                    f"aoi.bounds {data['bounds']} is empty (west >= east or south >= north)",
+                    f"aoi.bounds {data['bounds']} is empty (west = east or south >= north)",
                     "write aoi.bounds as [west, south, east, north] in degrees",
                 )
             return cls(bounds=(w, s, e, n))
         size = data["size_m"]
         wh = (float(size), float(size)) if isinstance(size, (int, float)) else tuple(size)
         lon, lat = (float(v) for v in data["center"])
-        return cls(center=(lon, lat), size_m=(float(wh[0]), float(wh[1])))
+        return cls(center=(_lon(lon), lat), size_m=(float(wh[0]), float(wh[1])))
 
     def center_lonlat(self) -> tuple[float, float]:
         if self.center is not None:
             return self.center
         assert self.bounds is not None
-        w, s, e, n = self.bounds
-        return (w + e) / 2, (s + n) / 2
+        return _mid_lon(self.bounds), (self.bounds[1] + self.bounds[3]) / 2
 
     def to_record(self) -> dict[str, Any]:
         if self.bounds is not None:
@@ -105,11 +125,12 @@ class SourceExtent:
         return Georeference(self.crs, self.transform, self.width, self.height).gsd
 
     def bounds_in(self, crs: CRS) -> Bounds:
-        """The source bounds in another CRS (edges densified)."""
+        """The source bounds in another CRS (edges densified; unwrapped in a geographic one)."""
         if crs == self.crs:
             return self.bounds
         t = Transformer.from_crs(self.crs, crs, always_xy=True)
-        return tuple(t.transform_bounds(*self.bounds, densify_pts=21))  # type: ignore[return-value]
+        box: Bounds = tuple(t.transform_bounds(*self.bounds, densify_pts=21))  # type: ignore[assignment]
+        return _unwrapped(box) if crs.is_geographic else box
 
 
 @dataclass(frozen=True)
@@ -165,9 +186,11 @@ def _tiles(n_px: float, tile: int, *, round_down: bool) -> int:
     return max(n, 2) * tile
 
 
-def overlaps(a: Bounds, b: Bounds) -> bool:
-    """Whether two (xmin, ymin, xmax, ymax) rectangles share an area."""
-    return a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]
+def overlaps(a: Bounds, b: Bounds, *, geographic: bool = False) -> bool:
+    """Whether two (xmin, ymin, xmax, ymax) rectangles share an area (in a geographic CRS
+    also with one of them a turn east or west: across the antimeridian)."""
+    shifts = (0.0, 360.0, -360.0) if geographic else (0.0,)
+    return any(a[0] < b[2] + k and b[0] + k < a[2] and a[1] < b[3] and b[1] < a[3] for k in shifts)
 
 
 def target_grid(request: GridRequest, source: SourceExtent, tile_size: int) -> TargetGrid:
@@ -175,10 +198,12 @@ def target_grid(request: GridRequest, source: SourceExtent, tile_size: int) -> T
     if request.gsd is not None and not request.gsd > 0:
         raise ParameterError(f"gsd {request.gsd} is not positive", "give gsd in metres, > 0")
     src_ll = source.bounds_in(WGS84)
+    if source.crs.is_geographic:
+        src_ll = _unwrapped(src_ll)
     if request.aoi is not None:
         center = request.aoi.center_lonlat()
     else:
-        center = (src_ll[0] + src_ll[2]) / 2, (src_ll[1] + src_ll[3]) / 2
+        center = _mid_lon(src_ll), (src_ll[1] + src_ll[3]) / 2
     crs = target_crs(request.crs_choice, center, source.crs)
     same = crs == source.crs
     gsd_m = request.gsd if request.gsd is not None else source.ground_gsd
@@ -188,14 +213,17 @@ def target_grid(request: GridRequest, source: SourceExtent, tile_size: int) -> T
         _, _, d_east = _GEOD.inv(lon - 0.5, lat, lon + 0.5, lat)
         _, _, d_north = _GEOD.inv(lon, lat - 0.5, lon, lat + 0.5)
         px, py = gsd_m / d_east, gsd_m / d_north
-    elif request.gsd is None and same:
-        px, py = abs(source.transform.a), abs(source.transform.e)
+    elif request.gsd is None and same:  # the source's pixel sides (rotated or mirrored too)
+        a, b, _, d, e, _ = tuple(source.transform)[:6]
+        px, py = math.hypot(a, d), math.hypot(b, e)
     else:
         px = py = gsd_m
     to_crs = Transformer.from_crs(WGS84, crs, always_xy=True)
     aoi = request.aoi
     if aoi is not None and aoi.bounds is not None:
         x0, y0, x1, y1 = to_crs.transform_bounds(*aoi.bounds, densify_pts=21)
+        if crs.is_geographic:
+            x0, y0, x1, y1 = _unwrapped((x0, y0, x1, y1))
         cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
         w_px, h_px, down = (x1 - x0) / px, (y1 - y0) / py, False
     elif aoi is not None:
@@ -222,10 +250,11 @@ def target_grid(request: GridRequest, source: SourceExtent, tile_size: int) -> T
         ox = t.c + round((ox - t.c) / px) * px  # onto the source's pixel lattice
         oy = t.f - round((t.f - oy) / py) * py
     grid = TargetGrid(crs, Affine(px, 0.0, ox, 0.0, -py, oy), width, height)
-    if not overlaps(grid.bounds, source.bounds_in(crs)):
+    if not overlaps(grid.bounds, source.bounds_in(crs), geographic=crs.is_geographic):
         raise GeoreferenceError(
             f"the AOI (centre lon {center[0]:.6f}, lat {center[1]:.6f}) lies outside the source "
-            f"(lon {src_ll[0]:.6f}..{src_ll[2]:.6f}, lat {src_ll[1]:.6f}..{src_ll[3]:.6f})",
+            f"(lon {_lon(src_ll[0]):.6f}..{_lon(src_ll[2]):.6f}, "
+            f"lat {src_ll[1]:.6f}..{src_ll[3]:.6f})",
             "move aoi inside the image, or give the image that covers it",
         )
     return grid

@@ -38,10 +38,16 @@ from rasterio.warp import reproject
 
 from bearing_data.errors import GeoreferenceError, ImageReadError, ParameterError
 from bearing_data.io.codecs import hash_file
-from bearing_data.sources.city import CityImage, NodataPolicy, control_points, refuse_control_points
+from bearing_data.sources.city import (
+    CityImage,
+    NodataPolicy,
+    check_square_pixels,
+    control_points,
+    refuse_control_points,
+)
 from bearing_data.sources.city import _black_border_mask as black_border_mask
 from bearing_data.sources.city import _plain_georeference as plain_georeference
-from bearing_data.sources.georef import WGS84
+from bearing_data.sources.georef import WGS84, Georeference
 from bearing_data.sources.grid import GridRequest, SourceExtent, TargetGrid, overlaps, target_grid
 from bearing_data.sources.scaling import Scale, band_ranges, to_uint8
 
@@ -160,6 +166,9 @@ def source_extent(paths: tuple[Path, ...]) -> tuple[SourceExtent, int, str, list
                     "give mosaic files with the same bands",
                 )
             b = ext.bounds_in(first.crs)
+            if first.crs.is_geographic:  # the turn of longitude nearest the first file
+                turn = 360.0 * round((first.bounds[0] - b[0]) / 360.0)
+                b = (b[0] + turn, b[1], b[2] + turn, b[3])
             bounds = [min(bounds[0], b[0]), min(bounds[1], b[1]),
                       max(bounds[2], b[2]), max(bounds[3], b[3])]  # fmt: skip
     assert first is not None
@@ -208,12 +217,32 @@ def _reproject_tied(
     return dst
 
 
+def _wrapped_crs(crs: CRS, tf: Affine, width: int, height: int) -> str | None:
+    """A lon/lat source whose longitudes pass +-180, as a CRS whose longitudes wrap around its
+    centre (PROJ ``+lon_wrap``): GDAL's warper would otherwise look for the pixels east of the
+    antimeridian at -180 and find none. None for every other source."""
+    if not crs.is_geographic:
+        return None
+    x0, _, x1, _ = _corner_bounds(tf, width, height)
+    if x0 >= -180.0 and x1 <= 180.0:
+        return None
+    with warnings.catch_warnings():  # a lon/lat CRS loses nothing the warp needs
+        warnings.simplefilter("ignore", UserWarning)
+        proj = crs.to_proj4()
+    return f"{proj} +lon_wrap={(x0 + x1) / 2:.12g}"
+
+
 def _warped(src: Any, path: Path, grid: TargetGrid, resampling: Resampling, **kw: Any) -> Any:
     """A WarpedVRT of an open file whose output is the grid (with the sidecar georeference
     of a file that has none of its own)."""
     if not src.crs:
         crs, tf = _georeference(src, path)
         kw.update(src_crs=crs.to_wkt(), src_transform=tf)
+    else:
+        crs, tf = CRS.from_wkt(src.crs.to_wkt()), src.transform
+    wrapped = _wrapped_crs(crs, tf, src.width, src.height)
+    if wrapped is not None:
+        kw["src_crs"] = wrapped
     return WarpedVRT(src, crs=grid.crs.to_wkt(), transform=grid.transform, width=grid.width,
                      height=grid.height, resampling=resampling, **kw)  # fmt: skip
 
@@ -247,7 +276,7 @@ def read_onto_grid(
 
 def _tied_pixels(data: NDArray[np.float32], dtype: str) -> tuple[NDArray[Any], NDArray[np.bool_]]:
     """Warped float pixels and their validity; 8-bit sources rounded back to 8 bits."""
-    valid = np.isfinite(data).all(axis=0)
+    valid = np.asarray(np.isfinite(data).all(axis=0), dtype=bool)
     if dtype != "uint8":
         return data, valid
     return np.clip(np.rint(np.nan_to_num(data)), 0, 255).astype(np.uint8), valid
@@ -271,6 +300,9 @@ def warp_sources(
     grid, and the record of how (grid, crs, gsd, resampling, overview, bands, scale, files)."""
     check_tied(paths, spec.grid)
     extent, count, dtype, each = source_extent(paths)
+    if spec.grid.gsd is None:  # with gsd set, non-square pixels are resampled square
+        for path, ext in zip(paths, each, strict=True):
+            check_square_pixels(Georeference(ext.crs, ext.transform, ext.width, ext.height), path)
     grid = target_grid(spec.grid, extent, tile_size)
     bands = choose_bands(paths[0], count, spec.bands)
     ground = grid.georeference().gsd
@@ -282,7 +314,7 @@ def warp_sources(
     valid = np.zeros((grid.height, grid.width), bool)
     levels: list[int | None] = []
     for path, ext in zip(paths, each, strict=True):
-        if not overlaps(grid.bounds, ext.bounds_in(grid.crs)):
+        if not overlaps(grid.bounds, ext.bounds_in(grid.crs), geographic=grid.crs.is_geographic):
             levels.append(None)  # a mosaic file away from this city: not opened
             continue
         level = overview_level(path, ratio) if ratio > 1 + 1e-6 else None

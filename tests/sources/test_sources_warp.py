@@ -25,6 +25,9 @@ from bearing_data.sources.scaling import Scale
 from bearing_data.sources.warp import WarpSpec, load_warped_city
 
 TOKYO = (139.69, 35.67)
+#: Mean abs difference allowed against the independent reproject, in grey levels: the issue's
+#: acceptance is 2; these smooth sources measure 0.25-0.4 (rounding), a half-pixel shift 1.
+MAD_MAX = 0.75
 
 
 def world(lon: NDArray[np.float64], lat: NDArray[np.float64], band: int) -> NDArray[np.float64]:
@@ -98,8 +101,12 @@ def assert_matches(city: Any, paths: list[Path], min_valid: float = 0.99) -> Non
     valid = np.ones(city.rgb.shape[:2], bool) if city.valid is None else city.valid
     both = valid & np.isfinite(ref).all(axis=0)
     assert both.mean() >= min_valid
-    assert np.abs(got[:, both] - ref[:, both]).mean() <= 2.0
-    # the georeference is the recorded grid; block centres to lon/lat as pyproj says
+    assert np.abs(got[:, both] - ref[:, both]).mean() <= MAD_MAX
+    assert_matches_lonlat(city)
+
+
+def assert_matches_lonlat(city: Any) -> None:
+    """The georeference is the recorded grid; block centres to lon/lat as pyproj says."""
     g = city.target["grid"]
     assert tuple(city.georef.transform)[:6] == tuple(g["transform"])
     px = np.array([256.0, 512.0]), np.array([256.0, 256.0])
@@ -107,6 +114,7 @@ def assert_matches(city: Any, paths: list[Path], min_valid: float = 0.99) -> Non
     a, _, c, _, e, f = g["transform"]
     x, y = a * px[0] + c, e * px[1] + f
     elon, elat = Transformer.from_crs(g["crs"], 4326, always_xy=True).transform(x, y)
+    elon = (np.asarray(elon) + 180.0) % 360.0 - 180.0  # in [-180, 180), as everything written
     np.testing.assert_allclose(lon, elon, atol=1e-9)
     np.testing.assert_allclose(lat, elat, atol=1e-9)
 
@@ -277,7 +285,7 @@ def test_reference_jpeg_with_sidecar(tmp_path: Path, make_reference_city: Any) -
               dst_transform=Affine(*g["transform"]), dst_crs=g["crs"],
               resampling=Resampling.average)  # fmt: skip
     got = np.moveaxis(city.rgb, -1, 0).astype(np.float32)
-    assert np.abs(got[:, valid] - dst[:, valid]).mean() <= 2.0
+    assert np.abs(got[:, valid] - dst[:, valid]).mean() <= 2.0  # a textured source
 
 
 def test_source_nodata_becomes_the_validity_mask(tmp_path: Path) -> None:
@@ -333,7 +341,7 @@ def test_gcp_source_is_warped_through_its_gcps(tmp_path: Path) -> None:
         both = np.isfinite(ref).all(axis=0)
         assert both.mean() > 0.99
         got = np.moveaxis(city.rgb, -1, 0).astype(np.float32)
-        assert np.abs(got[:, both] - ref[:, both]).mean() <= 2.0
+        assert np.abs(got[:, both] - ref[:, both]).mean() <= MAD_MAX
     # block centres to lon/lat as pyproj says, on the grid the GCPs give
     e, n = Transformer.from_crs(4326, 32654, always_xy=True).transform(*TOKYO)
     assert city.georef.transform.c == pytest.approx(e - 256 * 0.5, abs=1e-6)
@@ -347,3 +355,119 @@ def test_gcp_source_without_gsd_is_refused(tmp_path: Path) -> None:
     write_gcp_tif(p, "EPSG:32654", centred("EPSG:32654", TOKYO, 0.5, 600), (600, 600))
     with pytest.raises(GeoreferenceError, match=r"(?i)set gsd: \(or crs:\) in the recipe so it is"):
         load_warped_city((p,), "ab", WarpSpec(GridRequest(aoi=aoi(TOKYO))))
+
+
+def test_gcp_source_without_aoi_gets_its_footprint(tmp_path: Path) -> None:
+    p = tmp_path / "gcp.tif"
+    tf = centred("EPSG:32654", TOKYO, 0.5, 600)
+    write_gcp_tif(p, "EPSG:32654", tf, (600, 600))
+    city = load_warped_city((p,), "ab", WarpSpec(GridRequest(gsd=0.5, crs="EPSG:32654")))
+    assert city.target is not None and city.width == city.height == 512  # 600 px rounded down
+    x0, y1 = tf.c + 44 * 0.5, tf.f - 44 * 0.5  # centred in the 300 m footprint
+    assert tuple(city.georef.transform)[:6] == pytest.approx((0.5, 0, x0, 0, -0.5, y1))
+    assert city.valid is None
+
+
+def rpc_for(center: tuple[float, float], deg: float, n: int) -> Any:
+    """RPCs of an n x n image on a lon/lat grid of ``deg`` degrees per pixel centred on
+    ``center`` (sample = east, line = south; GDAL puts pixel (0, 0)'s centre at 0, 0)."""
+    from rasterio.rpc import RPC
+
+    zero = [0.0] * 20
+    one, east, south = list(zero), list(zero), list(zero)
+    one[0], east[1], south[2] = 1.0, 1.0, -1.0
+    return RPC(height_off=0.0, height_scale=100.0, lat_off=center[1], lat_scale=n / 2 * deg,
+               long_off=center[0], long_scale=n / 2 * deg, line_off=n / 2, line_scale=n / 2,
+               samp_off=n / 2, samp_scale=n / 2, line_num_coeff=south, line_den_coeff=one,
+               samp_num_coeff=east, samp_den_coeff=one)  # fmt: skip
+
+
+def test_rpc_source_is_warped_through_its_rpcs(tmp_path: Path) -> None:
+    n, deg = 600, 5e-6
+    tf = Affine(deg, 0.0, TOKYO[0] - (n / 2 + 0.5) * deg, 0.0, -deg, TOKYO[1] + (n / 2 + 0.5) * deg)
+    tmp, p = tmp_path / "affine.tif", tmp_path / "rpc.tif"
+    data = write_tif(tmp, "EPSG:4326", tf, (n, n))
+    rpcs = rpc_for(TOKYO, deg, n)
+    with (
+        warnings.catch_warnings(action="ignore", category=NotGeoreferencedWarning),  # on purpose
+        rasterio.open(p, "w", driver="GTiff", width=n, height=n, count=3, dtype="uint8") as ds,
+    ):
+        ds.write(data)
+        ds.rpcs = rpcs
+    with pytest.raises(GeoreferenceError, match=r"by RPCs.*warped through its RPCs"):
+        load_warped_city((p,), "ab", WarpSpec(GridRequest(aoi=aoi(TOKYO))))
+    city = load_warped_city((p,), "ab", WarpSpec(GridRequest(aoi=aoi(TOKYO), gsd=0.5)))
+    assert city.target is not None and city.georef.crs.to_epsg() == 32654
+    g = city.target["grid"]
+    src = data.astype(np.float32)
+    for kw in ({"rpcs": rpcs}, {"src_transform": tf}):  # GDAL's RPC transformer, the affine
+        ref = np.full((3, g["height"], g["width"]), np.nan, np.float32)
+        reproject(src, ref, src_crs="EPSG:4326", dst_transform=Affine(*g["transform"]),
+                  dst_crs=g["crs"], dst_nodata=np.nan,
+                  resampling=Resampling[city.target["resampling"]], **kw)  # fmt: skip
+        both = np.isfinite(ref).all(axis=0)
+        assert both.mean() > 0.99
+        got = np.moveaxis(city.rgb, -1, 0).astype(np.float32)
+        assert np.abs(got[:, both] - ref[:, both]).mean() <= MAD_MAX
+    assert_matches_lonlat(city)
+
+
+@pytest.mark.parametrize(
+    ("name", "tf"),
+    [  # UTM pixels around Tokyo, 800 x 800 px, each way a source can be laid out
+        ("mirrored rows", Affine(0.5, 0.0, -200.0, 0.0, 0.5, -200.0)),
+        ("mirrored columns", Affine(-0.5, 0.0, 200.0, 0.0, -0.5, 200.0)),
+        ("rotated 20 deg", Affine.rotation(20.0) @ Affine(0.5, 0.0, -200.0, 0.0, -0.5, 200.0)),
+        ("non-square 0.5 x 0.35 m", Affine(0.5, 0.0, -200.0, 0.0, -0.35, 140.0)),
+    ],
+)
+def test_mirrored_rotated_and_non_square_sources_are_warped(
+    tmp_path: Path, name: str, tf: Affine
+) -> None:
+    e, n = Transformer.from_crs(4326, 32654, always_xy=True).transform(*TOKYO)
+    p = tmp_path / "odd.tif"
+    write_tif(p, "EPSG:32654", Affine.translation(e, n) @ tf, (800, 800))
+    city = load_warped_city((p,), "ab", WarpSpec(GridRequest(aoi=aoi(TOKYO, 200.0), gsd=0.5)))
+    assert city.georef.transform.e < 0 < city.georef.transform.a  # north-up, square
+    assert city.georef.transform.a == -city.georef.transform.e == 0.5
+    assert_matches(city, [p])
+
+
+def test_non_square_pixels_without_gsd_are_refused(tmp_path: Path) -> None:
+    p = tmp_path / "rect.tif"
+    e, n = Transformer.from_crs(4326, 32654, always_xy=True).transform(*TOKYO)
+    write_tif(p, "EPSG:32654", Affine(0.5, 0.0, e - 200, 0.0, -0.35, n + 140), (800, 800))
+    for crs in (None, "source"):
+        with pytest.raises(GeoreferenceError, match=r"non-square pixels.*or set gsd:"):
+            load_warped_city((p,), "ab", WarpSpec(GridRequest(aoi=aoi(TOKYO, 200.0), crs=crs)))
+
+
+FIJI = (179.9995, -17.0)  # a source centred 50 m west of the antimeridian
+
+
+def test_utm_source_across_the_antimeridian(tmp_path: Path) -> None:
+    p = tmp_path / "fiji.tif"
+    write_tif(p, "EPSG:32760", centred("EPSG:32760", FIJI, 0.5, 800), (800, 800))
+    city = load_warped_city((p,), "ab", WarpSpec(GridRequest(gsd=0.5)))  # the footprint
+    assert city.georef.crs.to_epsg() == 32760 and city.width == 768
+    lon, _ = city.georef.pixel_to_lonlat([0.0, 767.0], [384.0, 384.0])
+    assert lon[0] > 179.99 and -180.0 <= lon[1] < -179.99  # both sides, normalised
+    assert_matches(city, [p])
+
+
+@pytest.mark.parametrize("crs", ["utm", "EPSG:4326"])
+def test_lonlat_source_and_aoi_across_the_antimeridian(tmp_path: Path, crs: str) -> None:
+    p = tmp_path / "dateline.tif"
+    deg = 5e-6  # ~0.53 x 0.55 m at 17 S
+    tf = Affine(deg, 0.0, 179.998, 0.0, -deg, -16.998)  # the file's longitudes pass 180
+    write_tif(p, "EPSG:4326", tf, (800, 800))
+    bounds = {"bounds": [179.9991, -17.0005, -179.9995, -16.9995]}  # west > east: across
+    spec = WarpSpec(GridRequest(aoi=Aoi.from_dict(bounds), gsd=0.5, crs=crs))
+    city = load_warped_city((p,), "ab", spec)
+    assert city.target is not None and city.target["aoi"]["bounds"][2] == -179.9995
+    if crs == "utm":  # the zone of the AOI centre, 179.9998
+        assert city.georef.crs.to_epsg() == 32760
+    lon, _ = city.georef.pixel_to_lonlat(np.arange(city.width) + 0.5, city.height / 2)
+    assert lon.min() >= -180.0 and lon.max() < 180.0
+    assert lon[0] > 179.998 and -180.0 <= lon[-1] < -179.998  # both sides of it
+    assert_matches(city, [p])
