@@ -2,13 +2,15 @@
 
 The mapping is found once per source (every file of a mosaic together) from a decimated read of
 the whole source, which GDAL serves from overviews when there are any, so every city cut from
-one source gets the same mapping. Each band gets its own ``[lo, hi]``; values map linearly to
-0..255, clipped, rounded to nearest.
+one source gets the same mapping; it is measured once per process for a source (its files'
+paths, sizes and modification times), the bands and the scale, not again for each city. Each
+band gets its own ``[lo, hi]``; values map linearly to 0..255, clipped, rounded to nearest.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 from typing import Any, Literal
 
@@ -88,6 +90,17 @@ def band_ranges(paths: tuple[Path, ...], bands: tuple[int, ...], scale: Scale) -
         assert scale.min is not None
         assert scale.max is not None
         return [(scale.min, scale.max)] * len(bands)
+    files = tuple((p, p.stat().st_size, p.stat().st_mtime_ns) for p in paths)
+    return list(_measured(files, tuple(bands), scale))
+
+
+@lru_cache(maxsize=64)
+def _measured(
+    files: tuple[tuple[Path, int, int], ...], bands: tuple[int, ...], scale: Scale
+) -> tuple[tuple[float, float], ...]:
+    """The ranges of a source, keyed by its files' (path, size, mtime_ns): every city of one
+    source reuses them (errors are not cached)."""
+    paths = tuple(f[0] for f in files)
     values = np.concatenate([_sample(p, bands) for p in paths], axis=1)
     if values.shape[1] == 0:
         raise ImageReadError(paths[0], "no valid pixels to scale from", "check its nodata value")
@@ -95,7 +108,7 @@ def band_ranges(paths: tuple[Path, ...], bands: tuple[int, ...], scale: Scale) -
         lo, hi = values.min(axis=1), values.max(axis=1)
     else:
         lo, hi = np.percentile(values, [scale.low, scale.high], axis=1)
-    ranges = [(float(a), float(b)) for a, b in zip(lo, hi, strict=True)]
+    ranges = tuple((float(a), float(b)) for a, b in zip(lo, hi, strict=True))
     flat = next((i for i, (a, b) in enumerate(ranges) if not a < b), None)
     if flat is not None:
         raise ParameterError(

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import shutil
+import warnings
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -20,6 +21,7 @@ import rasterio
 import yaml
 from affine import Affine
 from PIL import Image
+from rasterio.errors import NotGeoreferencedWarning
 
 from tests.cli.cli_support import (
     BAD_DATA,
@@ -288,6 +290,26 @@ def _mosaic_band_counts(ctx: Ctx) -> dict[str, Any]:
     with rasterio.open(second, "w", **profile) as dst:
         dst.write(data)
     return recipe_for(image=None) | {"cities": [{"id": "t1", "image": [str(first), str(second)]}]}
+
+
+def _gcp_source(**keys: object) -> Callable[[Ctx], dict[str, Any]]:
+    """A recipe whose city is the 512 px GeoTIFF rewritten with 4 corner GCPs, no geotransform."""
+
+    def data(ctx: Ctx) -> dict[str, Any]:
+        plain, tied = geotiff(ctx, "plain.tif", size=512), inputs(ctx) / "gcps.tif"
+        with rasterio.open(plain) as src:
+            corners = [(r, c, *(src.transform @ (c, r))) for r in (0, 512) for c in (0, 512)]
+            gcps = ([rasterio.control.GroundControlPoint(*p) for p in corners], src.crs)
+            profile = {k: v for k, v in src.profile.items() if k not in ("crs", "transform")}
+            with (
+                warnings.catch_warnings(action="ignore", category=NotGeoreferencedWarning),
+                rasterio.open(tied, "w", **profile) as dst,
+            ):
+                dst.write(src.read())
+                dst.gcps = gcps
+        return recipe_for(tied, **keys)
+
+    return data
 
 
 def _sample(*extra: object) -> Callable[[Ctx], list[object]]:
@@ -688,6 +710,18 @@ CASES = [
         _build_recipe(_mosaic_band_counts),
         BAD_DATA,
         ("4 bands, but", "same bands"),
+    ),
+    Case(
+        "build-gcps-no-gsd",
+        _build_recipe(_gcp_source()),
+        BAD_DATA,
+        ("4 GCPs", "Set gsd: (or crs:)"),
+    ),
+    Case(
+        "build-gcps-aoi-no-gsd",
+        _build_recipe(_gcp_source(aoi={"center": [139.6745, 35.686], "size_m": 128})),
+        BAD_DATA,
+        ("4 GCPs", "Set gsd: (or crs:)", "its GCPs"),
     ),
     Case("tile-gsd-zero", _tile(lambda c: geotiff(c, size=512), "--gsd", 0), BAD_USAGE, ("gsd",)),
     # ---- build: output paths

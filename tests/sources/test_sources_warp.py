@@ -471,3 +471,26 @@ def test_lonlat_source_and_aoi_across_the_antimeridian(tmp_path: Path, crs: str)
     assert lon.min() >= -180.0 and lon.max() < 180.0
     assert lon[0] > 179.998 and -180.0 <= lon[-1] < -179.998  # both sides of it
     assert_matches(city, [p])
+
+
+def test_scale_measured_once_per_source(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from bearing_data.sources import scaling
+
+    p = tmp_path / "u16.tif"
+    write_tif(p, "EPSG:32654", centred("EPSG:32654", TOKYO, 0.5, 900), (900, 900),
+              dtype="uint16", scale=10000.0)  # fmt: skip
+    reads: list[Path] = []
+    sample = scaling._sample
+    monkeypatch.setattr(
+        scaling, "_sample", lambda path, bands: reads.append(path) or sample(path, bands)
+    )
+    east = (TOKYO[0] + 0.0008, TOKYO[1])  # two cities of one source, ~72 m apart
+    cities = [load_warped_city((p,), c, WarpSpec(GridRequest(aoi=aoi(at), gsd=0.5)))
+              for c, at in (("ab", TOKYO), ("cd", east))]  # fmt: skip
+    assert reads == [p]
+    assert cities[0].target is not None and cities[1].target is not None
+    assert cities[0].target["scale"] == cities[1].target["scale"]
+    assert not np.array_equal(cities[0].rgb, cities[1].rgb)
+    p.write_bytes(p.read_bytes() + b"\0")  # a changed file is measured again
+    load_warped_city((p,), "ab", WarpSpec(GridRequest(aoi=aoi(TOKYO), gsd=0.5)))
+    assert reads == [p, p]
