@@ -471,6 +471,10 @@ def test_lonlat_source_and_aoi_across_the_antimeridian(tmp_path: Path, crs: str)
     assert lon.min() >= -180.0 and lon.max() < 180.0
     assert lon[0] > 179.998 and -180.0 <= lon[-1] < -179.998  # both sides of it
     assert_matches(city, [p])
+    whole = load_warped_city((p,), "ab", WarpSpec(GridRequest(gsd=0.5, crs=crs)))
+    assert whole.valid is None  # the footprint (centre 180.0 = -180.0: UTM zone 1)
+    assert crs != "utm" or whole.georef.crs.to_epsg() == 32701
+    assert_matches(whole, [p])
 
 
 def test_scale_measured_once_per_source(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
