@@ -13,6 +13,8 @@ A file georeferenced by GCPs or RPCs (no geotransform) is warped through GDAL's 
 (polynomial) or RPC transformer instead, via ``rasterio.warp.reproject`` from the open file
 (GDAL still reads it chunk by chunk); its extent and ground GSD come from an affine fitted to
 those points. It needs ``gsd`` or ``crs`` in the recipe (the grid is then asked for, not guessed).
+Without ``gsd``, non-square source pixels are refused (the size to resample to is not known);
+a lon/lat file whose longitudes pass +-180 is warped with PROJ's ``+lon_wrap`` around its centre.
 """
 
 from __future__ import annotations

@@ -106,3 +106,22 @@ def test_bad_requests() -> None:
                     merc_source(TOKYO), 256)  # fmt: skip
     with pytest.raises(ParameterError, match="crs 'EPSG:999999'"):
         target_grid(GridRequest(crs="EPSG:999999"), merc_source(TOKYO), 256)
+
+
+def test_aoi_bounds_across_the_antimeridian() -> None:
+    fiji = Aoi.from_dict({"bounds": [179.99, -17.01, -179.97, -16.99]})  # west > east: across
+    assert fiji.center_lonlat() == pytest.approx(((179.99 + 180.03) / 2 - 360.0, -17.0), abs=1e-9)
+    past = Aoi.from_dict({"bounds": [179.99, -17.01, 180.03, -16.99]})  # the same, east past 180
+    assert past.bounds == pytest.approx((179.99, -17.01, -179.97, -16.99), abs=1e-9)
+    assert Aoi.from_dict({"center": [180.5, 0.0], "size_m": 10}).center == (-179.5, 0.0)
+    source = SourceExtent(CRS.from_epsg(4326), (179.9, -17.1, 180.1, -16.9),
+                          Affine(1e-4, 0.0, 179.9, 0.0, -1e-4, -16.9), 2000, 2000)  # fmt: skip
+    grid = target_grid(GridRequest(aoi=fiji, gsd=1.0), source, 256)
+    assert grid.crs == utm_of(-179.99, -17.0)  # the zone of the centre, 180.01 E
+    x0, y0, x1, y1 = Transformer.from_crs(4326, grid.crs, always_xy=True).transform_bounds(
+        179.99, -17.01, -179.97, -16.99
+    )  # pyproj's own antimeridian-aware bounds
+    assert grid.transform.c + grid.width / 2 * 1.0 == pytest.approx((x0 + x1) / 2, abs=1e-6)
+    assert grid.transform.f - grid.height / 2 * 1.0 == pytest.approx((y0 + y1) / 2, abs=1e-6)
+    with pytest.raises(ParameterError, match="west = east"):
+        Aoi.from_dict({"bounds": [-180.0, 0.0, 180.0, 1.0]})

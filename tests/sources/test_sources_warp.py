@@ -410,6 +410,8 @@ def test_rpc_source_is_warped_through_its_rpcs(tmp_path: Path) -> None:
         got = np.moveaxis(city.rgb, -1, 0).astype(np.float32)
         assert np.abs(got[:, both] - ref[:, both]).mean() <= MAD_MAX
     assert_matches_lonlat(city)
+    whole = load_warped_city((p,), "ab", WarpSpec(GridRequest(gsd=0.5)))  # the footprint:
+    assert (whole.width, whole.height) == (512, 512) and whole.valid is None  # 271 x 333 m
 
 
 @pytest.mark.parametrize(
