@@ -10,8 +10,10 @@ leakage report, and one whole ``split_dataset`` call (read, assign, report, writ
 ``metadata.csv`` + ``splits/`` + manifest) on a scratch copy holding only ``manifest.json``
 and ``metadata.csv``, so the dataset itself is never modified. ``--synthetic N`` also times
 the report on N poses generated in memory (4 cities of 15 x 15 blocks of 256 px, uniform
-poses and headings, as ``recipes/bearing-uav-90k.yaml``). The target is under 30 s for
-90,000 samples. Each timing is the fastest of ``--repeat`` runs.
+poses and headings, as ``recipes/bearing-uav-90k.yaml``): the grid-only path, no images.
+Each strategy's row gives the counts, the share the buffers exclude, and footprint and tile
+leakage for the three pairs. The target is under 30 s for 90,000 samples. Each timing is the
+fastest of ``--repeat`` runs.
 """
 
 from __future__ import annotations
@@ -88,6 +90,9 @@ def strategies(cell: int) -> dict[str, Callable[[pd.DataFrame], pd.Series]]:
         f"region --cell {cell}": lambda t: assign_regions(
             t, RATIOS, split_rng(42, "region"), cell, 2
         ),
+        f"region --cell {cell} --no-val-test-buffer": lambda t: assign_regions(
+            t, RATIOS, split_rng(42, "region"), cell, 2, apart=False
+        ),
     }
 
 
@@ -96,16 +101,28 @@ def time_table(name: str, table: pd.DataFrame, cell: int, repeat: int) -> list[d
     for strategy, assign in strategies(cell).items():
         t_assign, labels = best_of(repeat, partial(assign, table))
         t_leak, report = best_of(repeat, partial(leakage_report, table, labels))
-        rows.append({
+        counts = labels.value_counts()
+        row: dict[str, Any] = {
             "table": name, "samples": len(table), "strategy": strategy,
             "assign_s": t_assign, "leakage_s": t_leak,
-            "test_vs_train_overlap": report["test_vs_train"]["footprint_overlap_share"],
-            "test_vs_train_tile": report["test_vs_train"]["shared_tile_share"],
-        })  # fmt: skip
+            "counts": {k: int(counts.get(k, 0)) for k in ("train", "val", "test", "excluded")},
+            "excluded_share": float(counts.get("excluded", 0)) / len(table),
+        }  # fmt: skip
+        for pair, r in report.items():
+            row[f"{pair}_overlap"] = r["footprint_overlap_share"]
+            row[f"{pair}_tile"] = r["shared_tile_share"]
+        rows.append(row)
+        c = row["counts"]
+        pairs = "  ".join(
+            f"{p.replace('_vs_', '/')} {100 * row[f'{p}_overlap']:5.1f}% "
+            f"{100 * row[f'{p}_tile']:5.1f}%"
+            for p in report
+        )
         print(
-            f"{name:<12} {len(table):>7,} {strategy:<16} assign {t_assign:6.3f} s   leakage "
-            f"{t_leak:6.3f} s   test/train overlap {100 * rows[-1]['test_vs_train_overlap']:5.1f}%"
-            f"  shared tile {100 * rows[-1]['test_vs_train_tile']:5.1f}%"
+            f"{name:<12} {len(table):>7,} {strategy:<24} assign {t_assign:6.3f} s   leakage "
+            f"{t_leak:6.3f} s   train/val/test/excluded {c['train']:,}/{c['val']:,}/"
+            f"{c['test']:,}/{c['excluded']:,} ({100 * row['excluded_share']:.1f}% excluded)   "
+            f"footprint, tile: {pairs}"
         )
     return rows
 

@@ -44,6 +44,14 @@ def split_cmd(
         str | None,
         typer.Option("--val-city", help="City: a city for val (default: blocks of the others)."),
     ] = None,
+    val_test_buffer: Annotated[
+        bool | None,
+        typer.Option(
+            "--val-test-buffer/--no-val-test-buffer",
+            help="Region: keep the buffer between val and test too (default: yes, so every "
+            "pair is leak-free; --no-val-test-buffer lets val and test touch).",
+        ),
+    ] = None,
 ) -> None:
     """Assign every sample to train, val or test (or excluded: a region buffer) and report leakage.
 
@@ -63,11 +71,14 @@ def split_cmd(
         buffer=buffer,
         test_city=test_city,
         val_city=val_city,
+        val_test_buffer=val_test_buffer,
     )
     total = sum(report.counts.values())
     extra = ""
     if report.strategy == "region":
-        extra = f", cell {report.cell}, buffer {report.buffer}"
+        extra = f", cell {report.cell}, buffer {report.buffer}" + (
+            "" if report.val_test_buffer else " (train only)"
+        )
     elif report.strategy == "city":
         extra = f", test city {report.test_city}" + (
             f", val city {report.val_city}" if report.val_city else ""
@@ -96,6 +107,12 @@ def split_cmd(
             _pct(row["shared_tile_share"]),
         )
     console.print(leak)
+    cost = report.cost
+    if cost["excluded"]:
+        console.print(
+            f"cost: {cost['excluded']:,} of {cost['samples']:,} samples "
+            f"({_pct(cost['excluded_share'])}) excluded by the buffers"
+        )
     if note := report.buffer_note():
         console.print(f"note: {note}")
     console.print(f"split {report.root} in {report.seconds:.1f} s")

@@ -8,10 +8,13 @@ Strategies (each returns one label per sample: ``train``, ``val``, ``test`` or `
   share tiles and their views overlap, which the leakage report shows.
 - ``region``: square cells of ``cell`` x ``cell`` blocks (per city) held out whole for test or
   val; every training block within ``buffer`` blocks (Chebyshev distance, in block indices) of
-  a held-out block is relabelled ``excluded`` (used by no split), and the ratios are met among
-  the kept samples (train + val + test). The default buffer is the smallest that makes
-  footprint overlap and shared tiles with train impossible, from the grid geometry
-  (:func:`required_buffer`): 2 blocks at the default 256 px tiles and patches.
+  a held-out block is relabelled ``excluded`` (used by no split), and so is every block of a
+  held-out cell within ``buffer`` of the other held-out split (``val_test_buffer``, the
+  default), so val vs test is as clean as train vs either. The ratios are met among the kept
+  samples (train + val + test). The default buffer is the smallest that makes footprint
+  overlap and shared tiles impossible, from the grid geometry (:func:`required_buffer`): 2
+  blocks at the default 256 px tiles and patches. The report says what the buffers cost
+  (excluded samples, count and share).
 - ``city``: leave one city out for test (``test_city``); val is a second city (``val_city``) or
   whole blocks drawn from the remaining cities at the val share of the ratios.
 
@@ -28,8 +31,8 @@ samples whose patch footprint (the rotated square of ``patch_size`` about (u, v)
 :func:`bearing_data.geometry.overlaps_any`) overlaps with positive area the footprint of any
 sample of the second split in the same city, and the share with one of its tiles p1..p4 among
 the tiles of the second split's blocks. :func:`split_dataset` writes the ``split`` column into
-``metadata.csv``, ``splits/{train,val,test}.csv``, ``splits/leakage.json`` and the manifest's
-``split`` section.
+``metadata.csv``, ``splits/{train,val,test}.csv``, ``splits/leakage.json`` (with the
+buffers' ``cost``) and the manifest's ``split`` section.
 
 Modules: :mod:`~bearing_data.splits.options` (strategies, ratios, buffer, their checks),
 :mod:`~bearing_data.splits.poses` (the columns read), :mod:`~bearing_data.splits.assign` (the

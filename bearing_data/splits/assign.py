@@ -12,7 +12,7 @@ from bearing_data.errors import ParameterError
 from bearing_data.splits.options import DEFAULT_CELL, SPLIT_VALUES, Ratios
 from bearing_data.splits.poses import check_columns
 
-__all__ = ["assign_blocks", "assign_cities", "assign_random", "assign_regions"]
+__all__ = ["assign_blocks", "assign_cities", "assign_random", "assign_regions", "near"]
 
 _TRAIN, _VAL, _TEST, _EXCLUDED = 0, 1, 2, 3
 _LABELS = np.array(SPLIT_VALUES, dtype=object)
@@ -88,6 +88,19 @@ def assign_blocks(table: pd.DataFrame, ratios: Ratios, rng: np.random.Generator)
     return _labels(_cut_units(sizes, ratios, rng)[gid], table.index)
 
 
+def near(mask: BoolArray, buffer: int) -> BoolArray:
+    """Blocks within ``buffer`` blocks (Chebyshev distance) of a block of ``mask``."""
+    if buffer <= 0 or not mask.any():
+        return mask.copy()
+    h, w = mask.shape
+    pad = np.pad(mask, buffer)
+    out = np.zeros_like(mask)
+    for dy in range(2 * buffer + 1):
+        for dx in range(2 * buffer + 1):
+            out |= pad[dy : dy + h, dx : dx + w]
+    return out
+
+
 class _CityGrid:
     """Per-city block grids of sample counts and split codes, with running totals."""
 
@@ -103,28 +116,35 @@ class _CityGrid:
         self.totals = np.zeros(4, dtype=np.int64)
         self.totals[_TRAIN] = len(city)
 
-    def holding(
-        self, c: int, cell: tuple[slice, slice], ring: tuple[slice, slice], split: int
-    ) -> tuple[IntArray, BoolArray]:
-        """Totals after holding ``cell`` out as ``split``, and the train blocks it excludes."""
-        w, code = self.weight[c], self.code[c]
-        inside = np.zeros(w.shape, dtype=bool)
-        inside[cell] = True
-        newly = np.zeros(w.shape, dtype=bool)
-        newly[ring] = True
-        newly &= ~inside & (code == _TRAIN)
-        w_train = int(w[inside & (code == _TRAIN)].sum())
-        w_excl = int(w[inside & (code == _EXCLUDED)].sum())
-        w_new = int(w[newly].sum())
-        after = self.totals.copy()
-        after[_TRAIN] -= w_train + w_new
-        after[_EXCLUDED] += w_new - w_excl
-        after[split] += w_train + w_excl
-        return after, newly
+    def _sums(self, c: int, code: IntArray) -> IntArray:
+        return np.bincount(code.ravel(), weights=self.weight[c].ravel(), minlength=4).astype(
+            np.int64
+        )
 
-    def hold(self, c: int, cell: tuple[slice, slice], newly: BoolArray, split: int) -> None:
-        self.code[c][cell] = split
-        self.code[c][newly] = _EXCLUDED
+    def holding(
+        self, c: int, cell: tuple[slice, slice], split: int, buffer: int, apart: bool
+    ) -> tuple[IntArray, IntArray]:
+        """Totals and the city's codes after holding ``cell`` out as ``split``.
+
+        The cell's blocks become ``split``; with ``apart``, those within ``buffer`` of the
+        other held-out split stay ``excluded`` (so val and test are as far apart as train is
+        from either). Train blocks within ``buffer`` of the new blocks become ``excluded``.
+        """
+        code = self.code[c]
+        inside = np.zeros(code.shape, dtype=bool)
+        inside[cell] = True
+        take = inside & ((code == _TRAIN) | (code == _EXCLUDED))
+        if apart:
+            other = (code != _TRAIN) & (code != _EXCLUDED) & (code != split)
+            take &= ~near(other, buffer)
+        new = code.copy()
+        new[near(take, buffer) & (code == _TRAIN) & ~take] = _EXCLUDED
+        new[take] = split
+        return self.totals - self._sums(c, code) + self._sums(c, new), new
+
+    def hold(self, c: int, codes: IntArray, totals: IntArray) -> None:
+        self.code[c] = codes
+        self.totals = totals
 
 
 def _share_error(totals: IntArray, target: FloatArray) -> float:
@@ -139,15 +159,19 @@ def assign_regions(
     rng: np.random.Generator,
     cell: int = DEFAULT_CELL,
     buffer: int = 2,
+    apart: bool = True,
 ) -> pd.Series:
     """Cells of ``cell`` x ``cell`` blocks per city held out whole for test, then val; train
-    blocks within ``buffer`` blocks of a held-out cell become ``excluded``.
+    blocks within ``buffer`` blocks of a held-out cell become ``excluded``, and (``apart``,
+    the default) so do the blocks of a held-out cell within ``buffer`` of the other held-out
+    split, so every pair of splits is ``buffer`` blocks apart.
 
     Cells are visited in a seeded shuffled order: the first goes to test, the next to val, and
     each later one to the split (test, val, or train by default) that brings the shares of the
     kept samples (train + val + test: the ratios hold among the samples a model uses) closest
-    to the ratios, counting the train samples its buffer would exclude. Train cells lose their
-    blocks within the buffer of held-out cells.
+    to the ratios, counting the samples its buffer would exclude. Train cells lose their
+    blocks within the buffer of held-out cells. Without ``apart`` val and test may touch
+    (the behaviour before val/test buffers: train is leak-free, val vs test is not).
     """
     if cell < 1 or buffer < 0:
         raise ParameterError(
@@ -168,22 +192,20 @@ def assign_regions(
     grid = _CityGrid(city, bx, by)
     target = np.array([ratios.train, ratios.val, ratios.test])
     held = [k for k, r in ((_TEST, ratios.test), (_VAL, ratios.val)) if r > 0]
-    for pos, unit in enumerate(rng.permutation(len(units))):
+    for unit in rng.permutation(len(units)):
         c, cy, cx = (int(x) for x in units[unit])
         inner = (slice(cy * cell, cy * cell + cell), slice(cx * cell, cx * cell + cell))
-        ring = (
-            slice(max(cy * cell - buffer, 0), cy * cell + cell + buffer),
-            slice(max(cx * cell - buffer, 0), cx * cell + cell + buffer),
-        )
-        options = [(split, *grid.holding(c, inner, ring, split)) for split in held]
-        if pos < len(held):  # the first cells go to test, then val: each gets one
-            choice = options[pos]
+        options = [(split, *grid.holding(c, inner, split, buffer, apart)) for split in held]
+        empty = [o for o in options if grid.totals[o[0]] == 0]
+        if empty:  # the first usable cells go to test, then val: each gets one
+            choice = empty[0]
+            if choice[1][choice[0]] == 0:
+                continue  # every block of the cell is too close to the other split
         else:
             choice = min(options, key=lambda o: _share_error(o[1], target))
             if _share_error(choice[1], target) >= _share_error(grid.totals, target):
                 continue  # the cell stays train
-        grid.hold(c, inner, choice[2], choice[0])
-        grid.totals = choice[1]
+        grid.hold(c, choice[2], choice[1])
     codes = np.concatenate([g.ravel() for g in grid.code])
     offsets = np.cumsum([0] + [g.size for g in grid.code])[:-1]
     widths = np.array([g.shape[1] for g in grid.code])
@@ -192,6 +214,13 @@ def assign_regions(
         raise ParameterError(
             f"--cell {cell} with --buffer {buffer} leaves no train samples (every train block "
             "is within the buffer of a val or test cell)",
+            "use a smaller --cell or --buffer, another --seed, or a dataset with more blocks",
+        )
+    missing = [_LABELS[k] for k in held if grid.totals[k] == 0]
+    if missing:
+        raise ParameterError(
+            f"--cell {cell} with --buffer {buffer} leaves no {' or '.join(missing)} samples "
+            "(every remaining cell is within the buffer of the other held-out split)",
             "use a smaller --cell or --buffer, another --seed, or a dataset with more blocks",
         )
     return _labels(sample_codes, table.index)

@@ -47,7 +47,20 @@ class SplitReport:
     counts: dict[str, int]
     blocks: dict[str, int]
     leakage: dict[str, dict[str, Any]]
+    val_test_buffer: bool | None = None
     seconds: float = 0.0
+
+    @property
+    def cost(self) -> dict[str, Any]:
+        """What a leak-free split cost: the samples in no split (region buffers), count and
+        share of all samples."""
+        total = sum(self.counts.values())
+        excluded = self.counts.get("excluded", 0)
+        return {
+            "samples": total,
+            "excluded": excluded,
+            "excluded_share": excluded / total if total else 0.0,
+        }
 
     def section(self) -> dict[str, Any]:
         """The manifest's ``split`` section."""
@@ -59,6 +72,7 @@ class SplitReport:
             "cell": self.cell,
             "buffer": self.buffer,
             "buffer_required": self.buffer_required,
+            "val_test_buffer": self.val_test_buffer,
             "test_city": self.test_city,
             "val_city": self.val_city,
             "column": layout.SPLIT_COLUMN,
@@ -66,6 +80,7 @@ class SplitReport:
             "counts": self.counts,
             "blocks": self.blocks,
             "leakage": self.leakage,
+            "cost": self.cost,
         }
 
     def buffer_note(self) -> str | None:
@@ -128,6 +143,8 @@ def _write(root: Path, raw: pd.DataFrame, report: SplitReport) -> None:
                 "seed": report.seed,
                 "counts": report.counts,
                 "leakage": report.leakage,
+                "cost": report.cost,
+                "val_test_buffer": report.val_test_buffer,
                 "definitions": LEAKAGE_DEFINITIONS,
             },
         )
@@ -144,13 +161,16 @@ def split_dataset(
     buffer: int | None = None,
     test_city: str | None = None,
     val_city: str | None = None,
+    val_test_buffer: bool | None = None,
 ) -> SplitReport:
     """Split a dataset's samples and write the ``split`` column, ``splits/`` and the manifest.
 
     ``seed`` defaults to the manifest's root seed; ``ratios`` (three shares, or their text
     ``"0.7,0.2,0.1"``) to 0.7, 0.2, 0.1; ``cell`` (region only) to 2 blocks; ``buffer``
-    (region only) to :func:`required_buffer` of the dataset's grid. Re-running replaces the
-    previous split.
+    (region only) to :func:`required_buffer` of the dataset's grid; ``val_test_buffer``
+    (region only, default True) keeps the buffer between val and test too, so every pair of
+    splits is leak-free (False: only between train and the held-out splits, as before).
+    Re-running replaces the previous split.
     """
     t0 = time.perf_counter()
     r = check_options(
@@ -161,6 +181,7 @@ def split_dataset(
         buffer=buffer,
         test_city=test_city,
         val_city=val_city,
+        val_test_buffer=val_test_buffer,
     )
     manifest, seed, raw = _read_samples(root, seed)
     poses = pose_table(raw)
@@ -174,7 +195,8 @@ def split_dataset(
         need = _dataset_buffer(manifest, poses)
         cell = DEFAULT_CELL if cell is None else cell
         buffer = need if buffer is None else buffer
-        labels = assign_regions(poses, r, rng, cell, buffer)
+        val_test_buffer = True if val_test_buffer is None else val_test_buffer
+        labels = assign_regions(poses, r, rng, cell, buffer, val_test_buffer)
     else:
         assert test_city is not None
         labels = assign_cities(poses, r, rng, test_city, val_city)
@@ -193,6 +215,7 @@ def split_dataset(
         counts={k: int((labels == k).sum()) for k in SPLIT_VALUES},
         blocks={k: int((blocks["split"] == k).sum()) for k in SPLIT_VALUES},
         leakage=leakage_report(poses, labels),
+        val_test_buffer=val_test_buffer,
     )
     _write(root, raw, report)
     report.seconds = time.perf_counter() - t0

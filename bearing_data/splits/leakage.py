@@ -20,6 +20,8 @@ LEAKAGE_DEFINITIONS = {
     "shared_tile": "query samples with one of their tiles p1..p4 among the tiles of the "
     "reference samples' blocks",
     "excluded": "region buffer samples, in no split and in no pair",
+    "cost": "samples in no split (region buffers): count and share of all samples; the price "
+    "of the buffers that keep every pair of splits apart",
 }
 
 

@@ -128,6 +128,7 @@ def check_options(
     buffer: int | None = None,
     test_city: str | None = None,
     val_city: str | None = None,
+    val_test_buffer: bool | None = None,
 ) -> Ratios:
     """Check a split's options against its strategy; the ratios it uses (text like
     ``"0.7,0.2,0.1"`` is parsed; ``None`` is :data:`DEFAULT_RATIOS`)."""
@@ -142,6 +143,7 @@ def check_options(
         ("--buffer", buffer, "region"),
         ("--test-city", test_city, "city"),
         ("--val-city", val_city, "city"),
+        ("--val-test-buffer", val_test_buffer, "region"),
     ):
         if value is not None and strategy != allowed:
             raise ParameterError(

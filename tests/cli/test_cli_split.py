@@ -51,6 +51,12 @@ CASES = [
         BAD_USAGE,
         ("--cell is 0",),
     ),
+    Case(
+        "split-val-test-buffer-not-region",
+        argv("split", ds, "--no-val-test-buffer"),
+        BAD_USAGE,
+        ("--val-test-buffer applies only to --strategy region",),
+    ),
     Case("split-not-dataset", argv("split", plain_folder), BAD_DATA, NOT_DATASET),
 ]
 

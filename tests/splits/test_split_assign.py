@@ -114,28 +114,70 @@ def chebyshev_near(a: tuple[int, int], b: tuple[int, int], k: int) -> bool:
     return max(abs(a[0] - b[0]), abs(a[1] - b[1])) <= k
 
 
-@pytest.mark.parametrize(("cell", "buffer"), [(2, 1), (3, 2), (2, 0)])
-def test_region_cells_and_buffer(cell: int, buffer: int, block_labels: Any) -> None:
+@pytest.mark.parametrize(("cell", "buffer", "apart"), [(2, 1, True), (3, 2, True), (2, 0, True),
+                                                    (2, 2, False), (3, 1, False)])  # fmt: skip
+def test_region_cells_and_buffer(cell: int, buffer: int, apart: bool, block_labels: Any) -> None:
     table = pd.concat([grid_table(12, 12, 2), grid_table(9, 9, 2, city="c2", seed=1)])
     table = table.reset_index(drop=True)
-    labels = assign_regions(table, R721, split_rng(5, "region"), cell, buffer)
+    labels = assign_regions(table, R721, split_rng(5, "region"), cell, buffer, apart)
     per_block = block_labels(table, labels)
-    held = {k for k, v in per_block.items() if v in ("val", "test")}
+    kept = {k: v for k, v in per_block.items() if v != "excluded"}
+
+    def close(a: tuple[str, int, int], b: tuple[str, int, int]) -> bool:
+        return a[0] == b[0] and chebyshev_near(a[1:], b[1:], buffer)
+
+    # brute force over every pair of kept blocks: two splits are never within the buffer
+    # (val and test may touch only without apart)
+    for a, la in kept.items():
+        for b, lb in kept.items():
+            touching = la != lb and close(a, b)
+            if touching and (apart or {la, lb} != {"val", "test"}):
+                raise AssertionError((a, la, b, lb))
+    if not apart:
+        assert any(
+            la == "val" and lb == "test" and close(a, b)
+            for a, la in kept.items() for b, lb in kept.items()
+        )  # fmt: skip
+    # every excluded block is near a held-out block of another cell's split, or (apart) a
+    # held-out cell's block near the other split: never excluded for nothing
+    held = {k: v for k, v in kept.items() if v in ("val", "test")}
     for key, label in per_block.items():
-        near = any(h[0] == key[0] and chebyshev_near(h[1:], key[1:], buffer) for h in held)
-        if label == "train":
-            assert not near, key
-        if label == "excluded":  # exactly the train blocks of the buffer ring
-            assert near, key
-    # a cell is one split (apart from buffer exclusions of train cells)
+        if label == "excluded":
+            assert any(close(h, key) for h in held), key
     cells: dict[tuple[str, int, int], set[str]] = {}
     for (city, bx, by), label in per_block.items():
         cells.setdefault((city, bx // cell, by // cell), set()).add(label)
-    assert all(len(s - {"excluded"}) <= 1 for s in cells.values())
-    assert not any("excluded" in s and s & {"val", "test"} for s in cells.values())
+    assert all(len(s - {"excluded"}) <= 1 for s in cells.values())  # a cell is one split
     counts = labels.value_counts()
     assert counts["train"] > 0 and counts["val"] > 0 and counts["test"] > 0
     assert ("excluded" in counts) == (buffer > 0)
+
+
+@pytest.mark.parametrize("seed", [0, 42])
+def test_region_every_pair_apart_on_the_90k_grid(seed: int) -> None:
+    """4 cities of 15 x 15 blocks, cell 5, buffer 2 (the 90k layout): samples of different
+    splits are further apart than two footprint half-diagonals (2 x 181 px), so no footprint
+    can overlap, and no tile is shared; without apart val and test touch."""
+    table = pd.concat(
+        [grid_table(15, 15, 2, city=c, seed=i) for i, c in enumerate(("c1", "c2", "c3", "c4"))]
+    ).reset_index(drop=True)
+    tiles = [f"p{k}_path" for k in range(1, 5)]
+    for apart in (True, False):
+        labels = assign_regions(table, R721, split_rng(seed, "region"), 5, 2, apart)
+        gaps = {}
+        for a, b in (("val", "train"), ("test", "train"), ("test", "val")):
+            pa, pb = table[labels == a], table[labels == b]
+            assert len(pa) and len(pb)
+            d = np.inf
+            for city in set(pa.city_id) & set(pb.city_id):
+                qa, qb = pa[pa.city_id == city], pb[pb.city_id == city]
+                du = qa.u.to_numpy()[:, None] - qb.u.to_numpy()[None, :]
+                dv = qa.v.to_numpy()[:, None] - qb.v.to_numpy()[None, :]
+                d = min(d, float(np.hypot(du, dv).min()))
+            shared = set(pa[tiles].to_numpy().ravel()) & set(pb[tiles].to_numpy().ravel())
+            gaps[f"{a}_vs_{b}"] = (d > 2 * 256 / np.sqrt(2), not shared)
+        assert gaps["val_vs_train"] == gaps["test_vs_train"] == (True, True)
+        assert gaps["test_vs_val"] == ((True, True) if apart else (False, False))
 
 
 def test_region_test_and_val_are_closest_to_their_shares() -> None:

@@ -106,17 +106,34 @@ def test_region_with_buffer_has_zero_leakage(dataset: Path) -> None:
     meta = pd.read_csv(dataset / "metadata.csv", dtype={"city_id": str})
     assert set(meta.split) == {"train", "val", "test", "excluded"}
     assert (meta.split == "train").sum() > 0.2 * len(meta)
-    report = json.loads((dataset / "splits" / "leakage.json").read_text())["leakage"]
-    for q in ("val", "test"):
-        assert report[f"{q}_vs_train"]["footprint_overlap"] == 0
-        assert report[f"{q}_vs_train"]["shared_tile"] == 0
-        assert report[f"{q}_vs_train"]["samples"] == (meta.split == q).sum() > 0
+    leakage = json.loads((dataset / "splits" / "leakage.json").read_text())
+    report = leakage["leakage"]
+    for q, r in (("val", "train"), ("test", "train"), ("test", "val")):
+        assert report[f"{q}_vs_{r}"]["footprint_overlap"] == 0
+        assert report[f"{q}_vs_{r}"]["shared_tile"] == 0
+        assert report[f"{q}_vs_{r}"]["samples"] == (meta.split == q).sum() > 0
         # independently: polygon clipping over every pair, tile sets from the CSV
-        assert polygon_overlap(meta, q, "train") == 0
-        assert shared_tiles(meta, q, "train") == 0
+        assert polygon_overlap(meta, q, r) == 0
+        assert shared_tiles(meta, q, r) == 0
+    excluded = int((meta.split == "excluded").sum())
+    assert leakage["cost"] == {
+        "samples": len(meta), "excluded": excluded, "excluded_share": excluded / len(meta),
+    }  # fmt: skip
+    assert f"{excluded:,} of {len(meta):,} samples" in " ".join(result.output.split())
+    assert leakage["val_test_buffer"] is True
     # the other columns are untouched, byte for byte
     text = (dataset / "metadata.csv").read_text()
     assert [line.rsplit(",", 1)[0] for line in text.splitlines()] == before.splitlines()
+
+
+def test_no_val_test_buffer_lets_val_and_test_touch(dataset: Path) -> None:
+    ok("split", dataset, "--strategy", "region", "--cell", 2, "--no-val-test-buffer")
+    section = json.loads((dataset / "manifest.json").read_text())["split"]
+    assert section["val_test_buffer"] is False
+    leak = section["leakage"]
+    meta = pd.read_csv(dataset / "metadata.csv", dtype={"city_id": str})
+    assert leak["test_vs_train"]["footprint_overlap"] == leak["val_vs_train"]["shared_tile"] == 0
+    assert polygon_overlap(meta, "test", "val") == leak["test_vs_val"]["footprint_overlap"] > 0
 
 
 def test_buffer_one_leaks_footprints_but_no_tiles(dataset: Path) -> None:
