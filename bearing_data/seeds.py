@@ -17,6 +17,8 @@ weather        ``SeedSequence(seed, spawn_key=(text_key(sample_id, 8), 0))``, fi
                ``SeedSequence(sample_seed, spawn_key=(text_key(condition, 8),))``
                (:func:`condition_stream`)
 splits         ``SeedSequence(seed, spawn_key=(text_key('split:' + strategy, 4),))``
+bootstrap      ``SeedSequence(seed, spawn_key=(text_key('bootstrap:' + stream, 4),))``, stream
+               ``localization``, ``navigation`` (confidence intervals: :func:`bootstrap_rng`)
 =============  ==============================================================================
 
 The key widths (4 bytes for ids in spawn keys next to block indices, 8 bytes for weather) are
@@ -35,6 +37,7 @@ __all__ = [
     "NAV_UAV_STREAM",
     "UAV_STREAM",
     "block_seed",
+    "bootstrap_rng",
     "city_key",
     "condition_stream",
     "route_rng",
@@ -66,6 +69,14 @@ def split_rng(seed: int, strategy: str) -> np.random.Generator:
     """The generator of a split strategy."""
     stream = text_key(f"split:{strategy}", 4)
     return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(stream,)))
+
+
+def bootstrap_rng(seed: int, stream: str) -> np.random.Generator:
+    """The generator of a bootstrap (``localization``, ``navigation``): the replicates of a
+    confidence interval, the same for every method scored with the same seed, so two methods
+    on the same samples are resampled jointly."""
+    key = text_key(f"bootstrap:{stream}", 4)
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(key,)))
 
 
 def _first_word(seq: np.random.SeedSequence) -> int:

@@ -52,7 +52,9 @@ HeadingOption = Annotated[
 
 def evaluate_cmd(
     dataset: DatasetArg,
-    predictions: Annotated[Path, typer.Argument(help="Predictions file (.csv or .parquet).")],
+    predictions: Annotated[
+        Path | None, typer.Argument(help="Predictions file (.csv or .parquet).")
+    ] = None,
     split: SplitOption = "test",
     out: Annotated[
         Path, typer.Option("--out", "-o", help="Folder for evaluation.json/.md and errors.csv.")
@@ -65,14 +67,37 @@ def evaluate_cmd(
         bool, typer.Option(help="Score only the split samples that have a prediction.")
     ] = False,
     view: ViewOption = "sat",
+    compare: Annotated[
+        tuple[Path, Path] | None,
+        typer.Option(
+            "--compare",
+            help="Two predictions files A B (instead of PREDICTIONS): the paired difference "
+            "A - B of every metric with its 95% interval, into comparison.json/.md.",
+        ),
+    ] = None,
 ) -> None:
     """Score predictions with Recall@1, LSR/HSR@5..30, MLE/MedLE, MHE/MedHE, overall and per city.
 
     Distances are geodesic through each city's georeference. Writes evaluation.json
-    (schemas/evaluation.schema.json), evaluation.md and the per-sample errors.csv.
+    (schemas/evaluation.schema.json), evaluation.md and the per-sample errors.csv; the overall
+    metrics get 95% intervals from a bootstrap over blocks (region cells for a region split).
     """
-    from bearing_data.evaluation.commands import evaluate_command
+    from bearing_data.errors import ParameterError
+    from bearing_data.evaluation.commands import compare_command, evaluate_command
 
+    if (predictions is None) == (compare is None):
+        raise ParameterError(
+            "evaluate needs one PREDICTIONS file or --compare A B, not both or neither",
+            "give a predictions file, or two after --compare",
+        )
+    if compare is not None:
+        result = compare_command(dataset, compare, out, split=split, partial=partial, view=view)
+        typer.echo(result.to_markdown(), nl=False)
+        for note in result.notes:
+            console.print(f"note: {note}")
+        console.print(f"wrote {out}/comparison.json, comparison.md")
+        return
+    assert predictions is not None
     report, figures = evaluate_command(
         dataset, predictions, out, split=split, plots=plots, method=method, partial=partial,
         view=view,

@@ -22,9 +22,10 @@ import pandas as pd
 from bearing_data.errors import ParameterError
 
 from .baselines import BASELINES, RunStats, predict_rows, subsample
+from .bootstrap import format_interval
 from .dataset import EvalDataset
 from .encoding import csv_text, json_text, report_header, safe_name
-from .metrics import DASH, EvaluationReport, evaluate
+from .metrics import DASH, EvaluationReport, evaluate, metric_value
 from .navigation import NavigationConfig, NavigationReport, navigate
 from .registry import make_localizer
 from .reports import write_files
@@ -54,6 +55,8 @@ class BenchmarkRow:
             "predict_seconds": self.run.predict_seconds,
             "navigation": nav,
             "navigation_seconds": self.navigation.seconds if self.navigation else None,
+            "localization_intervals": self.evaluation.intervals,
+            "navigation_intervals": self.navigation.intervals if self.navigation else None,
         }
 
 
@@ -82,36 +85,50 @@ class BenchmarkReport:
         }
 
     def to_markdown(self) -> str:
-        """The paper-style table (rows: methods)."""
-
-        def f(v: float | None) -> str:
-            return DASH if v is None else f"{v:.2f}"
-
+        """The paper-style table (rows: methods), each number with its 95 % interval
+        (``14.30 [13.10, 15.60]``: clusters of samples, routes for navigation)."""
         lines = [
             "| Method | R@1 | LSR@15 | HSR@15 | MLE (m) | MHE (°) | SR@20 | SPL | NE (m) |",
             "|---|---|---|---|---|---|---|---|---|",
         ]
         for r in self.rows:
-            m = r.evaluation.overall
-            nav = r.navigation.summary if r.navigation else None
-            lines.append(
-                "| "
-                + " | ".join(
-                    [
-                        r.method,
-                        f(m.recall_at_1),
-                        f(m.lsr[15]),
-                        f(None if m.hsr is None else m.hsr[15]),
-                        f(m.mle),
-                        f(m.mhe),
-                        f(None if nav is None else float(nav["sr"])),
-                        f(None if nav is None else float(nav["spl"])),
-                        f(None if nav is None else float(nav["ne_m"])),
-                    ]
+            ev = r.evaluation
+            cells = [
+                format_interval(metric_value(ev.overall, key), ev.interval(key))
+                for key in ("recall_at_1", "lsr_15", "hsr_15", "mle_m", "mhe_deg")
+            ]
+            nav = r.navigation
+            for key in ("sr", "spl", "ne_m"):
+                if nav is None:
+                    cells.append(DASH)
+                    continue
+                iv = nav.intervals
+                cells.append(
+                    format_interval(float(nav.summary[key]), iv["metrics"][key] if iv else None)
                 )
-                + " |"
-            )
-        return "\n".join(lines) + "\n"
+            lines.append("| " + " | ".join([r.method, *cells]) + " |")
+        notes = self.interval_notes()
+        return "\n".join(lines) + "\n" + (f"\n{notes}\n" if notes else "")
+
+    def interval_notes(self) -> str:
+        """How the table's intervals were drawn (from the first method's reports)."""
+        if not self.rows:
+            return ""
+        ev, nav = self.rows[0].evaluation.intervals, self.rows[0].navigation
+        parts = []
+        if ev is not None:
+            parts.append(f"localization over {ev['n_clusters']} {ev['cluster']}s")
+        niv = nav.intervals if nav is not None else None
+        if niv is not None:
+            parts.append(f"navigation over {niv['n_clusters']} routes")
+        if not parts:
+            return ""
+        conf = (ev or niv or {}).get("confidence", 0.95)
+        reps = (ev or niv or {}).get("replicates")
+        return (
+            f"[lo, hi]: {100 * conf:.0f}% percentile cluster-bootstrap intervals, {reps} "
+            f"replicates, resampling {' and '.join(parts)}."
+        )
 
     def files(self) -> dict[str, str]:
         """Every file of the run: per method its predictions, evaluation and (with routes)

@@ -14,18 +14,26 @@ from typing import Any
 
 import pandas as pd
 
+from bearing_data.errors import ParameterError
 from bearing_data.io.staging import check_output_path
 from bearing_data.progress import NULL_PROGRESS, Progress
 
 from .baselines import BASELINES, RunStats, predict_rows, subsample
 from .benchmark import BenchmarkReport, run_benchmark
+from .compare import ComparisonReport, compare_predictions
 from .dataset import EvalDataset
 from .localizer import Localizer
 from .metrics import EvaluationReport, evaluate
 from .navigation import NavigationConfig, NavigationReport, heading_mode, navigate
 from .predictions import read_predictions
 from .registry import make_localizer, parse_params
-from .reports import write_evaluation, write_navigation, write_predictions, write_routes
+from .reports import (
+    write_evaluation,
+    write_files,
+    write_navigation,
+    write_predictions,
+    write_routes,
+)
 from .routes import Route, generate_routes, read_routes
 from .views import make_renderer
 
@@ -33,6 +41,7 @@ __all__ = [
     "BaselineRun",
     "baseline_command",
     "benchmark_command",
+    "compare_command",
     "evaluate_command",
     "navigate_command",
     "routes_command",
@@ -68,6 +77,30 @@ def evaluate_command(
         ds, preds, split, method=method, source=str(predictions), partial=partial, view=view
     )
     return report, write_evaluation(report, ds, out, plots)
+
+
+def compare_command(
+    dataset: Path,
+    predictions: tuple[Path, Path],
+    out: Path,
+    *,
+    split: str = "test",
+    partial: bool = False,
+    view: str = "sat",
+) -> ComparisonReport:
+    """The paired difference of two predictions files on a split (A - B, with its interval);
+    ``comparison.json`` and ``comparison.md`` into ``out``."""
+    check_output_path(out, "--out", folder=True)
+    a, b = predictions
+    if a.resolve() == b.resolve():
+        raise ParameterError(f"--compare names '{a}' twice", "give two different predictions files")
+    ds = EvalDataset(dataset)
+    report = compare_predictions(
+        ds, read_predictions(a), read_predictions(b), split, methods=(a.stem, b.stem),
+        sources=(str(a), str(b)), partial=partial, view=view,
+    )  # fmt: skip
+    write_files(out, report.files())
+    return report
 
 
 @dataclass(frozen=True)

@@ -22,6 +22,7 @@ from bearing_data.dataset import city_ids, load_dataset_city, read_city_record, 
 from bearing_data.errors import DatasetError, ParameterError
 from bearing_data.geometry import BlockIndex, GridSpec
 from bearing_data.io.codecs import read_image
+from bearing_data.io.manifest import read_manifest
 from bearing_data.io.tables import read_table
 from bearing_data.sources.city import CityImage
 from bearing_data.sources.georef import Georeference
@@ -124,6 +125,16 @@ class EvalDataset:
         """Tile id -> dataset-relative path, from ``tiles.csv``."""
         tiles = read_table(self.root / layout.TILES_TABLE)
         return dict(zip(tiles["tile_id"].astype(str), tiles["path"].astype(str), strict=True))
+
+    @cached_property
+    def region_cell(self) -> int | None:
+        """The cell size (blocks) of the dataset's region split, None for any other split:
+        the spatial cluster of the confidence intervals (:mod:`.bootstrap`)."""
+        section = read_manifest(self.root).get("split")
+        if isinstance(section, dict) and section.get("strategy") == "region":
+            cell = section.get("cell")
+            return int(cell) if isinstance(cell, int) and cell > 0 else None
+        return None
 
     @property
     def city_ids(self) -> list[str]:

@@ -34,18 +34,31 @@ from numpy.typing import ArrayLike, NDArray
 
 from bearing_data.errors import DatasetError
 
+from .bootstrap import (
+    CONFIDENCE,
+    FEW_CLUSTERS,
+    REPLICATES,
+    format_interval,
+    intervals,
+    resampling,
+    sample_clusters,
+)
 from .dataset import EvalDataset
 from .encoding import csv_text, json_text, report_header
 
 __all__ = [
     "HSR_RADII_DEG",
+    "INTERVAL_METRICS",
     "LSR_RADII_M",
     "EvaluationReport",
     "MetricSet",
     "compute_metrics",
     "evaluate",
     "heading_errors_deg",
+    "interval_columns",
     "localization_errors_m",
+    "localization_intervals",
+    "metric_value",
     "metrics_markdown",
     "quadrant",
     "recall_hits",
@@ -57,6 +70,11 @@ LSR_RADII_M: tuple[int, ...] = (5, 10, 15, 20, 25, 30)
 HSR_RADII_DEG: tuple[int, ...] = (5, 10, 15, 20, 25, 30)
 MISSING_HEADING_ERROR_DEG = 180.0
 DASH = "—"
+#: The metrics given a confidence interval (keys of ``intervals.metrics``), with their labels.
+INTERVAL_METRICS: dict[str, str] = {
+    "recall_at_1": "R@1", "lsr_15": "LSR@15", "hsr_15": "HSR@15", "mle_m": "MLE (m)",
+    "medle_m": "MedLE (m)", "mhe_deg": "MHE (°)", "medhe_deg": "MedHE (°)",
+}  # fmt: skip
 #: Columns of ``errors.csv`` copied from the truth and the prediction, after ``v_pred``.
 _PREDICTED_COLUMNS = ("x_norm", "y_norm", "x_pred", "y_pred", "cos_pred", "sin_pred")
 
@@ -213,6 +231,52 @@ def _metrics_of(errors: pd.DataFrame) -> MetricSet:
     )  # fmt: skip
 
 
+def interval_columns(errors: pd.DataFrame) -> dict[str, tuple[ArrayLike | None, str]]:
+    """Per-sample values behind each metric of :data:`INTERVAL_METRICS` and whether it is
+    their mean or median (rates as 0/100 values; heading None without any heading)."""
+    loc = errors["loc_error_m"].to_numpy(np.float64)
+    head = errors["heading_error_deg"].to_numpy(np.float64)
+    h = None
+    if np.isfinite(head).any():
+        h = np.where(np.isfinite(head), head, MISSING_HEADING_ERROR_DEG)
+    hit = errors["recall_hit"].to_numpy(bool)
+    return {
+        "recall_at_1": (100.0 * hit, "mean"),
+        "lsr_15": (100.0 * (loc <= 15), "mean"),
+        "hsr_15": (None if h is None else 100.0 * (h <= 15), "mean"),
+        "mle_m": (loc, "mean"),
+        "medle_m": (loc, "median"),
+        "mhe_deg": (h, "mean"),
+        "medhe_deg": (h, "median"),
+    }
+
+
+def localization_intervals(
+    errors: pd.DataFrame,
+    cell: int | None = None,
+    *,
+    seed: int = 0,
+    replicates: int = REPLICATES,
+    confidence: float = CONFIDENCE,
+) -> dict[str, Any]:
+    """95 % cluster-bootstrap intervals of :data:`INTERVAL_METRICS` over per-sample errors,
+    resampling blocks (region cells of ``cell`` blocks for a region split)."""
+    keys, unit = sample_clusters(errors, cell)
+    res = resampling(keys, unit=unit, seed=seed, replicates=replicates)
+    metrics = intervals(interval_columns(errors), res, confidence)
+    return {**res.describe(confidence), "metrics": metrics}
+
+
+def metric_value(m: MetricSet, key: str) -> float | None:
+    """The value of one :data:`INTERVAL_METRICS` key in a metric set."""
+    if key == "lsr_15":
+        return m.lsr[15]
+    if key == "hsr_15":
+        return None if m.hsr is None else m.hsr[15]
+    return {"recall_at_1": m.recall_at_1, "mle_m": m.mle, "medle_m": m.medle, "mhe_deg": m.mhe,
+            "medhe_deg": m.medhe}[key]  # fmt: skip
+
+
 @dataclass
 class EvaluationReport:
     """Metrics over a split, overall and per city, with the per-sample errors behind them."""
@@ -229,6 +293,11 @@ class EvaluationReport:
     failures: int | None = None
     seconds: float = 0.0
     notes: list[str] = field(default_factory=list)
+    intervals: dict[str, Any] | None = None
+
+    def interval(self, key: str) -> list[float] | None:
+        """The confidence interval of one :data:`INTERVAL_METRICS` key (None without one)."""
+        return None if self.intervals is None else self.intervals["metrics"].get(key)
 
     def to_dict(self) -> dict[str, Any]:
         """JSON form (``schemas/evaluation.schema.json``, kind ``localization``)."""
@@ -250,13 +319,32 @@ class EvaluationReport:
             },
             "overall": self.overall.to_dict(),
             "per_city": {k: v.to_dict() for k, v in self.per_city.items()},
+            "intervals": self.intervals,
             "notes": self.notes,
         }
 
+    def interval_line(self) -> str:
+        """The overall metrics with their intervals, one line (empty without intervals)."""
+        if self.intervals is None:
+            return ""
+        iv = self.intervals
+        cells = [
+            f"{label} {format_interval(metric_value(self.overall, key), self.interval(key))}"
+            for key, label in INTERVAL_METRICS.items()
+            if metric_value(self.overall, key) is not None
+        ]
+        return (
+            f"{100 * iv['confidence']:.0f}% intervals (cluster bootstrap over "
+            f"{iv['n_clusters']} {iv['cluster']}s, {iv['replicates']} replicates): "
+            + ", ".join(cells)
+        )
+
     def to_markdown(self) -> str:
-        """A Markdown table: overall and one row per city, every metric."""
+        """A Markdown table: overall and one row per city, every metric; then the overall
+        metrics with their confidence intervals."""
         rows = [("overall", self.overall), *sorted(self.per_city.items())]
-        return metrics_markdown(rows, first="scope") + "\n"
+        line = self.interval_line()
+        return metrics_markdown(rows, first="scope") + "\n" + (f"\n{line}\n" if line else "")
 
     def files(self) -> dict[str, str]:
         """The report's files: ``evaluation.json``, ``evaluation.md``, ``errors.csv``."""
@@ -298,8 +386,12 @@ def evaluate(
     source: str = "",
     partial: bool = False,
     view: str = "sat",
+    bootstrap_seed: int = 0,
+    replicates: int = REPLICATES,
 ) -> EvaluationReport:
-    """Score predictions on a split of a dataset, overall and per city.
+    """Score predictions on a split of a dataset, overall and per city, with 95 % cluster
+    bootstrap intervals of the overall metrics (:func:`localization_intervals`: blocks, or
+    region cells for a region split; ``replicates`` 0 for none).
 
     Every sample of the split needs a prediction unless ``partial`` (then only the predicted
     ones are scored). Predictions for samples of other splits are ignored and counted;
@@ -350,6 +442,17 @@ def evaluate(
             f"{overall.heading_missing} sample(s) without heading counted as "
             f"{MISSING_HEADING_ERROR_DEG:.0f} deg errors"
         )
+    cell = ds.region_cell
+    ivals = (
+        localization_intervals(errors, cell, seed=bootstrap_seed, replicates=replicates)
+        if replicates
+        else None
+    )
+    if ivals is not None and ivals["n_clusters"] < FEW_CLUSTERS:
+        notes.append(
+            f"only {ivals['n_clusters']} {ivals['cluster']}(s): the intervals are rough (a "
+            f"bootstrap needs about {FEW_CLUSTERS} or more independent clusters)"
+        )
     return EvaluationReport(
         dataset=str(ds.root),
         predictions=source,
@@ -363,4 +466,5 @@ def evaluate(
         failures=failures,
         seconds=time.perf_counter() - t0,
         notes=notes,
+        intervals=ivals,
     )

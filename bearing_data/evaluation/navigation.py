@@ -41,6 +41,7 @@ from bearing_data.errors import ParameterError
 from bearing_data.geometry import Window, angle_difference, patch_corners, vector_to_heading
 from bearing_data.progress import NULL_PROGRESS, Progress
 
+from .bootstrap import REPLICATES, format_interval, intervals, resampling
 from .dataset import EvalDataset
 from .encoding import csv_text, json_text, report_header
 from .localizer import NO_IMAGE, Localizer, Pose
@@ -56,6 +57,7 @@ __all__ = [
     "fly_route",
     "heading_mode",
     "navigate",
+    "navigation_intervals",
     "navigation_summary",
 ]
 
@@ -319,6 +321,22 @@ def navigation_summary(results: Sequence[RouteResult]) -> dict[str, float | int]
     }
 
 
+def navigation_intervals(
+    results: Sequence[RouteResult], *, seed: int = 0, replicates: int = REPLICATES
+) -> dict[str, Any]:
+    """95 % bootstrap intervals of SR, SPL (%) and NE (m), resampling routes."""
+    res = resampling(
+        [r.route.route_id for r in results], unit="route", seed=seed, stream="navigation",
+        replicates=replicates,
+    )  # fmt: skip
+    columns: dict[str, tuple[Any, str]] = {
+        "sr": (np.array([100.0 * r.success for r in results]), "mean"),
+        "spl": (np.array([100.0 * r.spl for r in results]), "mean"),
+        "ne_m": (np.array([r.ne_m for r in results]), "mean"),
+    }
+    return {**res.describe(), "metrics": intervals(columns, res)}
+
+
 @dataclass
 class NavigationReport:
     """Results of flying routes with one localizer."""
@@ -329,10 +347,22 @@ class NavigationReport:
     results: list[RouteResult]
     seconds: float = 0.0
     notes: list[str] = field(default_factory=list)
+    bootstrap_seed: int = 0
+    replicates: int = REPLICATES
 
     @property
     def summary(self) -> dict[str, float | int]:
         return navigation_summary(self.results)
+
+    @property
+    def intervals(self) -> dict[str, Any] | None:
+        """Bootstrap intervals over routes (:func:`navigation_intervals`); None with
+        ``replicates`` 0."""
+        if not self.replicates:
+            return None
+        return navigation_intervals(
+            self.results, seed=self.bootstrap_seed, replicates=self.replicates
+        )
 
     def steps_frame(self) -> pd.DataFrame:
         """Per-step records of every route."""
@@ -355,6 +385,7 @@ class NavigationReport:
                 "seed": c.seed,
             },
             "overall": self.summary,
+            "intervals": self.intervals,
             "routes": [r.to_dict() for r in self.results],
             "seconds": self.seconds,
             "notes": self.notes,
@@ -377,6 +408,16 @@ class NavigationReport:
             f"\n**{self.localizer}**: SR@{self.config.threshold_m:.0f} {s['sr']:.2f} %, "
             f"SPL {s['spl']:.2f} %, NE {s['ne_m']:.2f} m over {s['n_routes']} routes"
         )
+        iv = self.intervals
+        if iv is not None:
+            m = iv["metrics"]
+            lines.append(
+                f"\n{100 * iv['confidence']:.0f}% intervals (bootstrap over {iv['n_clusters']} "
+                f"routes, {iv['replicates']} replicates): "
+                f"SR@{self.config.threshold_m:.0f} {format_interval(float(s['sr']), m['sr'])}, "
+                f"SPL {format_interval(float(s['spl']), m['spl'])}, "
+                f"NE {format_interval(float(s['ne_m']), m['ne_m'])}"
+            )
         return "\n".join(lines) + "\n"
 
     def files(self) -> dict[str, str]:
