@@ -151,6 +151,13 @@ def routes_cmd(
     city: Annotated[str | None, typer.Option(help="City id (default: every city).")] = None,
     n: Annotated[int, typer.Option("--n", help="Routes per city.")] = 2,
     seed: Annotated[int, typer.Option(help="Seed; route i depends on (seed, city, i).")] = 0,
+    split: Annotated[
+        str | None,
+        typer.Option(
+            help="Keep every leg (with a 20 m margin) on this split's blocks: for a city "
+            "hold-out the test city, for a region split its test cells (default: whole cities)."
+        ),
+    ] = None,
     out: Annotated[Path, typer.Option("--out", "-o", help="GeoJSON to write.")] = Path(
         "routes.geojson"
     ),
@@ -161,13 +168,14 @@ def routes_cmd(
 ) -> None:
     """Generate seeded navigation routes inside the map's navigable area (GeoJSON).
 
-    Waypoints lie in the blocks' sampling areas; on small maps long routes wind.
+    Waypoints lie in the blocks' sampling areas; on small maps long routes wind. With --split
+    every leg stays on that split's blocks (held-out ground).
     """
     from bearing_data.evaluation.commands import routes_command
 
     routes = routes_command(
-        dataset, out, city=city, n=n, seed=seed, min_length=min_length, max_length=max_length,
-        min_waypoints=min_waypoints, max_waypoints=max_waypoints,
+        dataset, out, city=city, n=n, seed=seed, split=split, min_length=min_length,
+        max_length=max_length, min_waypoints=min_waypoints, max_waypoints=max_waypoints,
     )  # fmt: skip
     for r in routes:
         console.print(f"  {r.route_id}: {r.n_waypoints} waypoints, {r.length_m:.1f} m")
@@ -233,7 +241,13 @@ def benchmark_cmd(
     routes: Annotated[
         Path | None, typer.Option(help="Routes file (default: --n-routes generated per city).")
     ] = None,
-    n_routes: Annotated[int, typer.Option(help="Generated routes per city.")] = 2,
+    n_routes: Annotated[
+        int | None,
+        typer.Option(
+            help="Generated routes per city, on the split's ground (default: 20 in all, "
+            "shared over the split's cities)."
+        ),
+    ] = None,
     route_seed: Annotated[int, typer.Option(help="Seed of the generated routes.")] = 0,
     limit: Annotated[
         int | None, typer.Option(help="Score every method on the same N evenly spaced samples.")
@@ -244,6 +258,7 @@ def benchmark_cmd(
 ) -> None:
     """Run every baseline on a split and on the same routes; print the paper-style table.
 
+    Generated routes lie on the split's ground; every number gets its 95% bootstrap interval.
     With --view uav both the localization queries and the navigation views are UAV views.
     """
     from bearing_data.evaluation.commands import benchmark_command

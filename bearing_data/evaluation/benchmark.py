@@ -5,12 +5,15 @@ Each method predicts the same samples (the whole split, or the same even subsamp
 same routes (``n_routes`` generated per city with a fixed seed, or a routes file). With
 ``view="uav"`` the queries are the samples' rendered UAV views (samples without one are
 skipped, with a note) and the routes are flown on UAV views rendered at the real pose
-(:class:`~bearing_data.evaluation.views.UavViewRenderer`). The table has the paper's
-columns: R@1, LSR@15, HSR@15, MLE, MHE, SR@20, SPL, NE.
+(:class:`~bearing_data.evaluation.views.UavViewRenderer`). Generated routes lie on the
+split's ground (20 in all by default), so navigation is scored on held-out ground too. The
+table has the paper's columns: R@1, LSR@15, HSR@15, MLE, MHE, SR@20, SPL, NE, each with its
+95 % interval.
 """
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -19,12 +22,13 @@ from typing import Any
 
 import pandas as pd
 
-from bearing_data.errors import ParameterError
+from bearing_data.errors import DatasetError, ParameterError
 
 from .baselines import BASELINES, RunStats, predict_rows, subsample
 from .bootstrap import format_interval
 from .dataset import EvalDataset
 from .encoding import csv_text, json_text, report_header, safe_name
+from .ground import split_ground
 from .metrics import DASH, EvaluationReport, evaluate, metric_value
 from .navigation import NavigationConfig, NavigationReport, navigate
 from .registry import make_localizer
@@ -32,7 +36,10 @@ from .reports import write_files
 from .routes import Route, generate_routes, routes_to_geojson
 from .views import ViewRenderer, make_renderer
 
-__all__ = ["BenchmarkReport", "BenchmarkRow", "run_benchmark"]
+__all__ = ["DEFAULT_ROUTES", "BenchmarkReport", "BenchmarkRow", "run_benchmark", "split_routes"]
+
+#: Routes a benchmark generates by default, in all (shared over the split's cities).
+DEFAULT_ROUTES = 20
 
 
 @dataclass
@@ -147,6 +154,28 @@ class BenchmarkReport:
         return files
 
 
+def split_routes(
+    ds: EvalDataset, split: str, n_routes: int | None, seed: int, notes: list[str]
+) -> list[Route]:
+    """Generated routes on the split's ground, per city of the split (see
+    :func:`run_benchmark`); a city that fits none is noted."""
+    cities = sorted(ds.split(split)["city_id"].astype(str).unique())
+    per_city = n_routes or max(1, math.ceil(DEFAULT_ROUTES / max(len(cities), 1)))
+    routes: list[Route] = []
+    for cid in cities:
+        ground = None if split == "all" else split_ground(ds, split, cid)
+        try:
+            routes.extend(generate_routes(ds, cid, per_city, seed=seed, ground=ground))
+        except DatasetError as exc:
+            notes.append(f"no routes on city {cid}: {exc.args[0] if exc.args else exc}")
+    if split != "all":
+        notes.append(
+            f"{len(routes)} routes generated on the ground of split '{split}' (every leg, "
+            "with a 20 m margin, on the split's blocks)"
+        )
+    return routes
+
+
 def run_benchmark(
     dataset: EvalDataset | Path,
     split: str = "test",
@@ -154,7 +183,7 @@ def run_benchmark(
     methods: Sequence[str] = BASELINES,
     params: dict[str, dict[str, Any]] | None = None,
     routes: list[Route] | None = None,
-    n_routes: int = 2,
+    n_routes: int | None = None,
     route_seed: int = 0,
     limit: int | None = None,
     nav_config: NavigationConfig | None = None,
@@ -166,20 +195,24 @@ def run_benchmark(
     """Run every method on a split and on the routes; write everything under ``out_dir``.
 
     ``view`` picks the query images (``sat`` or ``uav``) and, unless ``renderer`` is given,
-    the navigation renderer (:func:`~bearing_data.evaluation.views.make_renderer`).
+    the navigation renderer (:func:`~bearing_data.evaluation.views.make_renderer`). Without
+    ``routes``, ``n_routes`` routes per city of the split are generated on the split's ground
+    (:func:`~.ground.split_ground`: for a city hold-out the test city, for a region split its
+    test cells); by default :data:`DEFAULT_ROUTES` in all, shared over the split's cities. A
+    city whose ground fits no route gets none (noted); with no route at all there is no
+    navigation.
     """
-    if routes is None and n_routes < 1:
+    if routes is None and n_routes is not None and n_routes < 1:
         raise ParameterError(f"--n-routes is {n_routes}", "ask for at least one route")
     t0 = time.perf_counter()
     ds = dataset if isinstance(dataset, EvalDataset) else EvalDataset(Path(dataset))
     queries, skipped = ds.queries(split, view)
     renderer = renderer or make_renderer(ds, view)
     rows = subsample(queries, limit)
+    notes: list[str] = []
     if routes is None:
-        routes = []
-        for cid in sorted(rows["city_id"].astype(str).unique()):
-            routes.extend(generate_routes(ds, cid, n_routes, seed=route_seed))
-    report = BenchmarkReport(str(ds.root), split, len(rows), routes)
+        routes = split_routes(ds, split, n_routes, route_seed, notes)
+    report = BenchmarkReport(str(ds.root), split, len(rows), routes, notes=notes)
     if view != "sat":
         report.notes.append(
             f"view {view}: queries are the rendered UAV views; {skipped} of "

@@ -22,6 +22,7 @@ from .baselines import BASELINES, RunStats, predict_rows, subsample
 from .benchmark import BenchmarkReport, run_benchmark
 from .compare import ComparisonReport, compare_predictions
 from .dataset import EvalDataset
+from .ground import split_ground
 from .localizer import Localizer
 from .metrics import EvaluationReport, evaluate
 from .navigation import NavigationConfig, NavigationReport, heading_mode, navigate
@@ -150,15 +151,25 @@ def routes_command(
     city: str | None = None,
     n: int = 2,
     seed: int = 0,
+    split: str | None = None,
     **limits: Any,
 ) -> list[Route]:
-    """Seeded routes on one city (or every city), written as GeoJSON to ``out``; ``limits``
-    are :func:`~.routes.generate_routes`'s (``min_length``, ``max_waypoints``, ...)."""
+    """Seeded routes on one city (or every city; with ``split``, every city of the split),
+    written as GeoJSON to ``out``; with ``split`` every leg lies on the split's ground
+    (:func:`~.ground.split_ground`); ``limits`` are :func:`~.routes.generate_routes`'s
+    (``min_length``, ``max_waypoints``, ...)."""
     check_output_path(out, "--out")
     ds = EvalDataset(dataset)
     routes: list[Route] = []
-    for cid in [city] if city else ds.city_ids:
-        routes.extend(generate_routes(ds, cid, n, seed=seed, **limits))
+    if city:
+        cities = [city]
+    elif split:
+        cities = sorted(ds.split(split)["city_id"].astype(str).unique())
+    else:
+        cities = ds.city_ids
+    for cid in cities:
+        ground = split_ground(ds, split, cid) if split else None
+        routes.extend(generate_routes(ds, cid, n, seed=seed, ground=ground, **limits))
     write_routes(routes, out)
     return routes
 
@@ -210,7 +221,7 @@ def benchmark_command(
     out: Path | None = None,
     methods: Sequence[str] = (),
     routes: Path | None = None,
-    n_routes: int = 2,
+    n_routes: int | None = None,
     route_seed: int = 0,
     limit: int | None = None,
     heading: str = "reference",
@@ -219,7 +230,8 @@ def benchmark_command(
     log: Callable[[str], None] | None = None,
 ) -> BenchmarkReport:
     """Every method (default: the baselines) on a split and on the same routes (a file, or
-    ``n_routes`` generated per city); every output into ``out``."""
+    ``n_routes`` generated per city on the split's ground, 20 in all by default); every
+    output into ``out``."""
     if out is not None:
         check_output_path(out, "--out", folder=True)
     ds = EvalDataset(dataset)

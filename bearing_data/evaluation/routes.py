@@ -12,7 +12,9 @@ Two file formats are read:
 
 Generated routes are random walks between 10 and 13 waypoints whose legs turn by up to 135 deg,
 with every waypoint inside the navigable area (the union of the blocks' sampling areas) and a
-total geodesic length between 500 and 1200 m. On a small map (the demo city is 512 m across,
+total geodesic length between 500 and 1200 m. On a split's ground (:mod:`.ground`: ``routes
+--split``, ``benchmark``) every leg also stays, with a 20 m margin, on the split's blocks.
+On a small map (the demo city is 512 m across,
 448 m navigable) such a length only fits as a winding path: legs turn sharply and may cross.
 """
 
@@ -33,6 +35,7 @@ from bearing_data.seeds import route_rng
 from bearing_data.sources.georef import Georeference
 
 from .dataset import CityInfo, EvalDataset
+from .ground import Ground
 
 __all__ = [
     "ROUTE_COORDS",
@@ -123,6 +126,7 @@ def _make_route(
     min_leg_m: float,
     max_turn_deg: float,
     margin_px: float,
+    ground: Ground | None = None,
 ) -> FloatArray | None:
     grid, geo = info.grid, info.georef
     x0, y0, x1, y1 = _navigable_bounds(grid)
@@ -136,8 +140,13 @@ def _make_route(
     if legs.min() < min_leg_m:
         return None
     for _ in range(100):
-        start = np.array([rng.uniform(x0, x1), rng.uniform(y0, y1)])
-        if is_navigable(grid, float(start[0]), float(start[1]), margin=margin_px):
+        if ground is None:
+            start = np.array([rng.uniform(x0, x1), rng.uniform(y0, y1)])
+        else:
+            start = ground.random_point(rng)
+        if is_navigable(grid, float(start[0]), float(start[1]), margin=margin_px) and (
+            ground is None or ground.contains(start[0], start[1])[0]
+        ):
             break
     else:
         return None
@@ -150,7 +159,9 @@ def _make_route(
             h = heading + rng.uniform(-max_turn_deg, max_turn_deg)
             r = math.radians(h)
             q = p + np.array([math.sin(r) * leg / mx, -math.cos(r) * leg / my])
-            if is_navigable(grid, float(q[0]), float(q[1]), margin=margin_px):
+            if is_navigable(grid, float(q[0]), float(q[1]), margin=margin_px) and (
+                ground is None or ground.segment(p, q)
+            ):
                 pts.append(q)
                 heading = h
                 break
@@ -175,8 +186,12 @@ def generate_routes(
     max_turn_deg: float = 135.0,
     margin_px: float = 0.0,
     max_attempts: int = 2000,
+    ground: Ground | None = None,
 ) -> list[Route]:
-    """``n`` seeded routes on a city; route ``i`` depends only on (seed, city, i)."""
+    """``n`` seeded routes on a city; route ``i`` depends only on (seed, city, i) (and the
+    ground). With ``ground`` (:func:`~.ground.split_ground`) every point of every route, and
+    its margin, has its nearest block on the ground: the waypoints and every leg, checked
+    every 1/8 tile."""
     if n < 1:
         raise ParameterError(f"--n is {n}", "ask for at least one route")
     if not 0 < min_length <= max_length:
@@ -191,15 +206,16 @@ def generate_routes(
             xy = _make_route(
                 info, rng, min_length=min_length, max_length=max_length,
                 min_waypoints=min_waypoints, max_waypoints=max_waypoints, min_leg_m=min_leg_m,
-                max_turn_deg=max_turn_deg, margin_px=margin_px,
+                max_turn_deg=max_turn_deg, margin_px=margin_px, ground=ground,
             )  # fmt: skip
             if xy is not None:
                 break
         else:
+            where = "" if ground is None else f"'s {int(ground.allowed.sum())} split blocks"
             raise DatasetError(
                 f"could not fit a {min_length:.0f}-{max_length:.0f} m route with "
-                f"{min_waypoints}-{max_waypoints} waypoints into city '{city_id}'",
-                "lower --min-length or use a larger map",
+                f"{min_waypoints}-{max_waypoints} waypoints into city '{city_id}'{where}",
+                "lower --min-length or use a larger map (or a split with more ground)",
             )
         routes.append(_route(info, f"{city_id}_r{i:02d}", xy, seed=seed))
     return routes

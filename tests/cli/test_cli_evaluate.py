@@ -44,6 +44,29 @@ CASES = [
         ("lack column(s) x_pred, y_pred",),
     ),
     Case(
+        "evaluate-compare-and-predictions",
+        argv(
+            "evaluate",
+            ds,
+            shared("pred.csv"),
+            "--compare",
+            shared("pred.csv"),
+            shared("pred.csv"),
+            "--out",
+            at("ev"),
+        ),
+        BAD_USAGE,
+        ("needs one PREDICTIONS file or --compare A B",),
+    ),
+    Case(
+        "evaluate-compare-same-file",
+        argv(
+            "evaluate", ds, "--compare", shared("pred.csv"), shared("pred.csv"), "--out", at("ev")
+        ),
+        BAD_USAGE,
+        ("--compare names", "twice"),
+    ),
+    Case(
         "evaluate-not-csv",
         argv("evaluate", ds, garbage("pred.csv"), "--out", at("ev")),
         BAD_DATA,
