@@ -133,8 +133,8 @@ class BenchmarkReport:
         conf = (ev or niv or {}).get("confidence", 0.95)
         reps = (ev or niv or {}).get("replicates")
         return (
-            f"[lo, hi]: {100 * conf:.0f}% percentile cluster-bootstrap intervals, {reps} "
-            f"replicates, resampling {' and '.join(parts)}."
+            f"[lo, hi]: {100 * conf:.0f}% expanded-percentile cluster-bootstrap intervals, "
+            f"{reps} replicates, resampling {' and '.join(parts)}."
         )
 
     def files(self) -> dict[str, str]:
@@ -230,6 +230,8 @@ def run_benchmark(
                            nav_config, renderer=renderer)  # fmt: skip
             nav.notes.append(f"view: {view}")
         report.rows.append(BenchmarkRow(name, ev, stats, nav, preds))
+        if len(report.rows) == 1:
+            report.notes.extend(n for n in ev.notes if "intervals are rough" in n)
         if log:
             log(f"{name}: {stats.n} samples at {stats.queries_per_second:.1f} queries/s")
     report.seconds = time.perf_counter() - t0

@@ -192,12 +192,13 @@ def intervals(
     minus: Mapping[str, tuple[ArrayLike | None, str]] | None = None,
 ) -> dict[str, list[float] | None]:
     """Interval (:func:`expanded_interval`) of each named statistic (``(values, 'mean' |
-    'median')``; values None gives None); with ``minus``, of the paired difference of the
-    statistic of ``columns`` minus that of ``minus`` on the same replicates."""
+    'median')``; values None, or a single cluster, gives None); with ``minus``, of the
+    paired difference of the statistic of ``columns`` minus that of ``minus`` on the same
+    replicates."""
     out: dict[str, list[float] | None] = {}
     for name, (values, kind) in columns.items():
         other = None if minus is None else minus[name][0]
-        if values is None or (minus is not None and other is None):
+        if values is None or (minus is not None and other is None) or res.n_clusters < 2:
             out[name] = None
             continue
         reps = STATISTICS[kind](values, res)

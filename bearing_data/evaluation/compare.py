@@ -94,7 +94,7 @@ class ComparisonReport:
                 f"{format_interval(self.difference(key), iv['metrics'][key])} |"
             )
         lines.append(
-            f"\n{self.a.n} paired samples; intervals: paired percentile cluster bootstrap over "
+            f"\n{self.a.n} paired samples; intervals: paired expanded-percentile bootstrap over "
             f"{iv['n_clusters']} {iv['cluster']}s, {iv['replicates']} replicates, seed "
             f"{iv['seed']}. An interval that excludes 0 separates the methods."
         )

@@ -450,8 +450,8 @@ def evaluate(
     )
     if ivals is not None and ivals["n_clusters"] < FEW_CLUSTERS:
         notes.append(
-            f"only {ivals['n_clusters']} {ivals['cluster']}(s): the intervals are rough (a "
-            f"bootstrap needs about {FEW_CLUSTERS} or more independent clusters)"
+            f"only {ivals['n_clusters']} {ivals['cluster']}(s): the intervals are rough, none "
+            f"with one (a bootstrap needs about {FEW_CLUSTERS} or more independent clusters)"
         )
     return EvaluationReport(
         dataset=str(ds.root),
