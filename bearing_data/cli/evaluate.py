@@ -52,7 +52,9 @@ HeadingOption = Annotated[
 
 def evaluate_cmd(
     dataset: DatasetArg,
-    predictions: Annotated[Path, typer.Argument(help="Predictions file (.csv or .parquet).")],
+    predictions: Annotated[
+        Path | None, typer.Argument(help="Predictions file (.csv or .parquet).")
+    ] = None,
     split: SplitOption = "test",
     out: Annotated[
         Path, typer.Option("--out", "-o", help="Folder for evaluation.json/.md and errors.csv.")
@@ -65,14 +67,37 @@ def evaluate_cmd(
         bool, typer.Option(help="Score only the split samples that have a prediction.")
     ] = False,
     view: ViewOption = "sat",
+    compare: Annotated[
+        tuple[Path, Path] | None,
+        typer.Option(
+            "--compare",
+            help="Two predictions files A B (instead of PREDICTIONS): the paired difference "
+            "A - B of every metric with its 95% interval, into comparison.json/.md.",
+        ),
+    ] = None,
 ) -> None:
     """Score predictions with Recall@1, LSR/HSR@5..30, MLE/MedLE, MHE/MedHE, overall and per city.
 
     Distances are geodesic through each city's georeference. Writes evaluation.json
-    (schemas/evaluation.schema.json), evaluation.md and the per-sample errors.csv.
+    (schemas/evaluation.schema.json), evaluation.md and the per-sample errors.csv; the overall
+    metrics get 95% intervals from a bootstrap over blocks (region cells for a region split).
     """
-    from bearing_data.evaluation.commands import evaluate_command
+    from bearing_data.errors import ParameterError
+    from bearing_data.evaluation.commands import compare_command, evaluate_command
 
+    if (predictions is None) == (compare is None):
+        raise ParameterError(
+            "evaluate needs one PREDICTIONS file or --compare A B, not both or neither",
+            "give a predictions file, or two after --compare",
+        )
+    if compare is not None:
+        result = compare_command(dataset, compare, out, split=split, partial=partial, view=view)
+        typer.echo(result.to_markdown(), nl=False)
+        for note in result.notes:
+            console.print(f"note: {note}")
+        console.print(f"wrote {out}/comparison.json, comparison.md")
+        return
+    assert predictions is not None
     report, figures = evaluate_command(
         dataset, predictions, out, split=split, plots=plots, method=method, partial=partial,
         view=view,
@@ -126,6 +151,13 @@ def routes_cmd(
     city: Annotated[str | None, typer.Option(help="City id (default: every city).")] = None,
     n: Annotated[int, typer.Option("--n", help="Routes per city.")] = 2,
     seed: Annotated[int, typer.Option(help="Seed; route i depends on (seed, city, i).")] = 0,
+    split: Annotated[
+        str | None,
+        typer.Option(
+            help="Keep every leg (with a 20 m margin) on this split's blocks: for a city "
+            "hold-out the test city, for a region split its test cells (default: whole cities)."
+        ),
+    ] = None,
     out: Annotated[Path, typer.Option("--out", "-o", help="GeoJSON to write.")] = Path(
         "routes.geojson"
     ),
@@ -136,13 +168,14 @@ def routes_cmd(
 ) -> None:
     """Generate seeded navigation routes inside the map's navigable area (GeoJSON).
 
-    Waypoints lie in the blocks' sampling areas; on small maps long routes wind.
+    Waypoints lie in the blocks' sampling areas; on small maps long routes wind. With --split
+    every leg stays on that split's blocks (held-out ground).
     """
     from bearing_data.evaluation.commands import routes_command
 
     routes = routes_command(
-        dataset, out, city=city, n=n, seed=seed, min_length=min_length, max_length=max_length,
-        min_waypoints=min_waypoints, max_waypoints=max_waypoints,
+        dataset, out, city=city, n=n, seed=seed, split=split, min_length=min_length,
+        max_length=max_length, min_waypoints=min_waypoints, max_waypoints=max_waypoints,
     )  # fmt: skip
     for r in routes:
         console.print(f"  {r.route_id}: {r.n_waypoints} waypoints, {r.length_m:.1f} m")
@@ -208,7 +241,13 @@ def benchmark_cmd(
     routes: Annotated[
         Path | None, typer.Option(help="Routes file (default: --n-routes generated per city).")
     ] = None,
-    n_routes: Annotated[int, typer.Option(help="Generated routes per city.")] = 2,
+    n_routes: Annotated[
+        int | None,
+        typer.Option(
+            help="Generated routes per city, on the split's ground (default: 20 in all, "
+            "shared over the split's cities)."
+        ),
+    ] = None,
     route_seed: Annotated[int, typer.Option(help="Seed of the generated routes.")] = 0,
     limit: Annotated[
         int | None, typer.Option(help="Score every method on the same N evenly spaced samples.")
@@ -219,6 +258,7 @@ def benchmark_cmd(
 ) -> None:
     """Run every baseline on a split and on the same routes; print the paper-style table.
 
+    Generated routes lie on the split's ground; every number gets its 95% bootstrap interval.
     With --view uav both the localization queries and the navigation views are UAV views.
     """
     from bearing_data.evaluation.commands import benchmark_command
