@@ -22,8 +22,11 @@ __all__ = [
     "ParameterError",
     "RecipeError",
     "StorageError",
+    "TooLargeError",
     "WorkerError",
     "environment_error",
+    "format_bytes",
+    "free_bytes",
 ]
 
 
@@ -118,12 +121,17 @@ class DiskFullError(StorageError):
     """The disk filled up while a command wrote its output."""
 
 
+class TooLargeError(BearingDataError):
+    """A step whose pre-flight estimate (files, bytes, peak memory) exceeds the free disk, the
+    available memory or the file limit, refused before it writes anything."""
+
+
 #: Errnos :func:`environment_error` names: the disk is full, or writing is not allowed.
 _NO_SPACE = frozenset({errno.ENOSPC, getattr(errno, "EDQUOT", errno.ENOSPC)})
 _NOT_ALLOWED = frozenset({errno.EACCES, errno.EPERM, errno.EROFS})
 
 
-def _size(n: int) -> str:
+def format_bytes(n: int) -> str:
     """A byte count for people: ``1.4 GB``, ``512 kB``."""
     for unit, scale in (("TB", 1e12), ("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
         if n >= scale:
@@ -131,14 +139,21 @@ def _size(n: int) -> str:
     return f"{n} bytes"
 
 
-def _free(path: Path) -> str:
-    """Free space on the file system of ``path`` (or of its nearest existing parent)."""
+def free_bytes(path: Path) -> int | None:
+    """Free bytes on the file system of ``path`` (or of its nearest existing parent); None
+    when none can be asked."""
     for p in (path, *path.parents):
         try:
-            return f"{_size(shutil.disk_usage(p).free)} free there"
+            return shutil.disk_usage(p).free
         except OSError:
             continue
-    return "free space unknown"
+    return None
+
+
+def _free(path: Path) -> str:
+    """Free space on the file system of ``path``, for people."""
+    free = free_bytes(path)
+    return "free space unknown" if free is None else f"{format_bytes(free)} free there"
 
 
 def environment_error(
@@ -155,7 +170,7 @@ def environment_error(
     again = "run the same command again" + (": it resumes" if resumes else "")
     if exc.errno in _NO_SPACE:
         place = f" of '{path}'" if path is not None else ""
-        done = f"{_size(written)} written by this step so far" if written else ""
+        done = f"{format_bytes(written)} written by this step so far" if written else ""
         known = ", ".join(filter(None, (_free(path) if path is not None else "", done)))
         return DiskFullError(
             f"the disk is full: no space left on the device{place}" + (f" ({known})" * bool(known)),

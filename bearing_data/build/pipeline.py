@@ -30,9 +30,17 @@ from bearing_data.build.tiling import grid_for, tile_step
 from bearing_data.build.units import CitySampling, city_unit, finish_sampling, start_sampling
 from bearing_data.dataset import city_ids, dataset_city_size, dataset_recipe
 from bearing_data.errors import DatasetError, OutputPathError, ParameterError
+from bearing_data.estimate import (
+    CityPlan,
+    Estimate,
+    SizeCheck,
+    estimate_build,
+    estimate_sample,
+    preflight,
+)
 from bearing_data.io.codecs import hash_file
 from bearing_data.io.manifest import read_manifest, update_manifest
-from bearing_data.io.staging import Stage, finish_interrupted, is_stage, staged
+from bearing_data.io.staging import Stage, finish_interrupted, is_stage, staged, staged_bytes
 from bearing_data.io.tables import merge_city_table, sort_table, table_to_csv
 from bearing_data.parallel import Scheduler, executor
 from bearing_data.progress import NULL_PROGRESS, Progress
@@ -126,11 +134,13 @@ def sample_dataset(
     cities: list[str] | None = None,
     progress: Progress | None = None,
     scheduler: Scheduler | None = None,
+    size_check: SizeCheck | None = None,
 ) -> BuildReport:
     """Draw poses and write satellite-view samples for the tiled cities of a dataset.
 
     Blocks are work units run by ``scheduler`` (default: in this process); an interrupted run
-    resumes where it stopped when called again with the same arguments.
+    resumes where it stopped when called again with the same arguments. A run whose estimate
+    exceeds the free disk or memory is refused first (see :mod:`bearing_data.estimate`).
     """
     if per_block is not None and per_block <= 0:
         raise ParameterError(f"--per-block is {per_block}", "give a whole number of at least 1")
@@ -167,6 +177,9 @@ def sample_dataset(
     t0 = time.perf_counter()
     key = job_key("sample", recipe=recipe.to_dict(), cities=chosen,
                    manifest=hash_file(root / layout.MANIFEST))  # fmt: skip
+    estimate = _sample_estimate(root, recipe, chosen, scheduler)
+    if preflight(estimate, root, size_check, staged=staged_bytes(root, key)):
+        return BuildReport(root, estimate=estimate)
     if finish_interrupted(root, key):
         return completed_report(root, time.perf_counter() - t0)
     report = BuildReport(root)
@@ -203,13 +216,15 @@ def build(
     overwrite: bool = False,
     progress: Progress | None = None,
     scheduler: Scheduler | None = None,
+    size_check: SizeCheck | None = None,
 ) -> BuildReport:
     """Build a whole dataset from a recipe into ``root``, which must be new or empty.
 
     Each city (ingest + tiles) and each block (samples) is a work unit: blocks run on
     ``scheduler`` (default: in this process), and every finished unit is journaled, so the
     same call after an interruption (Ctrl-C, a kill, power loss) redoes only the rest and
-    ends with the same bytes as an uninterrupted build.
+    ends with the same bytes as an uninterrupted build. Before anything is written, a build
+    whose estimate exceeds the free disk or memory is refused (``size_check``).
     """
     progress = progress or NULL_PROGRESS
     if root.exists() and not root.is_dir():
@@ -218,6 +233,10 @@ def build(
     inputs = [[file_state(c.image), file_state(c.dsm), *map(file_state, (c.images or ())[1:])]
               for c in recipe.cities]  # fmt: skip
     key = job_key("build", recipe=recipe.to_dict(), inputs=inputs, overwrite=overwrite)
+    estimate = estimate_build(recipe, scheduler)
+    done_bytes = staged_bytes(root, key) if root.is_dir() else 0
+    if preflight(estimate, root, size_check, staged=done_bytes):
+        return BuildReport(root, estimate=estimate)
     if finish_interrupted(root, key):
         return completed_report(root, time.perf_counter() - t0)
     content = [p for p in root.iterdir() if not is_stage(p)] if root.is_dir() else []
@@ -283,6 +302,7 @@ def build_recipe_file(
     overwrite: bool = False,
     progress: Progress | None = None,
     scheduler: Scheduler | None = None,
+    size_check: SizeCheck | None = None,
 ) -> BuildReport:
     """:func:`build` from a recipe file (the ``build`` command); ``city_images`` gives real
     images for some of its cities, by id; ``gsd`` overrides every image city's (a pyramid
@@ -292,7 +312,25 @@ def build_recipe_file(
         r = r.with_city_images(city_images)
     if gsd is not None:
         r = r.with_gsd(gsd)
-    return build(r, root, overwrite=overwrite, progress=progress, scheduler=scheduler)
+    return build(
+        r, root, overwrite=overwrite, progress=progress, scheduler=scheduler, size_check=size_check
+    )
+
+
+def _sample_estimate(
+    root: Path, recipe: Recipe, chosen: list[str], scheduler: Scheduler | None
+) -> Estimate:
+    """The estimate of sampling ``chosen`` cities of a dataset (sizes from their headers,
+    other cities' row counts from the manifest)."""
+    g = recipe.grid
+    plans = [
+        CityPlan(cid, *dataset_city_size(root, cid), g.tile_size, g.stride_tiles) for cid in chosen
+    ]
+    manifest = read_manifest(root)
+    others = sum(int(c.get("samples", 0)) for cid, c in manifest.get("cities", {}).items()
+                 if cid not in chosen)  # fmt: skip
+    size = (root / layout.MANIFEST).stat().st_size
+    return estimate_sample(recipe, plans, others, size, scheduler)
 
 
 def _collect(

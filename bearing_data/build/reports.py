@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from bearing_data.estimate import Estimate
 from bearing_data.io.manifest import read_manifest
 
 __all__ = ["BuildReport", "CityReport", "completed_report"]
@@ -38,6 +39,8 @@ class BuildReport:
     resumed_units: int = 0
     #: The previous run had finished everything but moving its files into place.
     resumed_commit: bool = False
+    #: The pre-flight estimate (a dry run stops after it, with nothing written).
+    estimate: Estimate | None = None
 
     @property
     def samples(self) -> int:

@@ -27,6 +27,8 @@ from bearing_data.progress import Progress
 __all__ = [
     "BearingGroup",
     "DatasetArg",
+    "DryRunOption",
+    "ForceSizeOption",
     "OutOption",
     "console",
     "progress_bar",
@@ -39,6 +41,20 @@ DatasetArg = Annotated[
     Path, typer.Argument(help="Dataset folder (made by 'bearing-data build' or 'tile').")
 ]
 OutOption = Annotated[Path, typer.Option("--out", "-o", help="Output folder.")]
+ForceSizeOption = Annotated[
+    bool,
+    typer.Option(
+        "--force-size",
+        help="Go ahead even when the pre-flight estimate exceeds the free disk, the available "
+        "memory or 10 million files.",
+    ),
+]
+DryRunOption = Annotated[
+    bool,
+    typer.Option(
+        "--dry-run", help="Print the pre-flight estimate (files, bytes, memory); write nothing."
+    ),
+]
 
 
 def _one_line(text: str) -> str:

@@ -7,7 +7,14 @@ from typing import TYPE_CHECKING, Annotated
 
 import typer
 
-from bearing_data.cli._common import DatasetArg, OutOption, console, progress_bar
+from bearing_data.cli._common import (
+    DatasetArg,
+    DryRunOption,
+    ForceSizeOption,
+    OutOption,
+    console,
+    progress_bar,
+)
 from bearing_data.cli._parallel import AddressOption, SchedulerOption, WorkersOption, scheduler_from
 from bearing_data.errors import ParameterError
 
@@ -26,6 +33,9 @@ OverwriteOption = Annotated[
 
 
 def _summary(report: BuildReport, verb: str) -> None:
+    if report.estimate is not None and not report.cities:  # a dry run
+        typer.echo(f"dry run: {report.estimate.line()}; nothing written")
+        return
     if report.resumed_commit:
         console.print("resumed: the interrupted run had finished; its files are now in place")
     elif report.resumed_units:
@@ -66,15 +76,19 @@ def build_cmd(
     workers: WorkersOption = 0,
     scheduler: SchedulerOption = "local",
     scheduler_address: AddressOption = None,
+    force_size: ForceSizeOption = False,
+    dry_run: DryRunOption = False,
 ) -> None:
     """Build a dataset from a recipe: synthesise or ingest each city, tile it, sample poses.
 
     Writes tiles, satellite-view patches with per-sample JSON, metadata.csv, tiles.csv,
     blocks.csv and manifest.json (with every file's sha256). Blocks run on --workers
     processes (or Dask); an interrupted build (Ctrl-C, kill, power loss) resumes where it
-    stopped when the same command is run again.
+    stopped when the same command is run again. A build whose estimate exceeds the free
+    disk or memory is refused before it writes anything (--force-size goes ahead).
     """
     from bearing_data.build import build_recipe_file
+    from bearing_data.estimate import SizeCheck
 
     sched = scheduler_from(workers, scheduler, scheduler_address)
     with progress_bar() as progress:
@@ -86,6 +100,7 @@ def build_cmd(
             overwrite=overwrite,
             progress=progress,
             scheduler=sched,
+            size_check=SizeCheck(force_size, dry_run),
         )
     _summary(report, "built")
 
@@ -142,12 +157,16 @@ def sample_cmd(
     workers: WorkersOption = 0,
     scheduler: SchedulerOption = "local",
     scheduler_address: AddressOption = None,
+    force_size: ForceSizeOption = False,
+    dry_run: DryRunOption = False,
 ) -> None:
     """Draw poses in every block and write satellite-view patches, JSON and metadata.csv.
 
     Each block's poses come from its own seed, so re-running any subset gives the same samples.
+    A run whose estimate exceeds the free disk or memory is refused first (--force-size).
     """
     from bearing_data.build import sample_dataset
+    from bearing_data.estimate import SizeCheck
 
     sched = scheduler_from(workers, scheduler, scheduler_address)
     with progress_bar() as progress:
@@ -159,6 +178,7 @@ def sample_cmd(
             cities=city or None,
             progress=progress,
             scheduler=sched,
+            size_check=SizeCheck(force_size, dry_run),
         )
     _summary(report, "sampled")
     if report.invalidated:

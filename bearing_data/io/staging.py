@@ -43,6 +43,7 @@ __all__ = [
     "safe_relpath",
     "stage_file",
     "staged",
+    "staged_bytes",
 ]
 
 
@@ -369,6 +370,13 @@ def finish_interrupted(root: Path, resume_key: str) -> bool:
     if not root.is_dir():
         return False
     return _recover(root, stage_name(resume_key))
+
+
+def staged_bytes(root: Path, resume_key: str) -> int:
+    """Bytes an interrupted run of the command with this key left in its stage (0 if none):
+    what a resumed run need not find free again."""
+    path = root / stage_name(resume_key)
+    return _tree_bytes(path) if path.is_dir() else 0
 
 
 def is_stage(path: Path) -> bool:

@@ -40,6 +40,7 @@ __all__ = [
     "FitPolicy",
     "NodataPolicy",
     "check_square_pixels",
+    "fit_window",
     "geotiff_georeference",
     "load_city",
     "load_dsm",
@@ -228,10 +229,11 @@ def _plain_georeference(path: Path, width: int, height: int) -> tuple[Georeferen
     return georeference_from_name(name, width, height), {"alt": name.alt}
 
 
-def _fit_window(
+def fit_window(
     width: int, height: int, tile_size: int, policy: FitPolicy, path: Path
 ) -> tuple[int, int, int, int]:
-    """(col_off, row_off, width, height) of the part of the image to keep."""
+    """(col_off, row_off, width, height) of the part of the image to keep (from its size
+    alone, so a pre-flight estimate knows a city's grid without reading its pixels)."""
     if width < 2 * tile_size or height < 2 * tile_size:
         raise ParameterError(
             f"image '{path}' is {width}x{height} px, smaller than one block "
@@ -339,7 +341,7 @@ def load_city(
         )
 
     check_square_pixels(georef, path)
-    col, row, new_w, new_h = _fit_window(w, h, tile_size, fit, path)
+    col, row, new_w, new_h = fit_window(w, h, tile_size, fit, path)
     if (new_w, new_h) != (w, h):
         rgb = np.ascontiguousarray(rgb[row : row + new_h, col : col + new_w])
         valid = None if valid is None else valid[row : row + new_h, col : col + new_w]
