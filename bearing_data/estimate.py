@@ -305,29 +305,29 @@ def estimate_sample(
 def estimate_render(
     rows: int,
     views: int,
+    table_rows: int,
     patch_size: int,
-    image_format: str,
-    jpeg_quality: int,
+    output: tuple[str, int],
     cities: Sequence[CityPlan],
     manifest_bytes: int,
     scheduler: Scheduler | None = None,
 ) -> Estimate:
     """``render``: ``views`` UAV views of the ``rows`` samples of ``cities`` (whose JSONs are
-    rewritten), metadata.csv (``rows`` is all of its rows) and the manifest."""
-    view = image_bytes(patch_size**2, image_format, jpeg_quality)
+    rewritten), metadata.csv of ``table_rows`` rows and the manifest; ``output`` is the
+    dataset's (image format, JPEG quality)."""
+    view = image_bytes(patch_size**2, *output)
     files = views + rows + 2
-    nbytes = views * view + rows * (SAMPLE_JSON_BYTES + METADATA_ROW_BYTES)
-    nbytes += views * UAV_JSON_BYTES + manifest_bytes + views * MANIFEST_BYTES_PER_FILE
+    nbytes = views * (view + UAV_JSON_BYTES) + rows * SAMPLE_JSON_BYTES
+    nbytes += table_rows * METADATA_ROW_BYTES + manifest_bytes + views * MANIFEST_BYTES_PER_FILE
     lanes, processes = _lanes(scheduler)
     largest = max((c.pixels for c in cities), default=0)
-    per_block = views / max(1, sum(c.blocks for c in cities))
-    memory = BASE_MEMORY + rows * TABLE_ROW_MEMORY + processes * WORKER_MEMORY
-    memory += (1 + processes) * int(largest * CITY_BYTES_PER_PX)
+    per_block = rows / max(1, sum(c.blocks for c in cities))
+    memory = BASE_MEMORY + table_rows * TABLE_ROW_MEMORY + processes * WORKER_MEMORY
+    memory += (1 + processes) * int(largest * CITY_BYTES_PER_PX)  # each worker opens the city
     memory += lanes * int(IN_FLIGHT_FACTOR * per_block * (view + SAMPLE_JSON_BYTES))
     detail = f"{_plural(views, 'UAV view')} of {_plural(rows, 'sample')}"
-    return Estimate(
-        "render", files, nbytes, memory, 0, f"{detail}; {_plural(max(1, processes), 'worker')}"
-    )
+    workers = _plural(max(1, processes), "worker")
+    return Estimate("render", files, nbytes, memory, 0, f"{detail}; {workers}")
 
 
 def estimate_augment(

@@ -28,6 +28,7 @@ from bearing_data.dataset import (
     update_sample_json,
 )
 from bearing_data.errors import DatasetError, ParameterError
+from bearing_data.estimate import Estimate, SizeCheck, estimate_augment, preflight
 from bearing_data.io.codecs import encode_image, read_image
 from bearing_data.io.manifest import read_manifest, update_manifest
 from bearing_data.io.staging import Stage, staged
@@ -87,6 +88,8 @@ class AugmentReport:
     counts: dict[str, int]
     images: int
     seconds: float = 0.0
+    #: The pre-flight estimate (a dry run stops after it, with nothing written).
+    estimate: Estimate | None = None
 
 
 @dataclass(frozen=True)
@@ -264,6 +267,7 @@ def augment_dataset(
     workers: int = 1,
     progress: Progress | None = None,
     scheduler: Scheduler | None = None,
+    size_check: SizeCheck | None = None,
 ) -> AugmentReport:
     """Augment a dataset's query images (``view``) with weather; tiles are never touched.
 
@@ -273,7 +277,9 @@ def augment_dataset(
     ``weather_path`` and each per-sample JSON a ``weather`` object. With ``condition``: an
     evaluation variant of ``split`` (default ``test``), every query under that condition, in
     ``weather/{condition}/metadata.csv`` (metadata.csv unchanged). ``split="all"`` uses every
-    sample and needs no split column. ``seed`` defaults to the dataset's recipe seed.
+    sample and needs no split column. ``seed`` defaults to the dataset's recipe seed. A run
+    whose estimate exceeds the free disk or memory is refused before it writes anything
+    (``size_check``; see :mod:`bearing_data.estimate`).
     """
     t0 = time.perf_counter()
     _check_args(protocol, view, condition, seed, fraction, workers)
@@ -315,9 +321,19 @@ def augment_dataset(
     old_paths = _weather_paths(read_table(old_table)) if old_table.is_file() else set()
     keep = _referenced(root, skip=table_name) | {t.dst for t in tasks}
     stale = sorted(old_paths - keep)
+    scheduler = scheduler or Scheduler(workers=workers)
+    sizes = read_manifest(root).get("files", {})
+    estimate = estimate_augment(
+        [(int(sizes.get(t.src, {}).get("size", 0)), t.condition) for t in tasks],
+        len(meta) if condition is None else 0,
+        len(meta) if condition is None else len(rows),
+        (root / layout.MANIFEST).stat().st_size,
+        scheduler.n_workers,
+    )
+    if preflight(estimate, root, size_check):
+        return AugmentReport(root, table_name, {}, 0, estimate=estimate)
 
     results: dict[str, _Result] = {}
-    scheduler = scheduler or Scheduler(workers=workers)
     with staged(root) as stage, executor(scheduler) as ex:
         progress.start(f"augment {condition or protocol}", len(tasks))
         chunks = _chunks(root, quality, tasks, scheduler.n_workers)

@@ -6,7 +6,13 @@ from typing import Annotated
 
 import typer
 
-from bearing_data.cli._common import DatasetArg, console, progress_bar
+from bearing_data.cli._common import (
+    DatasetArg,
+    DryRunOption,
+    ForceSizeOption,
+    console,
+    progress_bar,
+)
 from bearing_data.cli._parallel import AddressOption, SchedulerOption, WorkersOption, scheduler_from
 
 __all__ = ["augment_cmd"]
@@ -43,15 +49,20 @@ def augment_cmd(
     workers: WorkersOption = 0,
     scheduler: SchedulerOption = "local",
     scheduler_address: AddressOption = None,
+    force_size: ForceSizeOption = False,
+    dry_run: DryRunOption = False,
 ) -> None:
     """Add weather (rain, snow, fog, illumination) to query images; tiles are never changed.
 
     The paper protocol gives 20% of the training samples each one of illumination, fog, rain
     and snow: the augmented image is written beside the original as SAMPLE.CONDITION.jpg and
     metadata.csv gains weather, weather_params and weather_path. Each sample's result depends
-    only on its id and the seed. Needs albumentations (pip install 'bearing-data[augment]').
+    only on its id and the seed. A run whose estimate exceeds the free disk or memory is
+    refused first (--force-size goes ahead). Needs albumentations
+    (pip install 'bearing-data[augment]').
     """
     from bearing_data.augment import augment_dataset
+    from bearing_data.estimate import SizeCheck
 
     sched = scheduler_from(workers, scheduler, scheduler_address)
     with progress_bar() as progress:
@@ -66,7 +77,11 @@ def augment_cmd(
             workers=sched.n_workers,
             progress=progress,
             scheduler=sched,
+            size_check=SizeCheck(force_size, dry_run),
         )
+    if dry_run and report.estimate is not None:
+        typer.echo(f"dry run: {report.estimate.line()}; nothing written")
+        return
     counts = ", ".join(f"{k} {v}" for k, v in report.counts.items())
     console.print(
         f"augmented {report.root}: {report.images} images in {report.seconds:.1f} s "

@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from bearing_data.cli._common import DatasetArg, console, progress_bar
+from bearing_data.cli._common import DatasetArg, ForceSizeOption, console, progress_bar
 from bearing_data.cli._parallel import AddressOption, SchedulerOption, WorkersOption, scheduler_from
 from bearing_data.publishing import (
     DEFAULT_LICENSE,
@@ -83,6 +83,7 @@ def publish_cmd(
     workers: WorkersOption = 0,
     scheduler: SchedulerOption = "local",
     scheduler_address: AddressOption = None,
+    force_size: ForceSizeOption = False,
 ) -> None:
     """Publish a dataset to the Hugging Face Hub as a dataset repository.
 
@@ -92,8 +93,12 @@ def publish_cmd(
     the folder. The token comes from HF_TOKEN or `huggingface-cli login` and is never printed.
     Refuses a dataset that fails validation unless --force. Needs huggingface_hub and pyarrow
     (the publish extra). Shards are written by --workers processes (or on Dask); the staged
-    files are the same bytes for any number of workers.
+    files are the same bytes for any number of workers. A staging folder whose estimate
+    exceeds the free disk or memory is refused before it is written (--force-size goes
+    ahead); --dry-run prints that estimate, then stages without uploading.
     """
+    from bearing_data.estimate import SizeCheck
+
     options = PublishOptions(
         repo_id,
         fmt=fmt,
@@ -113,11 +118,14 @@ def publish_cmd(
             force=force,
             resume=resume,
             progress=progress,
+            size_check=SizeCheck(force=force_size),
         )
     _print_report(report, options, dry_run=dry_run)
 
 
 def _print_report(report: PublishReport, options: PublishOptions, *, dry_run: bool) -> None:
+    if dry_run and report.estimate is not None:
+        console.print(f"estimate: {report.estimate.line()}")
     for note in report.notes:
         console.print(f"note: {note}")
     if report.validation is not None and not report.validation[0]:

@@ -11,7 +11,13 @@ from typing import Annotated, Literal, cast
 
 import typer
 
-from bearing_data.cli._common import DatasetArg, console, progress_bar
+from bearing_data.cli._common import (
+    DatasetArg,
+    DryRunOption,
+    ForceSizeOption,
+    console,
+    progress_bar,
+)
 from bearing_data.cli._parallel import AddressOption, SchedulerOption, WorkersOption, scheduler_from
 from bearing_data.errors import ParameterError
 
@@ -73,6 +79,8 @@ def render_cmd(
     workers: WorkersOption = 0,
     scheduler: SchedulerOption = "local",
     scheduler_address: AddressOption = None,
+    force_size: ForceSizeOption = False,
+    dry_run: DryRunOption = False,
 ) -> None:
     """Render a UAV view (UVP) for every sample: a tilted pinhole camera ray-cast into the DSM.
 
@@ -80,6 +88,7 @@ def render_cmd(
     photometry) to each sample JSON and a uav_path column to metadata.csv. Settings come from
     the recipe's uav section; the options override them and are recorded in the manifest.
     """
+    from bearing_data.estimate import SizeCheck
     from bearing_data.uav.dataset import render_dataset
     from bearing_data.uav.spec import SpecOverrides
 
@@ -99,7 +108,11 @@ def render_cmd(
             view=view,
             progress=progress,
             scheduler=sched,
+            size_check=SizeCheck(force_size, dry_run),
         )
+    if dry_run and report.estimate is not None:
+        typer.echo(f"dry run: {report.estimate.line()}; nothing written")
+        return
     kinds = ", ".join(
         f"{cid}: {n} ({'DSM' if report.with_dsm[cid] else 'flat ground'})"
         for cid, n in report.views.items()

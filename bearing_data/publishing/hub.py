@@ -19,6 +19,7 @@ from bearing_data.errors import (
     MissingDependencyError,
     ParameterError,
 )
+from bearing_data.estimate import SizeCheck, preflight
 from bearing_data.progress import Progress
 from bearing_data.publishing.arrow import import_pyarrow
 from bearing_data.publishing.options import PublishOptions
@@ -28,6 +29,7 @@ from bearing_data.publishing.stage import (
     PublishReport,
     check_out,
     default_out,
+    publish_estimate,
     resume_report,
     stage_hub_folder,
 )
@@ -146,13 +148,16 @@ def publish(
     force: bool = False,
     resume: bool = False,
     progress: Progress | None = None,
+    size_check: SizeCheck | None = None,
 ) -> PublishReport:
     """Stage ``root`` for the Hub in ``out`` and (unless ``dry_run``) upload it to
     ``options.repo_id``.
 
     Refuses an invalid repo id, a missing token (without ``dry_run``), a non-empty ``out``
     (unless ``resume``: upload a folder staged before) and a dataset that fails validation
-    (unless ``force``). Nothing is written before these checks pass.
+    (unless ``force``), and a staging folder whose estimate exceeds the free disk or memory
+    (unless ``size_check.force``; the estimate is in the report). Nothing is written before
+    these checks pass.
     """
     repo_id = check_repo_id(options.repo_id)
     import_pyarrow()
@@ -173,10 +178,13 @@ def publish(
                 f"dataset '{root}' fails validation ({problems:,} problem(s){first})",
                 f"run bearing-data validate {root} and fix them, or pass --force to publish anyway",
             )
+        estimate = publish_estimate(src, options)
+        preflight(estimate, out, SizeCheck(force=bool(size_check and size_check.force)))
         report = stage_hub_folder(
             root, out, options, validation=(passed, problems, force), progress=progress, source=src
         )
         report.validation = (passed, problems)
+        report.estimate = estimate
     if not dry_run:
         assert token is not None
         report.url = upload_folder(out, repo_id, token, private=private)

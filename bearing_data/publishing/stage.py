@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from bearing_data.errors import OutputPathError, ParameterError
+from bearing_data.estimate import Estimate, estimate_publish
 from bearing_data.io.staging import check_output_root, safe_relpath, staged
 from bearing_data.parallel import executor
 from bearing_data.progress import NULL_PROGRESS, Progress
@@ -23,13 +24,21 @@ from bearing_data.publishing.card import CardInput, card_text
 from bearing_data.publishing.imagefolder import stage_imagefolder
 from bearing_data.publishing.options import PublishOptions
 from bearing_data.publishing.parquet import stage_parquet
-from bearing_data.publishing.source import VIEWS, Part, Source, load_source
+from bearing_data.publishing.source import (
+    TILE_SLOTS,
+    VIEWS,
+    Part,
+    Source,
+    load_source,
+    split_rows,
+)
 
 __all__ = [
     "STAGING_MARKER",
     "PublishReport",
     "check_out",
     "default_out",
+    "publish_estimate",
     "resume_report",
     "stage_hub_folder",
 ]
@@ -55,6 +64,7 @@ class PublishReport:
     seconds: float = 0.0
     uploaded: bool = False
     url: str | None = None
+    estimate: Estimate | None = None  # the pre-flight estimate of the staged folder
 
     @property
     def file_count(self) -> int:
@@ -90,6 +100,36 @@ def check_out(root: Path, out: Path) -> None:
             "choose a new or empty folder for --out, or pass --resume to upload a folder "
             "staged before",
         )
+
+
+def publish_estimate(src: Source, options: PublishOptions) -> Estimate:
+    """The pre-flight estimate of staging ``src``: per config/split, the bytes of the files
+    it packs (Parquet) or copies (imagefolder), from the sizes the manifest records."""
+    listed = src.manifest.get("files", {})
+    sizes = {str(k): int(v.get("size", 0)) for k, v in listed.items() if isinstance(v, dict)}
+    meta = src.meta
+
+    def total(paths: list[str]) -> int:
+        return sum(sizes.get(p, 0) for p in paths)
+
+    parts: list[tuple[int, int, int]] = []
+    for query_col in src.views.values():
+        for rows in split_rows(src, query_col).values():
+            part = meta.iloc[rows]
+            files = [*part[query_col], *part["json_path"]]
+            tiles = [p for slot in TILE_SLOTS for p in part[f"{slot}_path"]]
+            if options.fmt == "imagefolder":
+                distinct = {*part[query_col], *tiles}
+                parts.append((len(part), len(distinct), total([*distinct, *part["json_path"]])))
+                continue
+            packed = total(files) + (total(tiles) if options.tiles == "embed" else 0)
+            parts.append((len(part), 1, packed))
+    if options.tiles_config:
+        paths = list(src.tiles["path"])
+        parts.append((len(paths), 1, total(paths)))
+    return estimate_publish(
+        parts, options.fmt, options.max_bytes, len(meta), options.scheduler, options.rows_per_group
+    )
 
 
 def _listing(out: Path) -> dict[str, int]:

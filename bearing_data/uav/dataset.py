@@ -20,12 +20,14 @@ from rasterio.errors import RasterioError
 
 from bearing_data import layout
 from bearing_data.dataset import (
+    dataset_city_size,
     dataset_recipe,
     load_dataset_city,
     read_sample_json,
     update_sample_json,
 )
 from bearing_data.errors import DatasetError, GeoreferenceError, ImageReadError, ParameterError
+from bearing_data.estimate import CityPlan, Estimate, SizeCheck, estimate_render, preflight
 from bearing_data.io.codecs import encode_image
 from bearing_data.io.manifest import update_manifest
 from bearing_data.io.staging import Stage, staged
@@ -170,6 +172,8 @@ class UavReport:
     with_dsm: dict[str, bool]
     seconds: float
     render_seconds: float
+    #: The pre-flight estimate (a dry run stops after it, with nothing written).
+    estimate: Estimate | None = None
 
     @property
     def total(self) -> int:
@@ -252,6 +256,24 @@ def run_render_task(task: RenderTask) -> RenderResult:
     return RenderResult(files, paths, spent)
 
 
+def _render_estimate(
+    root: Path, meta: pd.DataFrame, chosen: list[str], spec: UavSpec, scheduler: Scheduler | None
+) -> Estimate:
+    """The pre-flight estimate of rendering the samples of ``chosen`` cities."""
+    recipe = dataset_recipe(root)
+    rows = meta[meta["city_id"].astype(str).isin(chosen)]
+    index = pd.to_numeric(rows["sample_index"], errors="coerce").fillna(0)
+    views = len(rows) if spec.per_block is None else int((index < spec.per_block).sum())
+    g = recipe.grid
+    plans = [CityPlan(c, *dataset_city_size(root, c), g.tile_size, g.stride_tiles) for c in chosen]
+    patch = int(pd.to_numeric(rows["patch_size"], errors="coerce").max())
+    return estimate_render(
+        len(rows), views, len(meta), patch,
+        (recipe.output.image_format, recipe.output.jpeg_quality),
+        plans, (root / layout.MANIFEST).stat().st_size, scheduler,
+    )  # fmt: skip
+
+
 def render_dataset(
     root: Path,
     *,
@@ -262,6 +284,7 @@ def render_dataset(
     view: str = "uav",
     progress: Progress | None = None,
     scheduler: Scheduler | None = None,
+    size_check: SizeCheck | None = None,
 ) -> UavReport:
     """Render (or re-render) the UVPs of a built dataset's cities, staged.
 
@@ -271,7 +294,8 @@ def render_dataset(
     attached ones included, are replaced. Blocks are work units run by ``scheduler``
     (default: in this process); the output does not depend on it. ``overrides`` change the
     spec for this render (and are recorded with it); ``view`` must be ``uav``, the one view
-    rendered.
+    rendered. A render whose estimate exceeds the free disk or memory is refused before it
+    writes anything (``size_check``; see :mod:`bearing_data.estimate`).
     """
     if view != "uav":
         raise ParameterError(f"--view '{view}' cannot be rendered", "use --view uav")
@@ -294,6 +318,9 @@ def render_dataset(
         if cid not in ids:
             raise ParameterError(f"dataset has no samples of city '{cid}'", f"cities: {ids}")
     dsm_args = _parse_dsm_args(dsm, ids)
+    estimate = _render_estimate(root, meta, chosen, spec, scheduler)
+    if preflight(estimate, root, size_check):
+        return UavReport(root, {}, {}, 0.0, 0.0, estimate)
     t0 = time.perf_counter()
     render_s: list[float] = []
     views: dict[str, int] = {}
