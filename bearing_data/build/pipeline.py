@@ -40,7 +40,14 @@ from bearing_data.estimate import (
 )
 from bearing_data.io.codecs import hash_file
 from bearing_data.io.manifest import read_manifest, update_manifest
-from bearing_data.io.staging import Stage, finish_interrupted, is_stage, staged, staged_bytes
+from bearing_data.io.staging import (
+    Stage,
+    check_output_root,
+    finish_interrupted,
+    is_stage,
+    staged,
+    staged_bytes,
+)
 from bearing_data.io.tables import merge_city_table, sort_table, table_to_csv
 from bearing_data.parallel import Scheduler, executor
 from bearing_data.progress import NULL_PROGRESS, Progress
@@ -233,6 +240,7 @@ def build(
     inputs = [[file_state(c.image), file_state(c.dsm), *map(file_state, (c.images or ())[1:])]
               for c in recipe.cities]  # fmt: skip
     key = job_key("build", recipe=recipe.to_dict(), inputs=inputs, overwrite=overwrite)
+    check_output_root(root)  # a place that cannot be written says so before the estimate
     estimate = estimate_build(recipe, scheduler)
     done_bytes = staged_bytes(root, key) if root.is_dir() else 0
     if preflight(estimate, root, size_check, staged=done_bytes):
