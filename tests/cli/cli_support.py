@@ -255,6 +255,25 @@ def ds_dotdot(ctx: Ctx) -> Path:
     return root
 
 
+#: The pre-flight refusal: the estimate, and how to go ahead anyway.
+TOO_LARGE = ("would write", "files", "of memory", "--force-size")
+
+
+def ds_low_memory(ctx: Ctx) -> Path:
+    """The case's dataset copy on a machine with 1 MB of memory available: the pre-flight
+    estimate of any step exceeds it."""
+    root = ctx.dataset()  # the shared dataset is built first, with the real numbers
+    ctx.monkeypatch.setattr("bearing_data.estimate.available_memory", lambda: 1_000_000)
+    return root
+
+
+def ds_low_disk(ctx: Ctx) -> Path:
+    """The case's dataset copy on a disk with 1 kB free (for the step's estimate)."""
+    root = ctx.dataset()
+    ctx.monkeypatch.setattr("bearing_data.estimate.free_bytes", lambda _path: 1_000)
+    return root
+
+
 def plain_folder(ctx: Ctx) -> Path:
     """A folder that is not a dataset (one text file)."""
     folder = ctx.tmp / "plain"

@@ -9,6 +9,7 @@ from tests.cli.cli_support import (
     BAD_USAGE,
     ESCAPES,
     NOT_DATASET,
+    TOO_LARGE,
     Case,
     Ctx,
     argv,
@@ -16,6 +17,7 @@ from tests.cli.cli_support import (
     ds,
     ds_dotdot,
     ds_link_out,
+    ds_low_memory,
     plain_folder,
     run_case,
 )
@@ -24,6 +26,13 @@ COMMANDS = ("augment",)
 
 
 CASES = [
+    Case(
+        "augment-too-large",
+        argv("augment", ds_low_memory, "--split", "all"),
+        BAD_DATA,
+        (*TOO_LARGE, "augmented images"),
+        ("albumentations",),
+    ),
     *(
         Case(
             f"augment-escape-{kind}",

@@ -26,6 +26,7 @@ from tests.cli.cli_support import (
     BAD_USAGE,
     IMAGE_READ,
     PROC_OUT,
+    TOO_LARGE,
     Case,
     Ctx,
     case_id,
@@ -732,6 +733,21 @@ CASES = [
         BAD_USAGE,
         ("no city 'zz9'",),
     ),
+    # ---- pre-flight estimate (issue 18: a typo of 100, a city of a million pixels square)
+    Case(
+        "sample-per-block-huge",
+        _sample("--per-block", 100_000_000),
+        BAD_DATA,
+        (*TOO_LARGE, "x 100,000,000 poses", "limit of 10,000,000 files"),
+    ),
+    Case(
+        "build-synthetic-huge",
+        _build_recipe(
+            lambda c: {"name": "h", "cities": [{"id": "h1bc", "synthetic": {"size": 1_000_000}}]}
+        ),
+        BAD_DATA,
+        (*TOO_LARGE, "1000000x1000000 px", "memory available"),
+    ),
     # ---- synth
     Case("synth-negative-seed", _synth("--seed", -1), BAD_USAGE, ("seed -1 is negative",)),
     Case("synth-tiny-size", _synth("--size", 10), BAD_USAGE, ("size 10 is too small",)),
@@ -745,6 +761,28 @@ CASES = [
 @pytest.mark.parametrize("case", CASES, ids=case_id)
 def test_bad_input(case: Case, case_ctx: Ctx) -> None:
     run_case(case, case_ctx)
+
+
+def test_dry_run_prints_the_estimate_and_writes_nothing(tmp_path: Path) -> None:
+    recipe = tmp_path / "r.yaml"
+    recipe.write_text(
+        yaml.safe_dump(
+            {
+                "name": "d",
+                "sampling": {"per_block": 7},
+                "cities": [{"id": "d1", "synthetic": {"size": 768}}],
+            }
+        )
+    )
+    out = tmp_path / "ds"
+    line = ok("build", recipe, "--out", out, "--dry-run").stdout.strip()
+    assert line.startswith("dry run: build would write") and "4 blocks x 7 poses" in line
+    assert not out.exists()
+    ok("build", recipe, "--out", out, "--workers", 1)
+    before = {p: p.stat().st_mtime_ns for p in out.rglob("*")}
+    line = ok("sample", out, "--per-block", 9, "--dry-run").stdout.strip()
+    assert "4 blocks x 9 poses = 36 samples" in line
+    assert {p: p.stat().st_mtime_ns for p in out.rglob("*")} == before
 
 
 def test_sidecar_fixture_is_valid(tmp_path: Path, make_reference_city: Callable[..., Any]) -> None:

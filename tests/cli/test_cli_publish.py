@@ -13,6 +13,7 @@ from tests.cli.cli_support import (
     ESCAPES,
     NOT_DATASET,
     PROC_OUT,
+    TOO_LARGE,
     Case,
     Ctx,
     argv,
@@ -21,6 +22,7 @@ from tests.cli.cli_support import (
     ds,
     ds_dotdot,
     ds_link_out,
+    ds_low_disk,
     in_ds,
     plain_folder,
     run_case,
@@ -107,6 +109,13 @@ CASES = [
         )
         for kind, make in (("link", ds_link_out), ("dotdot", ds_dotdot))
         for force, folder in ((False, False), (True, False), (True, True))
+    ),
+    Case(
+        "publish-too-large",
+        argv("publish", ds_low_disk, *STAGE_ONLY, "--force"),
+        BAD_DATA,
+        (*TOO_LARGE, "1.0 kB free on", "hub"),
+        PUBLISH,
     ),
     Case(
         "publish-no-token",

@@ -16,6 +16,7 @@ from tests.cli.cli_support import (
     IMAGE_READ,
     NOT_DATASET,
     PROC_OUT,
+    TOO_LARGE,
     Case,
     Ctx,
     argv,
@@ -23,6 +24,7 @@ from tests.cli.cli_support import (
     case_id,
     corrupt_tif,
     ds,
+    ds_low_memory,
     in_ds,
     inputs,
     plain_folder,
@@ -51,6 +53,7 @@ def bad_uav_folder(ctx: Ctx) -> Path:
 
 
 CASES = [
+    Case("render-too-large", argv("render", ds_low_memory), BAD_DATA, TOO_LARGE),
     # ---- render
     Case(
         "render-view-sat",
