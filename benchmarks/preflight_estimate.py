@@ -74,13 +74,14 @@ def _run(*args: str) -> tuple[float, int]:
     return time.perf_counter() - t0, peak
 
 
-def _listing(root: Path) -> dict[str, int]:
-    return {str(p): p.stat().st_size for p in root.rglob("*") if p.is_file()}
+def _listing(root: Path) -> dict[str, tuple[int, int]]:
+    """(inode, size) of every file: a file written again is moved into place (a new inode)."""
+    return {str(p): (p.stat().st_ino, p.stat().st_size) for p in root.rglob("*") if p.is_file()}
 
 
-def _compare(step: str, estimate: object, before: dict[str, int], after: dict[str, int],
-             wall: float, peak: int) -> None:  # fmt: skip
-    changed = {p: s for p, s in after.items() if before.get(p) != s}
+def _compare(step: str, estimate: object, before: dict[str, tuple[int, int]],
+             after: dict[str, tuple[int, int]], wall: float, peak: int) -> None:  # fmt: skip
+    changed = {p: s for p, (ino, s) in after.items() if before.get(p, (0, 0))[0] != ino}
     est_files, est_bytes, est_mem = (getattr(estimate, k) for k in ("files", "bytes", "memory"))
     n = max(1, len(changed))
     print(
