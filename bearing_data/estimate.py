@@ -86,12 +86,19 @@ CARD_BYTES = 20_000  # publish's README.md (demo-sized datasets: 11.5 kB)
 
 # ---- memory (max RSS measured with /usr/bin/time -v; `--calibrate` re-measures) -------------
 #: One bearing-data process with its imports and tables of a small build (512 px city, one
-#: block of 400 samples, --workers 1: 243 MB); a spawned worker process after its imports (97 MB).
+#: block of 400 samples, --workers 1: 243 MB). A spawned worker process with its imports: 170
+#: MB, fitted to the demo build with 2 workers (benchmarks/preflight_estimate.py: 784 MB peak
+#: RSS summed over the process tree; 97 MB is a bare ``import bearing_data`` + synth).
 BASE_MEMORY = 250 * MB
-WORKER_MEMORY = 100 * MB
-#: augment imports albumentations (augment --split all of 900 patches, --workers 1: 436 MB).
+WORKER_MEMORY = 170 * MB
+#: augment imports albumentations (augment --split all of 900 patches, --workers 1: 436 MB;
+#: the demo's with 2 workers: 1,125 MB summed, so 300 MB per worker process).
 AUGMENT_BASE_MEMORY = 450 * MB
-AUGMENT_WORKER_MEMORY = 250 * MB
+AUGMENT_WORKER_MEMORY = 300 * MB
+#: publish validates the dataset and imports pyarrow (publish --dry-run of 900 rows,
+#: --workers 1: 272 MB; the demo's with 2 workers: 808 MB summed, so 250 MB per worker).
+PUBLISH_BASE_MEMORY = 300 * MB
+PUBLISH_WORKER_MEMORY = 250 * MB
 #: A synthesised city, RGB + DSM + its BGR copy + the generator's fields: 30.2 B/px at 4096 px
 #: over the import baseline; a city read from a GeoTIFF with its DSM: 19.5 B/px (2048 px).
 SYNTH_BYTES_PER_PX = 30.0
@@ -215,11 +222,15 @@ def recipe_cities(recipe: Recipe) -> tuple[list[CityPlan], list[str]]:
     return plans, unknown
 
 
-def _lanes(scheduler: Scheduler | None) -> tuple[int, int]:
-    """(units running at once, worker processes besides this one) of a scheduler."""
+def _lanes(scheduler: Scheduler | None) -> tuple[int, int, str]:
+    """Units running at once on this machine, worker processes here besides this one, and
+    the workers in words. A Dask cluster's workers (``address``) use their own machines'
+    memory, which is not counted (or checked) here."""
     s = scheduler or Scheduler(workers=1)
+    if s.kind == "dask" and s.address is not None:
+        return 0, 0, f"workers on the Dask cluster at {s.address}, their memory not counted"
     processes = s.n_workers if (s.kind == "dask" or s.n_workers > 1) else 0
-    return max(1, s.n_workers * s.lanes), processes
+    return max(1, s.n_workers * s.lanes), processes, _plural(max(1, processes), "worker")
 
 
 def _plural(n: int, word: str) -> str:
@@ -242,17 +253,17 @@ def _sampling(
     nbytes = samples * (patch + SAMPLE_JSON_BYTES + METADATA_ROW_BYTES) + views * (
         patch + UAV_JSON_BYTES
     )
-    lanes, processes = _lanes(scheduler)
+    lanes, processes, who = _lanes(scheduler)
     block_bytes = s.per_block * (patch + SAMPLE_JSON_BYTES) + uav_each * (patch + UAV_JSON_BYTES)
     memory = lanes * int(IN_FLIGHT_FACTOR * block_bytes) + samples * COLLECTED_SAMPLE_BYTES
     memory += processes * WORKER_MEMORY
     if in_workers:
         largest = max((c.pixels for c in cities), default=0)
-        memory += max(1, processes) * int(largest * CITY_BYTES_PER_PX)
+        memory += max(1, processes) * int(largest * CITY_BYTES_PER_PX) * (lanes > 0)
     detail = (
         f"{_plural(blocks, 'block')} x {s.per_block:,} poses = {_plural(samples, 'sample')}"
         + (f", {_plural(views, 'UAV view')}" if views else "")
-        + f"; {_plural(max(1, processes), 'worker')}"
+        + f"; {who}"
     )
     return files, nbytes, memory, detail
 
@@ -319,15 +330,14 @@ def estimate_render(
     files = views + rows + 2
     nbytes = views * (view + UAV_JSON_BYTES) + rows * SAMPLE_JSON_BYTES
     nbytes += table_rows * METADATA_ROW_BYTES + manifest_bytes + views * MANIFEST_BYTES_PER_FILE
-    lanes, processes = _lanes(scheduler)
+    lanes, processes, who = _lanes(scheduler)
     largest = max((c.pixels for c in cities), default=0)
     per_block = rows / max(1, sum(c.blocks for c in cities))
     memory = BASE_MEMORY + table_rows * TABLE_ROW_MEMORY + processes * WORKER_MEMORY
     memory += (1 + processes) * int(largest * CITY_BYTES_PER_PX)  # each worker opens the city
     memory += lanes * int(IN_FLIGHT_FACTOR * per_block * (view + SAMPLE_JSON_BYTES))
     detail = f"{_plural(views, 'UAV view')} of {_plural(rows, 'sample')}"
-    workers = _plural(max(1, processes), "worker")
-    return Estimate("render", files, nbytes, memory, 0, f"{detail}; {workers}")
+    return Estimate("render", files, nbytes, memory, 0, f"{detail}; {who}")
 
 
 def estimate_augment(
@@ -371,11 +381,11 @@ def estimate_publish(
     else:
         files = sum(n + 1 for _, n, _ in parts)
     nbytes = sum(b for _, _, b in parts) + CARD_BYTES
-    lanes, processes = _lanes(scheduler)
+    lanes, processes, who = _lanes(scheduler)
     per_row = max((b / max(1, r) for r, _, b in parts), default=0.0)
-    memory = BASE_MEMORY + rows * TABLE_ROW_MEMORY + processes * WORKER_MEMORY
+    memory = PUBLISH_BASE_MEMORY + rows * TABLE_ROW_MEMORY + processes * PUBLISH_WORKER_MEMORY
     memory += lanes * int(4 * rows_per_group * per_row)  # row groups read ahead, written
-    shown = f"{fmt}, {_plural(len(parts), 'config/split')}"
+    shown = f"{fmt}, {_plural(len(parts), 'config/split')}; {who}"
     return Estimate("publish", files + 2, nbytes, memory, 0, shown)
 
 

@@ -205,3 +205,12 @@ def test_build_of_a_huge_synthetic_city_is_refused_with_nothing_written(tmp_path
     with pytest.raises(TooLargeError, match="1000000x1000000 px"):
         build_recipe_file(recipe, tmp_path / "out", scheduler=ONE)
     assert not (tmp_path / "out").exists()
+
+
+def test_a_dask_cluster_s_workers_are_not_counted_in_local_memory() -> None:
+    recipe = load_recipe(Path(__file__).resolve().parent.parent / "recipes" / "demo.yaml")
+    local = est.estimate_build(recipe, Scheduler(workers=2))
+    remote = est.estimate_build(recipe, Scheduler(workers=2, kind="dask", address="tcp://h:1"))
+    assert remote.memory <= local.memory - 2 * est.WORKER_MEMORY
+    assert (remote.files, remote.bytes) == (local.files, local.bytes)
+    assert "Dask cluster at tcp://h:1" in remote.detail
