@@ -274,7 +274,7 @@ def estimate_build(recipe: Recipe, scheduler: Scheduler | None = None) -> Estima
     out = recipe.output
     files, nbytes, memory, detail = _sampling(cities, recipe, scheduler, in_workers=False)
     tiles = sum(c.tiles for c in cities)
-    files += tiles + 4 * len(cities) + 4
+    files += tiles + sum(3 + c.dsm for c in cities) + 4  # rsi.tif/.json, city.json, dsm.tif
     nbytes += sum(
         int(c.pixels * (CITY_IMAGE_BYTES_PER_PX + DSM_BYTES_PER_PX * c.dsm)) for c in cities
     )
@@ -291,7 +291,8 @@ def estimate_build(recipe: Recipe, scheduler: Scheduler | None = None) -> Estima
         default=0,
     )
     scratch = sum(c.pixels * (3 + 1 + 4 * c.dsm) for c in cities)
-    sizes = ", ".join(f"{c.city_id} {c.width}x{c.height} px" for c in cities)
+    sizes = ", ".join(f"{c.city_id} {c.width}x{c.height} px" for c in cities[:3])
+    sizes += ", ..." if len(cities) > 3 else ""
     more = f"; size of {', '.join(unknown)} unknown until read" if unknown else ""
     return Estimate(
         "build", files, nbytes, BASE_MEMORY + decode + memory, scratch,
