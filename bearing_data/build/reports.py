@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from bearing_data.estimate import Estimate
 from bearing_data.io.manifest import read_manifest
 
 __all__ = ["BuildReport", "CityReport", "completed_report"]
@@ -40,6 +41,8 @@ class BuildReport:
     resumed_commit: bool = False
     #: ``sample --poses``: the given poses per status (sampled, outside_city, ...).
     poses: dict[str, int] | None = None
+    #: The pre-flight estimate (a dry run stops after it, with nothing written).
+    estimate: Estimate | None = None
 
     @property
     def samples(self) -> int:

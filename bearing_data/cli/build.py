@@ -8,7 +8,14 @@ from typing import TYPE_CHECKING, Annotated
 import typer
 
 from bearing_data import layout
-from bearing_data.cli._common import DatasetArg, OutOption, console, progress_bar
+from bearing_data.cli._common import (
+    DatasetArg,
+    DryRunOption,
+    ForceSizeOption,
+    OutOption,
+    console,
+    progress_bar,
+)
 from bearing_data.cli._parallel import AddressOption, SchedulerOption, WorkersOption, scheduler_from
 from bearing_data.errors import ParameterError
 
@@ -27,6 +34,9 @@ OverwriteOption = Annotated[
 
 
 def _summary(report: BuildReport, verb: str) -> None:
+    if report.estimate is not None and not report.cities:  # a dry run
+        typer.echo(f"dry run: {report.estimate.line()}; nothing written")
+        return
     if report.resumed_commit:
         console.print("resumed: the interrupted run had finished; its files are now in place")
     elif report.resumed_units:
@@ -67,15 +77,19 @@ def build_cmd(
     workers: WorkersOption = 0,
     scheduler: SchedulerOption = "local",
     scheduler_address: AddressOption = None,
+    force_size: ForceSizeOption = False,
+    dry_run: DryRunOption = False,
 ) -> None:
     """Build a dataset from a recipe: synthesise or ingest each city, tile it, sample poses.
 
     Writes tiles, satellite-view patches with per-sample JSON, metadata.csv, tiles.csv,
     blocks.csv and manifest.json (with every file's sha256). Blocks run on --workers
     processes (or Dask); an interrupted build (Ctrl-C, kill, power loss) resumes where it
-    stopped when the same command is run again.
+    stopped when the same command is run again. A build whose estimate exceeds the free
+    disk or memory is refused before it writes anything (--force-size goes ahead).
     """
     from bearing_data.build import build_recipe_file
+    from bearing_data.estimate import SizeCheck
 
     sched = scheduler_from(workers, scheduler, scheduler_address)
     with progress_bar() as progress:
@@ -87,6 +101,7 @@ def build_cmd(
             overwrite=overwrite,
             progress=progress,
             scheduler=sched,
+            size_check=SizeCheck(force_size, dry_run),
         )
     _summary(report, "built")
 
@@ -150,6 +165,8 @@ def sample_cmd(
     workers: WorkersOption = 0,
     scheduler: SchedulerOption = "local",
     scheduler_address: AddressOption = None,
+    force_size: ForceSizeOption = False,
+    dry_run: DryRunOption = False,
 ) -> None:
     """Draw poses in every block and write satellite-view patches, JSON and metadata.csv.
 
@@ -157,8 +174,11 @@ def sample_cmd(
     With --poses (e.g. from poses-from-images) every pose gets one sample exactly there, in the
     block whose sampling area holds it; poses outside every block or over nodata are listed
     in poses/report.csv with the reason.
+
+    A run whose estimate exceeds the free disk or memory is refused first (--force-size).
     """
     from bearing_data.build import sample_dataset
+    from bearing_data.estimate import SizeCheck
 
     sched = scheduler_from(workers, scheduler, scheduler_address)
     with progress_bar() as progress:
@@ -171,6 +191,7 @@ def sample_cmd(
             poses=poses,
             progress=progress,
             scheduler=sched,
+            size_check=SizeCheck(force_size, dry_run),
         )
     _summary(report, "sampled")
     if report.poses is not None:
