@@ -11,6 +11,7 @@ from bearing_data import __version__
 from bearing_data.cli._common import BearingGroup
 from bearing_data.cli.augment import augment_cmd
 from bearing_data.cli.build import build_cmd, sample_cmd, tile_cmd
+from bearing_data.cli.cities import cities_cmd
 from bearing_data.cli.curate import curate_cmd, score_cmd
 from bearing_data.cli.evaluate import (
     baseline_cmd,
@@ -62,6 +63,7 @@ _EXAMPLES = """
 bearing-data build recipes/demo.yaml --out demo-dataset
 bearing-data synth city.tif --seed 3 --size 4096 --gsd 0.25 --lon 121.56 --lat 25.03
 bearing-data tile city.tif --out my-dataset --city-id 34bc
+bearing-data cities ortho.vrt --size-m 1024 --gsd 0.25 --out recipe.yaml
 bearing-data sample my-dataset --per-block 100 --seed 42
 bearing-data export-reference demo-dataset --out demo-reference
 bearing-data preview demo-dataset --block 3,4 --out block.png
@@ -89,6 +91,7 @@ bearing-data preview-uav demo-dataset --out uav.png
 
 _FUNCTIONS: dict[str, Callable[..., None]] = {
     "build": build_cmd, "synth": synth_cmd, "tile": tile_cmd, "sample": sample_cmd,
+    "cities": cities_cmd,
     "export-reference": export_reference_cmd, "preview": preview_cmd, "evaluate": evaluate_cmd,
     "baseline": baseline_cmd, "routes": routes_cmd, "navigate": navigate_cmd,
     "benchmark": benchmark_cmd, "augment": augment_cmd, "split": split_cmd,

@@ -26,6 +26,7 @@ __all__ = [
     "GridRequest",
     "SourceExtent",
     "TargetGrid",
+    "aoi_side_px",
     "overlaps",
     "target_crs",
     "target_grid",
@@ -163,6 +164,12 @@ def _tiles(n_px: float, tile: int, *, round_down: bool) -> int:
     """A pixel count rounded to whole tiles (nearest, or down), at least two tiles."""
     n = math.floor(n_px / tile + 1e-9) if round_down else math.floor(n_px / tile + 0.5)
     return max(n, 2) * tile
+
+
+def aoi_side_px(size_m: float, gsd: float, tile_size: int) -> int:
+    """The pixels an AOI side of ``size_m`` metres gets at ``gsd`` on a projected grid: the
+    nearest whole number of tiles, at least two (a block)."""
+    return _tiles(size_m / gsd, tile_size, round_down=False)
 
 
 def overlaps(a: Bounds, b: Bounds) -> bool:
