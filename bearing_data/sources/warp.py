@@ -184,16 +184,19 @@ def read_onto_grid(
     overview: int | None = None,
 ) -> tuple[NDArray[Any], NDArray[np.bool_]]:
     """One file warped onto the grid: (bands, H, W) pixels in the source's type, and where
-    they are valid (inside the file, not nodata, not masked)."""
+    they are valid (inside the file, not nodata, not masked).
+
+    The validity is the warper's alpha band, read in the same call as the pixels: one warp
+    pass (a separate mask read, from the nodata value or the alpha, warps everything again)."""
     kw = {} if overview is None else {"overview_level": overview}
     try:
         with (
             rasterio.Env(GDAL_NUM_THREADS="ALL_CPUS"),
             _open(path, **kw) as src,
-            _warped(src, path, grid, Resampling[resampling], add_alpha=src.nodata is None) as vrt,
+            _warped(src, path, grid, Resampling[resampling], add_alpha=True) as vrt,
         ):
-            data = vrt.read(list(bands))
-            valid = vrt.dataset_mask() > 0
+            both = vrt.read([*bands, vrt.count])
+            data, valid = both[:-1], both[-1] > 0
     except RasterioError as exc:
         raise ImageReadError(path, _reason(exc)) from exc
     if data.dtype.kind == "f":
@@ -226,7 +229,7 @@ def warp_sources(
         data, ok = read_onto_grid(path, grid, bands, resampling, overview=level)
         pixels = data if ranges is None else to_uint8(data, ranges)
         take = ok & ~valid
-        out[:, take] = pixels[:, take]
+        np.copyto(out, pixels, where=take)  # not out[:, take] = ...: a fancy index is 20x slower
         valid |= take
     record = {
         "grid": grid.to_record(),
