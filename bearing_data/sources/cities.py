@@ -13,7 +13,9 @@ wide, eroded by one pixel (an averaged overview reads a partly nodata pixel as v
 cell is valid when its four corners fall inside a file on a valid pixel. For files whose
 footprints are convex (every GeoTIFF, and mosaics of abutting files) a valid cell lies wholly in
 valid area, so the estimate errs towards skipping a window, never towards a city the build
-would refuse. :func:`window_lattice` is pure; :func:`valid_cells` does the reads.
+would refuse. Of the lattice that fits the extent and those a row or a column smaller (wider
+margins), the one keeping the most windows is used. :func:`window_lattice` is pure;
+:func:`file_masks` does the reads.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from typing import Any
 
 import numpy as np
 import yaml
+from affine import Affine
 from numpy.typing import NDArray
 from pyproj import CRS, Transformer
 from rasterio.enums import Resampling
@@ -47,9 +50,11 @@ __all__ = [
     "CELLS",
     "CityPlan",
     "CityWindow",
+    "FileMask",
     "Tiling",
     "cities_recipe",
     "city_id",
+    "file_masks",
     "plan_cities",
     "valid_cells",
     "window_lattice",
@@ -111,9 +116,11 @@ class CityPlan:
     gsd: float
 
 
-def window_lattice(bounds: Bounds, side_m: float, crs: CRS, overlap: float = 0.0) -> Tiling:
+def window_lattice(
+    bounds: Bounds, side_m: float, crs: CRS, overlap: float = 0.0, fewer: tuple[int, int] = (0, 0)
+) -> Tiling:
     """The lattice of whole ``side_m`` windows, ``overlap`` (a share of the side) apart, that
-    fits ``bounds`` (in ``crs``), centred in them."""
+    fits ``bounds`` (in ``crs``), centred in them; ``fewer`` rows and columns than fit."""
     if not 0.0 <= overlap < 1.0:
         raise ParameterError(
             f"--overlap {overlap:g} is not in [0, 1)",
@@ -127,8 +134,8 @@ def window_lattice(bounds: Bounds, side_m: float, crs: CRS, overlap: float = 0.0
             f"the source is {width:.0f} x {height:.0f} m, smaller than one city of {side_m:g} m",
             "give a smaller --size-m",
         )
-    cols = math.floor((width - side_m) / step + 1e-9) + 1
-    rows = math.floor((height - side_m) / step + 1e-9) + 1
+    cols = max(1, math.floor((width - side_m) / step + 1e-9) + 1 - fewer[1])
+    rows = max(1, math.floor((height - side_m) / step + 1e-9) + 1 - fewer[0])
     x0 = xmin + (width - side_m - (cols - 1) * step) / 2
     y0 = ymax - (height - side_m - (rows - 1) * step) / 2
     return Tiling(crs, x0, y0, side_m, step, rows, cols)
@@ -145,18 +152,23 @@ def _eroded(valid: NDArray[np.bool_]) -> NDArray[np.bool_]:
     return out
 
 
-def valid_cells(paths: tuple[Path, ...], tiling: Tiling) -> NDArray[np.bool_]:
-    """(cell rows, cell cols): whether a cell lies wholly in valid area of the files (see the
-    module doc: corners inside a file on valid pixels of its eroded, decimated mask)."""
-    ny, nx = tiling.cell_shape
-    cell = tiling.cell_m
-    xs = tiling.x0 + cell * np.arange(nx + 1)
-    ys = tiling.y0 - cell * np.arange(ny + 1)
-    gx, gy = np.meshgrid(xs, ys)
-    corner_ok = np.zeros(gx.shape, bool)
+@dataclass(frozen=True)
+class FileMask:
+    """One file's validity, decimated and eroded (see the module doc), with its georeference."""
+
+    crs: CRS
+    transform: Affine
+    width: int
+    height: int
+    good: NDArray[np.bool_]
+
+
+def file_masks(paths: tuple[Path, ...], cell_m: float) -> list[FileMask]:
+    """Each file's mask read decimated to pixels about ``cell_m`` wide, eroded by one pixel."""
     _, _, _, each = source_extent(paths)
+    out = []
     for path, ext in zip(paths, each, strict=True):
-        factor = max(1, math.floor(cell / ext.ground_gsd))  # pixels about one cell wide
+        factor = max(1, math.floor(cell_m / ext.ground_gsd))
         h, w = max(1, math.ceil(ext.height / factor)), max(1, math.ceil(ext.width / factor))
         try:
             with open_raster(path) as ds:
@@ -164,18 +176,29 @@ def valid_cells(paths: tuple[Path, ...], tiling: Tiling) -> NDArray[np.bool_]:
                 mask = ds.dataset_mask(out_shape=(h, w), resampling=Resampling.average)
         except RasterioError as exc:
             raise ImageReadError(path, reason(exc)) from exc
-        good = _eroded(mask == 255)
+        out.append(FileMask(crs, tf, ext.width, ext.height, _eroded(mask == 255)))
+    return out
+
+
+def valid_cells(masks: list[FileMask], tiling: Tiling) -> NDArray[np.bool_]:
+    """(cell rows, cell cols): whether a cell lies wholly in valid area of the files (its four
+    corners inside a file, on valid pixels of its eroded, decimated mask)."""
+    ny, nx = tiling.cell_shape
+    xs = tiling.x0 + tiling.cell_m * np.arange(nx + 1)
+    ys = tiling.y0 - tiling.cell_m * np.arange(ny + 1)
+    gx, gy = np.meshgrid(xs, ys)
+    corner_ok = np.zeros(gx.shape, bool)
+    for m in masks:
         fx, fy = gx, gy
-        if crs != tiling.crs:
-            fx, fy = Transformer.from_crs(tiling.crs, crs, always_xy=True).transform(gx, gy)
-        col, row = ~tf @ (np.asarray(fx), np.asarray(fy))
-        tol = 1e-6 * factor  # a corner on the file's edge (windows aligned with it) is inside
-        inside = (
-            (col >= -tol) & (col <= ext.width + tol) & (row >= -tol) & (row <= ext.height + tol)
-        )
-        mc = np.clip((col / ext.width * w).astype(int), 0, w - 1)
-        mr = np.clip((row / ext.height * h).astype(int), 0, h - 1)
-        corner_ok |= inside & good[mr, mc]
+        if m.crs != tiling.crs:
+            fx, fy = Transformer.from_crs(tiling.crs, m.crs, always_xy=True).transform(gx, gy)
+        col, row = ~m.transform @ (np.asarray(fx), np.asarray(fy))
+        h, w = m.good.shape
+        tol = 1e-6 * m.width / w  # a corner on the file's edge (windows aligned with it) is inside
+        inside = (col >= -tol) & (col <= m.width + tol) & (row >= -tol) & (row <= m.height + tol)
+        mc = np.clip((col / m.width * w).astype(int), 0, w - 1)
+        mr = np.clip((row / m.height * h).astype(int), 0, h - 1)
+        corner_ok |= inside & m.good[mr, mc]
     c = corner_ok
     return c[:-1, :-1] & c[:-1, 1:] & c[1:, :-1] & c[1:, 1:]
 
@@ -222,8 +245,19 @@ def plan_cities(
         raise ParameterError(f"crs '{crs}' is geographic: windows of --size-m metres need metres",
                              "give --crs utm or a projected EPSG code")  # fmt: skip
     side_px = aoi_side_px(size_m, gsd, tile_size)
-    tiling = window_lattice(extent.bounds_in(target), side_px * gsd, target, overlap)
-    shares = window_shares(valid_cells(paths, tiling), tiling)
+    bounds, side = extent.bounds_in(target), side_px * gsd
+    masks = file_masks(paths, side / CELLS)
+    # the lattice that fits, and the ones a row or column smaller (wider margins): a lattice
+    # filling the bounds loses its edge windows to slivers of a rotated source's edge
+    best: tuple[int, Tiling, NDArray[np.float64]] | None = None
+    for fewer in ((0, 0), (1, 0), (0, 1), (1, 1)):
+        tiling = window_lattice(bounds, side, target, overlap, fewer)
+        shares = window_shares(valid_cells(masks, tiling), tiling)
+        n = int((shares <= max_nodata + 1e-9).sum())
+        if best is None or n > best[0]:
+            best = (n, tiling, shares)
+    assert best is not None
+    _, tiling, shares = best
     to_ll = Transformer.from_crs(target, WGS84, always_xy=True)
     kept = []
     for row in range(tiling.rows):
