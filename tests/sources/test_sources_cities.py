@@ -17,6 +17,7 @@ from bearing_data.recipes import load_recipe
 from bearing_data.schemas import validator
 from bearing_data.sources.cities import (
     CELLS,
+    Tiling,
     city_id,
     plan_cities,
     window_lattice,
@@ -113,10 +114,10 @@ def test_a_source_in_web_mercator_is_tiled_on_a_utm_grid(tmp_path: Path) -> None
     t = Transformer.from_crs(UTM, "EPSG:3857", always_xy=True)
     mx, my = t.transform(X0, Y0)
     path = tmp_path / "merc.tif"
-    with rasterio.open(path, "w", driver="GTiff", width=1200, height=1200, count=3,
+    with rasterio.open(path, "w", driver="GTiff", width=1260, height=1260, count=3,
                        dtype="uint8", crs="EPSG:3857",
                        transform=Affine(0.5, 0, mx, 0, -0.5, my)) as ds:  # fmt: skip
-        ds.write(np.full((3, 1200, 1200), 90, np.uint8))
+        ds.write(np.full((3, 1260, 1260), 90, np.uint8))
     plan = plan_cities((path,), 128.0, 0.25)  # 512 px: one block
     tiling, kept = plan.tiling, plan.windows
     assert tiling.crs.to_epsg() == 32654
@@ -126,14 +127,26 @@ def test_a_source_in_web_mercator_is_tiled_on_a_utm_grid(tmp_path: Path) -> None
     # no nodata, but the Mercator square is slightly rotated and shrunk in UTM: the windows
     # kept are exactly those whose four corners lie inside it (pyproj, independent of the mask)
     to_merc = Transformer.from_crs(tiling.crs, "EPSG:3857", always_xy=True)
-    expect = []
-    for r in range(tiling.rows):
-        for c in range(tiling.cols):
-            x, y = tiling.centre(r, c)
-            corners = [to_merc.transform(x + dx, y + dy) for dx in (-64, 64) for dy in (-64, 64)]
-            if all(mx < u < mx + 600 and my - 600 < v < my for u, v in corners):
-                expect.append((r, c))
-    assert [(w.row, w.col) for w in kept] == expect and len(expect) >= 9
+
+    def inside(t: Tiling) -> list[tuple[int, int]]:
+        out = []
+        for r in range(t.rows):
+            for c in range(t.cols):
+                x, y = t.centre(r, c)
+                corners = [
+                    to_merc.transform(x + dx, y + dy) for dx in (-64, 64) for dy in (-64, 64)
+                ]
+                if all(mx < u < mx + 630 and my - 630 < v < my for u, v in corners):
+                    out.append((r, c))
+        return out
+
+    assert [(w.row, w.col) for w in kept] == inside(tiling) and len(kept) >= 9
+    # the lattice that fills the bounds loses its edge ring to the slanted edges: not chosen
+    bounds = Transformer.from_crs("EPSG:3857", tiling.crs, always_xy=True).transform_bounds(
+        mx, my - 630, mx + 630, my, densify_pts=21
+    )
+    full = inside(window_lattice(bounds, 128.0, tiling.crs))  # 4 x 4 with 3.5 m margins
+    assert (tiling.rows, tiling.cols) == (3, 3) and len(full) < len(kept)
 
 
 def test_bad_options_are_refused(tmp_path: Path) -> None:
