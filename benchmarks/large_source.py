@@ -5,6 +5,7 @@ Usage (from the repository root)::
 
     PYTHONPATH=$PWD python benchmarks/large_source.py [--json out.json] [--keep]
     PYTHONPATH=$PWD python benchmarks/large_source.py --file-px 2048   # a quick, small run
+    PYTHONPATH=$PWD python benchmarks/large_source.py --file-px 2048 --write-source ortho/
 
 Steps (everything in a temporary folder on /tmp, removed at the end unless --keep):
 
@@ -66,7 +67,8 @@ def write_tile(path: Path, n: int, row0: int, col0: int, total: int, gsd: float)
                    predictor=2, zlevel=1, nodata=0, bigtiff="IF_SAFER")  # fmt: skip
     gx = col0 + np.arange(n)
     strip = min(n, 512)
-    with rasterio.Env(GDAL_NUM_THREADS="ALL_CPUS"), rasterio.open(path, "w", **profile) as ds:
+    part = path.with_name(path.name + ".part")  # renamed when complete: a rerun skips it
+    with rasterio.Env(GDAL_NUM_THREADS="ALL_CPUS"), rasterio.open(part, "w", **profile) as ds:
         for r in range(0, n, strip):
             gy = row0 + r + np.arange(strip)
             out = np.empty((3, strip, n), np.uint8)
@@ -78,8 +80,13 @@ def write_tile(path: Path, n: int, row0: int, col0: int, total: int, gsd: float)
             out[:, cut] = 0
             ds.write(out, window=Window(0, r, n, strip))
         ds.colorinterp = [rasterio.enums.ColorInterp[c.lower()] for c in COLOURS]
-        factors = [f for f in (2, 4, 8, 16, 32, 64) if n // f >= 64]
-        ds.build_overviews(factors, Resampling.average)
+        ds.build_overviews(overview_factors(n), Resampling.average)
+    os.replace(part, path)
+
+
+def overview_factors(n: int) -> list[int]:
+    """The overview factors of an n px file (down to 64 px)."""
+    return [f for f in (2, 4, 8, 16, 32, 64) if n // f >= 64]
 
 
 def write_source(folder: Path, per_side: int, file_px: int, gsd: float) -> Path:
@@ -89,7 +96,8 @@ def write_source(folder: Path, per_side: int, file_px: int, gsd: float) -> Path:
     for i in range(per_side):
         for j in range(per_side):
             name = f"ortho_{i}_{j}.tif"
-            write_tile(folder / name, file_px, i * file_px, j * file_px, total, gsd)
+            if not (folder / name).exists():
+                write_tile(folder / name, file_px, i * file_px, j * file_px, total, gsd)
             sources.append((name, j * file_px, i * file_px))
     bands = []
     for b, colour in enumerate(COLOURS, start=1):
@@ -110,7 +118,10 @@ def write_source(folder: Path, per_side: int, file_px: int, gsd: float) -> Path:
         f'<VRTDataset rasterXSize="{total}" rasterYSize="{total}"><SRS>{wkt}</SRS>'
         f"<GeoTransform>{ORIGIN[0]}, {gsd}, 0, {ORIGIN[1]}, 0, {-gsd}</GeoTransform>\n"
         + "\n".join(bands)
-        + "</VRTDataset>\n"
+        # virtual overviews from the files' own (as gdaladdo on the VRT would give): without
+        # them a VRT of many files reports none and a downsampling warp reads full resolution
+        + f'<OverviewList resampling="average">{" ".join(map(str, overview_factors(file_px)))}'
+        + "</OverviewList>\n</VRTDataset>\n"
     )
     path = folder / "ortho.vrt"
     path.write_text(vrt)
@@ -220,9 +231,9 @@ def level(work: Path, recipe: Path, gsd: float, validate: bool) -> dict[str, Any
 
 def report(result: dict[str, Any]) -> None:
     s = result["source"]
+    made = "given (--source)" if s["write_s"] is None else f"written in {s['write_s']:.0f} s"
     print(f"source     : {s['px']} x {s['px']} px ({s['files']} files), {s['gsd']} m, "
-          f"{s['decoded_gb']:.1f} GB decoded, {s['disk_mb']:.0f} MB on disk; written in "
-          f"{s['write_s']:.0f} s (not timed)")  # fmt: skip
+          f"{s['decoded_gb']:.1f} GB decoded, {s['disk_mb']:.0f} MB on disk; {made}")  # fmt: skip
     c = result["cities"]
     print(f"cities     : {c['summary']} ({c['seconds']:.1f} s, peak {c['tree_peak_mb']:.0f} MB)")
     print(f"built      : {result['built']} cities; load average {result['load']}")
@@ -251,20 +262,29 @@ def main() -> int:
     parser.add_argument("--no-validate", action="store_true")
     parser.add_argument("--json", type=Path, help="write the figures here as JSON")
     parser.add_argument("--keep", type=Path, help="keep the source and recipes in this folder")
+    parser.add_argument("--write-source", type=Path, help="only write the source into this folder")
+    parser.add_argument("--source", type=Path, help="measure this VRT (from --write-source)")
     parser.add_argument("--ingest-child", type=Path, help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.ingest_child is not None:
         ingest_child(args.ingest_child, args.gsd)
         return 0
+    if args.write_source is not None:
+        args.write_source.mkdir(parents=True, exist_ok=True)
+        print(write_source(args.write_source, args.per_side, args.file_px, args.gsd))
+        return 0
 
     work = Path(tempfile.mkdtemp(prefix="bd-large-", dir="/tmp"))
     try:
         t0 = time.perf_counter()
-        vrt = write_source(work, args.per_side, args.file_px, args.gsd)
-        px = args.per_side * args.file_px
-        disk = sum(p.stat().st_size for p in work.glob("*.tif")) / 2**20
-        source = {"px": px, "files": args.per_side**2, "gsd": args.gsd, "disk_mb": disk,
-                  "decoded_gb": 3 * px * px / 1e9, "write_s": time.perf_counter() - t0}  # fmt: skip
+        vrt = args.source or write_source(work, args.per_side, args.file_px, args.gsd)
+        with rasterio.open(vrt) as ds:
+            px = ds.width
+        tifs = list(vrt.parent.glob("*.tif"))
+        disk = sum(p.stat().st_size for p in tifs) / 2**20
+        source = {"px": px, "files": len(tifs), "gsd": args.gsd, "disk_mb": disk,
+                  "decoded_gb": 3 * px * px / 1e9,
+                  "write_s": None if args.source else time.perf_counter() - t0}  # fmt: skip
         every = work / "cities.yaml"
         first = args.levels.split(",")[0]
         planned = run_measured([*CLI, "cities", str(vrt), "--size-m", str(args.size_m),
