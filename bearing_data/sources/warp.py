@@ -193,9 +193,11 @@ def read_onto_grid(
         with (
             rasterio.Env(GDAL_NUM_THREADS="ALL_CPUS"),
             _open(path, **kw) as src,
-            _warped(src, path, grid, Resampling[resampling], add_alpha=True) as vrt,
-        ):
-            both = vrt.read([*bands, vrt.count])
+            _warped(src, path, grid, Resampling[resampling],
+                    add_alpha=ColorInterp.alpha not in src.colorinterp) as vrt,
+        ):  # fmt: skip
+            alpha = list(vrt.colorinterp).index(ColorInterp.alpha) + 1  # added, or the source's
+            both = vrt.read([*bands, alpha])
             data, valid = both[:-1], both[-1] > 0
     except RasterioError as exc:
         raise ImageReadError(path, _reason(exc)) from exc

@@ -292,3 +292,24 @@ def test_source_nodata_becomes_the_validity_mask(tmp_path: Path) -> None:
     hole = 1.0 - city.valid.mean()
     assert 0.9 * 100 * 100 / 512**2 < hole < 1.2 * 100 * 100 / 512**2
     assert_matches(city, [p], min_valid=0.95)
+
+
+def test_an_alpha_band_becomes_the_validity_mask(tmp_path: Path) -> None:
+    p = tmp_path / "rgba.tif"
+    tf = centred("EPSG:32654", TOKYO, 0.5, 600)
+    rgb = [ColorInterp.red, ColorInterp.green, ColorInterp.blue, ColorInterp.alpha]
+    data = write_tif(p, "EPSG:32654", tf, (600, 600), count=4, interp=rgb)
+    data[3] = 255
+    data[3, :, :100] = 0  # the west 50 m transparent
+    with rasterio.open(p, "r+") as ds:
+        ds.write(data)
+    spec = WarpSpec(GridRequest(aoi=aoi(TOKYO), gsd=0.5, crs="source"))
+    city = load_warped_city((p,), "ab", spec, nodata=NodataPolicy(max_fraction=0.2))
+    assert city.valid is not None and city.target is not None
+    g = city.target["grid"]
+    alpha = np.zeros((g["height"], g["width"]), np.uint8)  # the alpha put on the grid by GDAL
+    reproject(data[3], alpha, src_transform=tf, src_crs="EPSG:32654",
+              dst_transform=Affine(*g["transform"]), dst_crs=g["crs"],
+              resampling=Resampling.nearest)  # fmt: skip
+    assert (city.valid == (alpha > 0)).mean() > 0.995
+    assert_matches(city, [p], min_valid=0.85)
