@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import os
 from collections.abc import Iterable
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -24,6 +25,7 @@ from bearing_data.sources.city import (
     CityImage,
     FitPolicy,
     NodataPolicy,
+    QueryImage,
     geotiff_georeference,
     load_city,
 )
@@ -130,14 +132,18 @@ def load_dataset_city(
     false, its DSM) with its record."""
     record = read_city_record(root, city_id)
     dsm = record.get("dsm") if with_dsm else None
+    tile_size = int(record["grid"]["tile_size"])
     city = load_city(
         root / record["image"],
         city_id,
-        tile_size=int(record["grid"]["tile_size"]),
+        tile_size=tile_size,
         fit=FitPolicy(),
         nodata=NodataPolicy(),
         dsm_path=(root / dsm) if dsm else None,
     )
+    if record.get("query") is not None:  # the second epoch, stored on the same grid
+        q = load_city(root / record["query"]["image"], city_id, tile_size=tile_size)
+        city = replace(city, query=QueryImage(q.rgb, q.valid, record["query"]))
     return city, record
 
 

@@ -9,8 +9,11 @@
     cities/{city}/rsi.tif               the city image as ingested (cropped, nodata mask kept)
     cities/{city}/rsi.json              the reference-layout sidecar of rsi.tif
     cities/{city}/dsm.tif               DSM on the same grid, when the city has one
+    cities/{city}/query.tif             the second epoch (recipe key query:) on the same grid
     tiles/{city}/{city}_rRR_cCC.jpg     remote-sensing tiles (RSTs)
     sat/{city}/{block}/{sample}.jpg     satellite-view patch of a pose, with {sample}.json beside
+    query/{city}/{block}/{sample}.jpg   the same pose's patch of the query image (query_path)
+    misregistration.csv                 image-vs-query shift per block (written by score)
 """
 
 from __future__ import annotations
@@ -26,6 +29,8 @@ __all__ = [
     "LEAKAGE_JSON",
     "MANIFEST",
     "METADATA",
+    "MISREGISTRATION",
+    "QUERY_DIR",
     "SPLITS",
     "SPLITS_DIR",
     "SPLIT_COLUMN",
@@ -34,6 +39,7 @@ __all__ = [
     "city_dir",
     "city_dsm",
     "city_image",
+    "city_query",
     "city_record",
     "city_sidecar",
     "portable_path",
@@ -59,6 +65,10 @@ SPLITS_DIR = "splits"
 LEAKAGE_JSON = f"{SPLITS_DIR}/leakage.json"
 #: Folder of ``augment`` outputs (weather images).
 WEATHER_DIR = "weather"
+#: Folder of the query patches (the second epoch of a city with ``query:``).
+QUERY_DIR = "query"
+#: The per-block misregistration table between a city's image and its query (``score``).
+MISREGISTRATION = "misregistration.csv"
 
 
 def city_dir(city_id: str) -> str:
@@ -71,6 +81,10 @@ def city_record(city_id: str) -> str:
 
 def city_image(city_id: str) -> str:
     return f"cities/{city_id}/rsi.tif"
+
+
+def city_query(city_id: str) -> str:
+    return f"cities/{city_id}/query.tif"
 
 
 def city_sidecar(city_id: str) -> str:

@@ -9,6 +9,7 @@ an absolute path of the building machine.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
@@ -28,6 +29,7 @@ __all__ = [
     "CitySpec",
     "GridOptions",
     "OutputOptions",
+    "QuerySpec",
     "Recipe",
     "SamplingOptions",
     "SyntheticSpec",
@@ -52,6 +54,22 @@ class SyntheticSpec:
 
 
 @dataclass(frozen=True)
+class QuerySpec:
+    """A city's second source of the same ground (recipe key ``query:``): its files (a list
+    when the recipe gave one) and how they are read (bands, scale, resampling; the grid is
+    always the city's)."""
+
+    images: tuple[Path, ...]
+    warp: WarpSpec = field(default_factory=WarpSpec)
+    listed: bool = False
+
+    def to_recipe(self, written: Callable[[Path], str]) -> dict[str, Any]:
+        """The recipe's ``query:`` mapping (paths as ``written`` names them)."""
+        paths = [written(p) for p in self.images]
+        return {"image": paths if self.listed else paths[0], **self.warp.to_recipe()}
+
+
+@dataclass(frozen=True)
 class CitySpec:
     """One city: exactly one of ``image`` (a file) or ``synthetic`` (generated).
 
@@ -67,6 +85,7 @@ class CitySpec:
     name: str = ""
     images: tuple[Path, ...] | None = None
     warp: WarpSpec | None = None
+    query: QuerySpec | None = None
 
 
 @dataclass(frozen=True)
@@ -223,6 +242,7 @@ class Recipe:
         data.pop("base_dir", None)
         for spec, city in zip(self.cities, data["cities"], strict=True):
             city.pop("warp", None)  # written back as the recipe keys it came from
+            city.pop("query", None)
             images = city.pop("images", None)
             for key in ("image", "dsm"):
                 value = getattr(spec, key)
@@ -232,7 +252,14 @@ class Recipe:
                 city["image"] = [self.written_path(p) for p in spec.images or ()]
             if spec.warp is not None:
                 city.update(spec.warp.to_recipe())
+            if spec.query is not None:
+                city["query"] = spec.query.to_recipe(self.written_path)
         return data
+
+    @property
+    def has_query(self) -> bool:
+        """Whether a city has a second epoch (``query:``): metadata gets ``query_path``."""
+        return any(c.query is not None for c in self.cities)
 
     def with_city_images(self, overrides: dict[str, Path]) -> Recipe:
         """Swap the listed cities' sources for real image files (``--city ID=PATH``)."""
@@ -295,6 +322,23 @@ def _warp_spec(c: dict[str, Any], images: tuple[Path, ...]) -> WarpSpec | None:
     )
 
 
+def _query_spec(c: dict[str, Any], base: Path) -> QuerySpec | None:
+    """The city's ``query:`` source (schema-checked), resolved like its image."""
+    q = c.get("query")
+    if q is None:
+        return None
+    if "image" not in c:
+        raise ParameterError("'query' needs an image", "give the city an image: (a file source)")
+    listed = q["image"] if isinstance(q["image"], list) else [q["image"]]
+    images = tuple(p for p in (_resolve(base, v) for v in listed) if p is not None)
+    warp = WarpSpec(
+        resampling=q.get("resampling"),
+        bands=None if "bands" not in q else tuple(q["bands"]),
+        scale=None if "scale" not in q else Scale.from_dict(q["scale"]),
+    )
+    return QuerySpec(images, warp, isinstance(q["image"], list))
+
+
 def parse_recipe(data: Any, base_dir: Path, source: str = "recipe") -> Recipe:
     """Validate a recipe mapping and resolve it; errors name the key and what is allowed."""
     errors = sorted(validator("recipe").iter_errors(data), key=lambda e: list(e.absolute_path))
@@ -316,6 +360,7 @@ def parse_recipe(data: Any, base_dir: Path, source: str = "recipe") -> Recipe:
         images = tuple(p for p in (_resolve(base_dir, v) for v in listed) if p is not None)
         try:
             warp = _warp_spec(c, images)
+            query = _query_spec(c, base_dir)
         except ParameterError as exc:
             raise RecipeError(f"{source}: city '{c['id']}': {exc.problem}", exc.fix) from exc
         cities.append(
@@ -325,6 +370,7 @@ def parse_recipe(data: Any, base_dir: Path, source: str = "recipe") -> Recipe:
                 image=images[0] if images else None,
                 images=images if isinstance(given, list) else None,
                 warp=warp,
+                query=query,
                 dsm=_resolve(base_dir, c.get("dsm")),
                 synthetic=None
                 if synth is None

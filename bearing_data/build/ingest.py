@@ -3,18 +3,19 @@ provenance record that ``city.json`` keeps of it."""
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 from bearing_data.errors import ParameterError
 from bearing_data.io.codecs import hash_file
 from bearing_data.progress import Progress
-from bearing_data.recipes import CitySpec, Recipe
-from bearing_data.sources.city import CityImage, load_city
+from bearing_data.recipes import CitySpec, QuerySpec, Recipe
+from bearing_data.sources.city import CityImage, QueryImage, load_city
 from bearing_data.sources.synth.io import synthetic_city
-from bearing_data.sources.warp import load_warped_city
+from bearing_data.sources.warp import load_warped_city, warp_query
 
-__all__ = ["ingest_city", "ingest_with_progress", "input_record"]
+__all__ = ["ingest_city", "ingest_query", "ingest_with_progress", "input_record"]
 
 
 def ingest_city(spec: CitySpec, recipe: Recipe) -> tuple[CityImage, dict[str, Any]]:
@@ -47,7 +48,19 @@ def ingest_city(spec: CitySpec, recipe: Recipe) -> tuple[CityImage, dict[str, An
     source: dict[str, Any] = {"kind": "file", **input_record(spec.image, recipe)}
     if spec.dsm is not None:
         source["dsm"] = input_record(spec.dsm, recipe)
+    if spec.query is not None:
+        city = replace(city, query=ingest_query(city, spec.query, recipe))
     return city, source
+
+
+def ingest_query(city: CityImage, spec: QuerySpec, recipe: Recipe) -> QueryImage:
+    """A file city's second epoch on the city's grid (:func:`sources.warp.warp_query`), its
+    files recorded like the image's: path as the recipe names it, name, size, sha256."""
+    query = warp_query(spec.images, city.georef, spec.warp, city.city_id, recipe.nodata)
+    files = query.record.pop("files")
+    sources = [{"path": recipe.written_path(p), **f} for p, f in zip(spec.images, files, strict=True)]
+    query.record["sources"] = sources
+    return query
 
 
 def input_record(path: Path, recipe: Recipe) -> dict[str, Any]:

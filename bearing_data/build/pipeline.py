@@ -216,6 +216,7 @@ def build(
         raise OutputPathError(f"output path '{root}' is a file, not a folder", "choose a folder")
     t0 = time.perf_counter()
     inputs = [[file_state(c.image), file_state(c.dsm), *map(file_state, (c.images or ())[1:])]
+              + [file_state(q) for q in (c.query.images if c.query else ())]
               for c in recipe.cities]  # fmt: skip
     key = job_key("build", recipe=recipe.to_dict(), inputs=inputs, overwrite=overwrite)
     if finish_interrupted(root, key):
@@ -264,7 +265,8 @@ def build(
             table = sort_table(name, pd.concat([frames[k] for k in sorted(frames)]))
             stage.write_text(name, table_to_csv(table))
             counts[name.removesuffix(".csv")] = len(table)
-        header = table_to_csv(metadata_frame([], has_uav=recipe.uav is not None)).strip() + "\n"
+        empty = metadata_frame([], has_uav=recipe.uav is not None, has_query=recipe.has_query)
+        header = table_to_csv(empty).strip() + "\n"
         stage.write_text(layout.METADATA, header + "".join(samples[k][1] for k in sorted(samples)))
         counts[layout.METADATA.removesuffix(".csv")] = sum(n for n, _ in samples.values())
         update_manifest(stage, manifest_sections(recipe, report.cities, stage, counts))

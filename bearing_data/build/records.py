@@ -46,6 +46,12 @@ class BlockFrame:
     norm_unit: float
     #: Dataset paths of the block's four tiles, p1 to p4.
     tile_paths: tuple[str, ...]
+    #: Folder of the block's query patches (``query/{city}/{block}``); None without a query.
+    query_dir: str | None = None
+
+    def query_path(self, sample_id: str) -> str | None:
+        """Where the sample's query patch goes (None when the city has no query image)."""
+        return None if self.query_dir is None else f"{self.query_dir}/{sample_id}.{self.image_format}"
 
     def image_path(self, sample_id: str) -> str:
         return f"{self.rel_dir}/{sample_id}.{self.image_format}"
@@ -85,7 +91,7 @@ class SampleValues:
 def sample_record(f: BlockFrame, s: SampleValues) -> dict[str, Any]:
     """The sample's JSON record (schemas/sample.schema.json)."""
     patch_m = f.patch_size * s.gsd
-    return {
+    record: dict[str, Any] = {
         "schema_version": SAMPLE_SCHEMA_VERSION,
         "sample_id": s.sample_id,
         "image": f"{s.sample_id}.{f.image_format}",
@@ -122,6 +128,10 @@ def sample_record(f: BlockFrame, s: SampleValues) -> dict[str, Any]:
         "draws": s.draws,
         "meters_per_degree": {"lon": s.m_per_deg_lon, "lat": s.m_per_deg_lat},
     }
+    query = f.query_path(s.sample_id)
+    if query is not None:
+        record["query_path"] = query
+    return record
 
 
 def metadata_row(f: BlockFrame, s: SampleValues) -> dict[str, Any]:
@@ -153,10 +163,20 @@ def metadata_row(f: BlockFrame, s: SampleValues) -> dict[str, Any]:
     row["nodata_fraction"] = s.nodata_fraction
     row["gsd_m"] = s.gsd
     row["patch_size"] = f.patch_size
+    query = f.query_path(s.sample_id)
+    if query is not None:
+        row["query_path"] = query
     return row
 
 
-def metadata_frame(rows: list[dict[str, Any]], *, has_uav: bool) -> pd.DataFrame:
-    """metadata.csv rows as a table with the canonical columns (``uav_path`` last when the
-    recipe renders UAV views)."""
-    return pd.DataFrame(rows, columns=list(METADATA_COLUMNS) + ["uav_path"] * has_uav)
+def metadata_frame(
+    rows: list[dict[str, Any]], *, has_uav: bool, has_query: bool = False
+) -> pd.DataFrame:
+    """metadata.csv rows as a table with the canonical columns (``uav_path`` after them when
+    the recipe renders UAV views, then ``query_path`` when a city has a query image: empty
+    for the samples of the other cities)."""
+    columns = list(METADATA_COLUMNS) + ["uav_path"] * has_uav + ["query_path"] * has_query
+    frame = pd.DataFrame(rows, columns=columns)
+    if has_query:
+        frame["query_path"] = frame["query_path"].fillna("").astype(object)
+    return frame

@@ -171,6 +171,7 @@ def render_block(ctx: SampleContext, block: BlockIndex) -> BlockResult:
     slots = grid.block_tiles(block)
     full = Window(0, 0, city.width, city.height)
     source, ox, oy = city.bgr, 0, 0
+    query = None if city.query is None else city.query.bgr
     box = footprints_window(corners, full)
     if box is not None:  # warp from a cached copy of the part the block's patches read
         source, ox, oy = (
@@ -178,6 +179,8 @@ def render_block(ctx: SampleContext, block: BlockIndex) -> BlockResult:
             int(box.col_off),
             int(box.row_off),
         )
+        if query is not None:
+            query = np.ascontiguousarray(query[box.slices()])
     iou_table = footprint_ious(corners, [grid.tile_window(t) for t in slots], float(size * size))
     block_id = block.name(cid)
     frame = BlockFrame(
@@ -189,6 +192,7 @@ def render_block(ctx: SampleContext, block: BlockIndex) -> BlockResult:
         patch_size=size,
         norm_unit=grid.norm_unit,
         tile_paths=tuple(ctx.tile_paths[t.name(cid)] for t in slots),
+        query_dir=None if query is None else layout.sample_dir(layout.QUERY_DIR, cid, block_id),
     )
     affines = patch_affine(us - ox, vs - oy, size, hs)
     # per-pose values as Python floats, computed and converted once per block
@@ -215,6 +219,10 @@ def render_block(ctx: SampleContext, block: BlockIndex) -> BlockResult:
         patch = warp_patch(source, affines[i], size, border=ctx.sampling.border)
         image = encode_image(patch, frame.image_format, ctx.output.jpeg_quality, bgr=True)
         result.files.append((frame.image_path(sid), image))
+        if query is not None:  # the same pose cut from the second epoch, the same way
+            qpatch = warp_patch(query, affines[i], size, border=ctx.sampling.border)
+            qimage = encode_image(qpatch, frame.image_format, ctx.output.jpeg_quality, bgr=True)
+            result.files.append((str(frame.query_path(sid)), qimage))
         gsd = gsds[i]
         values = SampleValues(
             sample_id=sid,

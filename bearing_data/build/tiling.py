@@ -53,6 +53,10 @@ def write_city(
         # a reprojected DSM's nodata stays nodata: the file's mask band (sources.warp)
         write_geotiff(stage.file(layout.city_dsm(cid)), city.dsm, city.georef, valid=city.dsm_valid)
         stage.add_existing(layout.city_dsm(cid))
+    if city.query is not None:  # the second epoch, on the same grid
+        write_geotiff(stage.file(layout.city_query(cid)), city.query.rgb, city.georef,
+                      valid=city.query.valid)  # fmt: skip
+        stage.add_existing(layout.city_query(cid))
     sidecar = sidecar_from_georeference(city.georef, "rsi.tif", alt=city.alt, time=city.time)
     stage.write_json(layout.city_sidecar(cid), sidecar)
     lon, lat = city.georef.center_lonlat
@@ -86,6 +90,8 @@ def write_city(
     }
     if city.target is not None:
         record["target"] = city.target
+    if city.query is not None:
+        record["query"] = {"image": layout.city_query(cid), **city.query.record}
     stage.write_json(layout.city_record(cid), record)
     return record
 

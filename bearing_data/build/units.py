@@ -30,7 +30,7 @@ from bearing_data.io.tables import read_table
 from bearing_data.parallel import Executor, LastOpened, Pending, thread_safe
 from bearing_data.progress import Progress
 from bearing_data.recipes import CitySpec, Recipe
-from bearing_data.sources.city import CityImage, geotiff_georeference
+from bearing_data.sources.city import CityImage, QueryImage, geotiff_georeference
 from bearing_data.uav.dataset import UavRenderer
 
 __all__ = [
@@ -79,7 +79,10 @@ def cache_pixels(stage_path: Path, city: CityImage) -> None:
     every worker maps them read-only (page cache shared, nothing decoded again)."""
     folder = _pixel_cache(stage_path, city.city_id)
     folder.mkdir(parents=True, exist_ok=True)
-    arrays = {"bgr": city.bgr, "valid": city.valid, "dsm": city.dsm}
+    q = city.query
+    arrays = {"bgr": city.bgr, "valid": city.valid, "dsm": city.dsm,
+              "query_bgr": None if q is None else q.bgr,
+              "query_valid": None if q is None else q.valid}  # fmt: skip
     for name, arr in arrays.items():
         if arr is not None:
             with atomic_path(folder / f"{name}.npy") as part, open(part, "wb") as fh:
@@ -101,8 +104,13 @@ def _open_city(job: BlockJob) -> CityImage:
         path = folder / f"{name}.npy"
         return np.load(path, mmap_mode="r") if path.is_file() else None
 
-    bgr = load("bgr")
-    city = CityImage(job.city_id, bgr[..., ::-1], georef, load("valid"), image, dsm=load("dsm"))
+    bgr, query_bgr = load("bgr"), load("query_bgr")
+    query = None
+    if query_bgr is not None:
+        query = QueryImage(query_bgr[..., ::-1], load("query_valid"), record["query"])
+        query.__dict__["bgr"] = query_bgr
+    city = CityImage(job.city_id, bgr[..., ::-1], georef, load("valid"), image, dsm=load("dsm"),
+                     query=query)  # fmt: skip
     city.__dict__["bgr"] = bgr  # the cached property, filled with the mapped array
     return city
 
@@ -256,6 +264,7 @@ def start_sampling(
     )
     stage.replace_dir(f"sat/{city_id}")
     stage.replace_dir(f"uav/{city_id}")  # UAV views of the old samples are stale
+    stage.replace_dir(f"{layout.QUERY_DIR}/{city_id}")
     tasks = [BlockTask(job, b) for b in grid.blocks()]
     records = {t.key: done[t.key] for t in tasks if t.key in done}
     todo = [t for t in tasks if t.key not in records]
@@ -287,4 +296,4 @@ def finish_sampling(
     report.samples = len(rows)
     if s.tasks:  # when units ran in this process, let the city go
         _BLOCK_CONTEXT.discard(s.tasks[0].job)
-    return report, metadata_frame(rows, has_uav=recipe.uav is not None)
+    return report, metadata_frame(rows, has_uav=recipe.uav is not None, has_query=recipe.has_query)

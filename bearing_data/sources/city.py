@@ -39,6 +39,7 @@ __all__ = [
     "CityImage",
     "FitPolicy",
     "NodataPolicy",
+    "QueryImage",
     "check_square_pixels",
     "geotiff_georeference",
     "load_city",
@@ -73,6 +74,27 @@ class NodataPolicy:
 
 
 @dataclass(frozen=True, eq=False)
+class QueryImage:
+    """A second epoch of a city's ground (another date, season or sensor) on the city's own
+    grid: same shape, transform and CRS. Where it came from (a file warped onto the grid, a
+    synthetic epoch) is only in ``record``; tiling and sampling take any such array."""
+
+    rgb: NDArray[np.uint8]
+    valid: NDArray[np.bool_] | None
+    #: What city.json records of it (``kind`` and the kind's own keys: files, bands, ...).
+    record: dict[str, Any]
+
+    @cached_property
+    def bgr(self) -> NDArray[np.uint8]:
+        """The pixels in OpenCV's channel order (the query patches are cut from them)."""
+        return np.asarray(cv2.cvtColor(self.rgb, cv2.COLOR_RGB2BGR), dtype=np.uint8)
+
+    @property
+    def nodata_fraction(self) -> float:
+        return 0.0 if self.valid is None else float(1.0 - self.valid.mean())
+
+
+@dataclass(frozen=True, eq=False)
 class CityImage:
     """One city: pixels, validity mask (None when every pixel is valid), georeference, DSM."""
 
@@ -87,6 +109,7 @@ class CityImage:
     crop_offset: tuple[int, int] = (0, 0)
     target: dict[str, Any] | None = None  # how it was put onto a metric grid (sources.warp)
     dsm_valid: NDArray[np.bool_] | None = None  # where a reprojected DSM had heights
+    query: QueryImage | None = None  # the second epoch on this grid (recipe key query:)
 
     @property
     def width(self) -> int:

@@ -29,9 +29,10 @@ from rasterio.vrt import WarpedVRT
 
 from bearing_data.errors import GeoreferenceError, ImageReadError, ParameterError
 from bearing_data.io.codecs import hash_file
-from bearing_data.sources.city import CityImage, NodataPolicy
+from bearing_data.sources.city import CityImage, NodataPolicy, QueryImage
 from bearing_data.sources.city import _black_border_mask as black_border_mask
 from bearing_data.sources.city import _plain_georeference as plain_georeference
+from bearing_data.sources.georef import Georeference
 from bearing_data.sources.grid import GridRequest, SourceExtent, TargetGrid, overlaps, target_grid
 from bearing_data.sources.scaling import Scale, band_ranges, to_uint8
 
@@ -42,6 +43,7 @@ __all__ = [
     "read_onto_grid",
     "reproject_dsm",
     "source_extent",
+    "warp_query",
     "warp_sources",
 ]
 
@@ -208,6 +210,33 @@ def warp_sources(
     grid, and the record of how (grid, crs, gsd, resampling, overview, bands, scale, files)."""
     extent, count, dtype, each = source_extent(paths)
     grid = target_grid(spec.grid, extent, tile_size)
+    rgb, valid, read = _warp_onto(paths, grid, spec, extent, count, dtype, each)
+    record = {
+        "grid": grid.to_record(),
+        "crs": grid.crs.to_string(),
+        "crs_choice": spec.grid.crs_choice,
+        "gsd": spec.grid.gsd if spec.grid.gsd is not None else extent.ground_gsd,
+        "ground_gsd_m": read.pop("ground_gsd_m"),
+        "resampling": read["resampling"],
+        "overview_levels": read["overview_levels"],
+        "aoi": None if spec.grid.aoi is None else spec.grid.aoi.to_record(),
+        **{k: read[k] for k in ("bands", "source_dtype", "scale", "files")},
+    }
+    return rgb, valid, grid, record
+
+
+def _warp_onto(
+    paths: tuple[Path, ...],
+    grid: TargetGrid,
+    spec: WarpSpec,
+    extent: SourceExtent,
+    count: int,
+    dtype: str,
+    each: list[SourceExtent],
+) -> tuple[NDArray[np.uint8], NDArray[np.bool_], dict[str, Any]]:
+    """The files (``each``: their extents) warped onto a given grid as 8-bit RGB, with their
+    validity mask and the record of the read (ground gsd, resampling, overviews, bands,
+    source dtype, scale, files)."""
     bands = choose_bands(paths[0], count, spec.bands)
     ground = grid.georeference().gsd
     ratio = ground / extent.ground_gsd
@@ -229,20 +258,51 @@ def warp_sources(
         out[:, take] = pixels[:, take]
         valid |= take
     record = {
-        "grid": grid.to_record(),
-        "crs": grid.crs.to_string(),
-        "crs_choice": spec.grid.crs_choice,
-        "gsd": spec.grid.gsd if spec.grid.gsd is not None else extent.ground_gsd,
         "ground_gsd_m": ground,
         "resampling": resampling,
         "overview_levels": levels,
-        "aoi": None if spec.grid.aoi is None else spec.grid.aoi.to_record(),
         "bands": list(bands),
         "source_dtype": dtype,
         "scale": None if scale is None else scale.to_record(ranges),
         "files": [dict(file_record(p, p.stat().st_size, p.stat().st_mtime_ns)) for p in paths],
     }
-    return np.ascontiguousarray(np.moveaxis(out, 0, -1)), valid, grid, record
+    return np.ascontiguousarray(np.moveaxis(out, 0, -1)), valid, record
+
+
+def warp_query(
+    paths: tuple[Path, ...],
+    georef: Georeference,
+    spec: WarpSpec,
+    city_id: str,
+    nodata: NodataPolicy | None = None,
+) -> QueryImage:
+    """A city's second epoch: the files put onto the city's own grid (``georef``: its CRS,
+    transform and size, a target grid or the native one) by the same read as the city image.
+    Refuses a query whose nodata share on the city (outside the files, nodata, masked)
+    exceeds ``nodata.max_fraction``."""
+    nodata = nodata or NodataPolicy()
+    grid = TargetGrid(georef.crs, georef.transform, georef.width, georef.height)
+    extent, count, dtype, each = source_extent(paths)
+    inside = overlaps(grid.bounds, extent.bounds_in(grid.crs))
+    share, rgb, valid, read = 1.0, None, None, {}
+    if inside:
+        rgb, valid, read = _warp_onto(paths, grid, spec, extent, count, dtype, each)
+        if nodata.black_border:
+            border = black_border_mask(rgb, nodata.black_threshold)
+            if border is not None:
+                valid &= border
+        share = float(1.0 - valid.mean())
+    if not inside or share > nodata.max_fraction or rgb is None or valid is None:
+        raise GeoreferenceError(
+            f"the query image of city '{city_id}' ('{paths[0].name}') does not cover the city: "
+            f"{share:.1%} of it is nodata or outside the query, more than nodata.max_fraction "
+            f"{nodata.max_fraction:g}",
+            "give a query image of the same ground as the city's image, or raise "
+            "nodata.max_fraction",
+        )
+    read.pop("ground_gsd_m")
+    record = {"kind": "file", **read, "nodata_fraction": share}
+    return QueryImage(rgb, None if valid.all() else valid, record)
 
 
 def fill_dsm(
