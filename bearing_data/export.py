@@ -7,6 +7,10 @@ lists them all. The reference loader opens paths with ``cv2.imread`` as written,
 absolute by default, or relative to the export root (run the reference code from there).
 With ``view="uav"`` each city also gets ``uav_{res}_{city}_b{blocks}_s{K}`` (UVPs + sample JSON)
 and a merged ``..._v3d`` set (the UAV cross-view set) whose target_path points at the UVPs.
+With ``view="query"`` the ``sat_...`` sets hold, in ``patches/``, the samples' query-epoch
+patches (``query_path``, cut from the city's second image) instead of the satellite view, and
+their target_path points at them: the reference model is trained or tested on another date
+against the same tiles. Samples of cities without a query image are left out.
 
 ``{res}`` is the reference's tag (``124k``, ``254k``, ``504k``, ``1m4k``) for its resolutions
 0.125 / 0.25 / 0.5 / 1 m/px at 4096 px or at the pyramid sizes 8192 / 4096 / 2048 / 1024 px, else
@@ -102,11 +106,27 @@ def _uav_set(
 
 def _check_sources(dataset: Path, meta: pd.DataFrame, view: str) -> None:
     """Refuse, before the export folder exists, a file to copy that leaves the dataset root."""
-    columns = ["p1_path", "p2_path", "p3_path", "p4_path", "sat_path", "json_path"]
+    columns = ["p1_path", "p2_path", "p3_path", "p4_path", "json_path"]
+    columns.append("query_path" if view == "query" else "sat_path")
     if view == "uav":
         columns.append("uav_path")
     rels = (str(p) for c in columns for p in meta[c].fillna("").unique() if str(p))
     dataset_files(dataset, rels)
+
+
+def _with_query(dataset: Path, meta: pd.DataFrame) -> pd.DataFrame:
+    """The rows that have a query-epoch patch (``view="query"``), refusing a dataset without."""
+    has = (
+        meta["query_path"].fillna("").astype(str) != ""
+        if "query_path" in meta.columns
+        else pd.Series(False, index=meta.index)
+    )
+    if not has.any():
+        raise DatasetError(
+            f"'{dataset}' has no query-epoch patches (empty query_path)",
+            "give the city a second image with the recipe key 'query: {image: PATH}' and rebuild",
+        )
+    return meta[has]
 
 
 def export_reference(
@@ -123,11 +143,13 @@ def export_reference(
     """
     if paths not in ("absolute", "relative"):
         raise ParameterError(f"--paths is '{paths}'", "use 'absolute' or 'relative'")
-    if view not in ("sat", "uav"):
-        raise ParameterError(f"--view is '{view}'", "use 'sat' or 'uav'")
+    if view not in ("sat", "uav", "query"):
+        raise ParameterError(f"--view is '{view}'", "use 'sat', 'uav' or 'query'")
     meta = read_table(dataset / layout.METADATA)
     if meta.empty:
         raise DatasetError(f"'{dataset}' has no samples", "run 'bearing-data sample' first")
+    if view == "query":
+        meta = _with_query(dataset, meta)
     if view == "uav" and (
         "uav_path" not in meta.columns or not (meta["uav_path"].fillna("") != "").any()
     ):
@@ -168,7 +190,8 @@ def export_reference(
             for col in ("p1_path", "p2_path", "p3_path", "p4_path"):
                 for rel in rows[col].unique():
                     mapping.setdefault(rel, f"{name}/rst/{Path(rel).name}")
-            for rel in rows["sat_path"]:
+            patch_col = "query_path" if view == "query" else "sat_path"
+            for rel in rows[patch_col]:
                 mapping[rel] = f"{name}/patches/{Path(rel).name}"
             for rel in rows["json_path"]:
                 mapping[rel] = f"{name}/patches/{Path(rel).name}"
@@ -183,7 +206,7 @@ def export_reference(
             ref = rows.copy()
             for col in ("p1_path", "p2_path", "p3_path", "p4_path"):
                 ref[col] = ref[col].map(final)
-            ref["target_path"] = ref["sat_path"].map(final)
+            ref["target_path"] = ref[patch_col].map(final)
             ref = _with_pyramid(ref, rows, recipe.camera.height_for)
             stage.write_text(f"{name}/metadata/metadata.csv", table_to_csv(ref))
             frames.append(ref)
@@ -228,9 +251,13 @@ def export_reference(
         where = " (relative to this folder: run the reference code from here)" * (
             paths == "relative"
         )
+        query_note = (
+            "The patches (target_path) are the query epoch's (query_path), not the "
+            "satellite view.\n" if view == "query" else ""
+        )  # fmt: skip
         stage.write_text(
             "EXPORT.txt",
             f"Reference-layout export written by bearing-data.\n"
-            f"Paths in metadata/metadata.csv are {paths}{where}.\n",
+            f"Paths in metadata/metadata.csv are {paths}{where}.\n{query_note}",
         )
     return ExportReport(out, tuple(sets), len(meta), n_files)

@@ -54,8 +54,14 @@ SEED_DERIVATION = (
     "word; per condition: SeedSequence(sample_seed, spawn_key=(key(condition),)) gives one seed "
     "per albumentations transform; key = first 8 bytes (little-endian) of sha256(text)"
 )
-_VIEW_COLUMNS = {"sat": "sat_path", "uav": "uav_path"}
-_VIEW_NAMES = {"sat": "satellite", "uav": "uav"}
+_VIEW_COLUMNS = {"sat": "sat_path", "uav": "uav_path", "query": "query_path"}
+_VIEW_NAMES = {"sat": "satellite", "uav": "uav", "query": "query"}
+#: How to get a view's images, for a dataset that has none.
+_VIEW_FIX = {
+    "uav": "render or attach UAV views first, or use --view sat",
+    "query": "give the city a second image with the recipe key 'query: {image: PATH}' and "
+    "rebuild, or use --view sat",
+}
 
 
 def augmented_path(rel: str, condition: str) -> str:
@@ -163,7 +169,7 @@ def _check_args(
     if protocol != "paper":
         raise ParameterError(f"unknown protocol '{protocol}'", "use --protocol paper")
     if view not in _VIEW_COLUMNS:
-        raise ParameterError(f"unknown view '{view}'", "use --view sat or --view uav")
+        raise ParameterError(f"unknown view '{view}'", "use --view sat, uav or query")
     if not 0 < fraction <= 1 / len(CONDITIONS):
         raise ParameterError(
             f"--fraction {fraction} must be in (0, 0.25]",
@@ -289,16 +295,15 @@ def augment_dataset(
     if column not in meta.columns:
         raise DatasetError(
             f"metadata.csv has no '{column}' column: the dataset has no {view} views",
-            "render UAV views first, or use --view sat",
+            _VIEW_FIX[view],
         )
     seed = _resolve_seed(root, seed)
     rows = select_split(meta, split)
     has_view = rows[column].fillna("").astype(str).str.len() > 0
-    rows = rows[has_view]  # with --view uav, only the samples that have a UAV view
+    rows = rows[has_view]  # with --view uav/query, only the samples that have one
     if rows.empty:
         raise DatasetError(
-            f"no sample of split '{split}' has a {view} view",
-            "render or attach UAV views for them first, or use --view sat",
+            f"no sample of split '{split}' has a {view} view", _VIEW_FIX[view]
         )
     quality = int(read_manifest(root).get("recipe", {}).get("output", {}).get("jpeg_quality", 95))
     src_of = dict(zip(rows["sample_id"].astype(str), rows[column].astype(str), strict=True))

@@ -264,7 +264,9 @@ def start_sampling(
     )
     stage.replace_dir(f"sat/{city_id}")
     stage.replace_dir(f"uav/{city_id}")  # UAV views of the old samples are stale
-    stage.replace_dir(f"{layout.QUERY_DIR}/{city_id}")
+    query_dir = f"{layout.QUERY_DIR}/{city_id}"
+    if recipe.has_query or (stage.root / query_dir).is_dir():  # else no empty query/ folder
+        stage.replace_dir(query_dir)
     tasks = [BlockTask(job, b) for b in grid.blocks()]
     records = {t.key: done[t.key] for t in tasks if t.key in done}
     todo = [t for t in tasks if t.key not in records]

@@ -29,7 +29,7 @@ def augment_cmd(
             "(default: train for the protocol, test for a variant)."
         ),
     ] = None,
-    view: Annotated[str, typer.Option(help="Query images to augment: sat or uav.")] = "sat",
+    view: Annotated[str, typer.Option(help="Query images to augment: sat, uav or query.")] = "sat",
     protocol: Annotated[
         str,
         typer.Option(help="Training recipe: paper (each condition on its own share, disjoint)."),

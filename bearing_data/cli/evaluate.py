@@ -28,8 +28,9 @@ ViewOption = Annotated[
     str,
     typer.Option(
         "--view",
-        help="Query view: 'sat' (satellite-view patch) or 'uav' (the rendered UAV view; samples "
-        "without one are skipped).",
+        help="Query view: 'sat' (satellite-view patch), 'uav' (the rendered UAV view) or "
+        "'query' (the patch of the city's second epoch, recipe key query:); samples without "
+        "one are skipped.",
     ),
 ]
 TiltOption = Annotated[
@@ -104,7 +105,8 @@ def baseline_cmd(
 ) -> None:
     """Run a baseline (or any registered localizer) on a split and write its predictions.
 
-    With --view uav the queries are the rendered UAV views (uav_path) of the split's samples.
+    With --view uav the queries are the rendered UAV views (uav_path) of the split's samples,
+    with --view query their patches of the second epoch (query_path).
     """
     from bearing_data.evaluation.commands import baseline_command
 
@@ -180,8 +182,9 @@ def navigate_cmd(
 ) -> None:
     """Fly routes with a localizer in the Bearing-Naver loop; report SR@20, SPL and NE.
 
-    The view at the real pose is the satellite-view crop (--view sat) or the UAV view rendered
-    with the dataset's recipe 'uav' settings (--view uav).
+    The view at the real pose is the satellite-view crop (--view sat), the crop of the city's
+    query image (--view query) or the UAV view rendered with the dataset's recipe 'uav'
+    settings (--view uav).
     """
     from bearing_data.evaluation.commands import navigate_command
 
@@ -219,7 +222,8 @@ def benchmark_cmd(
 ) -> None:
     """Run every baseline on a split and on the same routes; print the paper-style table.
 
-    With --view uav both the localization queries and the navigation views are UAV views.
+    With --view uav (query) both the localization queries and the navigation views are UAV
+    views (crops of the query image).
     """
     from bearing_data.evaluation.commands import benchmark_command
 

@@ -22,7 +22,11 @@ def export_reference_cmd(
         ),
     ] = "absolute",
     view: Annotated[
-        str, typer.Option(help="'sat', or 'uav': also uav_... sets and the merged _v3d set.")
+        str,
+        typer.Option(
+            help="'sat'; 'uav': also uav_... sets and the merged _v3d set; 'query': the "
+            "query-epoch patches (query_path) as the sets' patches and target_path."
+        ),
     ] = "sat",
 ) -> None:
     """Write sat_{res}_{city}_b{N}_s{K} folders with tiles, patches and metadata/metadata.csv."""

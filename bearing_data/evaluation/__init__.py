@@ -74,7 +74,13 @@ from .routes import (
     route_length_m,
     routes_to_geojson,
 )
-from .views import SatelliteViewRenderer, UavViewRenderer, ViewRenderer, make_renderer
+from .views import (
+    QueryViewRenderer,
+    SatelliteViewRenderer,
+    UavViewRenderer,
+    ViewRenderer,
+    make_renderer,
+)
 
 __all__ = [
     "BASELINES",
@@ -107,6 +113,7 @@ __all__ = [
     "Route",
     "RouteResult",
     "RunStats",
+    "QueryViewRenderer",
     "SatelliteViewRenderer",
     "UavViewRenderer",
     "ViewRenderer",

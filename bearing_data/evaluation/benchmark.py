@@ -165,7 +165,8 @@ def run_benchmark(
     report = BenchmarkReport(str(ds.root), split, len(rows), routes)
     if view != "sat":
         report.notes.append(
-            f"view {view}: queries are the rendered UAV views; {skipped} of "
+            f"view {view}: queries are the "
+            f"{'rendered UAV views' if view == 'uav' else 'query-epoch patches'}; {skipped} of "
             f"{len(queries) + skipped} split samples have none and are skipped"
         )
     if limit is not None and limit < len(queries):

@@ -101,8 +101,8 @@ def baseline_command(
     queries, skipped = ds.queries(split, view)
     if skipped and note is not None:
         note(
-            f"view uav: {skipped} of {len(queries) + skipped} samples of split '{split}' have "
-            "no UAV view; skipped"
+            f"view {view}: {skipped} of {len(queries) + skipped} samples of split '{split}' "
+            f"have no {'UAV view' if view == 'uav' else 'query-epoch patch'}; skipped"
         )
     rows = subsample(queries, limit)
     preds, stats = predict_rows(localizer, ds, rows, progress, view=view)

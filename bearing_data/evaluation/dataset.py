@@ -30,14 +30,23 @@ from .localizer import BlockContext, Pose, Tiles
 
 __all__ = ["VIEWS", "CityInfo", "EvalDataset", "query_column", "select_view"]
 
-#: Query views ``--view`` accepts: the satellite-view patch or the rendered UAV view (UVP).
-VIEWS = ("sat", "uav")
+#: Query views ``--view`` accepts: the satellite-view patch, the rendered UAV view (UVP), or
+#: the patch of the city's second epoch (recipe key ``query:``).
+VIEWS = ("sat", "uav", "query")
 #: The metadata column holding each view's query image.
-_VIEW_COLUMNS = {"sat": "target_path", "uav": "uav_path"}
+_VIEW_COLUMNS = {"sat": "target_path", "uav": "uav_path", "query": "query_path"}
+#: What a view's missing image is called, and the fix, for the error of a dataset without it.
+_MISSING = {
+    "uav": ("a UAV view", "render them with 'bearing-data render DATASET --view uav', or build "
+            "with a recipe 'uav:' section"),
+    "query": ("a query-epoch patch", "give the city a second image with the recipe key "
+              "'query: {image: PATH}' and rebuild"),
+}  # fmt: skip
 
 
 def query_column(view: str) -> str:
-    """The metadata column of a view's query image (``target_path`` or ``uav_path``)."""
+    """The metadata column of a view's query image (``target_path``, ``uav_path`` or
+    ``query_path``)."""
     if view not in VIEWS:
         raise ParameterError(f"--view '{view}' is not a view", f"use one of {', '.join(VIEWS)}")
     return _VIEW_COLUMNS[view]
@@ -46,8 +55,8 @@ def query_column(view: str) -> str:
 def select_view(rows: pd.DataFrame, view: str, split: str = "") -> tuple[pd.DataFrame, int]:
     """Rows that have a query image in the view, and how many were skipped.
 
-    Every sample has a satellite view; with ``uav`` only those with a ``uav_path`` are kept,
-    and having none is an error.
+    Every sample has a satellite view; with ``uav`` (``query``) only those with a
+    ``uav_path`` (``query_path``) are kept, and having none is an error.
     """
     col = query_column(view)
     if view == "sat":
@@ -59,10 +68,9 @@ def select_view(rows: pd.DataFrame, view: str, split: str = "") -> tuple[pd.Data
     )
     if not has.any():
         where = f" of split '{split}'" if split else ""
+        what, fix = _MISSING[view]
         raise DatasetError(
-            f"none of the {len(rows)} samples{where} has a UAV view (empty uav_path)",
-            "render them with 'bearing-data render DATASET --view uav', or build with a "
-            "recipe 'uav:' section",
+            f"none of the {len(rows)} samples{where} has {what} (empty {col})", fix
         )
     return rows[has], int((~has).sum())
 
@@ -164,6 +172,15 @@ class EvalDataset:
             img, _ = load_dataset_city(self.root, city_id)
             self._images[city_id] = img
         return img
+
+    def query_image(self, city_id: str) -> NDArray[np.uint8]:
+        """The city's second epoch (``cities/{city}/query.tif``) as BGR, on the city's grid;
+        a DatasetError naming the fix when the city has none."""
+        query = self.city_image(city_id).query
+        if query is None:
+            what, fix = _MISSING["query"]
+            raise DatasetError(f"city '{city_id}' has no query image (no {what})", fix)
+        return query.bgr
 
     def patch_size(self, city_id: str | None = None) -> int:
         """The dataset's patch size in pixels (from metadata, else the tile size)."""

@@ -1,7 +1,8 @@
-"""Views at any pose for the navigation loop: the satellite-view crop or the rendered UAV view.
+"""Views at any pose for the navigation loop: the satellite-view crop, the crop of the city's
+second epoch (``query``) or the rendered UAV view.
 
 A :class:`ViewRenderer` returns the BGR image the UAV sees at a real pose of a city;
-:func:`make_renderer` picks the one of a query view (``sat`` or ``uav``). Any object with the
+:func:`make_renderer` picks the one of a query view (``sat``, ``query`` or ``uav``). Any object with the
 same ``render`` method can stand in (a plug-in renderer).
 """
 
@@ -25,6 +26,7 @@ from .dataset import EvalDataset, query_column
 from .localizer import ImageBGR
 
 __all__ = [
+    "QueryViewRenderer",
     "SatelliteViewRenderer",
     "UavViewRenderer",
     "ViewRenderer",
@@ -50,6 +52,20 @@ class SatelliteViewRenderer:
     def render(self, city_id: str, u: float, v: float, heading_deg: float) -> ImageBGR:
         size = self.patch_size or self.ds.patch_size(city_id)
         return extract_patch(self.ds.city_image(city_id).bgr, u, v, heading_deg, size)
+
+
+class QueryViewRenderer:
+    """The crop of the city's second epoch (recipe key ``query:``) at any pose: what the
+    samples' ``query_path`` patches are, cut like :class:`SatelliteViewRenderer` cuts the
+    reference image."""
+
+    def __init__(self, ds: EvalDataset, patch_size: int | None = None) -> None:
+        self.ds = ds
+        self.patch_size = patch_size
+
+    def render(self, city_id: str, u: float, v: float, heading_deg: float) -> ImageBGR:
+        size = self.patch_size or self.ds.patch_size(city_id)
+        return extract_patch(self.ds.query_image(city_id), u, v, heading_deg, size)
 
 
 class UavViewRenderer:
@@ -117,7 +133,8 @@ class UavViewRenderer:
 def make_renderer(
     ds: EvalDataset, view: str = "sat", *, tilt_deg: float | None = None, **kwargs: Any
 ) -> ViewRenderer:
-    """The renderer of a query view: ``sat`` (:class:`SatelliteViewRenderer`) or ``uav``
+    """The renderer of a query view: ``sat`` (:class:`SatelliteViewRenderer`), ``query``
+    (:class:`QueryViewRenderer`) or ``uav``
     (:class:`UavViewRenderer` at ``tilt_deg``, if given; ``kwargs`` go to it). A fixed tilt
     needs the UAV view."""
     query_column(view)  # checks the name
@@ -125,4 +142,6 @@ def make_renderer(
         raise ParameterError("--uav-tilt needs --view uav")
     if view == "uav":
         return UavViewRenderer(ds, tilt_deg=tilt_deg, **kwargs)
+    if view == "query":
+        return QueryViewRenderer(ds)
     return SatelliteViewRenderer(ds)

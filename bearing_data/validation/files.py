@@ -26,10 +26,10 @@ from bearing_data.validation.rows import _City, _num, _Rows, _text
 
 __all__: list[str] = []  # helpers of check_dataset, no public names
 
-#: metadata.csv columns that name files (the last two optional).
+#: metadata.csv columns that name files (the last three optional).
 _PATH_COLUMNS = (
     "p1_path", "p2_path", "p3_path", "p4_path", "sat_path", "target_path", "json_path",
-    "uav_path", "weather_path",
+    "uav_path", "weather_path", "query_path",
 )  # fmt: skip
 
 _SAFE_PATH = re.compile(r"^(?!/)(?![A-Za-z]:)(?!.*\\)(?!(.*/)?\.\.(/|$)).+$", re.DOTALL)
@@ -95,6 +95,9 @@ def _image_shapes(
         for key in ("image", "dsm"):
             if isinstance(cty.record.get(key), str):
                 shapes[cty.record[key]] = hw
+        query = cty.record.get("query")
+        if isinstance(query, dict) and isinstance(query.get("image"), str):
+            shapes[query["image"]] = hw
     if tiles is not None:
         h = _num(tiles, "y1") - _num(tiles, "y0")
         w = _num(tiles, "x1") - _num(tiles, "x0")
@@ -102,9 +105,12 @@ def _image_shapes(
             if isinstance(p, str) and np.isfinite(hh) and np.isfinite(ww):
                 shapes[p] = (int(hh), int(ww))
     if meta is not None:
-        for p, s in zip(_text(meta, "sat_path"), _num(meta, "patch_size"), strict=False):
-            if isinstance(p, str) and np.isfinite(s):
-                shapes[p] = (int(s), int(s))
+        for column in ("sat_path", "query_path"):
+            if column not in meta.columns:
+                continue
+            for p, s in zip(_text(meta, column), _num(meta, "patch_size"), strict=False):
+                if isinstance(p, str) and p and np.isfinite(s):
+                    shapes[p] = (int(s), int(s))
     return shapes
 
 

@@ -65,6 +65,9 @@ def _check_cities(root: Path, col: _Collector, refs: dict[str, str]) -> dict[str
         for key in ("image", "dsm", "sidecar"):
             if isinstance(record.get(key), str):
                 refs.setdefault(record[key], f"{rel} {key}")
+        query = record.get("query")
+        if isinstance(query, dict) and isinstance(query.get("image"), str):
+            refs.setdefault(query["image"], f"{rel} query.image")
         try:
             g = record["grid"]
             size = (int(record["width"]), int(record["height"]))

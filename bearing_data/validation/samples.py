@@ -194,6 +194,7 @@ _MATCH: tuple[tuple[str, str, Callable[[dict[str, Any]], Any]], ...] = (
     ("meters_per_pixel", "gsd_m", lambda d: d["meters_per_pixel"]),
     ("patch_size_px", "patch_size", lambda d: d["patch_size_px"]),
     ("uav.image_path", "uav_path", lambda d: (d.get("uav") or {}).get("image_path")),
+    ("query_path", "query_path", lambda d: d.get("query_path") or ""),
     ("weather.image_path", "weather_path", lambda d: (d.get("weather") or {}).get("image_path")),
 )
 
