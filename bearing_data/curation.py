@@ -49,6 +49,11 @@ from bearing_data.io.codecs import decode_image, write_atomic
 from bearing_data.io.manifest import read_manifest, update_manifest
 from bearing_data.io.staging import Stage, check_output_path, staged
 from bearing_data.io.tables import read_table, table_to_csv
+from bearing_data.misregistration import (
+    MISREGISTRATION_DEFINITION,
+    misregistration_summary,
+    misregistration_table,
+)
 from bearing_data.progress import NULL_PROGRESS, Progress
 
 __all__ = [
@@ -232,6 +237,9 @@ class ScoreReport:
     groups: int
     duplicates: int
     seconds: float
+    #: Image-vs-query shift (metres): over every block, and per city; None without a query.
+    misregistration: dict[str, Any] | None = None
+    misregistration_cities: pd.DataFrame | None = None
 
 
 def score_dataset(
@@ -243,7 +251,9 @@ def score_dataset(
     progress: Progress | None = None,
 ) -> ScoreReport:
     """Compute ``texture`` and ``dup_group`` for every sample and write them into metadata.csv
-    (staged; the manifest records the definitions and the new file hash). ``threads`` reading
+    (staged; the manifest records the definitions and the new file hash); for the cities with
+    a query image, the image-vs-query shift of every block into ``misregistration.csv`` and its
+    summary into the manifest (:mod:`bearing_data.misregistration`). ``threads`` reading
     patches: None or 0 for up to 4."""
     if threads is not None and threads < 0:
         raise ParameterError(f"--threads is {threads}", "give 0 (up to 4) or more")
@@ -266,8 +276,16 @@ def score_dataset(
     }
     duplicates = int((groups >= 0).sum())
     section["dup_samples"] = duplicates
+    shifts = misregistration_table(root, progress)  # cities with a query image only
+    overall = per_city = None
+    if shifts is not None:
+        overall, per_city = misregistration_summary(shifts)
+        section["misregistration"] = {"table": layout.MISREGISTRATION,
+                                      "definition": MISREGISTRATION_DEFINITION, **overall}  # fmt: skip
     with staged(root) as stage:
         stage.write_text(layout.METADATA, table_to_csv(meta))
+        if shifts is not None:
+            stage.write_text(layout.MISREGISTRATION, table_to_csv(shifts))
         update_manifest(stage, {"scores": section})
     q = meta.groupby("city_id")["texture"].quantile(np.array([0.05, 0.5, 0.95])).unstack()
     cities = pd.DataFrame(
@@ -280,7 +298,7 @@ def score_dataset(
         }
     ).reset_index()
     return ScoreReport(root, len(meta), cities, n_groups, duplicates,
-                       time.perf_counter() - t0)  # fmt: skip
+                       time.perf_counter() - t0, overall, per_city)  # fmt: skip
 
 
 @dataclass(frozen=True)

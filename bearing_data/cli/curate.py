@@ -36,7 +36,9 @@ def score_cmd(
     threads: Annotated[int, typer.Option(help="Threads reading patches (0 = up to 4).")] = 0,
 ) -> None:
     """Add the curation columns to metadata.csv: texture (mean Sobel gradient of the satellite
-    patch, grey levels per pixel) and dup_group (near-duplicates of other blocks; -1 = none)."""
+    patch, grey levels per pixel) and dup_group (near-duplicates of other blocks; -1 = none);
+    for cities with a query image, the image-vs-query shift per block (phase correlation, in
+    metres) into misregistration.csv, with its median, p95 and max."""
     from bearing_data.curation import score_dataset
 
     with progress_bar() as progress:
@@ -44,6 +46,15 @@ def score_cmd(
             dataset, distance=dup_distance, heading=dup_heading, threads=threads, progress=progress
         )
     console.print(_table("texture per city", report.cities))
+    if report.misregistration is not None and report.misregistration_cities is not None:
+        m = report.misregistration
+        console.print(_table("image-vs-query misregistration per city (m)",
+                             report.misregistration_cities))  # fmt: skip
+        console.print(
+            f"misregistration over {m['blocks']} blocks: median {m['median_m']:.3f} m, "
+            f"p95 {m['p95_m']:.3f} m, max {m['max_m']:.3f} m (written to {report.root}/"
+            "misregistration.csv)"
+        )
     console.print(
         f"scored {report.samples} samples of {report.root} in {report.seconds:.1f} s; "
         f"{report.duplicates} samples in {report.groups} near-duplicate groups "

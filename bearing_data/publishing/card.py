@@ -85,6 +85,12 @@ class CardInput:
     sizes: dict[str, int]  # staged file -> bytes
 
 
+def _other_views(src: Source) -> str:
+    """The comment naming the views besides satellite-view in the card's example, if any."""
+    others = [f'"{c}"' for c in src.views if c != "satellite-view"]
+    return f"  # or {' or '.join(others)}" if others else ""
+
+
 def _front_matter(src: Source, card: CardInput) -> dict[str, Any]:
     samples = sum(p.rows for p in card.parts if p.config == "satellite-view")
     configs: list[dict[str, Any]] = []
@@ -184,7 +190,7 @@ def _load_snippet(card: CardInput, src: Source) -> str:
         "from datasets import load_dataset",
         "",
         f'ds = load_dataset("{repo}", "satellite-view")'
-        + ('  # or "uav-view"' if "uav-view" in src.views else ""),
+        + _other_views(src),
         f'row = ds["{first}"][0]',
         'query = row["image"]  # a PIL image',
     ]
@@ -282,6 +288,16 @@ def _contents(src: Source, card: CardInput) -> list[str]:
             + " The labels are those of the same pose.",
             "",
         ]
+    if "query-view" in src.views:
+        no_query = int((src.meta["query_path"] == "").sum())
+        body += [
+            "`query-view` uses the patch of the city's second epoch (`query_path`: another "
+            "date or sensor, on the same grid) as the query image"
+            + (f"; {no_query:,} samples without one are only in `satellite-view`."
+               if no_query else ".")
+            + " The labels are those of the same pose.",
+            "",
+        ]  # fmt: skip
     if "weather_path" in src.meta.columns and (src.meta["weather_path"] != "").any():
         body += [
             "Weather-augmented query images (`weather_path`) are not published; their labels "

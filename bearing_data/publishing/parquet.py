@@ -305,7 +305,9 @@ def _values_nbytes(table: _Table, rows_per_group: int) -> int:
 def _sample_table(src: Source, rows: NDArray[np.intp], query_col: str, tiles: str) -> _Table:
     pa, _ = import_pyarrow()
     meta = src.meta.iloc[rows]
-    what = "the rendered UAV view" if query_col == "uav_path" else "the satellite-view patch"
+    what = {"uav_path": "the rendered UAV view", "query_path": "the query-epoch patch"}.get(
+        query_col, "the satellite-view patch"
+    )
     cols: list[Column] = [
         Column("sample_id", "string", "Sample id: {city}_b{XX}_{YY}_s{NNN}."),
         Column("image", "image", f"Query image: {what} (from {query_col})."),

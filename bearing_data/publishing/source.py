@@ -55,7 +55,11 @@ HUB_NAMES: dict[str, str] = {s: {"val": "validation"}.get(s, s) for s in layout.
 #: Hub split names, in order.
 HUB_SPLITS: tuple[str, ...] = tuple(HUB_NAMES.values())
 #: Published views: config name -> the metadata.csv column holding the query image.
-VIEWS: dict[str, str] = {"satellite-view": "sat_path", "uav-view": "uav_path"}
+VIEWS: dict[str, str] = {
+    "satellite-view": "sat_path",
+    "uav-view": "uav_path",
+    "query-view": "query_path",
+}
 TILES_CONFIG = "tiles"
 TILE_SLOTS: tuple[str, ...] = ("p1", "p2", "p3", "p4")
 
@@ -210,8 +214,10 @@ def load_source(root: Path) -> Source:
     if not {"tile_id", "path"} <= set(tiles.columns):
         raise DatasetError("tiles.csv lacks the tile_id or path column", "rebuild the dataset")
     views = {"satellite-view": VIEWS["satellite-view"]}
-    if "uav_path" in meta.columns and (meta["uav_path"] != "").any():
-        views["uav-view"] = VIEWS["uav-view"]
+    for config in ("uav-view", "query-view"):  # the views some samples have
+        column = VIEWS[config]
+        if column in meta.columns and (meta[column] != "").any():
+            views[config] = column
     _check_paths(root, meta, tiles, views)
     return Source(
         root=root,
