@@ -178,5 +178,6 @@ def metadata_frame(
     columns = list(METADATA_COLUMNS) + ["uav_path"] * has_uav + ["query_path"] * has_query
     frame = pd.DataFrame(rows, columns=columns)
     if has_query:
-        frame["query_path"] = frame["query_path"].fillna("").astype(object)
+        paths = frame["query_path"].astype(object)
+        frame["query_path"] = paths.where(paths.notna(), "")
     return frame
