@@ -173,13 +173,20 @@ class EvalDataset:
             self._images[city_id] = img
         return img
 
+    def require_query(self) -> None:
+        """A DatasetError naming the fix unless some city has a query image (``--view query``
+        before anything runs)."""
+        if not any(self.city(c).record.get("query") for c in self.city_ids):
+            fix = _MISSING["query"][1]
+            raise DatasetError(f"no city of '{self.root}' has a query image (recipe key query:)", fix)
+
     def query_image(self, city_id: str) -> NDArray[np.uint8]:
         """The city's second epoch (``cities/{city}/query.tif``) as BGR, on the city's grid;
         a DatasetError naming the fix when the city has none."""
         query = self.city_image(city_id).query
         if query is None:
-            what, fix = _MISSING["query"]
-            raise DatasetError(f"city '{city_id}' has no query image (no {what})", fix)
+            fix = _MISSING["query"][1]
+            raise DatasetError(f"city '{city_id}' has no query image (recipe key query:)", fix)
         return query.bgr
 
     def patch_size(self, city_id: str | None = None) -> int:

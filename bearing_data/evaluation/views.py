@@ -143,5 +143,6 @@ def make_renderer(
     if view == "uav":
         return UavViewRenderer(ds, tilt_deg=tilt_deg, **kwargs)
     if view == "query":
+        ds.require_query()
         return QueryViewRenderer(ds)
     return SatelliteViewRenderer(ds)

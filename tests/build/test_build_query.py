@@ -44,11 +44,11 @@ def write_tif(path: Path, rgb: NDArray[np.uint8], crs: str, tf: Affine) -> None:
         ds.write(np.moveaxis(rgb, -1, 0))
 
 
-def mercator_query(path: Path, seed: int = 9) -> None:
-    """A 0.6 m EPSG:3857 image covering the UTM city (another CRS, another pixel size)."""
+def mercator_query(path: Path, seed: int = 9, n: int = 800) -> None:
+    """A 0.6 m EPSG:3857 image (0.49 m on the ground) centred on the UTM city (X0 + 128,
+    Y0 - 128), ``n`` px wide: another CRS, another pixel size."""
     to_merc = Transformer.from_crs(UTM, "EPSG:3857", always_xy=True)
     cx, cy = to_merc.transform(X0 + 128, Y0 - 128)
-    n = 800
     write_tif(path, texture(n, seed), "EPSG:3857",
               Affine(0.6, 0, cx - n / 2 * 0.6, 0, -0.6, cy + n / 2 * 0.6))  # fmt: skip
 
