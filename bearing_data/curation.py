@@ -280,8 +280,11 @@ def score_dataset(
     overall = per_city = None
     if shifts is not None:
         overall, per_city = misregistration_summary(shifts)
-        section["misregistration"] = {"table": layout.MISREGISTRATION,
-                                      "definition": MISREGISTRATION_DEFINITION, **overall}  # fmt: skip
+        section["misregistration"] = {
+            "table": layout.MISREGISTRATION,
+            "definition": MISREGISTRATION_DEFINITION,
+            **overall,
+        }
     with staged(root) as stage:
         stage.write_text(layout.METADATA, table_to_csv(meta))
         if shifts is not None:

@@ -69,7 +69,7 @@ def _city_rows(root: Path, city_id: str, progress: Progress) -> list[dict[str, A
     gsd = float(record["gsd_m"])
     image, query = _grey(city.bgr), _grey(city.query.bgr)
     side = 2 * grid.tile_size
-    window = cv2.createHanningWindow((side, side), cv2.CV_64F)
+    window = np.asarray(cv2.createHanningWindow((side, side), cv2.CV_64F), np.float64)
     rows = []
     progress.start(f"misregistration {city_id}", len(grid.blocks()))
     for block in grid.blocks():
@@ -103,7 +103,7 @@ def misregistration_table(root: Path, progress: Progress | None = None) -> pd.Da
 
 def _stats(shift: pd.Series, response: pd.Series) -> dict[str, float]:
     return {
-        "blocks": int(len(shift)),
+        "blocks": len(shift),
         "median_m": float(shift.median()),
         "p95_m": float(shift.quantile(0.95)),
         "max_m": float(shift.max()),

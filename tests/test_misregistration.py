@@ -63,4 +63,5 @@ def test_a_dataset_without_query_writes_no_table(tmp_path: Path) -> None:
     build_recipe_file(tmp_path / "r.yaml", tmp_path / "ds")
     report = score_dataset(tmp_path / "ds")
     assert report.misregistration is None and not (tmp_path / "ds/misregistration.csv").exists()
-    assert "misregistration" not in json.loads((tmp_path / "ds/manifest.json").read_text())["scores"]
+    scores = json.loads((tmp_path / "ds/manifest.json").read_text())["scores"]
+    assert "misregistration" not in scores

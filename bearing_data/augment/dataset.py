@@ -302,9 +302,7 @@ def augment_dataset(
     has_view = rows[column].fillna("").astype(str).str.len() > 0
     rows = rows[has_view]  # with --view uav/query, only the samples that have one
     if rows.empty:
-        raise DatasetError(
-            f"no sample of split '{split}' has a {view} view", _VIEW_FIX[view]
-        )
+        raise DatasetError(f"no sample of split '{split}' has a {view} view", _VIEW_FIX[view])
     quality = int(read_manifest(root).get("recipe", {}).get("output", {}).get("jpeg_quality", 95))
     src_of = dict(zip(rows["sample_id"].astype(str), rows[column].astype(str), strict=True))
     tasks = [

@@ -58,8 +58,9 @@ def ingest_query(city: CityImage, spec: QuerySpec, recipe: Recipe) -> QueryImage
     files recorded like the image's: path as the recipe names it, name, size, sha256."""
     query = warp_query(spec.images, city.georef, spec.warp, city.city_id, recipe.nodata)
     files = query.record.pop("files")
-    sources = [{"path": recipe.written_path(p), **f} for p, f in zip(spec.images, files, strict=True)]
-    query.record["sources"] = sources
+    query.record["sources"] = [
+        {"path": recipe.written_path(p), **f} for p, f in zip(spec.images, files, strict=True)
+    ]
     return query
 
 

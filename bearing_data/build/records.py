@@ -51,7 +51,9 @@ class BlockFrame:
 
     def query_path(self, sample_id: str) -> str | None:
         """Where the sample's query patch goes (None when the city has no query image)."""
-        return None if self.query_dir is None else f"{self.query_dir}/{sample_id}.{self.image_format}"
+        if self.query_dir is None:
+            return None
+        return f"{self.query_dir}/{sample_id}.{self.image_format}"
 
     def image_path(self, sample_id: str) -> str:
         return f"{self.rel_dir}/{sample_id}.{self.image_format}"

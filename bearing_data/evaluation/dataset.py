@@ -69,9 +69,7 @@ def select_view(rows: pd.DataFrame, view: str, split: str = "") -> tuple[pd.Data
     if not has.any():
         where = f" of split '{split}'" if split else ""
         what, fix = _MISSING[view]
-        raise DatasetError(
-            f"none of the {len(rows)} samples{where} has {what} (empty {col})", fix
-        )
+        raise DatasetError(f"none of the {len(rows)} samples{where} has {what} (empty {col})", fix)
     return rows[has], int((~has).sum())
 
 
@@ -178,7 +176,9 @@ class EvalDataset:
         before anything runs)."""
         if not any(self.city(c).record.get("query") for c in self.city_ids):
             fix = _MISSING["query"][1]
-            raise DatasetError(f"no city of '{self.root}' has a query image (recipe key query:)", fix)
+            raise DatasetError(
+                f"no city of '{self.root}' has a query image (recipe key query:)", fix
+            )
 
     def query_image(self, city_id: str) -> NDArray[np.uint8]:
         """The city's second epoch (``cities/{city}/query.tif``) as BGR, on the city's grid;

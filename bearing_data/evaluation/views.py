@@ -2,8 +2,8 @@
 second epoch (``query``) or the rendered UAV view.
 
 A :class:`ViewRenderer` returns the BGR image the UAV sees at a real pose of a city;
-:func:`make_renderer` picks the one of a query view (``sat``, ``query`` or ``uav``). Any object with the
-same ``render`` method can stand in (a plug-in renderer).
+:func:`make_renderer` picks the one of a query view (``sat``, ``query`` or ``uav``). Any object
+with the same ``render`` method can stand in (a plug-in renderer).
 """
 
 from __future__ import annotations

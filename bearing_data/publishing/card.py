@@ -189,8 +189,7 @@ def _load_snippet(card: CardInput, src: Source) -> str:
         "```python",
         "from datasets import load_dataset",
         "",
-        f'ds = load_dataset("{repo}", "satellite-view")'
-        + _other_views(src),
+        f'ds = load_dataset("{repo}", "satellite-view")' + _other_views(src),
         f'row = ds["{first}"][0]',
         'query = row["image"]  # a PIL image',
     ]

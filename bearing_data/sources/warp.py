@@ -284,7 +284,7 @@ def warp_query(
     grid = TargetGrid(georef.crs, georef.transform, georef.width, georef.height)
     extent, count, dtype, each = source_extent(paths)
     inside = overlaps(grid.bounds, extent.bounds_in(grid.crs))
-    share, rgb, valid, read = 1.0, None, None, {}
+    share, rgb, valid, read = 1.0, None, None, dict[str, Any]()
     if inside:
         rgb, valid, read = _warp_onto(paths, grid, spec, extent, count, dtype, each)
         if nodata.black_border:

@@ -175,8 +175,8 @@ def test_native_grid_city_gets_its_query_on_its_own_grid(tmp_path: Path) -> None
     write_tif(tmp_path / "a.tif", big[40:552, 40:552], UTM, Affine(0.5, 0, X0, 0, -0.5, Y0))
     # the same ground 1 m east, at 0.4 m per pixel: another pixel lattice
     write_tif(tmp_path / "q.tif", texture(700, 5), UTM, Affine(0.4, 0, X0 - 20, 0, -0.4, Y0 + 20))
-    recipe = {"name": "native", "sampling": {"per_block": 1},
-              "cities": [{"id": "na", "image": "a.tif", "query": {"image": ["q.tif"]}}]}  # fmt: skip
+    city = {"id": "na", "image": "a.tif", "query": {"image": ["q.tif"]}}
+    recipe = {"name": "native", "sampling": {"per_block": 1}, "cities": [city]}
     (tmp_path / "r.yaml").write_text(yaml.safe_dump(recipe))
     build_recipe_file(tmp_path / "r.yaml", tmp_path / "ds")
     record = json.loads((tmp_path / "ds/cities/na/city.json").read_text())
@@ -193,7 +193,7 @@ def test_a_query_that_does_not_cover_the_city_is_refused(tmp_path: Path) -> None
     recipe = {"name": "bad", "cities": [{"id": "qa", "image": "a.tif",
                                          "query": {"image": "q.tif"}}]}  # fmt: skip
     (tmp_path / "r.yaml").write_text(yaml.safe_dump(recipe))
-    with pytest.raises(GeoreferenceError, match="does not cover the city: 75.0% of it"):
+    with pytest.raises(GeoreferenceError, match=r"does not cover the city: 75\.0% of it"):
         build_recipe_file(tmp_path / "r.yaml", tmp_path / "out")
     assert not (tmp_path / "out").exists()
     recipe["cities"][0]["query"] = {"image": "q.tif"}
