@@ -94,6 +94,15 @@ def test_augment_the_query_patches(qds: Path, tmp_path: Path) -> None:
         assert row.weather_path.startswith("query/") and (root / row.weather_path).is_file()
         src = cv2.imread(str(root / row.query_path))
         assert not np.array_equal(cv2.imread(str(root / row.weather_path)), src)
+    ok("validate", root)  # the sample JSON's weather.view is "query"
+
+
+def test_publish_carries_the_query_view(qds: Path, tmp_path: Path) -> None:
+    pytest.importorskip("pyarrow")
+    hub = tmp_path / "hub"
+    ok("publish", qds, "--repo-id", "me/q", "--dry-run", "--out", hub)
+    assert list((hub / "data/query-view").glob("*.parquet"))
+    assert "`query-view` uses the patch of the city's second epoch" in (hub / "README.md").read_text()
 
 
 def test_export_reference_with_query_patches(qds: Path, tmp_path: Path) -> None:
