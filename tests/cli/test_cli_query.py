@@ -102,7 +102,8 @@ def test_publish_carries_the_query_view(qds: Path, tmp_path: Path) -> None:
     hub = tmp_path / "hub"
     ok("publish", qds, "--repo-id", "me/q", "--dry-run", "--out", hub)
     assert list((hub / "data/query-view").glob("*.parquet"))
-    assert "`query-view` uses the patch of the city's second epoch" in (hub / "README.md").read_text()
+    card = (hub / "README.md").read_text()
+    assert "`query-view` uses the patch of the city's second epoch" in card
 
 
 def test_export_reference_with_query_patches(qds: Path, tmp_path: Path) -> None:
