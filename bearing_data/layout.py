@@ -3,6 +3,7 @@
 ::
 
     manifest.json                       recipe, conventions, counts, every file's size + sha256
+    croissant.json                      Croissant metadata (bearing-data croissant; not in the manifest)
     metadata.csv                        one row per sample (schemas/metadata.schema.json)
     tiles.csv  blocks.csv               tile and block tables
     cities/{city}/city.json             city record: georeference, grid, source (city.schema.json)
@@ -22,6 +23,7 @@ __all__ = [
     "BLOCKS_TABLE",
     "CITIES_DIR",
     "CITY_JSON",
+    "CROISSANT",
     "EXCLUDED",
     "LEAKAGE_JSON",
     "MANIFEST",
@@ -43,6 +45,8 @@ __all__ = [
 ]
 
 MANIFEST = "manifest.json"
+#: Croissant metadata of the dataset: it hashes the manifest, so the manifest never lists it.
+CROISSANT = "croissant.json"
 METADATA = "metadata.csv"
 TILES_TABLE = "tiles.csv"
 BLOCKS_TABLE = "blocks.csv"

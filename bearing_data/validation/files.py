@@ -184,7 +184,7 @@ def _check_files(
         else:
             col.add("files.exist", rel, "no such file", "the file manifest.json lists")
     if listed is not None:
-        for rel in sorted(on_disk - set(listed) - {layout.MANIFEST}):
+        for rel in sorted(on_disk - set(listed) - {layout.MANIFEST, layout.CROISSANT}):
             col.add("manifest.listed", rel, "not in manifest.json", "listed with size and sha256")
     plans = [
         _FilePlan(rel, (listed or {}).get(rel), shapes.get(rel), sample_rows.get(rel))
