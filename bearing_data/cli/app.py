@@ -20,6 +20,7 @@ from bearing_data.cli.evaluate import (
     routes_cmd,
 )
 from bearing_data.cli.export import export_reference_cmd
+from bearing_data.cli.metadata import croissant_cmd, stac_cmd
 from bearing_data.cli.model import features_cmd, model_info_cmd, predict_cmd, train_cmd
 from bearing_data.cli.preview import preview_cmd
 from bearing_data.cli.publish import publish_cmd
@@ -77,6 +78,8 @@ bearing-data validate demo-dataset --deep --json report.json
 bearing-data score demo-dataset --dup-distance 16 --dup-heading 10
 bearing-data curate demo-dataset --min-texture 2.5 --max-nodata 0.05 --report blocks.csv
 bearing-data publish demo-dataset --repo-id my-org/bearing-demo --dry-run
+bearing-data croissant demo-dataset --license cc-by-4.0
+bearing-data stac demo-dataset --out demo-stac
 bearing-data train demo-dataset --config recipes/model-tiny.yaml --out run
 bearing-data predict run demo-dataset --split test --out run/pred_test.csv
 bearing-data features run demo-dataset --out run/features.npz
@@ -93,6 +96,7 @@ _FUNCTIONS: dict[str, Callable[..., None]] = {
     "baseline": baseline_cmd, "routes": routes_cmd, "navigate": navigate_cmd,
     "benchmark": benchmark_cmd, "augment": augment_cmd, "split": split_cmd,
     "validate": validate_cmd, "score": score_cmd, "curate": curate_cmd, "publish": publish_cmd,
+    "croissant": croissant_cmd, "stac": stac_cmd,
     "train": train_cmd, "predict": predict_cmd, "features": features_cmd,
     "model-info": model_info_cmd, "render": render_cmd, "attach-uav": attach_uav_cmd,
     "export-poses": export_poses_cmd, "preview-uav": preview_uav_cmd,
