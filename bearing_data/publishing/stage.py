@@ -20,6 +20,7 @@ from bearing_data.parallel import executor
 from bearing_data.progress import NULL_PROGRESS, Progress
 from bearing_data.publishing.arrow import import_pyarrow
 from bearing_data.publishing.card import CardInput, card_text
+from bearing_data.publishing.croissant import CROISSANT_FILE, hub_croissant
 from bearing_data.publishing.imagefolder import stage_imagefolder
 from bearing_data.publishing.options import PublishOptions
 from bearing_data.publishing.parquet import stage_parquet
@@ -92,6 +93,11 @@ def check_out(root: Path, out: Path) -> None:
         )
 
 
+def _url(options: PublishOptions) -> str:
+    """The Hub address of the repository (as :func:`~bearing_data.publishing.hub.repo_url`)."""
+    return f"https://huggingface.co/datasets/{options.repo_id}"
+
+
 def _listing(out: Path) -> dict[str, int]:
     files: dict[str, int] = {}
     for dirpath, dirnames, filenames in os.walk(out):
@@ -148,6 +154,17 @@ def stage_hub_folder(
         )
         stage.write_text("README.md", card_text(src, card))
         stage.flush()
+        if options.fmt == "parquet":
+            doc = hub_croissant(
+                root, stage.path, parts, columns, license=options.license, url=_url(options)
+            )
+            stage.write_bytes(CROISSANT_FILE, doc)
+            stage.flush()
+        else:
+            report.notes.append(
+                f"{CROISSANT_FILE} is written for --format parquet only (the imagefolder "
+                "layout has no Croissant description yet)"
+            )
         listing = _listing(stage.path)
         stage.write_json(
             STAGING_MARKER,
