@@ -139,6 +139,8 @@ def _regions(info: DatasetInfo, city: CityInfo) -> dict[str, Any]:
     features = []
     for split in info.splits:
         part = rows[rows[layout.SPLIT_COLUMN] == split]
+        if part.empty:
+            continue
         blocks = sorted({(int(x), int(y)) for x, y in zip(part["block_x"], part["block_y"], strict=True)})
         polygons = []
         for bx, by in blocks:
@@ -157,6 +159,8 @@ def _regions(info: DatasetInfo, city: CityInfo) -> dict[str, Any]:
 
 def _label_item(pystac: Any, info: DatasetInfo, city: CityInfo, city_item: Any) -> Any:
     label = import_optional("pystac.extensions.label")
+    present = set(info.meta.loc[info.meta["city_id"] == city.city_id, layout.SPLIT_COLUMN])
+    splits = [s for s in info.splits if s in present]
     item = pystac.Item(
         id=f"{city.city_id}-splits",
         geometry=city_item.geometry,
@@ -170,7 +174,7 @@ def _label_item(pystac: Any, info: DatasetInfo, city: CityInfo, city_item: Any) 
         "with samples in each split (bearing-data split)",
         label_type=label.LabelType.VECTOR,
         label_properties=["split"],
-        label_classes=[label.LabelClasses.create(classes=info.splits, name="split")],
+        label_classes=[label.LabelClasses.create(classes=splits, name="split")],
         label_tasks=["segmentation"],
         label_methods=["automated"],
     )

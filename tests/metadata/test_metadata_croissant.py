@@ -131,7 +131,7 @@ def test_spatial_coverage_matches_pyproj(meta_ds: Path, doc: dict[str, Any]) -> 
         with rasterio.open(meta_ds / layout.city_image(city)) as src:
             t, crs, w, h = src.transform, src.crs, src.width, src.height
         to_wgs = Transformer.from_crs(crs, "EPSG:4326", always_xy=True)
-        corners = [t * (x, y) for x, y in ((0, 0), (w, 0), (w, h), (0, h))]
+        corners = [t @ (x, y) for x, y in ((0, 0), (w, 0), (w, h), (0, h))]
         lon, lat = to_wgs.transform(*zip(*corners, strict=True))
         south, west, north, east = map(float, places[city]["geo"]["box"].split())
         assert west == pytest.approx(min(lon), abs=1e-9)
