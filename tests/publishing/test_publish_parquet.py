@@ -105,7 +105,7 @@ def test_shards_and_row_groups(hub_a: Path, hub_small_shards: tuple[Path, Publis
         assert path.stat().st_size <= 500_000, path
         meta = pq.ParquetFile(path).metadata
         assert all(meta.row_group(i).num_rows <= 10 for i in range(meta.num_row_groups))
-    assert report.file_count == len(list(out.rglob("*.parquet"))) + 1  # + README.md
+    assert report.file_count == len(list(out.rglob("*.parquet"))) + 2  # + README, croissant
     assert report.total_bytes == sum(
         p.stat().st_size for p in out.rglob("*") if p.is_file() and p.name != STAGING_MARKER
     )
@@ -136,7 +136,7 @@ def test_shards_stay_within_the_limit_when_the_plan_underestimates(
     for path in out.rglob("*.parquet"):
         assert path.stat().st_size <= 500_000, path
     assert not [p for p in out.rglob("*") if p.name.endswith((".partial", ".part"))]
-    assert report.file_count == len(list(out.rglob("*.parquet"))) + 1
+    assert report.file_count == len(list(out.rglob("*.parquet"))) + 2
 
 
 @pytest.mark.parametrize("workers", [1, 2])
