@@ -3,7 +3,7 @@
 ::
 
     manifest.json                       recipe, conventions, counts, every file's size + sha256
-    croissant.json                      Croissant metadata (bearing-data croissant; not in the manifest)
+    croissant.json                      Croissant metadata (bearing-data croissant), not listed
     metadata.csv                        one row per sample (schemas/metadata.schema.json)
     tiles.csv  blocks.csv               tile and block tables
     cities/{city}/city.json             city record: georeference, grid, source (city.schema.json)

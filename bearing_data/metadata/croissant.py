@@ -41,8 +41,8 @@ __all__ = [
     "build_metadata",
     "check_croissant",
     "cities_record_set",
+    "cr_field",
     "dataset_croissant",
-    "field",
     "quiet",
     "splits_record_set",
     "write_croissant",
@@ -103,7 +103,7 @@ def _dtype(mlc: Any, kind: str) -> Any:
     }.get(kind, mlc.DataType.TEXT)
 
 
-def field(
+def cr_field(
     mlc: Any, rs: str, name: str, kind: str, source: Any, desc: str = "", refs: str | None = None
 ) -> Any:
     """A Croissant field ``rs/name`` of ``kind`` (int64, float64, bool, string, image)."""
@@ -148,16 +148,33 @@ def splits_record_set(mlc: Any, names: Sequence[str]) -> Any:
 
 def cities_record_set(mlc: Any, info: DatasetInfo) -> Any:
     """One record per city: CRS, affine transform, size, GSD and WGS84 bounding box."""
-    kinds = {"city_id": "string", "crs": "string", "transform": "string", "width": "int64",
-             "height": "int64", "gsd_m": "float64", "west": "float64", "south": "float64",
-             "east": "float64", "north": "float64"}  # fmt: skip
+    kinds = {
+        "city_id": "string",
+        "crs": "string",
+        "transform": "string",
+        "width": "int64",
+        "height": "int64",
+        "gsd_m": "float64",
+        "west": "float64",
+        "south": "float64",
+        "east": "float64",
+        "north": "float64",
+    }
     rows = []
     for c in info.cities:
         west, south, east, north = c.bbox()
-        values = {"city_id": c.city_id, "crs": c.crs_name,
-                  "transform": " ".join(repr(v) for v in c.transform), "width": c.georef.width,
-                  "height": c.georef.height, "gsd_m": float(c.record.get("gsd_m", 0.0)),
-                  "west": west, "south": south, "east": east, "north": north}  # fmt: skip
+        values = {
+            "city_id": c.city_id,
+            "crs": c.crs_name,
+            "transform": " ".join(repr(v) for v in c.transform),
+            "width": c.georef.width,
+            "height": c.georef.height,
+            "gsd_m": float(c.record.get("gsd_m", 0.0)),
+            "west": west,
+            "south": south,
+            "east": east,
+            "north": north,
+        }
         rows.append({f"cities/{k}": v for k, v in values.items()})
     return mlc.RecordSet(
         id="cities",
@@ -165,8 +182,10 @@ def cities_record_set(mlc: Any, info: DatasetInfo) -> Any:
         description="Each city image: CRS, affine transform (rasterio order a b c d e f, pixel "
         "to CRS), size in pixels, ground sampling distance and WGS84 bounds (degrees).",
         key="cities/city_id",
-        fields=[mlc.Field(id=f"cities/{k}", name=k, data_types=[_dtype(mlc, v)])
-                for k, v in kinds.items()],  # fmt: skip
+        fields=[
+            mlc.Field(id=f"cities/{k}", name=k, data_types=[_dtype(mlc, v)])
+            for k, v in kinds.items()
+        ],
         data=rows,
     )
 
@@ -176,19 +195,21 @@ def spatial_coverage(info: DatasetInfo) -> list[dict[str, Any]]:
     places = []
     for c in info.cities:
         west, south, east, north = c.bbox()
-        places.append({
-            "@type": "sc:Place",
-            "name": c.city_id,
-            "geo": {
-                "@type": "sc:GeoShape",
-                "box": f"{south!r} {west!r} {north!r} {east!r}",
-                "polygon": " ".join(f"{lat!r} {lon!r}" for lon, lat in c.ring()),
-            },
-            "additionalProperty": [
-                {"@type": "sc:PropertyValue", "name": "crs", "value": c.crs_name},
-                {"@type": "sc:PropertyValue", "name": "gsd_m", "value": c.record.get("gsd_m")},
-            ],
-        })  # fmt: skip
+        places.append(
+            {
+                "@type": "sc:Place",
+                "name": c.city_id,
+                "geo": {
+                    "@type": "sc:GeoShape",
+                    "box": f"{south!r} {west!r} {north!r} {east!r}",
+                    "polygon": " ".join(f"{lat!r} {lon!r}" for lon, lat in c.ring()),
+                },
+                "additionalProperty": [
+                    {"@type": "sc:PropertyValue", "name": "crs", "value": c.crs_name},
+                    {"@type": "sc:PropertyValue", "name": "gsd_m", "value": c.record.get("gsd_m")},
+                ],
+            }
+        )
     return places
 
 
@@ -263,11 +284,21 @@ def _files_record_set(mlc: Any, name: str, file_set: str) -> Any:
         description=f"The image files of {file_set}, by path.",
         key=f"{name}/path",
         fields=[
-            field(mlc, name, "path", "string",
-                  src(file_set=file_set, extract=mlc.Extract(file_property="fullpath"))),
-            field(mlc, name, "image", "image",
-                  src(file_set=file_set, extract=mlc.Extract(file_property="content"))),
-        ],  # fmt: skip
+            cr_field(
+                mlc,
+                name,
+                "path",
+                "string",
+                src(file_set=file_set, extract=mlc.Extract(file_property="fullpath")),
+            ),
+            cr_field(
+                mlc,
+                name,
+                "image",
+                "image",
+                src(file_set=file_set, extract=mlc.Extract(file_property="content")),
+            ),
+        ],
     )
 
 
@@ -278,10 +309,17 @@ def _table_fields(
     df = info.meta if table == layout.METADATA else info.tiles
     src = mlc.Source
     return [
-        field(mlc, rs, col, kind, src(file_object=table, extract=mlc.Extract(column=col)),
-              column_description(schema, col), refs.get(col))
+        cr_field(
+            mlc,
+            rs,
+            col,
+            kind,
+            src(file_object=table, extract=mlc.Extract(column=col)),
+            column_description(schema, col),
+            refs.get(col),
+        )
         for col, kind in column_kinds(df, schema).items()
-    ]  # fmt: skip
+    ]
 
 
 def _view(
@@ -292,7 +330,9 @@ def _view(
     src = mlc.Source
     complete = bool((info.meta[column] != "").all())
     desc = f"Samples with their {view} image ({column}) and every metadata.csv column."
-    image = field(mlc, view, "image", "image", src(field=f"{files_rs}/image"), f"The {view} image.")
+    image = cr_field(
+        mlc, view, "image", "image", src(field=f"{files_rs}/image"), f"The {view} image."
+    )
     if complete:
         fields = _table_fields(
             mlc, info, view, layout.METADATA, "metadata", {column: f"{files_rs}/path", **refs}
@@ -300,12 +340,30 @@ def _view(
     else:
         kinds = column_kinds(info.meta, "metadata")
         fields = [
-            field(mlc, view, col, kind, src(field=f"samples/{col}"),
-                  column_description("metadata", col), refs.get(col))
-            for col, kind in kinds.items() if col != column
-        ]  # fmt: skip
-        fields.insert(0, field(mlc, view, column, "string", src(field=f"{files_rs}/path"),
-                               column_description("metadata", column), f"samples/{column}"))  # fmt: skip
+            cr_field(
+                mlc,
+                view,
+                col,
+                kind,
+                src(field=f"samples/{col}"),
+                column_description("metadata", col),
+                refs.get(col),
+            )
+            for col, kind in kinds.items()
+            if col != column
+        ]
+        fields.insert(
+            0,
+            cr_field(
+                mlc,
+                view,
+                column,
+                "string",
+                src(field=f"{files_rs}/path"),
+                column_description("metadata", column),
+                f"samples/{column}",
+            ),
+        )
     return mlc.RecordSet(
         id=view, name=view, description=desc, key=f"{view}/sample_id", fields=[*fields, image]
     )
@@ -341,8 +399,9 @@ def dataset_croissant(root: Path, license: str, progress: Progress | None = None
         filled = sorted({v for v in values if v})
         exts = sorted({encoding_format(v) for v in filled})
         distribution.append(
-            mlc.FileSet(id=file_set, name=file_set, includes=_image_globs(filled),
-                        encoding_formats=exts)  # fmt: skip
+            mlc.FileSet(
+                id=file_set, name=file_set, includes=_image_globs(filled), encoding_formats=exts
+            )
         )
         files_rs = f"{view}-files"
         record_sets.append(_files_record_set(mlc, files_rs, file_set))
@@ -351,9 +410,14 @@ def dataset_croissant(root: Path, license: str, progress: Progress | None = None
             fields = _table_fields(
                 mlc, info, "tiles", layout.TILES_TABLE, "tiles", {"path": f"{files_rs}/path"}
             )
-            fields.append(field(mlc, "tiles", "image", "image", mlc.Source(field=f"{files_rs}/image")))
-            record_sets.append(mlc.RecordSet(id="tiles", name="tiles", description=desc,
-                                             key="tiles/tile_id", fields=fields))  # fmt: skip
+            fields.append(
+                cr_field(mlc, "tiles", "image", "image", mlc.Source(field=f"{files_rs}/image"))
+            )
+            record_sets.append(
+                mlc.RecordSet(
+                    id="tiles", name="tiles", description=desc, key="tiles/tile_id", fields=fields
+                )
+            )
         else:
             record_sets.append(_view(mlc, info, view, column, files_rs, refs))
     metadata = build_metadata(

@@ -34,9 +34,9 @@ __all__ = [
     "PAPER_TITLE",
     "VIEW_COLUMNS",
     "CityInfo",
+    "DatasetInfo",
     "acquisition_dates",
     "check_license",
-    "DatasetInfo",
     "column_kinds",
     "file_sha256",
     "import_optional",
@@ -143,8 +143,12 @@ def lonlat_ring(georef: Georeference, xs: Any, ys: Any) -> list[list[float]]:
 
 def ring_bbox(ring: Iterable[list[float]]) -> list[float]:
     pts = np.asarray(list(ring), float)
-    return [float(pts[:, 0].min()), float(pts[:, 1].min()), float(pts[:, 0].max()),
-            float(pts[:, 1].max())]  # fmt: skip
+    return [
+        float(pts[:, 0].min()),
+        float(pts[:, 1].min()),
+        float(pts[:, 0].max()),
+        float(pts[:, 1].max()),
+    ]
 
 
 @dataclass
@@ -161,7 +165,6 @@ class DatasetInfo:
     cities: list[CityInfo]
     tables: list[str]  # dataset-level files: manifest, tables, split files
     has_split: bool
-    image_format: str = "jpg"
     notes: list[str] = field(default_factory=list)
 
     @property
@@ -171,6 +174,10 @@ class DatasetInfo:
             return []
         present = set(self.meta[layout.SPLIT_COLUMN])
         return [s for s in (*layout.SPLITS, layout.EXCLUDED) if s in present]
+
+
+def _dict(value: Any) -> dict[str, Any]:
+    return value if isinstance(value, dict) else {}
 
 
 def _table(root: Path, name: str) -> pd.DataFrame:
@@ -230,8 +237,7 @@ def load_info(root: Path) -> DatasetInfo:
     tables = [layout.MANIFEST, layout.METADATA, layout.TILES_TABLE, layout.BLOCKS_TABLE]
     tables += [layout.split_table(s) for s in layout.SPLITS] + [layout.LEAKAGE_JSON]
     tables = [t for t, p in zip(tables, dataset_files(root, tables), strict=True) if p.is_file()]
-    recipe = manifest.get("recipe") if isinstance(manifest.get("recipe"), dict) else {}
-    output = recipe.get("output") if isinstance(recipe.get("output"), dict) else {}
+    recipe = _dict(manifest.get("recipe"))
     return DatasetInfo(
         root=root,
         manifest=manifest,
@@ -243,7 +249,6 @@ def load_info(root: Path) -> DatasetInfo:
         cities=[_city(root, c) for c in city_ids(root)],
         tables=tables,
         has_split=layout.SPLIT_COLUMN in meta.columns,
-        image_format=str(output.get("image_format") or "jpg"),
     )
 
 
@@ -285,12 +290,14 @@ def column_description(schema_name: str, column: str) -> str:
 def _sources(info: DatasetInfo) -> str:
     parts = []
     for city in info.cities:
-        src = city.record.get("source") if isinstance(city.record.get("source"), dict) else {}
+        src = _dict(city.record.get("source"))
         kind = str(src.get("kind", "file"))
         name = src.get("name") or ""
         what = f"{kind} image {PurePosixPath(str(name)).name}" if name else f"{kind} image"
-        parts.append(f"{city.city_id}: {what} ({city.crs_name}, {city.georef.width}x"
-                     f"{city.georef.height} px, {city.record.get('gsd_m', 0):.3g} m/px)")  # fmt: skip
+        parts.append(
+            f"{city.city_id}: {what} ({city.crs_name}, {city.georef.width}x"
+            f"{city.georef.height} px, {city.record.get('gsd_m', 0):.3g} m/px)"
+        )
     return "; ".join(parts)
 
 

@@ -32,8 +32,8 @@ from bearing_data.metadata.describe import (
     DatasetInfo,
     acquisition_dates,
     import_optional,
-    lonlat_ring,
     load_info,
+    lonlat_ring,
     ring_bbox,
 )
 from bearing_data.progress import NULL_PROGRESS, Progress
@@ -70,11 +70,13 @@ def _bands(pystac: Any, path: Path, unit: str | None = None) -> list[Any]:
         res = float(abs(src.transform.a))
         return [
             raster.RasterBand.create(
-                data_type=raster.DataType(dtype), nodata=src.nodata, spatial_resolution=res,
+                data_type=raster.DataType(dtype),
+                nodata=src.nodata,
+                spatial_resolution=res,
                 unit=unit,
             )
             for dtype in src.dtypes
-        ]  # fmt: skip
+        ]
 
 
 def _asset(pystac: Any, href: Path | str, media: str, roles: list[str], title: str) -> Any:
@@ -89,9 +91,11 @@ def _city_item(pystac: Any, info: DatasetInfo, city: CityInfo, date: str | None)
     props: dict[str, Any] = {"gsd": float(city.record.get("gsd_m", 0.0)), "title": city.city_id}
     when = dt.datetime.fromisoformat(date).replace(tzinfo=dt.timezone.utc) if date else None
     if when is None:
-        props |= {"start_datetime": UNKNOWN_TIME[0].isoformat().replace("+00:00", "Z"),
-                  "end_datetime": UNKNOWN_TIME[1].isoformat().replace("+00:00", "Z"),
-                  "bearing_data:acquired": "unknown"}  # fmt: skip
+        props |= {
+            "start_datetime": UNKNOWN_TIME[0].isoformat().replace("+00:00", "Z"),
+            "end_datetime": UNKNOWN_TIME[1].isoformat().replace("+00:00", "Z"),
+            "bearing_data:acquired": "unknown",
+        }
     item = pystac.Item(
         id=city.city_id,
         geometry={"type": "Polygon", "coordinates": [ring]},
@@ -118,16 +122,38 @@ def _city_item(pystac: Any, info: DatasetInfo, city: CityInfo, date: str | None)
         raster.RasterExtension.ext(dsm, add_if_missing=True).bands = _bands(
             pystac, root / files["dsm"], "metre"
         )
-    item.add_asset("record", _asset(pystac, root / files["record"], "application/json",
-                                    ["metadata"], "City record (city.json)"))  # fmt: skip
+    item.add_asset(
+        "record",
+        _asset(
+            pystac,
+            root / files["record"],
+            "application/json",
+            ["metadata"],
+            "City record (city.json)",
+        ),
+    )
     if "sidecar" in files:
-        item.add_asset("sidecar", _asset(pystac, root / files["sidecar"], "application/json",
-                                         ["metadata"], "Reference-layout sidecar"))  # fmt: skip
+        item.add_asset(
+            "sidecar",
+            _asset(
+                pystac,
+                root / files["sidecar"],
+                "application/json",
+                ["metadata"],
+                "Reference-layout sidecar",
+            ),
+        )
     desc = f"rows with city_id {city.city_id}"
-    item.add_asset("tiles-table", _asset(pystac, root / layout.TILES_TABLE, "text/csv",
-                                         ["metadata"], f"Tiles table ({desc})"))  # fmt: skip
-    item.add_asset("metadata-table", _asset(pystac, root / layout.METADATA, "text/csv",
-                                            ["metadata"], f"Samples table ({desc})"))  # fmt: skip
+    item.add_asset(
+        "tiles-table",
+        _asset(
+            pystac, root / layout.TILES_TABLE, "text/csv", ["metadata"], f"Tiles table ({desc})"
+        ),
+    )
+    item.add_asset(
+        "metadata-table",
+        _asset(pystac, root / layout.METADATA, "text/csv", ["metadata"], f"Samples table ({desc})"),
+    )
     return item
 
 
@@ -141,19 +167,23 @@ def _regions(info: DatasetInfo, city: CityInfo) -> dict[str, Any]:
         part = rows[rows[layout.SPLIT_COLUMN] == split]
         if part.empty:
             continue
-        blocks = sorted({(int(x), int(y)) for x, y in zip(part["block_x"], part["block_y"], strict=True)})
+        blocks = sorted(
+            {(int(x), int(y)) for x, y in zip(part["block_x"], part["block_y"], strict=True)}
+        )
         polygons = []
         for bx, by in blocks:
             cx, cy = tile * (bx + 1), tile * (by + 1)  # the block centre (CONVENTIONS 2)
             xs = np.array([cx - half, cx - half, cx + half, cx + half])
             ys = np.array([cy - half, cy + half, cy + half, cy - half])
             polygons.append([lonlat_ring(city.georef, xs, ys)])
-        features.append({
-            "type": "Feature",
-            "id": f"{city.city_id}-{split}",
-            "geometry": {"type": "MultiPolygon", "coordinates": polygons},
-            "properties": {"split": split, "samples": len(part), "blocks": len(blocks)},
-        })  # fmt: skip
+        features.append(
+            {
+                "type": "Feature",
+                "id": f"{city.city_id}-{split}",
+                "geometry": {"type": "MultiPolygon", "coordinates": polygons},
+                "properties": {"split": split, "samples": len(part), "blocks": len(blocks)},
+            }
+        )
     return {"type": "FeatureCollection", "features": features}
 
 
@@ -193,12 +223,21 @@ def stac_catalog(info: DatasetInfo, out: Path, license: str) -> tuple[Any, dict[
         dates[city.city_id] = found[0] if found else None
     items = [_city_item(pystac, info, c, dates[c.city_id]) for c in info.cities]
     boxes = [i.bbox for i in items]
-    overall = [min(b[0] for b in boxes), min(b[1] for b in boxes), max(b[2] for b in boxes),
-               max(b[3] for b in boxes)]  # fmt: skip
+    overall = [
+        min(b[0] for b in boxes),
+        min(b[1] for b in boxes),
+        max(b[2] for b in boxes),
+        max(b[3] for b in boxes),
+    ]
     known = sorted(d for d in dates.values() if d)
-    span = [dt.datetime.fromisoformat(known[0]).replace(tzinfo=dt.timezone.utc),
-            dt.datetime.fromisoformat(known[-1]).replace(tzinfo=dt.timezone.utc)] if (
-        known and len(known) == len(dates)) else [None, None]  # fmt: skip
+    span = (
+        [
+            dt.datetime.fromisoformat(known[0]).replace(tzinfo=dt.timezone.utc),
+            dt.datetime.fromisoformat(known[-1]).replace(tzinfo=dt.timezone.utc),
+        ]
+        if (known and len(known) == len(dates))
+        else [None, None]
+    )
     collection = pystac.Collection(
         id=_id(info.name),
         title=info.name,
@@ -223,8 +262,10 @@ def stac_catalog(info: DatasetInfo, out: Path, license: str) -> tuple[Any, dict[
             labels = _label_item(pystac, info, city, item)
             rel = f"{labels.id}/{labels.id}.geojson"
             extra[rel] = json_bytes(_regions(info, city), indent=True)
-            labels.add_asset("labels", _asset(pystac, out / rel, "application/geo+json",
-                                              ["labels"], "Split regions"))  # fmt: skip
+            labels.add_asset(
+                "labels",
+                _asset(pystac, out / rel, "application/geo+json", ["labels"], "Split regions"),
+            )
             collection.add_item(labels)
     collection.normalize_hrefs(str(out))
     collection.make_all_asset_hrefs_relative()
@@ -267,4 +308,3 @@ def write_stac(
             stage.write_bytes(rel, data)
     n_labels = sum(1 for rel in extra)
     return StacReport(out, len(info.cities), n_labels, len(documents))
-

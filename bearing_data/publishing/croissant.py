@@ -17,8 +17,8 @@ from bearing_data.metadata.croissant import (
     build_metadata,
     check_croissant,
     cities_record_set,
+    cr_field,
     encoding_format,
-    field,
     splits_record_set,
 )
 from bearing_data.metadata.describe import import_optional, load_info
@@ -39,12 +39,24 @@ def _config_record_set(mlc: Any, config: str, columns: Sequence[Column], has_spl
     for col in columns:
         transforms = [mlc.Transform(json_path="bytes")] if col.kind == "image" else []
         source = src(file_set=file_set, extract=mlc.Extract(column=col.name), transforms=transforms)
-        fields.append(field(mlc, config, col.name, col.kind, source, col.description))
+        fields.append(cr_field(mlc, config, col.name, col.kind, source, col.description))
     if has_split:
-        split_src = src(file_set=file_set, extract=mlc.Extract(file_property="fullpath"),
-                        transforms=[mlc.Transform(regex=_SPLIT_RE)])  # fmt: skip
-        fields.append(field(mlc, config, "split", "string", split_src,
-                            "The Hub split (from the shard's file name).", "splits/name"))  # fmt: skip
+        split_src = src(
+            file_set=file_set,
+            extract=mlc.Extract(file_property="fullpath"),
+            transforms=[mlc.Transform(regex=_SPLIT_RE)],
+        )
+        fields.append(
+            cr_field(
+                mlc,
+                config,
+                "split",
+                "string",
+                split_src,
+                "The Hub split (from the shard's file name).",
+                "splits/name",
+            )
+        )
     key = "tile_id" if config == TILES_CONFIG else "sample_id"
     return mlc.RecordSet(
         id=config,
@@ -89,9 +101,7 @@ def hub_croissant(
                 encoding_formats=["application/x-parquet"],
             )
         )
-        record_sets.append(
-            _config_record_set(mlc, config, columns[config], config != TILES_CONFIG)
-        )
+        record_sets.append(_config_record_set(mlc, config, columns[config], config != TILES_CONFIG))
     metadata = build_metadata(
         mlc, info, license=license, distribution=distribution, record_sets=record_sets, url=url
     )

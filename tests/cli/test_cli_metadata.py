@@ -48,21 +48,36 @@ CASES = [
         BAD_USAGE,
         ("--license 'CC BY'",),
     ),
-    Case("croissant-out-is-folder", argv("croissant", ds, "--out", in_ds("sat")), BAD_DATA,
-         ("is a folder",)),  # fmt: skip
-    Case("croissant-out-under-proc", argv("croissant", ds, "--out", PROC_OUT / "c.json"),
-         BAD_DATA, CANNOT_WRITE),  # fmt: skip
+    Case(
+        "croissant-out-is-folder",
+        argv("croissant", ds, "--out", in_ds("sat")),
+        BAD_DATA,
+        ("is a folder",),
+    ),
+    Case(
+        "croissant-out-under-proc",
+        argv("croissant", ds, "--out", PROC_OUT / "c.json"),
+        BAD_DATA,
+        CANNOT_WRITE,
+    ),
     *(
         Case(f"croissant-escape-{kind}", argv("croissant", make), BAD_DATA, ESCAPES)
         for kind, make in (("link", ds_link_out), ("dotdot", ds_dotdot))
     ),
-    Case("stac-not-dataset", argv("stac", plain_folder, "--out", at("cat")), BAD_DATA,
-         NOT_DATASET),  # fmt: skip
-    Case("stac-out-inside-dataset", argv("stac", ds, "--out", in_ds("stac")), BAD_DATA,
-         ("is inside the dataset",)),  # fmt: skip
+    Case("stac-not-dataset", argv("stac", plain_folder, "--out", at("cat")), BAD_DATA, NOT_DATASET),
+    Case(
+        "stac-out-inside-dataset",
+        argv("stac", ds, "--out", in_ds("stac")),
+        BAD_DATA,
+        ("is inside the dataset",),
+    ),
     Case("stac-out-not-empty", _stac_not_empty, BAD_DATA, ("is not empty",)),
-    Case("stac-bad-license", argv("stac", ds, "--out", at("cat"), "--license", "Free!"),
-         BAD_USAGE, ("--license 'Free!'",)),  # fmt: skip
+    Case(
+        "stac-bad-license",
+        argv("stac", ds, "--out", at("cat"), "--license", "Free!"),
+        BAD_USAGE,
+        ("--license 'Free!'",),
+    ),
     Case("stac-out-under-proc", argv("stac", ds, "--out", PROC_OUT), BAD_DATA, CANNOT_WRITE),
     *(
         Case(f"stac-escape-{kind}", argv("stac", make, "--out", at("cat")), BAD_DATA, ESCAPES)

@@ -55,22 +55,35 @@ def test_record_sets_and_counts(meta_ds: Path, records: dict[str, list[dict[str,
     meta = _meta(meta_ds)
     tiles = pd.read_csv(meta_ds / layout.TILES_TABLE, dtype=str)
     assert list(records) == [
-        "splits", "cities", "samples", "satellite-view-files", "satellite-view",
-        "query-view-files", "query-view", "uav-view-files", "uav-view", "tiles-files", "tiles",
-    ]  # fmt: skip
+        "splits",
+        "cities",
+        "samples",
+        "satellite-view-files",
+        "satellite-view",
+        "query-view-files",
+        "query-view",
+        "uav-view-files",
+        "uav-view",
+        "tiles-files",
+        "tiles",
+    ]
     assert len(records["samples"]) == len(records["satellite-view"]) == len(meta)
     assert len(records["uav-view"]) == (meta["uav_path"] != "").sum() > 0
     assert len(records["query-view"]) == (meta["query_path"] != "").sum() > 0
     assert len(records["tiles"]) == len(tiles)
     assert sorted(_text(r["cities/city_id"]) for r in records["cities"]) == ["m1bc", "m2bc"]
     names = {_text(r["splits/name"]): _text(r["splits/url"]) for r in records["splits"]}
-    assert names == {"train": "cr:TrainingSplit", "val": "cr:ValidationSplit",
-                     "test": "cr:TestSplit"}  # fmt: skip
+    assert names == {
+        "train": "cr:TrainingSplit",
+        "val": "cr:ValidationSplit",
+        "test": "cr:TestSplit",
+    }
 
 
-@pytest.mark.parametrize(("view", "column"), [("satellite-view", "sat_path"),
-                                              ("uav-view", "uav_path"),
-                                              ("query-view", "query_path")])  # fmt: skip
+@pytest.mark.parametrize(
+    ("view", "column"),
+    [("satellite-view", "sat_path"), ("uav-view", "uav_path"), ("query-view", "query_path")],
+)
 def test_view_rows_match_metadata(
     meta_ds: Path, records: dict[str, list[dict[str, Any]]], view: str, column: str
 ) -> None:
@@ -104,8 +117,12 @@ def test_files_have_their_sha256(meta_ds: Path, doc: dict[str, Any]) -> None:
     objects = {d["contentUrl"]: d for d in doc["distribution"] if d["@type"] == "cr:FileObject"}
     expected = {layout.MANIFEST, layout.METADATA, layout.TILES_TABLE, layout.BLOCKS_TABLE}
     for city in ("m1bc", "m2bc"):
-        expected |= {layout.city_image(city), layout.city_dsm(city), layout.city_record(city),
-                     layout.city_sidecar(city)}  # fmt: skip
+        expected |= {
+            layout.city_image(city),
+            layout.city_dsm(city),
+            layout.city_record(city),
+            layout.city_sidecar(city),
+        }
     assert set(objects) == expected
     for rel, obj in objects.items():
         assert obj["sha256"] == hashlib.sha256((meta_ds / rel).read_bytes()).hexdigest()
@@ -118,9 +135,16 @@ def test_licence_citation_and_rai(doc: dict[str, Any]) -> None:
     assert doc["license"] == "cc-by-4.0"
     assert doc["citeAs"] == CITATION and "Beyond Matching to Tiles" in CITATION
     assert doc["conformsTo"] == "http://mlcommons.org/croissant/1.1"
-    for key in ("rai:dataCollection", "rai:dataBiases", "rai:personalSensitiveInformation",
-                "rai:dataUseCases", "rai:dataLimitations", "rai:dataSocialImpact",
-                "rai:dataAnnotationProtocol", "rai:dataReleaseMaintenancePlan"):  # fmt: skip
+    for key in (
+        "rai:dataCollection",
+        "rai:dataBiases",
+        "rai:personalSensitiveInformation",
+        "rai:dataUseCases",
+        "rai:dataLimitations",
+        "rai:dataSocialImpact",
+        "rai:dataAnnotationProtocol",
+        "rai:dataReleaseMaintenancePlan",
+    ):
         assert isinstance(doc[key], str) and doc[key], key
     assert "m1bc: synthetic image" in doc["rai:dataCollection"]
 
@@ -139,8 +163,11 @@ def test_spatial_coverage_matches_pyproj(meta_ds: Path, doc: dict[str, Any]) -> 
         assert south == pytest.approx(min(lat), abs=1e-9)
         assert north == pytest.approx(max(lat), abs=1e-9)
         crs_value = places[city]["additionalProperty"][0]
-        assert crs_value == {"@type": "sc:PropertyValue", "name": "crs",
-                             "value": f"EPSG:{crs.to_epsg()}"}  # fmt: skip
+        assert crs_value == {
+            "@type": "sc:PropertyValue",
+            "name": "crs",
+            "value": f"EPSG:{crs.to_epsg()}",
+        }
 
 
 def test_same_bytes_twice_and_out_elsewhere(meta_ds: Path, tmp_path: Path) -> None:

@@ -108,7 +108,9 @@ def test_split_regions(catalog: pystac.Catalog, meta_ds: Path, city: str) -> Non
     for feature in regions["features"]:
         split = feature["properties"]["split"]
         part = meta[meta["split"] == split]
-        blocks = sorted({(int(x), int(y)) for x, y in zip(part["block_x"], part["block_y"])})
+        blocks = sorted(
+            {(int(x), int(y)) for x, y in zip(part["block_x"], part["block_y"], strict=True)}
+        )
         polygons = feature["geometry"]["coordinates"]
         assert feature["properties"]["samples"] == len(part)
         assert len(polygons) == len(blocks)

@@ -16,7 +16,7 @@ import pyarrow.parquet as pq
 import pytest
 from PIL import Image
 
-from tests.publishing.conftest import SPLIT_OF, expected_rows, stage
+from .conftest import SPLIT_OF, expected_rows, stage
 
 
 def _text(value: Any) -> str:
