@@ -1,4 +1,8 @@
-"""Access to the JSON Schemas in ``schemas/`` and one-line descriptions of validation errors."""
+"""Access to the JSON Schemas in ``schemas/`` and one-line descriptions of validation errors.
+
+Two documents the toolkit writes are external formats with no schema here:
+:data:`EXTERNAL_FORMATS` names them and the library that validates them instead.
+"""
 
 from __future__ import annotations
 
@@ -10,7 +14,14 @@ from typing import Any
 from jsonschema import Draft202012Validator
 from jsonschema.exceptions import ValidationError
 
-__all__ = ["describe_error", "load_schema", "schema_dir", "validator"]
+__all__ = ["EXTERNAL_FORMATS", "describe_error", "load_schema", "schema_dir", "validator"]
+
+#: Documents in external formats, each validated by its own library when written (and in
+#: tests), not by a JSON Schema of ``schemas/``.
+EXTERNAL_FORMATS: dict[str, str] = {
+    "croissant.json (bearing-data croissant, publish)": "mlcroissant.Dataset (Croissant 1.1)",
+    "STAC catalog (bearing-data stac)": "pystac validate_all (the JSON Schemas pystac ships)",
+}
 
 
 def schema_dir() -> Path:
