@@ -60,6 +60,8 @@ API: dict[str, str] = {
     "PublishOptions": "bearing_data.publishing.options",
     "stage_hub_folder": "bearing_data.publishing.stage",
     "publish": "bearing_data.publishing.hub",
+    "write_croissant": "bearing_data.metadata.croissant",
+    "write_stac": "bearing_data.metadata.stac",
     # evaluation
     "EvalDataset": "bearing_data.evaluation.dataset",
     "evaluate": "bearing_data.evaluation.metrics",
