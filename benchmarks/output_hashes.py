@@ -98,7 +98,8 @@ def run(work: Path) -> dict[str, str]:
     demo = str(ROOT / "recipes" / "demo.yaml")
     _cli("build", demo, "--out", "demo", "--workers", "1", cwd=work)
     _cli("build", "two.yaml", "--out", "two", "--workers", "1", cwd=work)
-    _cli("split", "two", "--strategy", "region", cwd=work)
+    # The old train-only buffer: the two-city grid is too small to buffer val from test as well
+    _cli("split", "two", "--strategy", "region", "--no-val-test-buffer", cwd=work)
     _cli("augment", "two", "--workers", "1", cwd=work)
     _cli("score", "two", cwd=work)
     _cli("export-reference", "two", "--out", "ref", "--paths", "relative", cwd=work)
