@@ -17,6 +17,10 @@ weather        ``SeedSequence(seed, spawn_key=(text_key(sample_id, 8), 0))``, fi
                ``SeedSequence(sample_seed, spawn_key=(text_key(condition, 8),))``
                (:func:`condition_stream`)
 splits         ``SeedSequence(seed, spawn_key=(text_key('split:' + strategy, 4),))``
+query epoch    ``SeedSequence(city_seed, spawn_key=(QUERY_EPOCH_STREAM, text_key(part, 4)))``
+               per part of a synthetic city's query epoch (``sun``, ``buildings``, ...), from
+               the city's own ``synthetic.seed`` (:func:`query_epoch_stream`); the city's own
+               stages are ``SeedSequence(city_seed).spawn(3)`` (spawn keys 0, 1, 2)
 =============  ==============================================================================
 
 The key widths (4 bytes for ids in spawn keys next to block indices, 8 bytes for weather) are
@@ -33,10 +37,12 @@ from bearing_data.geometry import BlockIndex
 
 __all__ = [
     "NAV_UAV_STREAM",
+    "QUERY_EPOCH_STREAM",
     "UAV_STREAM",
     "block_seed",
     "city_key",
     "condition_stream",
+    "query_epoch_stream",
     "route_rng",
     "split_rng",
     "text_key",
@@ -115,3 +121,14 @@ def view_seed(
 def route_rng(seed: int, city_id: str, index: int) -> np.random.Generator:
     """The generator of a city's ``index``-th generated route."""
     return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(city_key(city_id), index)))
+
+
+#: Spawn-key word of a synthetic city's query epoch (apart from the city's own three stages).
+QUERY_EPOCH_STREAM = 0x51455000
+
+
+def query_epoch_stream(city_seed: int, part: str) -> np.random.SeedSequence:
+    """The seed of one part of a synthetic city's query epoch: from the city's seed alone, so
+    the epoch is the same whatever the recipe seed, worker or order; one stream per part, so
+    changing one parameter never changes the draws of another."""
+    return np.random.SeedSequence(city_seed, spawn_key=(QUERY_EPOCH_STREAM, text_key(part, 4)))

@@ -9,6 +9,7 @@ index raster, multiplied by texture noise, object shading and sky-lit cast shado
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
@@ -18,20 +19,42 @@ from ._fields import F32, F64, Frame, PixelNoise, coverage, fbm, strips
 from ._layout import Layout, Use
 from ._palette import GROUND, SHORE, WATER_DEEP, WATER_SHALLOW
 from ._placement import Scene
-from ._raster import Rasters, draw_boxes, draw_cars, draw_parcels, draw_trees, sun_vector
+from ._raster import (
+    Rasters,
+    draw_boats,
+    draw_boxes,
+    draw_cars,
+    draw_parcels,
+    draw_trees,
+    sun_vector,
+)
 from ._roads import paint_roads
+from ._season import seasonal
 
 _SHADOW_RGB = (0.40, 0.44, 0.50)  # shadowed / lit ratio per channel (sky-lit shadows)
 _CORRUGATION_AMP = 0.12
 _SHADOW_HALO = 4
 
 
-def _ground(rng: np.random.Generator, layout: Layout) -> tuple[F32, F32]:
+@dataclass(frozen=True)
+class Look:
+    """What a query epoch renders beyond its scene: the season of the ground covers (0 = the
+    reference's) and boats on the water (rows like ``Scene.cars``). The default is the
+    reference epoch, drawn with exactly the reference's operations."""
+
+    season: float = 0.0
+    boats: F64 = field(default_factory=lambda: np.zeros((0, 6)))
+
+
+def _ground(rng: np.random.Generator, layout: Layout, season: float) -> tuple[F32, F32]:
     """Coarse ground colour (land-use covers, soft water and shore) and texture amplitude."""
     fr = layout.frame
     use = layout.districts.use[layout.label]
-    cover_a = np.array([GROUND[u][0] for u in Use], np.float32)[use]
-    cover_b = np.array([GROUND[u][1] for u in Use], np.float32)[use]
+    table_a = np.array([GROUND[u][0] for u in Use], np.float32)
+    table_b = np.array([GROUND[u][1] for u in Use], np.float32)
+    if season > 0:
+        table_a, table_b = seasonal(table_a, season), seasonal(table_b, season)
+    cover_a, cover_b = table_a[use], table_b[use]
     mix = np.clip(0.5 + 0.6 * fbm(rng, fr, 40.0), 0.0, 1.0)[..., None]
     bright = (1.0 + 0.07 * fbm(rng, fr, 12.0))[..., None]
     col = (cover_a * (1.0 - mix) + cover_b * mix) * bright
@@ -130,8 +153,15 @@ def _shadow_reach(solid: F32, layout: Layout) -> F32:
     return reach
 
 
-def render(rng: np.random.Generator, layout: Layout, scene: Scene) -> tuple[NDArray[np.uint8], F32]:
-    """Draw everything; returns (rgb uint8 (H, W, 3), dsm float32 (H, W))."""
+def render(
+    rng: np.random.Generator, layout: Layout, scene: Scene, look: Look | None = None
+) -> tuple[NDArray[np.uint8], F32]:
+    """Draw everything; returns (rgb uint8 (H, W, 3), dsm float32 (H, W)).
+
+    The draws of ``rng`` never depend on the scene or the look, so two epochs of one city
+    share their textures wherever their objects agree.
+    """
+    look = Look() if look is None else look
     fr = layout.frame
     shape = (fr.height, fr.width)
     r = Rasters.create(fr)
@@ -141,6 +171,8 @@ def render(rng: np.random.Generator, layout: Layout, scene: Scene) -> tuple[NDAr
     sdf = paint_roads(layout, scene.materials, cidx, stripe, lum)
     box_stripes = draw_boxes(layout, scene, r, stripe, len(scene.parcels))
     draw_cars(layout, scene, sdf, r, stripe)
+    if len(look.boats):
+        draw_boats(layout, look.boats, r)
     table = np.concatenate(
         [
             scene.parcel_attr[:, 1:5],
@@ -157,7 +189,7 @@ def render(rng: np.random.Generator, layout: Layout, scene: Scene) -> tuple[NDAr
     np.maximum(reach, crowns, out=reach)
     del crowns
 
-    ground, ground_tex = _ground(rng, layout)
+    ground, ground_tex = _ground(rng, layout, look.season)
     pal_rgb, pal_tex = scene.palette.arrays()
     grain = PixelNoise(rng, fr, 0.6)
     clumps = PixelNoise(rng, fr, 0.6 / fr.gsd)

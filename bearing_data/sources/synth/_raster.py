@@ -20,6 +20,7 @@ from ._placement import Scene
 
 _SHIFT = 4  # sub-pixel bits for cv2 drawing
 _CAR_HEIGHT = 1.5
+_BOAT_HEIGHT = 1.2
 _ROOF_SLOPE = math.radians(30.0)
 
 
@@ -157,6 +158,20 @@ def draw_cars(
             cx, cy = x + offset * ln * ca, y + offset * ln * sa
             glass = box_corners(np.array([[cx, cy, frac_len * ln, 0.85 * wd, ang]]))[0]
             cv2.fillConvexPoly(lum, _px(fr, glass), shade, shift=_SHIFT)
+
+
+def draw_boats(layout: Layout, boats: F64, r: Rasters) -> None:
+    """Boats on the water (rows x, y, angle, length, width, colour): a hull and a lighter deck."""
+    fr = layout.frame
+    for x, y, ang, ln, wd, colour in boats:
+        hull = _px(fr, box_corners(np.array([[x, y, ln, wd, ang]]))[0])
+        cv2.fillConvexPoly(r.dsm, hull, _BOAT_HEIGHT, shift=_SHIFT)
+        cv2.fillConvexPoly(r.cidx, hull, int(colour), shift=_SHIFT)
+        cv2.fillConvexPoly(r.lum, hull, 1.0, shift=_SHIFT)
+        ca, sa = math.cos(ang), math.sin(ang)
+        cx, cy = x - 0.1 * ln * ca, y - 0.1 * ln * sa
+        deck = box_corners(np.array([[cx, cy, 0.45 * ln, 0.6 * wd, ang]]))[0]
+        cv2.fillConvexPoly(r.lum, _px(fr, deck), 1.2, shift=_SHIFT)
 
 
 def draw_trees(
