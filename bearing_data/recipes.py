@@ -21,6 +21,7 @@ from bearing_data.schemas import describe_error, validator
 from bearing_data.sources.city import FitPolicy, NodataPolicy
 from bearing_data.sources.grid import Aoi, GridRequest
 from bearing_data.sources.scaling import Scale
+from bearing_data.sources.synth.epoch_spec import QueryEpochSpec
 from bearing_data.sources.warp import WarpSpec
 
 __all__ = [
@@ -45,10 +46,24 @@ REFERENCE_HEIGHT_PER_METRE = 204.5 / 64.0
 
 @dataclass(frozen=True)
 class SyntheticSpec:
+    """A generated city; ``query`` (None: none) is the spec of its query epoch
+    (:func:`bearing_data.sources.synth.generate_query_epoch`)."""
+
     seed: int = 0
     size: int = 4096
     gsd: float = 0.25
     center: tuple[float, float] = (139.6929, 35.6709)
+    query: QueryEpochSpec | None = None
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> SyntheticSpec:
+        """A spec from the recipe's ``synthetic:`` mapping (already schema-checked)."""
+        query = data.get("query")
+        return cls(
+            **{k: v for k, v in data.items() if k not in ("center", "query")},
+            center=tuple(data.get("center", cls.center)),
+            query=None if query is None else QueryEpochSpec.from_dict(query),
+        )
 
 
 @dataclass(frozen=True)
@@ -316,6 +331,7 @@ def parse_recipe(data: Any, base_dir: Path, source: str = "recipe") -> Recipe:
         images = tuple(p for p in (_resolve(base_dir, v) for v in listed) if p is not None)
         try:
             warp = _warp_spec(c, images)
+            synthetic = None if synth is None else SyntheticSpec.from_dict(synth)
         except ParameterError as exc:
             raise RecipeError(f"{source}: city '{c['id']}': {exc.problem}", exc.fix) from exc
         cities.append(
@@ -326,11 +342,7 @@ def parse_recipe(data: Any, base_dir: Path, source: str = "recipe") -> Recipe:
                 images=images if isinstance(given, list) else None,
                 warp=warp,
                 dsm=_resolve(base_dir, c.get("dsm")),
-                synthetic=None
-                if synth is None
-                else SyntheticSpec(
-                    **{**synth, "center": tuple(synth.get("center", SyntheticSpec.center))}
-                ),
+                synthetic=synthetic,
             )
         )
     grid = GridOptions(**data.get("grid", {}))

@@ -28,6 +28,7 @@ __all__ = ["SceneEdit", "change_mask", "edit_scene"]
 
 _SHIFT = 4
 _OCC_CELL = 0.5  # metres per cell of the occupancy raster new buildings are checked on
+_CHUNK = 1024  # candidate new buildings drawn at a time
 _GAP_M = 2.0  # clearance of a new building from any other building (m)
 _MIN_RECOLOUR = 90.0  # least L1 RGB distance of a new roof colour from the old one
 _BOAT_AREA = 2500.0  # water area per boat at transients_moved = 1 (m^2)
@@ -53,16 +54,20 @@ def _copy_palette(palette: Palette) -> Palette:
     return Palette(colours=list(palette.colours), texture=list(palette.texture))
 
 
-def _street_clear(layout: Layout, district: int, x: F64, y: F64, margin: float) -> bool:
-    """Whether metre points stay ``margin`` m off the district's grid streets and sidewalks."""
+def _street_clear(
+    layout: Layout, district: NDArray[np.intp], x: F64, y: F64, margin: float
+) -> NDArray[np.bool_]:
+    """Whether each metre point stays ``margin`` m off its district's grid streets and
+    sidewalks (``district`` per point)."""
     d = layout.districts
-    c, s = math.cos(d.angle[district]), math.sin(d.angle[district])
-    u = (x * c + y * s - d.ou[district]) / d.su[district]
-    v = (y * c - x * s - d.ov[district]) / d.sv[district]
-    du = np.abs(u - np.round(u)) * d.su[district]
-    dv = np.abs(v - np.round(v)) * d.sv[district]
+    c, s = np.cos(d.angle[district]), np.sin(d.angle[district])
+    su, sv = d.su[district], d.sv[district]
+    u = (x * c + y * s - d.ou[district]) / su
+    v = (y * c - x * s - d.ov[district]) / sv
     reach = d.hw[district] + d.sw[district] + margin
-    return bool(np.all(du > reach) and np.all(dv > reach))
+    return np.asarray(
+        (np.abs(u - np.round(u)) * su > reach) & (np.abs(v - np.round(v)) * sv > reach)
+    )
 
 
 class _Occupancy:
@@ -99,44 +104,51 @@ class _Occupancy:
         return not bool((probe & self.grid[y0:y1, x0:x1]).any())
 
 
+def _candidates(
+    layout: Layout, templates: F64, n: int, rng: np.random.Generator
+) -> tuple[F64, F64]:
+    """``n`` candidate new buildings (box rows and corners): each a random template resized
+    by 0.85-1.15 and moved 10-80 m, kept only where every corner and the centre lie in the
+    image, in the template's district, clear of arterials and water and off grid streets."""
+    fr = layout.frame
+    cand = templates[rng.integers(len(templates), size=n)]
+    dist, ang = rng.uniform(10.0, 80.0, n), rng.uniform(0.0, 2 * math.pi, n)
+    district = fr.sample_nearest(layout.label, cand[:, 0], cand[:, 1]).astype(np.intp)
+    cand[:, 0] += dist * np.cos(ang)
+    cand[:, 1] += dist * np.sin(ang)
+    cand[:, 2:4] *= rng.uniform(0.85, 1.15, (n, 2))
+    quads = box_corners(cand)
+    pts = np.concatenate([quads, cand[:, None, :2]], axis=1).reshape(-1, 2)
+    own = np.repeat(district, 5)
+    ok = (
+        (pts[:, 0] > 0) & (pts[:, 0] < fr.width_m) & (pts[:, 1] > 0) & (pts[:, 1] < fr.height_m)
+        & (fr.sample_nearest(layout.label, pts[:, 0], pts[:, 1]) == own)
+        & (fr.sample(layout.clear, pts[:, 0], pts[:, 1]) > 1.0)
+        & _street_clear(layout, own, pts[:, 0], pts[:, 1], 1.0)
+    ).reshape(n, 5).all(axis=1)  # fmt: skip
+    return cand[ok], quads[ok]
+
+
 def _added_buildings(
     layout: Layout, boxes: F64, count: int, rng: np.random.Generator, first_bid: int
 ) -> F64:
-    """``count`` new one-box buildings, each a resized copy of a random existing building's
-    main box placed 15-120 m from it in the same district, on free, clear, street-free ground."""
+    """``count`` new one-box buildings from :func:`_candidates` that keep 2 m from every
+    other building, old or new (fewer when 256 candidates per building run out; the caller
+    records how many). Candidates come in fixed chunks, so a smaller count takes a prefix."""
     if count <= 0 or not len(boxes):
         return np.zeros((0, boxes.shape[1]))
-    fr = layout.frame
-    occ = _Occupancy(layout, boxes)
     _, first = np.unique(boxes[:, 9], return_index=True)
-    templates = boxes[first]
+    occ = _Occupancy(layout, boxes)
     added: list[F64] = []
-    for _ in range(30 * count + 50):
-        t = templates[rng.integers(len(templates))].copy()
-        dist, ang, scale_l, scale_w = rng.uniform(
-            (15.0, 0.0, 0.85, 0.85), (120.0, 2 * math.pi, 1.15, 1.15)
-        )
-        x, y = t[0] + dist * math.cos(ang), t[1] + dist * math.sin(ang)
-        district = int(fr.sample_nearest(layout.label, np.array([t[0]]), np.array([t[1]]))[0])
-        t[0], t[1], t[2], t[3] = x, y, t[2] * scale_l, t[3] * scale_w
-        quad = box_corners(t[None])[0]
-        pts = np.vstack([quad, [[x, y]]])
-        inside = (
-            (pts[:, 0] > 0) & (pts[:, 0] < fr.width_m) & (pts[:, 1] > 0) & (pts[:, 1] < fr.height_m)
-        )
-        if not inside.all():
-            continue
-        if not np.all(fr.sample_nearest(layout.label, pts[:, 0], pts[:, 1]) == district):
-            continue
-        if not np.all(fr.sample(layout.clear, pts[:, 0], pts[:, 1]) > 1.0):
-            continue
-        if not _street_clear(layout, district, pts[:, 0], pts[:, 1], 1.0) or not occ.free(quad):
-            continue
-        occ.fill(quad)
-        t[9] = first_bid + len(added)
-        added.append(t)
-        if len(added) == count:
-            break
+    for _ in range(math.ceil(256 * count / _CHUNK)):
+        for row, quad in zip(*_candidates(layout, boxes[first], _CHUNK, rng), strict=True):
+            if not occ.free(quad):
+                continue
+            occ.fill(quad)
+            row[9] = first_bid + len(added)
+            added.append(row)
+            if len(added) == count:
+                return np.array(added)
     return np.array(added).reshape(-1, boxes.shape[1])
 
 

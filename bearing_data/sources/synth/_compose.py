@@ -15,7 +15,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from ._fields import F32, F64, Frame, PixelNoise, coverage, fbm, strips
+from ._fields import F32, F64, Frame, PixelNoise, coverage, fbm, remix, strips
 from ._layout import Layout, Use
 from ._palette import GROUND, SHORE, WATER_DEEP, WATER_SHALLOW
 from ._placement import Scene
@@ -39,15 +39,18 @@ _SHADOW_HALO = 4
 @dataclass(frozen=True)
 class Look:
     """What a query epoch renders beyond its scene: the season of the ground covers (0 = the
-    reference's) and boats on the water (rows like ``Scene.cars``). The default is the
-    reference epoch, drawn with exactly the reference's operations."""
+    reference's), how much of the surface texture is re-drawn (0 = the reference's noise, 1 =
+    another draw of it: wear, growth, ploughing), and boats on the water (rows like
+    ``Scene.cars``). The default is the reference epoch, drawn with exactly its operations."""
 
     season: float = 0.0
+    texture: float = 0.0
     boats: F64 = field(default_factory=lambda: np.zeros((0, 6)))
 
 
-def _ground(rng: np.random.Generator, layout: Layout, season: float) -> tuple[F32, F32]:
+def _ground(rng: np.random.Generator, layout: Layout, look: Look) -> tuple[F32, F32]:
     """Coarse ground colour (land-use covers, soft water and shore) and texture amplitude."""
+    season = look.season
     fr = layout.frame
     use = layout.districts.use[layout.label]
     table_a = np.array([GROUND[u][0] for u in Use], np.float32)
@@ -55,8 +58,11 @@ def _ground(rng: np.random.Generator, layout: Layout, season: float) -> tuple[F3
     if season > 0:
         table_a, table_b = seasonal(table_a, season), seasonal(table_b, season)
     cover_a, cover_b = table_a[use], table_b[use]
-    mix = np.clip(0.5 + 0.6 * fbm(rng, fr, 40.0), 0.0, 1.0)[..., None]
-    bright = (1.0 + 0.07 * fbm(rng, fr, 12.0))[..., None]
+    mix_noise, bright_noise = fbm(rng, fr, 40.0), fbm(rng, fr, 12.0)
+    if look.texture > 0:
+        mix_noise, bright_noise = remix(mix_noise, look.texture), remix(bright_noise, look.texture)
+    mix = np.clip(0.5 + 0.6 * mix_noise, 0.0, 1.0)[..., None]
+    bright = (1.0 + 0.07 * bright_noise)[..., None]
     col = (cover_a * (1.0 - mix) + cover_b * mix) * bright
     w = layout.water[..., None]
     shore = np.clip(1.0 - np.abs(w - 1.2) / 1.8, 0.0, 1.0) * 0.8
@@ -183,17 +189,20 @@ def render(
     del stripe
     canopy, colours, crowns = draw_trees(layout, scene, sdf, dsm)
     del sdf
-    _shade_canopy(layout, canopy, colours, r, PixelNoise(rng, fr, 0.5 / fr.gsd))
+    leaf = PixelNoise(rng, fr, 0.5 / fr.gsd)
+    _shade_canopy(layout, canopy, colours, r, leaf.remixed(look.texture) if look.texture else leaf)
     del colours
     reach = _shadow_reach(dsm, layout)
     np.maximum(reach, crowns, out=reach)
     del crowns
 
-    ground, ground_tex = _ground(rng, layout, look.season)
+    ground, ground_tex = _ground(rng, layout, look)
     pal_rgb, pal_tex = scene.palette.arrays()
     grain = PixelNoise(rng, fr, 0.6)
     clumps = PixelNoise(rng, fr, 0.6 / fr.gsd)
     patches = PixelNoise(rng, fr, 5.0 / fr.gsd)
+    if look.texture > 0:
+        grain, clumps, patches = (n.remixed(look.texture) for n in (grain, clumps, patches))
     gain = (rng.uniform(0.92, 1.08) * (1.0 + rng.uniform(-0.04, 0.04, 3))).astype(np.float32)
     haze = np.float32(rng.uniform(0.0, 12.0))
     out = np.empty((*shape, 3), np.uint8)

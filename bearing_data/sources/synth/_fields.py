@@ -186,16 +186,26 @@ class PixelNoise:
         self.step = max(1, int(sigma_px))
         self.blur = sigma_px / self.step
         self.grid: F32 | None = None
+        self.amount = 0.0
         if self.step > 1:
             grid = rng.random(
                 (frame.height // self.step + 3, frame.width // self.step + 3), dtype=np.float32
             )
             self.grid = _normalised(grid, self.blur)
 
+    def remixed(self, amount: float) -> PixelNoise:
+        """This noise mixed with its own 180-degree-rotated copy (:func:`remix`): another
+        epoch's texture of the same statistics, at no extra draws."""
+        self.amount = amount
+        if self.grid is not None:
+            self.grid = remix(self.grid, amount)
+        return self
+
     def rows(self, a: int, b: int) -> F32:
         """Noise for pixel rows [a, b) (call in increasing row order for determinism)."""
         if self.grid is None:
-            return _normalised(self.rng.random((b - a, self.width), dtype=np.float32), self.blur)
+            values = _normalised(self.rng.random((b - a, self.width), dtype=np.float32), self.blur)
+            return remix(values, self.amount) if self.amount > 0 else values
         k = 1.0 / self.step
         mat = np.array([[k, 0.0, 0.5 * k - 0.5], [0.0, k, (a + 0.5) * k - 0.5]])
         out = cv2.warpAffine(
@@ -206,6 +216,17 @@ class PixelNoise:
             borderMode=cv2.BORDER_REFLECT101,
         )
         return np.asarray(out)
+
+
+def remix(values: F32, amount: float) -> F32:
+    """Unit noise re-drawn by ``amount`` in [0, 1] without new draws: cos * values + sin *
+    values rotated by 180 degrees (angle amount * 90 degrees), independent of ``values`` at
+    1 except about the centre, with the same variance throughout."""
+    angle = 0.5 * math.pi * amount
+    return np.asarray(
+        np.float32(math.cos(angle)) * values + np.float32(math.sin(angle)) * values[::-1, ::-1],
+        np.float32,
+    )
 
 
 def _normalised(values: F32, blur: float) -> F32:

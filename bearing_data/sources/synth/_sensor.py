@@ -6,6 +6,8 @@ noise 0; JPEG quality 0), so a neutral sensor hands the rendered pixels through 
 
 from __future__ import annotations
 
+from statistics import NormalDist
+
 import cv2
 import numpy as np
 from numpy.typing import NDArray
@@ -18,17 +20,23 @@ _LUMA = np.array([0.299, 0.587, 0.114], np.float32)
 
 
 def _colour(rgb: NDArray[np.uint8], exposure: float, wb: float, gamma: float, sat: float) -> None:
-    """In place: out = exposure * channel gain * in^(1/gamma), then saturation about luma."""
-    levels = (np.arange(256, dtype=np.float64) / 255.0) ** (1.0 / gamma)
-    gains = exposure * np.array([1.0 + wb, 1.0, 1.0 - wb])
-    tables = (levels[None, :] * gains[:, None]).astype(np.float32)  # (3, 256), 0..1+ scale
+    """In place: out = exposure * channel gain * in^(1/gamma) (a table per channel), then
+    saturation about luma (one 3x3 colour matrix)."""
+    levels = (np.arange(256, dtype=np.float64) / 255.0) ** (1.0 / gamma) * 255.0 * exposure
+    gains = np.array([1.0 + wb, 1.0, 1.0 - wb])
+    table = np.clip(np.round(levels[:, None] * gains[None, :]), 0, 255).astype(np.uint8)
+    matrix = (sat * np.eye(3) + (1.0 - sat) * np.ones((3, 1)) * _LUMA[None, :]).astype(np.float32)
     for a, b in strips(0, rgb.shape[0]):
-        rows = rgb[a:b]
-        x = np.stack([tables[c][rows[..., c]] for c in range(3)], axis=-1)
-        if sat != 1.0:
-            grey = (x @ _LUMA)[..., None]
-            x = grey + np.float32(sat) * (x - grey)
-        rgb[a:b] = np.clip(x * np.float32(255.0) + np.float32(0.5), 0.0, 255.0).astype(np.uint8)
+        rows = np.asarray(cv2.LUT(rgb[a:b], table[None]))
+        rgb[a:b] = rows if sat == 1.0 else np.asarray(cv2.transform(rows, matrix))
+
+
+def _gaussian_table(sigma: float) -> NDArray[np.int16]:
+    """N(0, sigma^2) at the 256 byte quantiles, in whole grey levels: a uniformly drawn byte
+    indexes a (quantised) Gaussian sample, 30x cheaper than drawing normals per pixel."""
+    unit = NormalDist()
+    z = np.array([unit.inv_cdf((k + 0.5) / 256.0) for k in range(256)])
+    return np.round(z * sigma).astype(np.int16)
 
 
 def apply_sensor(
@@ -46,10 +54,12 @@ def apply_sensor(
         out = np.asarray(cv2.GaussianBlur(out, (0, 0), params["blur_px"]))
     if params["noise"] > 0:
         out = out.copy() if out is rgb else out
-        sigma = np.float32(params["noise"])
+        table = _gaussian_table(params["noise"])
         for a, b in strips(0, out.shape[0]):
-            grain = rng.standard_normal(out[a:b].shape, dtype=np.float32) * sigma
-            out[a:b] = np.clip(out[a:b] + grain + np.float32(0.5), 0.0, 255.0).astype(np.uint8)
+            rows = out[a:b]
+            draws = np.frombuffer(rng.bytes(rows.size), np.uint8).reshape(rows.shape)
+            noisy = rows.astype(np.int16) + table[draws]
+            out[a:b] = np.clip(noisy, 0, 255).astype(np.uint8)
     quality = int(params["jpeg_quality"])
     if quality > 0:
         bgr = np.ascontiguousarray(out[..., ::-1])

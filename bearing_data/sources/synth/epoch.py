@@ -79,7 +79,7 @@ def generate_query_epoch(
             sun_azimuth=math.radians(resolved.sun_azimuth_deg),
             sun_elevation=math.radians(resolved.sun_elevation_deg),
         )
-    look = Look(season=resolved.season, boats=edit.boats)
+    look = Look(season=resolved.season, texture=resolved.texture, boats=edit.boats)
     rgb, dsm = render(np.random.default_rng(render_seq), sun, edit.scene, look)
     rgb = apply_sensor(rgb, params, np.random.default_rng(query_epoch_stream(seed, "noise")))
     mask = change_mask(layout, scene, edit)

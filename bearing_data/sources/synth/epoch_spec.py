@@ -31,6 +31,7 @@ _RANGES: dict[str, tuple[float | None, float | None, bool, bool]] = {
     "sun_azimuth_deg": (0.0, 360.0, True, False),
     "sun_elevation_deg": (0.0, 90.0, False, True),
     "season": (0.0, 1.0, True, True),
+    "texture": (0.0, 1.0, True, True),
     "transients_moved": (0.0, 1.0, True, True),
     "roofs_recoloured": (0.0, 1.0, True, True),
     "buildings_removed": (0.0, 1.0, True, True),
@@ -45,6 +46,7 @@ _RANGES: dict[str, tuple[float | None, float | None, bool, bool]] = {
 }
 _NEUTRAL: dict[str, float] = {
     "season": 0.0,
+    "texture": 0.0,
     "transients_moved": 0.0,
     "roofs_recoloured": 0.0,
     "buildings_removed": 0.0,
@@ -70,8 +72,10 @@ class QueryEpochSpec:
     """The recipe's ``synthetic.query``: a ``gap`` preset and/or explicit parameters.
 
     Sun angles are absolute (degrees clockwise from north; above the horizon); ``season`` 0 is
-    the reference's vegetation, 1 winter; the four fractions are shares of the reference's
-    cars and buildings (``buildings_added``: new buildings per reference building); the sensor
+    the reference's vegetation, 1 winter; ``texture`` is the share of the surface texture
+    re-drawn (0 the reference's, 1 another draw: wear, growth, ploughing); the four fractions
+    are shares of the reference's cars and buildings (``buildings_added``: new buildings per
+    reference building); the sensor
     is a Gaussian blur (``blur_px``, sigma in pixels), white noise (``noise``, std in grey
     levels), a colour transform (``exposure`` gain, ``white_balance`` w: red x (1 + w), blue x
     (1 - w), ``gamma``, ``saturation``) and JPEG compression (``jpeg_quality``, 0 = none).
@@ -81,6 +85,7 @@ class QueryEpochSpec:
     sun_azimuth_deg: float | None = None
     sun_elevation_deg: float | None = None
     season: float | None = None
+    texture: float | None = None
     transients_moved: float | None = None
     roofs_recoloured: float | None = None
     buildings_removed: float | None = None
@@ -146,6 +151,7 @@ class EpochParams:
     sun_azimuth_deg: float
     sun_elevation_deg: float
     season: float
+    texture: float
     transients_moved: float
     roofs_recoloured: float
     buildings_removed: float
@@ -168,25 +174,27 @@ def _preset(gap: float, ref_az: float, ref_el: float, seed: int) -> dict[str, fl
     (which way the sun turns, brighter or darker, warmer or cooler) are drawn once per city
     from its ``preset`` stream, so a larger gap moves further the same way."""
     rng = np.random.default_rng(query_epoch_stream(seed, "preset"))
-    turn, low_sun, el_target, brighter, warm, gamma_up = rng.random(6)
+    turn, low_sun, el_target, brighter, warm = rng.random(5)
     az_shift = (1.0 if turn < 0.5 else -1.0) * 150.0 * gap
     target = 15.0 + 7.0 * el_target if low_sun < 0.5 else 70.0 + 10.0 * el_target
     g = gap
+    way = 1.0 if brighter < 0.5 else -1.0  # exposure and gamma push the same way
     return {
         "sun_azimuth_deg": (ref_az + az_shift) % 360.0,
         "sun_elevation_deg": ref_el + g * (target - ref_el),
         "season": g,
+        "texture": g,
         "transients_moved": min(1.0, 1.5 * g),
-        "roofs_recoloured": 0.35 * g,
+        "roofs_recoloured": 0.5 * g,
         "buildings_removed": 0.12 * g,
         "buildings_added": 0.15 * g,
-        "blur_px": 1.4 * g,
-        "noise": 7.0 * g,
-        "exposure": 1.0 + (0.35 if brighter < 0.5 else -0.35) * g,
+        "blur_px": 1.8 * g,
+        "noise": 9.0 * g,
+        "exposure": 1.0 + way * 0.25 * g,
         "white_balance": (0.12 if warm < 0.5 else -0.12) * g,
-        "gamma": 1.0 + (0.3 if gamma_up < 0.5 else -0.3) * g,
+        "gamma": (1.0 + 0.15 * g) ** way,
         "saturation": 1.0 - 0.45 * g,
-        "jpeg_quality": 0.0 if g == 0 else float(round(92 - 57 * g)),
+        "jpeg_quality": 0.0 if g == 0 else float(round(90 - 65 * g)),
     }
 
 
