@@ -174,27 +174,30 @@ def _preset(gap: float, ref_az: float, ref_el: float, seed: int) -> dict[str, fl
     (which way the sun turns, brighter or darker, warmer or cooler) are drawn once per city
     from its ``preset`` stream, so a larger gap moves further the same way."""
     rng = np.random.default_rng(query_epoch_stream(seed, "preset"))
-    turn, low_sun, el_target, brighter, warm = rng.random(5)
+    turn, low_sun, el_target, warm = rng.random(4)
     az_shift = (1.0 if turn < 0.5 else -1.0) * 150.0 * gap
     target = 15.0 + 7.0 * el_target if low_sun < 0.5 else 70.0 + 10.0 * el_target
     g = gap
-    way = 1.0 if brighter < 0.5 else -1.0  # exposure and gamma push the same way
+    # A low sun comes with a darker exposure and gamma, a high one with a brighter (winter
+    # against summer light), so sun, exposure and gamma move the image the same way; the
+    # darker step is larger, as the dark end leaves less room to differ.
+    way = -1.0 if low_sun < 0.5 else 1.0
     return {
         "sun_azimuth_deg": (ref_az + az_shift) % 360.0,
         "sun_elevation_deg": ref_el + g * (target - ref_el),
         "season": g,
-        "texture": g,
+        "texture": 0.4 * g * g,
         "transients_moved": min(1.0, 1.5 * g),
         "roofs_recoloured": 0.5 * g,
         "buildings_removed": 0.12 * g,
         "buildings_added": 0.15 * g,
-        "blur_px": 1.8 * g,
-        "noise": 9.0 * g,
-        "exposure": 1.0 + way * 0.25 * g,
+        "blur_px": 1.5 * g,
+        "noise": 8.0 * g,
+        "exposure": math.exp((0.2 if way > 0 else -0.32) * g),
         "white_balance": (0.12 if warm < 0.5 else -0.12) * g,
-        "gamma": (1.0 + 0.15 * g) ** way,
+        "gamma": math.exp(way * 0.12 * g),
         "saturation": 1.0 - 0.45 * g,
-        "jpeg_quality": 0.0 if g == 0 else float(round(90 - 65 * g)),
+        "jpeg_quality": 0.0 if g == 0 else float(round(90 - 60 * g)),
     }
 
 
