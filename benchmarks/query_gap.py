@@ -12,7 +12,8 @@ them). Each pose's 256 px patch is cut with ``build.rendering.extract_patch`` fr
 epoch and, like the dataset's patches and tiles, stored as JPEG (quality 95); the
 ``feature-matching`` baseline (``FeatureMatching.predict``: SIFT, ratio test, RANSAC
 similarity) localises it against its block's four reference tiles. Per gap it reports the
-mean absolute grey difference of the query patch from the reference patch at the same pose,
+mean absolute grey difference of the query patch from the reference patch at the same pose
+(both as JPEG),
 the localisation error (metres; a failed query counts at the block centre, as ``evaluate``
 scores it) as mean with a block-cluster bootstrap 95 % interval and median, the share of
 failed queries with its Wilson 95 % interval, the share more than 5 m off, and the epoch's
@@ -126,7 +127,7 @@ def run_seed(args: argparse.Namespace, seed: int) -> list[dict[str, Any]]:
         for k, (ctx, poses) in enumerate(blocks):
             for p in poses:
                 q = jpeg(extract_patch(query, p.u, p.v, p.heading_deg, 256))
-                r = extract_patch(ref, p.u, p.v, p.heading_deg, 256)
+                r = jpeg(extract_patch(ref, p.u, p.v, p.heading_deg, 256))
                 mads.append(float(np.abs(grey(q) - grey(r)).mean()))
                 pred = fm.predict(q, ctx)
                 u, v = ctx.to_pixel(pred.x, pred.y)
