@@ -211,7 +211,7 @@ def _boats(layout: Layout, fraction: float, palette: Palette, rng: np.random.Gen
     target = round(fraction * most)
     if target <= 0:
         return np.zeros((0, 6))
-    colours = [palette.add(tuple(float(v) for v in c), 0.02) for c in _BOATS]  # type: ignore[arg-type]
+    colours = [palette.add((float(r), float(g), float(b)), 0.02) for r, g, b in _BOATS]
     w = fr.sample(layout.water, x, y)
     gx = fr.sample(layout.water, x + 2, y) - fr.sample(layout.water, x - 2, y)
     gy = fr.sample(layout.water, x, y + 2) - fr.sample(layout.water, x, y - 2)

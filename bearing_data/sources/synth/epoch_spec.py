@@ -105,10 +105,9 @@ class QueryEpochSpec:
                 continue
             if isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise ParameterError(f"query.{name} {value!r} is not a number", "give a number")
-            ok = math.isfinite(value)
-            ok = ok and (value >= low if lo_in else value > low) if low is not None else ok
-            ok = ok and (value <= high if hi_in else value < high) if high is not None else ok
-            if not ok:
+            above = low is None or (value >= low if lo_in else value > low)
+            below = high is None or (value <= high if hi_in else value < high)
+            if not (math.isfinite(value) and above and below):
                 raise ParameterError(
                     f"query.{name} {value:g} is outside {_bounds_text(low, high, lo_in, hi_in)}",
                     f"give query.{name} within {_bounds_text(low, high, lo_in, hi_in)}",
