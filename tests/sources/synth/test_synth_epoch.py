@@ -13,8 +13,11 @@ from itertools import pairwise
 import cv2
 import numpy as np
 import pytest
+from jsonschema import Draft202012Validator
 from numpy.typing import NDArray
 
+from bearing_data.io.codecs import json_bytes
+from bearing_data.schemas import load_schema, validator
 from bearing_data.seeds import query_epoch_stream
 from bearing_data.sources.synth import (
     DEFAULT_GAP,
@@ -188,3 +191,16 @@ def test_query_epoch_stream_is_apart_from_the_city_stages() -> None:
     assert len(parts) == 2 and not parts & states
     again = tuple(query_epoch_stream(7, "sun").generate_state(4))
     assert again in parts
+
+
+def test_params_validate_against_their_schema_and_are_json() -> None:
+    schema = load_schema("query-epoch")
+    Draft202012Validator.check_schema(schema)
+    assert schema["$id"].endswith("/query-epoch.schema.json") and schema["description"]
+    check = validator("query-epoch")
+    for spec in (QueryEpochSpec(gap=0.0), QueryEpochSpec(), QueryEpochSpec(gap=1.0)):
+        params = epoch(1, spec).params
+        assert not list(check.iter_errors(params)), spec
+        assert json_bytes(params)
+    bad = {**epoch(1, QueryEpochSpec()).params, "gap": 1.5}
+    assert list(check.iter_errors(bad))
