@@ -310,6 +310,7 @@ def change_mask(layout: Layout, reference: Scene, edit: SceneEdit) -> NDArray[np
 
     fill(_car_boxes(reference.cars[rooted(reference.cars)]))
     for x, y, r, *_ in reference.trees[rooted(reference.trees)]:
-        centre = (round((x / fr.gsd - 0.5) * 16), round((y / fr.gsd - 0.5) * 16))
-        cv2.circle(mask, centre, round(r / fr.gsd * 16), 1, -1, shift=_SHIFT)
+        unit = 1 << _SHIFT
+        centre = (round((x / fr.gsd - 0.5) * unit), round((y / fr.gsd - 0.5) * unit))
+        cv2.circle(mask, centre, round(r / fr.gsd * unit), 1, -1, shift=_SHIFT)
     return mask.astype(bool)
