@@ -198,7 +198,8 @@ def _moved_cars(cars: F64, fraction: float, palette_cars: tuple[int, ...], p: tu
 
 
 def _boats(layout: Layout, fraction: float, palette: Palette, rng: np.random.Generator) -> F64:
-    """Boats moored or under way on the water, headed along the shore's level lines."""
+    """Boats moored or under way on the water, off the bridges of arterials and highway,
+    headed along the shore's level lines."""
     fr = layout.frame
     area = float((layout.water < -3.0).sum()) * fr.cell * fr.cell
     most = int(area / _BOAT_AREA)
@@ -215,7 +216,12 @@ def _boats(layout: Layout, fraction: float, palette: Palette, rng: np.random.Gen
     w = fr.sample(layout.water, x, y)
     gx = fr.sample(layout.water, x + 2, y) - fr.sample(layout.water, x - 2, y)
     gy = fr.sample(layout.water, x, y + 2) - fr.sample(layout.water, x, y - 2)
-    ok = np.flatnonzero(w < -(0.5 * length + 3.0))[:target]
+    reach = 0.5 * length + 3.0
+    art_hw = layout.districts.art_hw[fr.sample_nearest(layout.label, x, y)]
+    off_bridges = (fr.sample(layout.boundary, x, y) - art_hw > reach) & (
+        np.abs(fr.sample(layout.highway, x, y)) - layout.highway_hw > reach
+    )
+    ok = np.flatnonzero((w < -reach) & off_bridges)[:target]
     angle = np.arctan2(gy, gx) + 0.5 * math.pi + turn
     rows = [[x[i], y[i], angle[i], length[i], 0.34 * length[i], colours[kind[i]]] for i in ok]
     return np.array(rows, np.float64).reshape(-1, 6)
