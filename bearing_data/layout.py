@@ -45,6 +45,7 @@ __all__ = [
     "city_dsm",
     "city_image",
     "city_query",
+    "city_query_change",
     "city_record",
     "city_sidecar",
     "portable_path",
@@ -95,6 +96,11 @@ def city_image(city_id: str) -> str:
 
 def city_query(city_id: str) -> str:
     return f"cities/{city_id}/query.tif"
+
+
+def city_query_change(city_id: str) -> str:
+    """Where a synthetic query epoch's ground changed (uint8 GeoTIFF, 1 = changed)."""
+    return f"cities/{city_id}/query_change.tif"
 
 
 def city_sidecar(city_id: str) -> str:

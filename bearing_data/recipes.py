@@ -274,7 +274,10 @@ class Recipe:
     @property
     def has_query(self) -> bool:
         """Whether a city has a second epoch (``query:``): metadata gets ``query_path``."""
-        return any(c.query is not None for c in self.cities)
+        return any(
+            c.query is not None or (c.synthetic is not None and c.synthetic.query is not None)
+            for c in self.cities
+        )
 
     def with_city_images(self, overrides: dict[str, Path]) -> Recipe:
         """Swap the listed cities' sources for real image files (``--city ID=PATH``)."""
@@ -343,7 +346,10 @@ def _query_spec(c: dict[str, Any], base: Path) -> QuerySpec | None:
     if q is None:
         return None
     if "image" not in c:
-        raise ParameterError("'query' needs an image", "give the city an image: (a file source)")
+        raise ParameterError(
+            "'query' needs an image",
+            "give the city an image: (a file source); a synthetic city takes synthetic.query",
+        )
     listed = q["image"] if isinstance(q["image"], list) else [q["image"]]
     images = tuple(p for p in (_resolve(base, v) for v in listed) if p is not None)
     warp = WarpSpec(

@@ -10,12 +10,13 @@ from typing import Any
 from bearing_data.errors import ParameterError
 from bearing_data.io.codecs import hash_file
 from bearing_data.progress import Progress
-from bearing_data.recipes import CitySpec, QuerySpec, Recipe
+from bearing_data.recipes import CitySpec, QuerySpec, Recipe, SyntheticSpec
 from bearing_data.sources.city import CityImage, QueryImage, load_city
+from bearing_data.sources.synth.epoch import generate_query_epoch
 from bearing_data.sources.synth.io import synthetic_city
 from bearing_data.sources.warp import load_warped_city, warp_query
 
-__all__ = ["ingest_city", "ingest_query", "ingest_with_progress", "input_record"]
+__all__ = ["ingest_city", "ingest_query", "ingest_with_progress", "input_record", "synthetic_query"]
 
 
 def ingest_city(spec: CitySpec, recipe: Recipe) -> tuple[CityImage, dict[str, Any]]:
@@ -23,6 +24,8 @@ def ingest_city(spec: CitySpec, recipe: Recipe) -> tuple[CityImage, dict[str, An
     if spec.synthetic is not None:
         s = spec.synthetic
         city = synthetic_city(spec.id, seed=s.seed, size=s.size, gsd=s.gsd, center=s.center)
+        if s.query is not None:
+            city = replace(city, query=synthetic_query(s))
         return city, {"kind": "synthetic", "seed": s.seed, "size": s.size, "gsd": s.gsd,
                       "center_lonlat": list(s.center)}  # fmt: skip
     if spec.image is None:  # the recipe schema rules this out; kept for direct API callers
@@ -51,6 +54,14 @@ def ingest_city(spec: CitySpec, recipe: Recipe) -> tuple[CityImage, dict[str, An
     if spec.query is not None:
         city = replace(city, query=ingest_query(city, spec.query, recipe))
     return city, source
+
+
+def synthetic_query(s: SyntheticSpec) -> QueryImage:
+    """A synthetic city's query epoch (:func:`sources.synth.generate_query_epoch`) as the
+    city's second epoch: every drawn value recorded, with its change mask."""
+    epoch = generate_query_epoch(s.size, s.gsd, s.seed, s.query)
+    record = {"kind": "synthetic", "params": epoch.params, "nodata_fraction": 0.0}
+    return QueryImage(epoch.rgb, None, record, change_mask=epoch.change_mask)
 
 
 def ingest_query(city: CityImage, spec: QuerySpec, recipe: Recipe) -> QueryImage:

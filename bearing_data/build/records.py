@@ -48,6 +48,8 @@ class BlockFrame:
     tile_paths: tuple[str, ...]
     #: Folder of the block's query patches (``query/{city}/{block}``); None without a query.
     query_dir: str | None = None
+    #: A synthetic query epoch's drawn values (city.json ``query.params``); None otherwise.
+    query_epoch: dict[str, Any] | None = None
 
     def query_path(self, sample_id: str) -> str | None:
         """Where the sample's query patch goes (None when the city has no query image)."""
@@ -137,6 +139,8 @@ def sample_record(f: BlockFrame, s: SampleValues) -> dict[str, Any]:
     query = f.query_path(s.sample_id)
     if query is not None:
         record["query_path"] = query
+        if f.query_epoch is not None:
+            record["query_epoch"] = f.query_epoch
     return record
 
 

@@ -211,6 +211,7 @@ def render_block(
         norm_unit=grid.norm_unit,
         tile_paths=tuple(ctx.tile_paths[t.name(cid)] for t in slots),
         query_dir=None if query is None else layout.sample_dir(layout.QUERY_DIR, cid, block_id),
+        query_epoch=None if city.query is None else city.query.record.get("params"),
     )
     affines = patch_affine(us - ox, vs - oy, size, hs)
     # per-pose values as Python floats, computed and converted once per block

@@ -57,6 +57,10 @@ def write_city(
         write_geotiff(stage.file(layout.city_query(cid)), city.query.rgb, city.georef,
                       valid=city.query.valid)  # fmt: skip
         stage.add_existing(layout.city_query(cid))
+        if city.query.change_mask is not None:
+            changed = city.query.change_mask.astype(np.uint8)
+            write_geotiff(stage.file(layout.city_query_change(cid)), changed, city.georef)
+            stage.add_existing(layout.city_query_change(cid))
     sidecar = sidecar_from_georeference(city.georef, "rsi.tif", alt=city.alt, time=city.time)
     stage.write_json(layout.city_sidecar(cid), sidecar)
     lon, lat = city.georef.center_lonlat
@@ -91,7 +95,9 @@ def write_city(
     if city.target is not None:
         record["target"] = city.target
     if city.query is not None:
-        record["query"] = {"image": layout.city_query(cid), **city.query.record}
+        changes = {} if city.query.change_mask is None else {
+            "change_mask": layout.city_query_change(cid)}  # fmt: skip
+        record["query"] = {"image": layout.city_query(cid), **city.query.record, **changes}
     stage.write_json(layout.city_record(cid), record)
     return record
 

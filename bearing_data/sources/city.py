@@ -85,6 +85,9 @@ class QueryImage:
     valid: NDArray[np.bool_] | None
     #: What city.json records of it (``kind`` and the kind's own keys: files, bands, ...).
     record: dict[str, Any]
+    #: Where the ground itself changed between the epochs (a synthetic epoch knows; a file
+    #: query does not: None).
+    change_mask: NDArray[np.bool_] | None = None
 
     @cached_property
     def bgr(self) -> NDArray[np.uint8]:
