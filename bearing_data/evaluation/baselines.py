@@ -407,6 +407,6 @@ def run_baseline(
 ) -> tuple[pd.DataFrame, RunStats]:
     """Predictions of a registered localizer on a split (optionally an even subsample) with
     the view's query images (``uav``: only the samples that have a UAV view)."""
-    localizer = make_localizer(name, **(params or {}))
+    localizer = make_localizer(name, for_dataset=ds.root, **(params or {}))
     rows = subsample(ds.queries(split, view)[0], limit)
     return predict_rows(localizer, ds, rows, progress, view=view)

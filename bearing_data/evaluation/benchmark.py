@@ -222,13 +222,13 @@ def run_benchmark(
     if limit is not None and limit < len(queries):
         report.notes.append(f"every method scored on the same {len(rows)} evenly spaced samples")
     for name in methods:
-        localizer = make_localizer(name, **(params or {}).get(name, {}))
+        localizer = make_localizer(name, for_dataset=ds.root, **(params or {}).get(name, {}))
         preds, stats = predict_rows(localizer, ds, rows, view=view)
         ev = evaluate(ds, preds, split, method=name, partial=limit is not None, view=view)
         nav = None
         if routes:
-            nav = navigate(ds, make_localizer(name, **(params or {}).get(name, {})), routes,
-                           nav_config, renderer=renderer)  # fmt: skip
+            again = make_localizer(name, for_dataset=ds.root, **(params or {}).get(name, {}))
+            nav = navigate(ds, again, routes, nav_config, renderer=renderer)
             nav.notes.append(f"view: {view}")
         report.rows.append(BenchmarkRow(name, ev, stats, nav, preds))
         if len(report.rows) == 1:

@@ -52,9 +52,9 @@ __all__ = [
 Params = Mapping[str, Any] | Sequence[str]
 
 
-def _localizer(name: str, params: Params) -> Localizer:
+def _localizer(name: str, params: Params, ds: EvalDataset) -> Localizer:
     values = params if isinstance(params, Mapping) else parse_params(params)
-    return make_localizer(name, **values)
+    return make_localizer(name, for_dataset=ds.root, **values)
 
 
 def evaluate_command(
@@ -131,7 +131,7 @@ def baseline_command(
     view."""
     check_output_path(out, "--out")
     ds = EvalDataset(dataset)
-    localizer = _localizer(name, params)
+    localizer = _localizer(name, params, ds)
     queries, skipped = ds.queries(split, view)
     if skipped and note is not None:
         note(
@@ -205,7 +205,7 @@ def navigate_command(
         heading_mode=heading_mode(heading),
         heading_drift_deg=drift,
     )
-    loc = _localizer(localizer, params)
+    loc = _localizer(localizer, params, ds)
     renderer = make_renderer(ds, view, tilt_deg=uav_tilt)
     report = navigate(ds, loc, route_list, config, renderer=renderer)
     report.notes.append(f"view: {view}")

@@ -3,7 +3,10 @@
 Baselines, the calibration localizer ``oracle+noise`` and any model register a factory by name
 with :func:`register_localizer`; packages can also expose factories through the
 ``bearing_data.localizers`` entry-point group (the reference model's ``bearing-uav`` does),
-loaded only when asked for, or be named as ``module:attribute``.
+loaded only when asked for, or be named as ``module:attribute``. A localizer with a
+``check_dataset(root)`` method is told the dataset it is made for (``make_localizer(...,
+for_dataset=root)``) and may refuse it: the reference model refuses a dataset or split other than
+the one it was trained on.
 """
 
 from __future__ import annotations
@@ -11,6 +14,7 @@ from __future__ import annotations
 import importlib
 from collections.abc import Callable, Sequence
 from importlib.metadata import EntryPoint, entry_points
+from pathlib import Path
 from typing import Any
 
 from bearing_data.errors import ParameterError
@@ -71,8 +75,9 @@ def available_localizers() -> list[str]:
     return sorted(LOCALIZERS)
 
 
-def make_localizer(name: str, **params: Any) -> Localizer:
-    """Instantiate a registered localizer (or ``module:attribute`` factory) with parameters."""
+def make_localizer(name: str, for_dataset: Path | None = None, **params: Any) -> Localizer:
+    """Instantiate a registered localizer (or ``module:attribute`` factory) with parameters;
+    with ``for_dataset``, its ``check_dataset(for_dataset)`` (if it has one) runs first."""
     _load_plugins()
     factory = LOCALIZERS.get(name)
     if factory is None and ":" in name:
@@ -95,6 +100,9 @@ def make_localizer(name: str, **params: Any) -> Localizer:
         ) from exc
     if not isinstance(localizer, Localizer):
         raise ParameterError(f"'{name}' did not make a Localizer (predict, predict_batch, ...)")
+    check = getattr(localizer, "check_dataset", None)
+    if for_dataset is not None and callable(check):
+        check(Path(for_dataset))
     return localizer
 
 

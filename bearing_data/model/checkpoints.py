@@ -8,9 +8,14 @@ A run folder holds everything a run writes::
     RUN/metrics.csv      one row per training log point and per validation
     RUN/metrics.json     the same history plus the run summary
     RUN/loss.png         training and validation loss curves
+    RUN/fingerprint.json the dataset/split fingerprint the run was trained on (also in every
+                         checkpoint, key ``dataset_fingerprint``)
 
-:func:`load_run` restores a run's model for inference. Every file is written with
-:func:`bearing_data.io.codecs.write_atomic`, so an interrupted run never leaves half a checkpoint.
+:func:`load_run` restores a run's model for inference; :func:`check_run_dataset` refuses a
+run whose recorded fingerprint differs from a dataset's current one (a checkpoint from before
+fingerprints is refused too: it cannot be shown to be trained on this split). Every file is
+written with :func:`bearing_data.io.codecs.write_atomic`, so an interrupted run never leaves
+half a checkpoint.
 """
 
 from __future__ import annotations
@@ -26,26 +31,39 @@ import torch
 from bearing_data import __version__
 from bearing_data.errors import DatasetError, OutputPathError, ParameterError
 from bearing_data.io.codecs import json_bytes, write_atomic
+from bearing_data.splits.fingerprint import (
+    FINGERPRINT_FORMAT,
+    SplitFingerprint,
+    check_fingerprint,
+    dataset_fingerprint,
+)
 
 from .config import Config, config_from_dict, config_to_dict
 from .network import BearingUAV, build_model
 
 __all__ = [
     "CHECKPOINT_FORMAT",
+    "FINGERPRINT_FILE",
+    "FINGERPRINT_KEY",
     "RUN_FILES",
     "LoadedRun",
+    "check_run_dataset",
     "check_run_dir",
     "checkpoint_path",
     "load_run",
     "plot_history",
     "resolve_device",
+    "run_fingerprint",
     "save_checkpoint",
     "write_history",
 ]
 
 CHECKPOINT_FORMAT = "bearing-uav-checkpoint/1"
+#: The checkpoint key (and run file) holding the dataset/split fingerprint of the training data.
+FINGERPRINT_KEY = "dataset_fingerprint"
+FINGERPRINT_FILE = "fingerprint.json"
 #: The files a run writes besides its config (removed by ``overwrite``).
-RUN_FILES = ("last.pt", "best.pt", "metrics.csv", "metrics.json", "loss.png")
+RUN_FILES = ("last.pt", "best.pt", "metrics.csv", "metrics.json", "loss.png", FINGERPRINT_FILE)
 _METRIC_COLUMNS = (
     "kind", "step", "epoch", "elapsed_s", "lr", "loss", "loss_pos", "loss_head",
     "mle_m", "mhe_deg", "recall1", "samples_per_s",
@@ -102,6 +120,23 @@ class LoadedRun:
     config: Config
     checkpoint: Path
     device: torch.device
+    #: The recorded ``dataset_fingerprint`` (None: a checkpoint from before fingerprints).
+    fingerprint: dict[str, Any] | None = None
+
+
+def run_fingerprint(dataset: Path) -> dict[str, Any]:
+    """What a run records about its training data: the dataset's fingerprint, or (for a
+    reference-layout CSV, which has none) a record with ``fingerprint`` null."""
+    fp: SplitFingerprint | None = dataset_fingerprint(Path(dataset))
+    if fp is not None:
+        return fp.to_dict()
+    return {"format": FINGERPRINT_FORMAT, "fingerprint": None, "source": "reference-layout csv"}
+
+
+def check_run_dataset(loaded: LoadedRun, dataset: Path) -> None:
+    """Refuse to use ``loaded`` on ``dataset`` when the run was trained on another dataset or
+    split (see :func:`bearing_data.splits.check_fingerprint`)."""
+    check_fingerprint(loaded.fingerprint, Path(dataset), f"checkpoint '{loaded.checkpoint}'")
 
 
 def checkpoint_path(run: Path, which: str = "best") -> Path:
@@ -139,7 +174,8 @@ def load_run(
     model = build_model(cfg.model, load_weights=False)
     model.load_state_dict(state["model"])
     model.to(dev).eval()
-    return LoadedRun(model, cfg, path, dev)
+    fingerprint = state.get(FINGERPRINT_KEY)
+    return LoadedRun(model, cfg, path, dev, fingerprint if isinstance(fingerprint, dict) else None)
 
 
 def _finite_or_none(v: Any) -> Any:

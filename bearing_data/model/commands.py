@@ -20,7 +20,7 @@ from bearing_data.io.codecs import json_bytes, write_atomic
 from bearing_data.io.staging import check_output_path
 from bearing_data.progress import NULL_PROGRESS, Progress
 
-from .checkpoints import load_run
+from .checkpoints import check_run_dataset, load_run
 from .config import apply_overrides, load_config
 from .data import SampleTable
 from .features import FeatureTable, compute_features
@@ -88,9 +88,11 @@ def predict_split(
     path_root: Path | None = None,
     progress: Progress = NULL_PROGRESS,
 ) -> PredictResult:
-    """Predict a split with a trained run and write the evaluator's predictions file."""
+    """Predict a split with a trained run and write the evaluator's predictions file; a run
+    trained on another dataset or split of ``dataset`` is refused (its fingerprint)."""
     check_output_path(out, "--out")
     loaded = load_run(run, checkpoint, device or "cpu", threads)
+    check_run_dataset(loaded, dataset)
     sample_table = SampleTable.from_source(
         dataset, split, view=view or loaded.config.data.view, table=table, path_root=path_root
     )
@@ -122,9 +124,11 @@ def write_features(
     threads: int = 2,
     progress: Progress = NULL_PROGRESS,
 ) -> FeatureTable:
-    """Every tile's GLUF vector into a feature table file (``out``)."""
+    """Every tile's GLUF vector into a feature table file (``out``); a run trained on another
+    dataset or split is refused."""
     check_output_path(out, "--out")
     loaded = load_run(run, checkpoint, device or "cpu", threads)
+    check_run_dataset(loaded, dataset)
     table = compute_features(
         loaded.model, dataset, checkpoint=loaded.checkpoint, batch_size=batch_size,
         device=loaded.device, progress=progress,

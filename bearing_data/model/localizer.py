@@ -6,7 +6,9 @@ run=RUN --param features=RUN/features.npz``). Tile vectors come from the feature
 in the table is encoded from the tiles the evaluator passes, once, and cached. The package's
 ``bearing_data.localizers`` entry point names :func:`bearing_uav_localizer`, which the
 evaluator's registry loads only when the localizer is asked for (so without torch only this
-localizer is missing, with an error naming the ``model`` extra).
+localizer is missing, with an error naming the ``model`` extra). The evaluator calls
+:meth:`ModelLocalizer.check_dataset` with the dataset it scores, which refuses a run trained on
+another dataset or split (the dataset/split fingerprint).
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from numpy.typing import NDArray
 from bearing_data.errors import ParameterError
 from bearing_data.evaluation.localizer import BlockContext, ImageBGR, Prediction
 
-from .checkpoints import load_run
+from .checkpoints import check_run_dataset, load_run
 from .data import bgr_to_input, to_tensor
 from .features import FeatureTable, check_feature_table, encode_images
 
@@ -64,6 +66,10 @@ class ModelLocalizer:
             self.table = FeatureTable.load(Path(features))
             check_feature_table(self.table, self.loaded)
         self._cache: dict[str, NDArray[np.float32]] = {}
+
+    def check_dataset(self, root: Path) -> None:
+        """Refuse to localize on ``root`` when the run was trained on another dataset/split."""
+        check_run_dataset(self.loaded, root)
 
     def _tile_vectors(self, block: BlockContext) -> NDArray[np.float32]:
         ids = block_tile_ids(block)

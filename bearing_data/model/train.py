@@ -24,8 +24,19 @@ from torch.nn import functional as F  # noqa: N812
 
 from bearing_data import __version__
 from bearing_data.errors import ParameterError
+from bearing_data.io.codecs import json_bytes, write_atomic
+from bearing_data.splits.fingerprint import check_fingerprint
 
-from .checkpoints import check_run_dir, plot_history, resolve_device, save_checkpoint, write_history
+from .checkpoints import (
+    FINGERPRINT_FILE,
+    FINGERPRINT_KEY,
+    check_run_dir,
+    plot_history,
+    resolve_device,
+    run_fingerprint,
+    save_checkpoint,
+    write_history,
+)
 from .config import Config, TrainConfig, config_from_dict, config_to_dict, save_config
 from .data import Batch, BearingDataset, BlockBatchSampler, SampleTable, rotate_batch90
 from .network import BearingUAV, build_model
@@ -179,6 +190,8 @@ def train(
                 "the model section differs from the run's saved config",
                 f"resume with --config {run / 'config.yaml'}",
             )
+        check_fingerprint(state.get(FINGERPRINT_KEY), Path(dataset), f"run '{run}' (last.pt)")
+    fingerprint = run_fingerprint(Path(dataset))
     cfg_m, cfg_d, cfg_t = config.model, config.data, config.train
     torch.set_num_threads(cfg_t.threads)
     torch.manual_seed(cfg_t.seed)
@@ -240,6 +253,7 @@ def train(
         anneal_base = state.get("anneal_base")
         say(f"resumed at step {step} (epoch {epoch + 1}, {elapsed0 / 60:.1f} min trained)")
     run.mkdir(parents=True, exist_ok=True)
+    write_atomic(run / FINGERPRINT_FILE, json_bytes(fingerprint, indent=True))
     save_config(
         config,
         run / "config.yaml",
@@ -272,6 +286,7 @@ def train(
             "best_step": best_step, "best": best_metrics, "stop_reason": reason,
             "train_samples": len(train_ds), "val_samples": len(val_ds),
             "bearing_data_version": __version__,
+            "dataset_fingerprint": fingerprint["fingerprint"],
         }  # fmt: skip
 
     def checkpoint(reason: str) -> None:
@@ -280,7 +295,8 @@ def train(
             {"optimizer": opt.state_dict(), "scheduler": sched.state_dict(), "step": step,
              "epoch": epoch, "epoch_pos": epoch_pos, "elapsed_s": elapsed(),
              "best_val_loss": best_loss, "best_step": best_step, "best": best_metrics,
-             "history": history, "generator": gen.get_state(), "anneal_base": anneal_base},
+             "history": history, "generator": gen.get_state(), "anneal_base": anneal_base,
+             FINGERPRINT_KEY: fingerprint},
         )  # fmt: skip
         write_history(run, history, summary(reason))
         plot_history(history, run / "loss.png")
@@ -301,8 +317,9 @@ def train(
         if improved:
             best_loss, best_step, best_metrics = vm.loss, step, vm.to_dict()
             save_checkpoint(
-                run / "best.pt", model, config, {"step": step, "epoch": epoch, "val": vm.to_dict()}
-            )
+                run / "best.pt", model, config,
+                {"step": step, "epoch": epoch, "val": vm.to_dict(), FINGERPRINT_KEY: fingerprint},
+            )  # fmt: skip
         say(
             f"val @ step {step}: loss {vm.loss:.4f} (pos {vm.loss_pos:.4f}, head "
             f"{vm.loss_head:.4f}), MLE {vm.mle_m:.2f} m, MHE {vm.mhe_deg:.2f} deg, "

@@ -37,11 +37,20 @@ buffers' ``cost``) and the manifest's ``split`` section.
 Modules: :mod:`~bearing_data.splits.options` (strategies, ratios, buffer, their checks),
 :mod:`~bearing_data.splits.poses` (the columns read), :mod:`~bearing_data.splits.assign` (the
 strategies), :mod:`~bearing_data.splits.leakage` (the report), :mod:`~bearing_data.splits.dataset`
-(:func:`split_dataset`). Split names and folders are :mod:`bearing_data.layout`'s.
+(:func:`split_dataset`), :mod:`~bearing_data.splits.fingerprint` (the dataset and split
+fingerprint a trained model records, :func:`dataset_fingerprint`). Split names and folders
+are :mod:`bearing_data.layout`'s.
 """
 
 from bearing_data.splits.assign import assign_blocks, assign_cities, assign_random, assign_regions
 from bearing_data.splits.dataset import SplitReport, split_dataset
+from bearing_data.splits.fingerprint import (
+    FINGERPRINT_FORMAT,
+    SplitFingerprint,
+    check_fingerprint,
+    dataset_fingerprint,
+    resplit_command,
+)
 from bearing_data.splits.leakage import LEAKAGE_DEFINITIONS, leakage_report
 from bearing_data.splits.options import (
     DEFAULT_CELL,
@@ -61,22 +70,27 @@ from bearing_data.splits.poses import pose_table
 __all__ = [
     "DEFAULT_CELL",
     "DEFAULT_RATIOS",
+    "FINGERPRINT_FORMAT",
     "LEAKAGE_DEFINITIONS",
     "LEAKAGE_PAIRS",
     "SEED_DERIVATION",
     "SPLIT_VALUES",
     "STRATEGIES",
     "Ratios",
+    "SplitFingerprint",
     "SplitReport",
     "assign_blocks",
     "assign_cities",
     "assign_random",
     "assign_regions",
+    "check_fingerprint",
     "check_options",
     "check_ratios",
+    "dataset_fingerprint",
     "leakage_report",
     "parse_ratios",
     "pose_table",
     "required_buffer",
+    "resplit_command",
     "split_dataset",
 ]
