@@ -1,0 +1,103 @@
+"""The honest protocol at a tiny size: candidates chosen on val, test scored once, the guard."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+from typing import Any
+
+import pytest
+import yaml
+
+pytest.importorskip("torch")
+
+from bearing_data.errors import DatasetError, OutputPathError, ParameterError
+from bearing_data.model.protocol import (
+    Candidate,
+    ProtocolOptions,
+    read_candidates,
+    run_protocol,
+)
+from bearing_data.schemas import validator
+from bearing_data.splits import dataset_fingerprint, parse_ratios, split_dataset
+
+
+def _options(tmp_path: Path, tiny_config: dict[str, Any]) -> ProtocolOptions:
+    cfg = tmp_path / "tiny.yaml"
+    cfg.write_text(yaml.safe_dump(tiny_config))
+    return ProtocolOptions(
+        config=cfg,
+        candidates=(
+            Candidate("a", ("train.lr=0.001",)),
+            Candidate("b", ("train.lr=0.003", "train.warmup_steps=1")),
+        ),
+        steps=2,
+        baselines=("m2t-oracle",),
+        n_routes=1,
+    )
+
+
+def test_protocol_chooses_on_val_and_scores_test_once(
+    tiny_dataset: Path, tiny_config: dict[str, Any], tmp_path: Path
+) -> None:
+    ds = tmp_path / "ds"
+    shutil.copytree(tiny_dataset, ds)
+    opts = _options(tmp_path, tiny_config)
+    out = tmp_path / "honest"
+    doc = run_protocol(ds, out, opts)
+    on_disk = json.loads((out / "protocol.json").read_text())
+    assert on_disk == json.loads(json.dumps(doc))
+    assert list(validator("protocol").iter_errors(on_disk)) == []
+    assert list(validator("fingerprint").iter_errors(on_disk["fingerprint"])) == []
+    fp = dataset_fingerprint(ds)
+    assert fp is not None and on_disk["fingerprint"]["fingerprint"] == fp.fingerprint
+    vals = {c["name"]: c["val"] for c in on_disk["candidates"]}
+    assert set(vals) == {"a", "b"} and all(v["n"] == 6 for v in vals.values())  # all val samples
+    # the chosen one has the lowest val MLE (independently: from each candidate's val report)
+    mle = {
+        n: json.loads((out / "candidates" / n / "val" / "evaluation.json").read_text())[
+            "overall"]["mle_m"]
+        for n in vals
+    }  # fmt: skip
+    assert on_disk["choice"]["chosen"] == min(mle, key=lambda n: (round(mle[n], 2), n))
+    assert all(c["training"]["steps"] == 2 for c in on_disk["candidates"])  # same budget
+    test = on_disk["test"]
+    assert test["scorings"] == 1 and test["scored_once"] and test["status"] == "scored"
+    bench = json.loads((out / test["benchmark"]).read_text())
+    assert bench["split"] == "test" and [m["method"] for m in bench["methods"]] == [
+        "m2t-oracle", "bearing-uav"]  # fmt: skip
+    md = (out / "protocol.md").read_text()
+    assert "all numbers on VAL" in md and "scored once" in md
+
+    # the guard: test is not scored a second time without --rescore-test, nothing changes
+    before = (out / "protocol.json").read_bytes()
+    with pytest.raises(OutputPathError, match="has scored test already"):
+        run_protocol(ds, out, opts)
+    assert (out / "protocol.json").read_bytes() == before
+    again = run_protocol(ds, out, opts, rescore_test=True)  # runs reused, the rescoring recorded
+    assert again["test"]["scorings"] == 2 and not again["test"]["scored_once"]
+    assert "2 times (--rescore-test)" in (out / "protocol.md").read_text()
+
+    # a re-split dataset: the candidates' runs in the folder are refused by their fingerprint
+    split_dataset(ds, strategy="block", ratios=parse_ratios("0.5,0.25,0.25"), seed=7)
+    with pytest.raises(DatasetError, match=fp.short):
+        run_protocol(ds, out, opts, rescore_test=True)
+
+
+def test_protocol_checks_its_options(tmp_path: Path, tiny_config: dict[str, Any]) -> None:
+    opts = _options(tmp_path, tiny_config)
+    with pytest.raises(ParameterError, match="exactly one budget"):
+        run_protocol(tmp_path, tmp_path / "o", ProtocolOptions(config=opts.config))
+    with pytest.raises(ParameterError, match="--rule 'best' is unknown"):
+        run_protocol(tmp_path, tmp_path / "o", ProtocolOptions(config=opts.config, steps=1,
+                                                               rule="best"))  # fmt: skip
+    cands = tmp_path / "c.yaml"
+    cands.write_text("paper: []\nwarm: [train.warmup_steps=5]\n")
+    assert read_candidates(cands) == (
+        Candidate("paper"),
+        Candidate("warm", ("train.warmup_steps=5",)),
+    )
+    cands.write_text("- a\n")
+    with pytest.raises(ParameterError, match="not a mapping"):
+        read_candidates(cands)
