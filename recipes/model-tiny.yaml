@@ -1,9 +1,10 @@
 # Bearing-UAV on a CPU: the paper's architecture (GLUF, RCE, PSG, cross-attention, dual heads)
 # and loss on a small CNN backbone trained from scratch, at 64 px inputs (a 256 px patch at
 # 0.25 m/px becomes 1 m/px). Sized for a 2-core CPU: one step of 32 samples takes well under
-# a second. The paper's loss (Smooth-L1, 0.8 / 0.2) is the default here too; the documented
-# improvements are switches with their ablation in README "Reference model": a heading-only
-# warm-up, equal loss weights and a final cosine anneal:
+# a second. The paper's loss (Smooth-L1, 0.8 / 0.2) is the default here too; the options are
+# switches (README "Reference model" says which split each figure was measured on; choose
+# between them on val with benchmarks/model_honest.py): a heading-only warm-up, equal loss
+# weights and a final cosine anneal:
 #   bearing-data train DATASET --config recipes/model-tiny.yaml --out run-tiny \
 #     --set train.warmup_steps=1000 --set 'train.loss_weights=[0.5,0.5]' \
 #     --set train.anneal_fraction=0.3
