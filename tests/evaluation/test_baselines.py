@@ -4,6 +4,7 @@ feature-matching accuracy, retrieval, oracle+noise calibration, and the plug-in 
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -146,3 +147,20 @@ def test_plugin_registry_and_interface(ds: EvalDataset) -> None:
     with pytest.raises(ParameterError, match="bad parameters"):
         make_localizer("oracle+noise", sigma_x=3)
     assert {"m2t-oracle", "m2t-retrieval", "feature-matching", "oracle+noise"} <= set(LOCALIZERS)
+
+
+class _Picky(_Spy):
+    """A localizer that refuses every dataset but one (as bearing-uav refuses another split)."""
+
+    def check_dataset(self, root: Path) -> None:
+        if root.name != "the-one":
+            raise ParameterError(f"not trained for '{root.name}'")
+
+
+def test_make_localizer_hands_the_dataset_to_check_dataset(tmp_path: Path) -> None:
+    name = f"{__name__}:_Picky"
+    assert isinstance(make_localizer(name), _Picky)  # no dataset given: nothing to check
+    assert isinstance(make_localizer(name, for_dataset=tmp_path / "the-one"), _Picky)
+    with pytest.raises(ParameterError, match="not trained for 'other'"):
+        make_localizer(name, for_dataset=tmp_path / "other")
+    assert isinstance(make_localizer(f"{__name__}:_Spy", for_dataset=tmp_path), _Spy)
