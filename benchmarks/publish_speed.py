@@ -44,12 +44,14 @@ from bearing_data.publishing import (
     validation_summary,
 )
 
-LINKED = ("sat", "tiles", "cities", "uav", "weather")
+LINKED = ("sat", "tiles", "cities", "uav", "weather", "query")
 COPIED = ("manifest.json", "metadata.csv", "tiles.csv", "blocks.csv")
 
 
 def scratch_copy(dataset: Path, into: Path, split: str, seed: int) -> Path:
-    """A copy of ``dataset``'s tables with its image folders linked, split if asked."""
+    """A copy of ``dataset``'s tables with its image folders hard-linked (publish refuses a
+    symbolic link out of the dataset, so the scratch copy cannot point at the original), split
+    if asked. ``--workdir`` must be on the dataset's file system."""
     root = into / dataset.resolve().name
     root.mkdir(parents=True)
     for name in COPIED:
@@ -57,7 +59,7 @@ def scratch_copy(dataset: Path, into: Path, split: str, seed: int) -> Path:
             shutil.copy2(dataset / name, root / name)
     for name in LINKED:
         if (dataset / name).is_dir():
-            os.symlink((dataset / name).resolve(), root / name)
+            shutil.copytree(dataset / name, root / name, copy_function=os.link)
     if split == "random":
         from bearing_data.splits import split_dataset
 
