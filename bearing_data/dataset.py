@@ -142,8 +142,10 @@ def load_dataset_city(
         dsm_path=(root / dsm) if dsm else None,
     )
     if record.get("query") is not None:  # the second epoch, stored on the same grid
-        q = load_city(root / record["query"]["image"], city_id, tile_size=tile_size)
-        city = replace(city, query=QueryImage(q.rgb, q.valid, record["query"]))
+        q_dsm = record["query"].get("dsm") if with_dsm else None  # a synthetic epoch's own
+        q = load_city(root / record["query"]["image"], city_id, tile_size=tile_size,
+                      dsm_path=(root / q_dsm) if q_dsm else None)  # fmt: skip
+        city = replace(city, query=QueryImage(q.rgb, q.valid, record["query"], dsm=q.dsm))
     return city, record
 
 

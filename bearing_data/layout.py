@@ -11,6 +11,8 @@
     cities/{city}/rsi.json              the reference-layout sidecar of rsi.tif
     cities/{city}/dsm.tif               DSM on the same grid, when the city has one
     cities/{city}/query.tif             the second epoch (recipe key query:) on the same grid
+    cities/{city}/query_change.tif      where a synthetic epoch's ground changed (1 = changed)
+    cities/{city}/query_dsm.tif         a synthetic epoch's own surface heights (same grid)
     tiles/{city}/{city}_rRR_cCC.jpg     remote-sensing tiles (RSTs)
     sat/{city}/{block}/{sample}.jpg     satellite-view patch of a pose, with {sample}.json beside
     poses/report.csv                    sample --poses: every given pose, sampled or why not
@@ -46,6 +48,7 @@ __all__ = [
     "city_image",
     "city_query",
     "city_query_change",
+    "city_query_dsm",
     "city_record",
     "city_sidecar",
     "portable_path",
@@ -101,6 +104,11 @@ def city_query(city_id: str) -> str:
 def city_query_change(city_id: str) -> str:
     """Where a synthetic query epoch's ground changed (uint8 GeoTIFF, 1 = changed)."""
     return f"cities/{city_id}/query_change.tif"
+
+
+def city_query_dsm(city_id: str) -> str:
+    """A synthetic query epoch's own DSM (float32 GeoTIFF, metres: its buildings)."""
+    return f"cities/{city_id}/query_dsm.tif"
 
 
 def city_sidecar(city_id: str) -> str:

@@ -171,7 +171,9 @@ class UavSpec:
 
     ``height_m`` None means the reference's 204.5 m per 64 m of patch (see :class:`CameraSpec`);
     ``per_block`` None renders every sample, else the first ``per_block`` of each block;
-    ``attach_fit`` is how ``attach-uav`` fits images of another size to the patch size.
+    ``attach_fit`` is how ``attach-uav`` fits images of another size to the patch size;
+    ``source`` is the epoch the views are ray-cast over: ``reference`` (the city image and DSM)
+    or ``query`` (the city's query epoch, over its own DSM when it has one, else the city's).
     """
 
     height_m: float | None = None
@@ -182,6 +184,7 @@ class UavSpec:
     shadow: UavShadow = field(default_factory=UavShadow)
     seed_offset: int = 0
     attach_fit: Literal["crop", "resize", "error"] = "crop"
+    source: Literal["reference", "query"] = "reference"
 
     def height_for(self, patch_size_m: float) -> float:
         """Camera height above ground for a UVP whose nadir footprint is this wide."""
@@ -255,6 +258,8 @@ class Recipe:
         data: dict[str, Any] = clean(asdict(self))
         data.pop("source", None)
         data.pop("base_dir", None)
+        if self.uav is not None and self.uav.source == "reference":
+            data["uav"].pop("source")  # the default, left out as before the key existed
         for spec, city in zip(self.cities, data["cities"], strict=True):
             city.pop("warp", None)  # written back as the recipe keys it came from
             city.pop("query", None)
@@ -416,6 +421,8 @@ def parse_recipe(data: Any, base_dir: Path, source: str = "recipe") -> Recipe:
     if bad is not None:
         raise RecipeError(f"{source}: uav.{bad} has its minimum above its maximum",
                           "write ranges as [min, max]")  # fmt: skip
+    if uav is not None and uav.source == "query":
+        _check_query_source(cities, source)
     return Recipe(
         name=data["name"],
         description=data.get("description", ""),
@@ -430,6 +437,17 @@ def parse_recipe(data: Any, base_dir: Path, source: str = "recipe") -> Recipe:
         uav=uav,
         base_dir=base_dir,
     )
+
+
+def _check_query_source(cities: list[CitySpec], source: str) -> None:
+    """``uav.source: query`` needs every city to have a query epoch."""
+    for c in cities:
+        if c.query is None and (c.synthetic is None or c.synthetic.query is None):
+            raise RecipeError(
+                f"{source}: uav.source is 'query' but city '{c.id}' has no query epoch",
+                "give it query: files (a file city) or synthetic.query (a synthetic city), "
+                "or set uav.source: reference",
+            )
 
 
 def load_recipe(path: Path | str) -> Recipe:

@@ -58,10 +58,10 @@ def ingest_city(spec: CitySpec, recipe: Recipe) -> tuple[CityImage, dict[str, An
 
 def synthetic_query(s: SyntheticSpec) -> QueryImage:
     """A synthetic city's query epoch (:func:`sources.synth.generate_query_epoch`) as the
-    city's second epoch: every drawn value recorded, with its change mask."""
+    city's second epoch: every drawn value recorded, with its change mask and its own DSM."""
     epoch = generate_query_epoch(s.size, s.gsd, s.seed, s.query)
     record = {"kind": "synthetic", "params": epoch.params, "nodata_fraction": 0.0}
-    return QueryImage(epoch.rgb, None, record, change_mask=epoch.change_mask)
+    return QueryImage(epoch.rgb, None, record, change_mask=epoch.change_mask, dsm=epoch.dsm)
 
 
 def ingest_query(city: CityImage, spec: QuerySpec, recipe: Recipe) -> QueryImage:

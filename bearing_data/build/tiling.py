@@ -61,6 +61,9 @@ def write_city(
             changed = city.query.change_mask.astype(np.uint8)
             write_geotiff(stage.file(layout.city_query_change(cid)), changed, city.georef)
             stage.add_existing(layout.city_query_change(cid))
+        if city.query.dsm is not None:
+            write_geotiff(stage.file(layout.city_query_dsm(cid)), city.query.dsm, city.georef)
+            stage.add_existing(layout.city_query_dsm(cid))
     sidecar = sidecar_from_georeference(city.georef, "rsi.tif", alt=city.alt, time=city.time)
     stage.write_json(layout.city_sidecar(cid), sidecar)
     lon, lat = city.georef.center_lonlat
@@ -97,6 +100,8 @@ def write_city(
     if city.query is not None:
         changes = {} if city.query.change_mask is None else {
             "change_mask": layout.city_query_change(cid)}  # fmt: skip
+        if city.query.dsm is not None:
+            changes["dsm"] = layout.city_query_dsm(cid)
         record["query"] = {"image": layout.city_query(cid), **city.query.record, **changes}
     stage.write_json(layout.city_record(cid), record)
     return record

@@ -84,7 +84,8 @@ def cache_pixels(stage_path: Path, city: CityImage) -> None:
     q = city.query
     arrays = {"bgr": city.bgr, "valid": city.valid, "dsm": city.dsm,
               "query_bgr": None if q is None else q.bgr,
-              "query_valid": None if q is None else q.valid}  # fmt: skip
+              "query_valid": None if q is None else q.valid,
+              "query_dsm": None if q is None else q.dsm}  # fmt: skip
     for name, arr in arrays.items():
         if arr is not None:
             with atomic_path(folder / f"{name}.npy") as part, open(part, "wb") as fh:
@@ -109,7 +110,8 @@ def _open_city(job: BlockJob) -> CityImage:
     bgr, query_bgr = load("bgr"), load("query_bgr")
     query = None
     if query_bgr is not None:
-        query = QueryImage(query_bgr[..., ::-1], load("query_valid"), record["query"])
+        query = QueryImage(query_bgr[..., ::-1], load("query_valid"), record["query"],
+                           dsm=load("query_dsm"))  # fmt: skip
         query.__dict__["bgr"] = query_bgr
     city = CityImage(job.city_id, bgr[..., ::-1], georef, load("valid"), image, dsm=load("dsm"),
                      query=query)  # fmt: skip

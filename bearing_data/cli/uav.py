@@ -76,6 +76,10 @@ def render_cmd(
     photometric: Annotated[
         bool, typer.Option(help="Exposure/white-balance/gamma shift, haze and extra shadows.")
     ] = True,
+    source: Annotated[
+        str | None,
+        typer.Option(help="Epoch to ray-cast over: reference or query (recipe: uav.source)."),
+    ] = None,
     workers: WorkersOption = 0,
     scheduler: SchedulerOption = "local",
     scheduler_address: AddressOption = None,
@@ -98,6 +102,7 @@ def render_cmd(
         height_m=height,
         seed_offset=seed_offset,
         photometric=photometric,
+        source=source,
     )
     with progress_bar() as progress:
         report = render_dataset(

@@ -88,6 +88,9 @@ class QueryImage:
     #: Where the ground itself changed between the epochs (a synthetic epoch knows; a file
     #: query does not: None).
     change_mask: NDArray[np.bool_] | None = None
+    #: The epoch's own surface heights (m) when it has them (a synthetic epoch: its buildings
+    #: added and removed); None: the city's DSM stands for it (a file query).
+    dsm: NDArray[np.float32] | None = None
 
     @cached_property
     def bgr(self) -> NDArray[np.uint8]:

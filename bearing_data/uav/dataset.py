@@ -23,6 +23,7 @@ from bearing_data.dataset import (
     dataset_city_size,
     dataset_recipe,
     load_dataset_city,
+    read_city_record,
     read_sample_json,
     update_sample_json,
 )
@@ -58,7 +59,12 @@ UAV_SCHEMA_VERSION = "1.0"
 
 @dataclass
 class UavRenderer:
-    """Renders the UVPs of one city: its pixels, DSM (or none), the spec and the root seed."""
+    """Renders the UVPs of one city: its pixels, DSM (or none), the spec and the root seed.
+
+    ``spec.source`` picks the epoch: ``reference`` ray-casts over the city image and DSM,
+    ``query`` over the city's query epoch and its own DSM (a synthetic epoch), else the city's.
+    ``dsm_path`` is the dataset path of the city's DSM, recorded with each view.
+    """
 
     city: CityImage
     spec: UavSpec
@@ -68,21 +74,34 @@ class UavRenderer:
     jpeg_quality: int = 95
     dsm_path: str | None = None
     _dsm_max: float = field(init=False, default=0.0)
+    _bgr: NDArray[np.uint8] = field(init=False, repr=False)
+    _dsm: NDArray[np.float32] | None = field(init=False, default=None, repr=False)
 
     def __post_init__(self) -> None:
-        dsm = self.city.dsm
+        self._bgr, self._dsm = self.city.bgr, self.city.dsm
+        if self.spec.source == "query":
+            q = self.city.query
+            if q is None:
+                raise DatasetError(
+                    f"city '{self.city.city_id}' has no query epoch to render UAV views from",
+                    "give it query: files or synthetic.query, or use uav source reference",
+                )
+            self._bgr = q.bgr
+            if q.dsm is not None:
+                self._dsm, self.dsm_path = q.dsm, layout.city_query_dsm(self.city.city_id)
+        dsm = self._dsm
         self._dsm_max = float(dsm.max()) if dsm is not None else 0.0
 
     # ----------------------------------------------------------------- one sample
     def render(self, record: dict[str, Any]) -> tuple[NDArray[np.uint8], dict[str, Any]]:
         """A sample's UVP (BGR) and the ``uav`` object of its JSON."""
-        cam, p = sample_camera(record, self.spec, self.seed, self.city.dsm, self.size)
-        img = render_view(self.city.bgr, self.city.dsm, cam, p, self.spec, dsm_max=self._dsm_max)
+        cam, p = sample_camera(record, self.spec, self.seed, self._dsm, self.size)
+        img = render_view(self._bgr, self._dsm, cam, p, self.spec, dsm_max=self._dsm_max)
         sid, cid = str(record["sample_id"]), str(record["city_id"])
         block_id = f"{cid}_b{int(record['block_x']):02d}_{int(record['block_y']):02d}"
         rel = f"{layout.sample_dir('uav', cid, block_id)}/{sid}.{self.image_format}"
-        has_dsm = self.city.dsm is not None
-        uav = {
+        has_dsm = self._dsm is not None
+        uav: dict[str, Any] = {
             "schema_version": UAV_SCHEMA_VERSION,
             "image": f"{sid}.{self.image_format}",
             "image_path": rel,
@@ -100,6 +119,8 @@ class UavRenderer:
             },
             "capture": None,
         }
+        if self.spec.source == "query":  # absent: the reference epoch (records as before)
+            uav["epoch"] = "query"
         return img, uav
 
     def wanted(self, record: dict[str, Any]) -> bool:
@@ -160,6 +181,16 @@ def _parse_dsm_args(dsm: dict[str, Path] | None, ids: list[str]) -> dict[str, Pa
         if not Path(path).is_file():
             raise ImageReadError(path, "no such file", "check the --dsm path")
     return out
+
+
+def _check_query_epochs(root: Path, cities: list[str]) -> None:
+    """``source: query`` needs every rendered city to have a query epoch."""
+    for cid in cities:
+        if read_city_record(root, cid).get("query") is None:
+            raise DatasetError(
+                f"city '{cid}' has no query epoch to render UAV views from",
+                "build it with query: files or synthetic.query, or render with --source reference",
+            )
 
 
 # --------------------------------------------------------------------------- the render step
@@ -318,6 +349,8 @@ def render_dataset(
         if cid not in ids:
             raise ParameterError(f"dataset has no samples of city '{cid}'", f"cities: {ids}")
     dsm_args = _parse_dsm_args(dsm, ids)
+    if spec.source == "query":
+        _check_query_epochs(root, chosen)
     estimate = _render_estimate(root, meta, chosen, spec, scheduler)
     if preflight(estimate, root, size_check):
         return UavReport(root, {}, {}, 0.0, 0.0, estimate)
@@ -369,10 +402,13 @@ def render_dataset(
         per_city = {
             cid: {"rendered": views[cid], "captured": 0, "dsm": with_dsm[cid]} for cid in chosen
         }
+        uav_record = spec_record(spec)
+        if recipe.uav is not None and recipe.uav.source == "query":
+            uav_record["source"] = spec.source  # else the merge would keep the old 'query'
         update_manifest(
             stage,
             {
-                "recipe": {"uav": spec_record(spec)},
+                "recipe": {"uav": uav_record},
                 "uav": manifest_section(spec, per_city),
             },
         )

@@ -48,7 +48,8 @@ FRAMES = (
 
 
 def spec_record(spec: UavSpec) -> dict[str, Any]:
-    """The spec as JSON (ranges as lists, nulls kept so a merge cannot leave stale values)."""
+    """The spec as JSON (ranges as lists, nulls kept so a merge cannot leave stale values;
+    ``source`` only when it is ``query``, so reference-epoch records read as before it existed)."""
 
     def lists(obj: Any) -> Any:
         if isinstance(obj, dict):
@@ -58,6 +59,8 @@ def spec_record(spec: UavSpec) -> dict[str, Any]:
         return obj
 
     out: dict[str, Any] = lists(asdict(spec))
+    if spec.source == "reference":
+        del out["source"]
     return out
 
 
@@ -123,6 +126,8 @@ class SpecOverrides:
     seed_offset: int | None = None
     #: False switches the photometric shift, the haze and the extra shadows off.
     photometric: bool = True
+    #: The epoch the views are ray-cast over (``reference`` or ``query``).
+    source: str | None = None
 
     def apply(self, spec: UavSpec) -> UavSpec:
         """``spec`` with these overrides, each checked first."""
@@ -145,6 +150,12 @@ class SpecOverrides:
             if self.seed_offset < 0:
                 raise ParameterError(f"--seed-offset {self.seed_offset} must be 0 or more")
             spec = replace(spec, seed_offset=self.seed_offset)
+        if self.source is not None:
+            if self.source not in ("reference", "query"):
+                raise ParameterError(
+                    f"--source '{self.source}' is not an epoch", "use --source reference or query"
+                )
+            spec = replace(spec, source="query" if self.source == "query" else "reference")
         if not self.photometric:
             spec = replace(
                 spec,
