@@ -53,7 +53,16 @@ def score(root: Path, method: str, view: str, limit: int, out: Path) -> dict[str
     cli("baseline", method, root, "--view", view, "--split", "test", "--limit", limit,
         "--out", pred)  # fmt: skip
     cli(
-        "evaluate", root, pred, "--view", view, "--split", "test", "--out", out / f"{method}_{view}"
+        "evaluate",
+        root,
+        pred,
+        "--view",
+        view,
+        "--split",
+        "test",
+        "--partial",
+        "--out",
+        out / f"{method}_{view}",
     )
     doc: dict[str, Any] = json.loads((out / f"{method}_{view}" / "evaluation.json").read_text())
     return doc
