@@ -108,7 +108,7 @@ def main() -> int:
         r1, lsr = cell(doc, "recall_at_1", 1), cell(doc, "lsr_15", 1)
         n, failed = doc["n_evaluated"], doc["failures"]
         mle = cell(doc, "mle_m")
-        print(f"| {column} | {method} | {r1} | {lsr} | {mle} | {mhe} | {failed} | {n} |")
+        print(f"| {column} | {method} | {r1} | {lsr} | {mle} | {mhe} | {'—' if failed is None else failed} | {n} |")
     return 0
 
 
