@@ -108,7 +108,8 @@ def main() -> int:
         r1, lsr = cell(doc, "recall_at_1", 1), cell(doc, "lsr_15", 1)
         n, failed = doc["n_evaluated"], doc["failures"]
         mle = cell(doc, "mle_m")
-        print(f"| {column} | {method} | {r1} | {lsr} | {mle} | {mhe} | {'—' if failed is None else failed} | {n} |")
+        failed = "—" if failed is None else failed
+        print(f"| {column} | {method} | {r1} | {lsr} | {mle} | {mhe} | {failed} | {n} |")
     return 0
 
 
