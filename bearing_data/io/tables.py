@@ -22,6 +22,7 @@ __all__ = [
     "METADATA_COLUMNS",
     "REFERENCE_COLUMNS",
     "REFERENCE_PYRAMID_COLUMNS",
+    "infer_column_kind",
     "merge_city_table",
     "read_table",
     "table_to_csv",
@@ -145,6 +146,19 @@ def read_table(path: Path) -> pd.DataFrame:
     header = pd.read_csv(path, nrows=0).columns
     text = {c: str for c in header if c.endswith(("_id", "_path", "_tile")) or c == "path"}
     return pd.read_csv(path, keep_default_na=False, na_values=[""], dtype=text)
+
+
+def infer_column_kind(values: Any) -> str:
+    """The type of a column not in a schema, from its values as text: ``int64`` when every
+    filled value parses as one, else ``float64``, else ``string`` (empty cells ignored)."""
+    filled = values[values != ""]
+    for kind, dtype in (("int64", np.int64), ("float64", np.float64)):
+        try:
+            filled.astype(dtype)
+        except ValueError:
+            continue
+        return kind
+    return "string"
 
 
 def merge_city_table(

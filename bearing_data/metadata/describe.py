@@ -25,6 +25,7 @@ from bearing_data.dataset import city_ids, dataset_files, read_city_record
 from bearing_data.errors import DatasetError, MissingDependencyError, ParameterError
 from bearing_data.io.codecs import hash_file
 from bearing_data.io.manifest import read_manifest
+from bearing_data.io.tables import infer_column_kind
 from bearing_data.schemas import load_schema
 from bearing_data.sources.georef import Georeference, normalize_lon
 
@@ -267,19 +268,8 @@ def column_kinds(df: pd.DataFrame, schema_name: str) -> dict[str, str]:
         prop = props.get(name)
         t = prop.get("type") if isinstance(prop, dict) else None
         t = next((x for x in t if x != "null"), "string") if isinstance(t, list) else t
-        out[name] = kinds.get(str(t)) or _infer(df[name].to_numpy(dtype=str))
+        out[name] = kinds.get(str(t)) or infer_column_kind(df[name].to_numpy(dtype=str))
     return out
-
-
-def _infer(values: Any) -> str:
-    filled = values[values != ""]
-    for kind, dtype in (("int64", np.int64), ("float64", np.float64)):
-        try:
-            filled.astype(dtype)
-        except ValueError:
-            continue
-        return kind
-    return "string"
 
 
 def column_description(schema_name: str, column: str) -> str:

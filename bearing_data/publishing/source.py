@@ -24,6 +24,7 @@ from bearing_data.dataset import dataset_files
 from bearing_data.errors import DatasetError
 from bearing_data.io.manifest import read_manifest
 from bearing_data.io.staging import relkey, safe_relpath
+from bearing_data.io.tables import infer_column_kind
 from bearing_data.parallel import Executor
 from bearing_data.progress import NULL_PROGRESS, Progress
 from bearing_data.schemas import load_schema
@@ -144,17 +145,6 @@ def _schema_kinds(schema_name: str) -> dict[str, tuple[str, str]]:
     return out
 
 
-def _infer_kind(values: NDArray[np.str_]) -> str:
-    filled = values[values != ""]
-    for kind, dtype in (("int64", np.int64), ("float64", np.float64)):
-        try:
-            filled.astype(dtype)
-        except ValueError:
-            continue
-        return kind
-    return "string"
-
-
 def table_columns(df: pd.DataFrame, schema_name: str, skip: Iterable[str]) -> list[Column]:
     """The published label columns of a table: every column but ``skip`` and the paths,
     typed by the table's schema (or inferred from the values)."""
@@ -165,7 +155,7 @@ def table_columns(df: pd.DataFrame, schema_name: str, skip: Iterable[str]) -> li
         if name in skipped or name.endswith("_path"):
             continue
         kind, desc = known.get(name, (None, ""))
-        cols.append(Column(name, kind or _infer_kind(df[name].to_numpy(dtype=str)), desc))
+        cols.append(Column(name, kind or infer_column_kind(df[name].to_numpy(dtype=str)), desc))
     return cols
 
 

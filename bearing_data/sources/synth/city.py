@@ -31,6 +31,19 @@ class SyntheticCity:
     gsd: float  # metres per pixel
 
 
+def city_frame(size: int, gsd: float, seed: int, height: int | None) -> Frame:
+    """The pixel frame of a city of ``size`` x ``height`` (default square) px at ``gsd``;
+    ValueError for non-positive sizes or gsd and for a negative seed."""
+    rows = size if height is None else height
+    if size < 1 or rows < 1:
+        raise ValueError(f"image size must be positive, got {size}x{rows}")
+    if not gsd > 0:
+        raise ValueError(f"gsd must be positive, got {gsd}")
+    if seed < 0:
+        raise ValueError(f"seed must be non-negative, got {seed}")
+    return Frame.create(int(size), int(rows), float(gsd))
+
+
 def generate_city(
     size: int = 4096, gsd: float = 0.25, seed: int = 0, *, height: int | None = None
 ) -> SyntheticCity:
@@ -39,14 +52,7 @@ def generate_city(
     height defaults to size (square); width = size. Sizes are pixels, gsd is metres/pixel.
     Raises ValueError for non-positive sizes or gsd and for negative seeds.
     """
-    rows = size if height is None else height
-    if size < 1 or rows < 1:
-        raise ValueError(f"image size must be positive, got {size}x{rows}")
-    if not gsd > 0:
-        raise ValueError(f"gsd must be positive, got {gsd}")
-    if seed < 0:
-        raise ValueError(f"seed must be non-negative, got {seed}")
-    frame = Frame.create(int(size), int(rows), float(gsd))
+    frame = city_frame(size, gsd, seed, height)
     layout_seq, objects_seq, render_seq = np.random.SeedSequence(seed).spawn(3)
     layout = build_layout(np.random.default_rng(layout_seq), frame)
     scene = place_objects(np.random.default_rng(objects_seq), layout)

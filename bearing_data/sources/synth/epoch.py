@@ -25,10 +25,10 @@ from bearing_data.seeds import query_epoch_stream
 
 from ._changes import change_mask, edit_scene
 from ._compose import Look, render
-from ._fields import Frame
 from ._layout import build_layout
 from ._placement import place_objects
 from ._sensor import apply_sensor
+from .city import city_frame
 from .epoch_spec import QueryEpochSpec, resolve_params
 
 __all__ = ["QueryEpoch", "generate_query_epoch"]
@@ -56,14 +56,7 @@ def generate_query_epoch(
     (None: ``QueryEpochSpec()``, the default gap). Raises ValueError for the arguments
     ``generate_city`` refuses; a bad spec is refused when it is made (ParameterError)."""
     spec = QueryEpochSpec() if spec is None else spec
-    rows = size if height is None else height
-    if size < 1 or rows < 1:
-        raise ValueError(f"image size must be positive, got {size}x{rows}")
-    if not gsd > 0:
-        raise ValueError(f"gsd must be positive, got {gsd}")
-    if seed < 0:
-        raise ValueError(f"seed must be non-negative, got {seed}")
-    frame = Frame.create(int(size), int(rows), float(gsd))
+    frame = city_frame(size, gsd, seed, height)
     layout_seq, objects_seq, render_seq = np.random.SeedSequence(seed).spawn(3)
     layout = build_layout(np.random.default_rng(layout_seq), frame)
     scene = place_objects(np.random.default_rng(objects_seq), layout)
