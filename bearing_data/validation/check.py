@@ -39,6 +39,12 @@ from bearing_data.validation.split_files import _SPLIT_CHECKS, _check_splits, _s
 
 __all__ = ["check_dataset"]
 
+#: Tables that some steps add (``sample --poses``, ``score``), checked when present.
+_OPTIONAL_TABLES = (
+    (layout.POSE_REPORT, "pose-report"),
+    (layout.MISREGISTRATION, "misregistration"),
+)
+
 #: Tables of the weather variants (``bearing-data augment``).
 _VARIANT_TABLES = f"{layout.WEATHER_DIR}/*/{layout.METADATA}"
 
@@ -109,6 +115,10 @@ def check_dataset(
     )
     if meta is not None:
         refs[layout.METADATA] = "the dataset layout"
+    for rel, schema in _OPTIONAL_TABLES:
+        if (root / rel).is_file():  # written by later steps; skipped when absent
+            with col.guard(rel, "columns", f"schema.{schema}"):
+                _check_table(root, col, rel, schema)
     variants: dict[str, pd.DataFrame] = {}
     for path in sorted(root.glob(_VARIANT_TABLES)):
         rel = path.relative_to(root).as_posix()

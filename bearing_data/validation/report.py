@@ -27,6 +27,8 @@ CHECKS: dict[str, str] = {
     "schema.tiles": "tiles.csv cells: types, ranges, patterns",
     "schema.blocks": "blocks.csv cells: types, ranges, patterns",
     "schema.metadata": "metadata.csv cells: types, ranges, patterns (core and optional columns)",
+    "schema.pose-report": "poses/report.csv (sample --poses), when present: columns and cells",
+    "schema.misregistration": "misregistration.csv (score, query cities), when present",
     "schema.sample": "every per-sample JSON against sample.schema.json",
     "columns": "table columns: the core ones in order, known optional ones after, none twice",
     "ids.unique": "no sample, tile or block id twice in its table or split file",

@@ -232,7 +232,9 @@ def test_untouched_dataset_passes(built: Path) -> None:
     assert report["ok"] and report["total"] == 0 and report["findings"] == []
     statuses = {c["check"]: c["status"] for c in report["checks"]}
     assert statuses["files.decode"] == "skip"  # --deep only
-    assert {s for c, s in statuses.items() if c != "files.decode"} == {"pass"}
+    absent = {"schema.pose-report", "schema.misregistration"}  # tables it does not have
+    assert {statuses[c] for c in absent} == {"skip"}
+    assert {s for c, s in statuses.items() if c not in {"files.decode", *absent}} == {"pass"}
     assert set(statuses) == set(CHECKS) - {"internal"}
     assert report["stats"]["samples"] == 49 * PER_BLOCK
     assert "OK" in output and "splits.disjoint" in output
