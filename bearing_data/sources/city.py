@@ -95,11 +95,11 @@ class QueryImage:
     @cached_property
     def bgr(self) -> NDArray[np.uint8]:
         """The pixels in OpenCV's channel order (the query patches are cut from them)."""
-        return np.asarray(cv2.cvtColor(self.rgb, cv2.COLOR_RGB2BGR), dtype=np.uint8)
+        return _to_bgr(self.rgb)
 
     @property
     def nodata_fraction(self) -> float:
-        return 0.0 if self.valid is None else float(1.0 - self.valid.mean())
+        return _nodata_share(self.valid)
 
 
 @dataclass(frozen=True, eq=False)
@@ -130,11 +130,19 @@ class CityImage:
     @cached_property
     def bgr(self) -> NDArray[np.uint8]:
         """The pixels in OpenCV's channel order, made once for the many patches cut from them."""
-        return np.asarray(cv2.cvtColor(self.rgb, cv2.COLOR_RGB2BGR), dtype=np.uint8)
+        return _to_bgr(self.rgb)
 
     @property
     def nodata_fraction(self) -> float:
-        return 0.0 if self.valid is None else float(1.0 - self.valid.mean())
+        return _nodata_share(self.valid)
+
+
+def _to_bgr(rgb: NDArray[np.uint8]) -> NDArray[np.uint8]:
+    return np.asarray(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), dtype=np.uint8)
+
+
+def _nodata_share(valid: NDArray[np.bool_] | None) -> float:
+    return 0.0 if valid is None else float(1.0 - valid.mean())
 
 
 def _rasterio_reason(exc: RasterioError) -> str:

@@ -1,8 +1,5 @@
-"""build, tile, sample and synth: good input (run, then reopen what they wrote and check
-it) and bad input (one error line, nothing written).
-
-``tile`` then ``sample`` on small GeoTIFFs and reference-layout JPEGs; tables, tile pixels,
-per-sample JSON, lon/lat of tiles, centred cropping and black-border nodata.
+"""build, tile, sample and synth on bad input: one error line, a non-zero exit, nothing
+written (the good-input runs that reopen their outputs are in test_cli_build_outputs.py).
 """
 
 from __future__ import annotations
@@ -14,12 +11,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pandas as pd
 import pytest
 import rasterio
 import yaml
 from affine import Affine
-from PIL import Image
 from rasterio.errors import NotGeoreferencedWarning
 
 from tests.cli.cli_support import (
@@ -42,23 +37,6 @@ from tests.cli.cli_support import (
 
 COMMANDS = ("build", "tile", "sample", "synth")
 NON_SQUARE = ("non-square pixels", "0.25 m (x) by 0.5 m (y)", "gdalwarp -tr 0.25 0.25", "gsd:")
-
-PER_BLOCK = 5
-JPEG_TOLERANCE = 3.0  # mean absolute difference, 0-255 scale
-
-
-def read_csv(root: Path, name: str) -> pd.DataFrame:
-    return pd.read_csv(root / name, dtype={"city_id": str})
-
-
-def tile_pixels(root: Path, rel: str) -> np.ndarray:
-    with Image.open(root / rel) as im:
-        return np.asarray(im.convert("RGB")).astype(np.int16)
-
-
-def mean_abs_diff(a: np.ndarray, b: np.ndarray) -> float:
-    assert a.shape == b.shape, (a.shape, b.shape)
-    return float(np.abs(a.astype(np.int16) - b.astype(np.int16)).mean())
 
 
 # ---------------------------------------------------------------- bad-input builders
