@@ -2,7 +2,8 @@
 
 :mod:`~bearing_data.augment.specs` names the conditions (albumentations transforms and their
 parameter ranges), :mod:`~bearing_data.augment.functional` applies one to an image
-(:func:`apply_weather`, albumentations imported only then) and
+(:func:`apply_weather`, albumentations imported only then), :mod:`~bearing_data.augment.fog` is
+albumentations' RandomFog, the same bytes faster, and
 :mod:`~bearing_data.augment.dataset` augments a dataset (:func:`augment_dataset`).
 """
 
@@ -15,8 +16,8 @@ from bearing_data.augment.dataset import (
     dataset_weather_seed,
     variant_table,
 )
+from bearing_data.augment.fog import add_fog, fog_particles
 from bearing_data.augment.functional import (
-    add_fog_local,
     apply_weather,
     build_transform,
     import_albumentations,
@@ -41,12 +42,13 @@ __all__ = [
     "AugmentReport",
     "ConditionSpec",
     "TransformSpec",
-    "add_fog_local",
+    "add_fog",
     "apply_weather",
     "augment_dataset",
     "augmented_path",
     "build_transform",
     "dataset_weather_seed",
+    "fog_particles",
     "import_albumentations",
     "mixed_condition",
     "variant_table",

@@ -12,13 +12,12 @@ from __future__ import annotations
 
 import os
 import threading
-from functools import cache
 from typing import Any
 
-import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from bearing_data.augment.fast import FAST_TRANSFORMS, fast_transform_class
 from bearing_data.augment.specs import (
     CONDITIONS,
     EVAL_CONDITIONS,
@@ -31,7 +30,6 @@ from bearing_data.errors import MissingDependencyError, ParameterError
 from bearing_data.seeds import condition_stream
 
 __all__ = [
-    "add_fog_local",
     "apply_weather",
     "build_transform",
     "import_albumentations",
@@ -56,55 +54,9 @@ def build_transform(spec: TransformSpec, height: int) -> Any:
     for key in spec.scale_px:
         scaled = round(kwargs[key] * height / NOMINAL_SIZE)
         kwargs[key] = max(1, min(scaled, height - 1))
-    cls = _local_fog_class() if spec.name == "RandomFog" else getattr(alb, spec.name)
+    fast = spec.name in FAST_TRANSFORMS
+    cls = fast_transform_class(alb, spec.name) if fast else getattr(alb, spec.name)
     return cls(**kwargs, p=1.0)
-
-
-def add_fog_local(
-    img: NDArray[np.uint8],
-    intensity: float,
-    alpha_coef: float,
-    positions: list[tuple[int, int]],
-    radiuses: list[int],
-) -> NDArray[np.uint8]:
-    """albumentations 2.0.8's ``add_fog``, byte for byte, blending each particle over its
-    bounding box only (the original copies and blends the whole image per particle:
-    O(particles x pixels); outside a disc the blend returns the pixel unchanged)."""
-    result = img.copy()
-    height, width = result.shape[:2]
-    alpha = alpha_coef * intensity
-    for (x, y), r in zip(positions, radiuses, strict=True):
-        x0, y0 = max(0, x - r - 1), max(0, y - r - 1)
-        x1, y1 = min(width, x + r + 2), min(height, y + r + 2)
-        if x0 >= x1 or y0 >= y1:
-            continue
-        sub = result[y0:y1, x0:x1]
-        overlay = sub.copy()
-        cv2.circle(overlay, (x - x0, y - y0), int(r), (255, 255, 255), -1)
-        result[y0:y1, x0:x1] = cv2.addWeighted(overlay, alpha, sub, 1 - alpha, 0)
-    blur = max(3, min(height, width) // 30)
-    blur += 1 - blur % 2
-    return np.asarray(cv2.GaussianBlur(result, (blur, blur), 0), dtype=np.uint8)
-
-
-@cache
-def _local_fog_class() -> Any:
-    """albumentations' RandomFog (its parameters and seeding) drawn with :func:`add_fog_local`."""
-    alb = import_albumentations()
-
-    class RandomFog(alb.RandomFog):  # type: ignore[misc,name-defined]
-        # Same class name: the applied parameters read "RandomFog", as they are its own.
-        def apply(
-            self,
-            img: NDArray[np.uint8],
-            particle_positions: list[tuple[int, int]],
-            radiuses: list[int],
-            intensity: float,
-            **params: Any,
-        ) -> NDArray[np.uint8]:
-            return add_fog_local(img, intensity, self.alpha_coef, particle_positions, radiuses)
-
-    return RandomFog
 
 
 def mixed_condition(seed: int) -> str:

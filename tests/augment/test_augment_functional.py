@@ -13,7 +13,7 @@ import pytest
 from bearing_data.augment import (
     CONDITIONS,
     SPECS,
-    add_fog_local,
+    add_fog,
     apply_weather,
     import_albumentations,
     mixed_condition,
@@ -83,7 +83,7 @@ def test_local_fog_is_byte_identical_to_albumentations(size: tuple[int, int]) ->
         stock = A.Compose([A.RandomFog(fog_coef_range=(0.3, 0.6), alpha_coef=0.1, p=1)], seed=seed)
         want = stock(image=img)["image"]
         params = stock.transforms[0].params
-        got = add_fog_local(img, params["intensity"], 0.1, params["particle_positions"],
+        got = add_fog(img, params["intensity"], 0.1, params["particle_positions"],
                             params["radiuses"])  # fmt: skip
         assert got.tobytes() == want.tobytes()
 
