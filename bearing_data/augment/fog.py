@@ -91,26 +91,30 @@ def _bulk_randints(
     draws would leave it.
     """
     state = py_random.getstate()
-    need = sum(2 * c * (1 << n.bit_length()) // n for _, n, _, _, c in rounds)
-    words = _words(py_random, need + need // 8 + 64)
+    expect = [2 * c * (1 << n.bit_length()) // n for _, n, _, _, c in rounds]
+    words = _words(py_random, sum(expect) + sum(expect) // 8 + 64)
     out: list[Int64s] = []
     pos = 0
-    for x0, n, y0, _, count in rounds:
+    for (x0, n, y0, _, count), window in zip(rounds, expect, strict=True):
         if count == 0:
             continue
         shift = 32 - n.bit_length()
+        window += window // 4 + 64  # the words this round should take, with a margin
         while True:
-            accepted = np.flatnonzero((words[pos:] >> shift) < n)
+            if pos + window > words.size:
+                words = np.concatenate([words, _words(py_random, pos + window - words.size)])
+            accepted = np.flatnonzero((words[pos : pos + window] >> shift) < n)
             if accepted.size >= 2 * count:
                 break
-            words = np.concatenate([words, _words(py_random, 2 * count * 4 + 64)])
+            window *= 2
         take = pos + accepted[: 2 * count]
         pair = (words[take] >> shift).astype(np.int64).reshape(count, 2)
         pair += np.array([x0, y0], np.int64)
         out.append(pair)
         pos = int(take[-1]) + 1
     py_random.setstate(state)
-    _words(py_random, pos)
+    if pos:
+        py_random.getrandbits(32 * pos)  # where the one-at-a-time draws leave it
     return np.concatenate(out) if out else np.empty((0, 2), np.int64)
 
 
@@ -170,6 +174,20 @@ def _disc_spans(radius: int) -> tuple[Int64s, Int64s, Int64s]:
     return np.array(rows, np.int64), np.array(lo, np.int64), np.array(hi, np.int64)
 
 
+@lru_cache(maxsize=64)
+def _span_tables(rmax: int, stride: int) -> tuple[Int64s, Int64s]:
+    """Per radius (row) and disc row (column, ``-rmax..rmax``): the flat offsets, on a frame
+    ``stride`` wide, of where the row's span starts and ends; 0 and 0 (cancelling) where a
+    disc has no such row."""
+    starts = np.zeros((rmax + 1, 2 * rmax + 1), np.int64)
+    ends = np.zeros_like(starts)
+    for r in range(rmax + 1):
+        dy, lo, hi = _disc_spans(r)
+        starts[r, dy + rmax] = dy * stride + lo
+        ends[r, dy + rmax] = dy * stride + hi
+    return starts, ends
+
+
 def disc_counts(positions: Int64s, radii: Int64s, height: int, width: int) -> NDArray[np.float32]:
     """How many discs (``cv2.circle`` filled, centre ``positions`` = x, y) cover each pixel.
 
@@ -181,22 +199,11 @@ def disc_counts(positions: Int64s, radii: Int64s, height: int, width: int) -> ND
     pad = rmax + 2 + max(0, -int(positions.min()), int(positions[:, 0].max()) - width,
                          int(positions[:, 1].max()) - height)  # fmt: skip
     wp, hp = width + 2 * pad, height + 2 * pad
-    base = (positions[:, 1] + pad) * wp + positions[:, 0] + pad
-    order = np.argsort(radii, kind="stable")
-    base, sorted_radii = base[order], radii[order]
-    edges = np.flatnonzero(np.diff(sorted_radii)) + 1
-    starts = np.concatenate([[0], edges]).tolist()
-    ends = [*edges.tolist(), len(sorted_radii)]
-    plus, minus = [], []
-    for i, j in zip(starts, ends, strict=True):
-        dy, lo, hi = _disc_spans(int(sorted_radii[i]))
-        rows = base[i:j, None] + dy * wp
-        plus.append((rows + lo).ravel())
-        minus.append((rows + hi).ravel())
+    starts, ends = _span_tables(rmax, wp)
+    base = ((positions[:, 1] + pad) * wp + positions[:, 0] + pad)[:, None]
     size = hp * wp
-    marks = np.bincount(np.concatenate(plus), minlength=size) - np.bincount(
-        np.concatenate(minus), minlength=size
-    )
+    marks = np.bincount((base + starts[radii]).ravel(), minlength=size)
+    marks -= np.bincount((base + ends[radii]).ravel(), minlength=size)
     total = cv2.integral(marks.astype(np.float32).reshape(hp, wp), sdepth=cv2.CV_32F)
     cols = slice(pad + 1, pad + 1 + width)
     return np.asarray(total[pad + 1 : pad + 1 + height, cols] - total[pad : pad + height, cols])
