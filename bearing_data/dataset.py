@@ -13,6 +13,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+import orjson
 import pandas as pd
 
 from bearing_data import layout
@@ -74,6 +75,7 @@ def dataset_files(root: Path, rels: Iterable[str], *, table: str = layout.METADA
     dataset never leaves through it.
     """
     top = os.path.realpath(root)
+    folders: dict[str, str] = {}
     paths: list[Path] = []
     for rel in rels:
         try:
@@ -81,7 +83,7 @@ def dataset_files(root: Path, rels: Iterable[str], *, table: str = layout.METADA
         except OutputPathError:
             raise _escapes(root, rel, table) from None
         path = root / key
-        if not resolves_inside(path, top):
+        if not resolves_inside(path, top, folders):
             raise _escapes(root, rel, table)
         paths.append(path)
     return paths
@@ -174,7 +176,11 @@ def select_split(meta: pd.DataFrame, split: str) -> pd.DataFrame:
 
 def read_sample_json(root: Path, rel: str) -> dict[str, Any]:
     """The per-sample JSON record at ``rel`` (a ``json_path`` of ``metadata.csv``)."""
-    record: dict[str, Any] = json.loads((root / rel).read_text())
+    data = (root / rel).read_bytes()
+    try:
+        record: dict[str, Any] = orjson.loads(data)  # ~4x faster than json; the same values
+    except orjson.JSONDecodeError:  # what orjson refuses (NaN, huge integers): json decides
+        record = json.loads(data)
     return record
 
 

@@ -215,9 +215,10 @@ def _with_weather(table: pd.DataFrame, results: dict[str, _Result]) -> pd.DataFr
 
 
 def _write_sample_weather(
-    stage: Stage, table: pd.DataFrame, results: dict[str, _Result], view: str, seed: int
+    stage: Stage, table: pd.DataFrame, results: dict[str, _Result], view: str, seeds: dict[str, int]
 ) -> None:
-    """Give every sample's JSON its ``weather`` object; rewrite only the ones that change."""
+    """Give every sample's JSON its ``weather`` object; rewrite only the ones that change.
+    ``seeds``: the augmentation seed of every sample in ``results``."""
     for sid, rel in zip(
         table["sample_id"].astype(str), table["json_path"].astype(str), strict=True
     ):
@@ -227,7 +228,7 @@ def _write_sample_weather(
             "params": params,
             "image_path": path or None,
             "view": _VIEW_NAMES[view],
-            "seed": weather_seed(seed, sid) if path else None,
+            "seed": seeds[sid] if path else None,
         }
         record = read_sample_json(stage.root, rel)
         if record.get("weather") != weather:
@@ -353,7 +354,7 @@ def augment_dataset(
 
         if condition is None:
             table = _with_weather(meta, results)
-            _write_sample_weather(stage, table, results, view, seed)
+            _write_sample_weather(stage, table, results, view, {t.sample_id: t.seed for t in tasks})
         else:
             table = _with_weather(rows, results)
             table["target_path"] = [

@@ -10,6 +10,8 @@ seeding and applied-parameter record are the stock ones) that overrides only the
   mask, not a float multiply of every covered pixel.
 - ``RandomRain``: the final ``cv2.multiply`` by the brightness coefficient, a function of the
   value alone too, as a table made by that same ``cv2.multiply``.
+- ``RandomSnow`` (``bleach``): the HLS lightness change, a function of the lightness alone, as
+  a table made by the stock float32 arithmetic, between the same two colour conversions.
 """
 
 from __future__ import annotations
@@ -24,10 +26,16 @@ from numpy.typing import NDArray
 
 from bearing_data.augment.fog import add_fog, fog_particles
 
-__all__ = ["FAST_TRANSFORMS", "add_shadow", "fast_transform_class", "rain_brightness"]
+__all__ = [
+    "FAST_TRANSFORMS",
+    "add_shadow",
+    "fast_transform_class",
+    "rain_brightness",
+    "snow_bleach",
+]
 
 #: The albumentations transforms :func:`fast_transform_class` replaces.
-FAST_TRANSFORMS: tuple[str, ...] = ("RandomFog", "RandomRain", "RandomShadow")
+FAST_TRANSFORMS: tuple[str, ...] = ("RandomFog", "RandomRain", "RandomShadow", "RandomSnow")
 
 
 def add_shadow(
@@ -60,6 +68,25 @@ def _scale_table(coefficient: float) -> NDArray[np.uint8]:
 def rain_brightness(img: NDArray[np.uint8], coefficient: float) -> NDArray[np.uint8]:
     """``cv2.multiply(img, coefficient, dtype=CV_8U)`` of an RGB image, as a table look-up."""
     return np.asarray(cv2.LUT(img, _scale_table(coefficient)), dtype=np.uint8)
+
+
+@lru_cache(maxsize=64)
+def _lightness_table(threshold: float, coefficient: float) -> NDArray[np.uint8]:
+    """HLS channel tables (H, L, S): L below ``threshold`` times ``coefficient``, clipped and
+    truncated to uint8 by the same float32 operations as the stock ``add_snow_bleach``."""
+    lightness = np.arange(256, dtype=np.uint8).astype(np.float32)
+    lightness[lightness < threshold] *= coefficient
+    np.clip(lightness, 0, 255, out=lightness)
+    table = np.repeat(np.arange(256, dtype=np.uint8)[None, :, None], 3, axis=2)
+    table[0, :, 1] = lightness  # float32 to uint8 as the stock assignment casts it
+    return table
+
+
+def snow_bleach(img: NDArray[np.uint8], snow_point: float, coefficient: float) -> NDArray[np.uint8]:
+    """albumentations 2.0.8's ``add_snow_bleach`` (RGB uint8), byte for byte."""
+    threshold = (snow_point * 255 / 2) + (255 / 3)
+    hls = cv2.LUT(cv2.cvtColor(img, cv2.COLOR_RGB2HLS), _lightness_table(threshold, coefficient))
+    return np.asarray(cv2.cvtColor(hls, cv2.COLOR_HLS2RGB), dtype=np.uint8)
 
 
 @cache
@@ -127,4 +154,15 @@ def fast_transform_class(alb: Any, name: str) -> Any:
                 return out
 
         return RandomRain
+    if name == "RandomSnow":
+
+        class RandomSnow(alb.RandomSnow):  # type: ignore[misc]
+            def apply(
+                self, img: NDArray[np.uint8], snow_point: float, *args: Any, **params: Any
+            ) -> NDArray[np.uint8]:
+                if self.method != "bleach":
+                    return np.asarray(super().apply(img, snow_point, *args, **params))
+                return snow_bleach(img, snow_point, self.brightness_coeff)
+
+        return RandomSnow
     raise KeyError(name)

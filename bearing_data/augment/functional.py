@@ -148,9 +148,11 @@ def apply_weather(
     seeds = condition_stream(seed, condition).generate_state(
         len(pipeline.transforms) + 1, np.uint64
     )
-    pipeline.set_random_seed(int(seeds[0]))
+    # An independent stream per transform. (seeds[0] was the Compose's own; with p = 1 and no
+    # choice among its transforms it draws nothing that matters, and seeding it would only
+    # seed every transform a second time.)
     for transform, s in zip(pipeline.transforms, seeds[1:], strict=True):
-        transform.set_random_seed(int(s))  # an independent stream per transform
+        transform.set_random_seed(int(s))
     data = pipeline(image=np.ascontiguousarray(image))
     params = {name: _reduce_params(p) for name, p in data["applied_transforms"]}
     return np.ascontiguousarray(data["image"], dtype=np.uint8), params

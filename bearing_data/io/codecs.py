@@ -98,11 +98,16 @@ def read_image(path: Path, *, rgb: bool = False, fix: str | None = None) -> NDAr
         data = path.read_bytes()
     except OSError as exc:
         raise ImageReadError(path, exc.strerror or str(exc), fix) from exc
-    bgr = decode_image(data)
-    if bgr is None:
+    img = decode_image(data, _IMREAD_RGB if rgb and _IMREAD_RGB is not None else cv2.IMREAD_COLOR)
+    if img is None:
         raise ImageReadError(path, "OpenCV could not decode it", fix)
-    img = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB) if rgb else bgr
+    if rgb and _IMREAD_RGB is None:
+        img = cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
     return np.asarray(img, dtype=np.uint8)
+
+
+#: OpenCV >= 4.10 decodes straight to RGB (the same pixels as BGR then swapped, one pass less).
+_IMREAD_RGB: int | None = getattr(cv2, "IMREAD_COLOR_RGB", None)
 
 
 def encode_image(

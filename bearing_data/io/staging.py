@@ -82,11 +82,20 @@ def safe_relpath(rel: str | PurePosixPath) -> PurePosixPath:
     return PurePosixPath(relkey(rel))
 
 
-def resolves_inside(path: str | Path, top: str) -> bool:
+def resolves_inside(path: str | Path, top: str, folders: dict[str, str] | None = None) -> bool:
     """Whether ``path``, every symbolic link on the way followed, lies in the folder ``top``
     (itself a resolved path): the check that keeps a file outside a dataset from leaving
-    through it."""
-    real = os.path.realpath(path)
+    through it. ``folders`` caches resolved folders between calls (one ``realpath`` per
+    folder, not per file: a file that is not a link resolves to its resolved folder + name)."""
+    text = os.fspath(path)
+    if folders is None or os.path.islink(text):
+        real = os.path.realpath(text)
+    else:
+        folder, name = os.path.split(text)
+        real_folder = folders.get(folder)
+        if real_folder is None:
+            real_folder = folders[folder] = os.path.realpath(folder)
+        real = os.path.join(real_folder, name)
     return real == top or real.startswith(top.rstrip(os.sep) + os.sep)
 
 
@@ -306,17 +315,17 @@ def _finish_commit(root: Path, path: Path, replace_dirs: list[str]) -> None:
         os.replace(staged_dir, target)
         if not any(target.iterdir()):
             target.rmdir()
-    for dirpath, dirnames, filenames in os.walk(path):
-        if Path(dirpath) == path:
+    base, top = os.fspath(path), os.fspath(root)
+    for dirpath, dirnames, filenames in os.walk(base):
+        if dirpath == base:
             dirnames[:] = [d for d in dirnames if d != JOURNAL_DIR]
+            filenames = [n for n in filenames if n != LOCK_FILE]
+        if not filenames:
+            continue
+        dest = os.path.join(top, os.path.relpath(dirpath, base))
+        os.makedirs(dest, exist_ok=True)  # once per folder, not per file
         for name in filenames:
-            src = Path(dirpath) / name
-            rel_src = src.relative_to(path)
-            if rel_src.as_posix() == LOCK_FILE:
-                continue
-            dest = root / rel_src
-            dest.parent.mkdir(parents=True, exist_ok=True)
-            os.replace(src, dest)
+            os.replace(os.path.join(dirpath, name), os.path.join(dest, name))
     shutil.rmtree(path, ignore_errors=True)
 
 
