@@ -78,7 +78,10 @@ def variant_table(condition: str) -> str:
 
 def dataset_weather_seed(root: Path) -> int:
     """The seed a dataset is (or would be) augmented with: its last augment's, else the recipe's."""
-    manifest = read_manifest(root)
+    return _manifest_weather_seed(read_manifest(root))
+
+
+def _manifest_weather_seed(manifest: dict[str, Any]) -> int:
     seed = manifest.get("augment", {}).get("seed")
     if seed is None:
         seed = manifest.get("seeds", {}).get("root_seed", manifest.get("recipe", {}).get("seed", 0))
@@ -249,11 +252,12 @@ def _manifest_section(seed: int, condition: str | None, run: dict[str, Any]) -> 
     return section
 
 
-def _resolve_seed(root: Path, seed: int | None) -> int:
-    """The requested seed, or the dataset's; refuse one that differs from an earlier run's."""
-    previous = read_manifest(root).get("augment", {}).get("seed")
+def _resolve_seed(manifest: dict[str, Any], seed: int | None) -> int:
+    """The requested seed, or the dataset's (its ``manifest``'s); refuse one that differs from
+    an earlier run's."""
+    previous = manifest.get("augment", {}).get("seed")
     if seed is None:
-        return dataset_weather_seed(root)
+        return _manifest_weather_seed(manifest)
     if previous is not None and int(previous) != seed:
         raise ParameterError(
             f"the dataset was augmented with seed {previous}, not {seed}",
@@ -304,13 +308,14 @@ def augment_dataset(
             f"metadata.csv has no '{column}' column: the dataset has no {view} views",
             _VIEW_FIX[view],
         )
-    seed = _resolve_seed(root, seed)
+    manifest = read_manifest(root)  # read once: it lists every file of the dataset
+    seed = _resolve_seed(manifest, seed)
     rows = select_split(meta, split)
     has_view = rows[column].fillna("").astype(str).str.len() > 0
     rows = rows[has_view]  # with --view uav/query, only the samples that have one
     if rows.empty:
         raise DatasetError(f"no sample of split '{split}' has a {view} view", _VIEW_FIX[view])
-    quality = int(read_manifest(root).get("recipe", {}).get("output", {}).get("jpeg_quality", 95))
+    quality = int(manifest.get("recipe", {}).get("output", {}).get("jpeg_quality", 95))
     src_of = dict(zip(rows["sample_id"].astype(str), rows[column].astype(str), strict=True))
     tasks = [
         _Task(sid, src_of[sid], augmented_path(src_of[sid], c), c, weather_seed(seed, sid))
@@ -326,7 +331,7 @@ def augment_dataset(
     keep = _referenced(root, skip=table_name) | {t.dst for t in tasks}
     stale = sorted(old_paths - keep)
     scheduler = scheduler or Scheduler(workers=workers)
-    sizes = read_manifest(root).get("files", {})
+    sizes = manifest.get("files", {})
     estimate = estimate_augment(
         [(int(sizes.get(t.src, {}).get("size", 0)), t.condition) for t in tasks],
         len(meta) if condition is None else 0,

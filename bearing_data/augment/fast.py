@@ -61,8 +61,12 @@ def add_shadow(
 
 @lru_cache(maxsize=16)
 def _scale_table(coefficient: float) -> NDArray[np.uint8]:
+    """Per channel, what ``cv2.multiply`` makes of each value; one table when all agree (a
+    one-channel look-up is twice as fast)."""
     ramp = np.repeat(np.arange(256, dtype=np.uint8)[None, :, None], 3, axis=2)
-    return np.asarray(cv2.multiply(ramp, coefficient, dtype=cv2.CV_8U), dtype=np.uint8)
+    table = np.asarray(cv2.multiply(ramp, coefficient, dtype=cv2.CV_8U), dtype=np.uint8)
+    same = bool((table == table[:, :, :1]).all())
+    return np.ascontiguousarray(table[0, :, 0]) if same else table
 
 
 def rain_brightness(img: NDArray[np.uint8], coefficient: float) -> NDArray[np.uint8]:
@@ -72,21 +76,22 @@ def rain_brightness(img: NDArray[np.uint8], coefficient: float) -> NDArray[np.ui
 
 @lru_cache(maxsize=64)
 def _lightness_table(threshold: float, coefficient: float) -> NDArray[np.uint8]:
-    """HLS channel tables (H, L, S): L below ``threshold`` times ``coefficient``, clipped and
-    truncated to uint8 by the same float32 operations as the stock ``add_snow_bleach``."""
+    """HLS lightness below ``threshold`` times ``coefficient``, clipped and truncated to uint8
+    by the same float32 operations as the stock ``add_snow_bleach``."""
     lightness = np.arange(256, dtype=np.uint8).astype(np.float32)
     lightness[lightness < threshold] *= coefficient
     np.clip(lightness, 0, 255, out=lightness)
-    table = np.repeat(np.arange(256, dtype=np.uint8)[None, :, None], 3, axis=2)
-    table[0, :, 1] = lightness  # float32 to uint8 as the stock assignment casts it
+    table = np.empty(256, np.uint8)
+    table[:] = lightness  # float32 to uint8 as the stock assignment casts it
     return table
 
 
 def snow_bleach(img: NDArray[np.uint8], snow_point: float, coefficient: float) -> NDArray[np.uint8]:
     """albumentations 2.0.8's ``add_snow_bleach`` (RGB uint8), byte for byte."""
     threshold = (snow_point * 255 / 2) + (255 / 3)
-    hls = cv2.LUT(cv2.cvtColor(img, cv2.COLOR_RGB2HLS), _lightness_table(threshold, coefficient))
-    return np.asarray(cv2.cvtColor(hls, cv2.COLOR_HLS2RGB), dtype=np.uint8)
+    hls = cv2.cvtColor(img, cv2.COLOR_RGB2HLS)
+    lightness = cv2.LUT(cv2.extractChannel(hls, 1), _lightness_table(threshold, coefficient))
+    return np.asarray(cv2.cvtColor(cv2.insertChannel(lightness, hls, 1), cv2.COLOR_HLS2RGB))
 
 
 @cache

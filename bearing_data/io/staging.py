@@ -260,8 +260,10 @@ class Stage:
         return target
 
     def write_bytes(self, rel: str, data: bytes) -> FileRecord:
-        """Stage a file and remember its size and hash."""
-        rec = stage_file(self.path, rel, data, self._made)
+        """Stage a file and remember its size and hash. Atomically in a resumable stage only:
+        the files of any other stage are seen by nobody before its commit, and a stage that
+        never commits is removed whole."""
+        rec = stage_file(self.path, rel, data, self._made, atomic=self.resumable)
         self.records[rec.path] = rec
         return rec
 
