@@ -39,7 +39,6 @@ import numpy as np
 from bearing_data.augment import (
     CONDITIONS,
     apply_weather,
-    augment_dataset,
     import_albumentations,
 )
 from bearing_data.io.codecs import encode_image

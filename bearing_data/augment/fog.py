@@ -246,13 +246,14 @@ def add_fog(
     out = np.ascontiguousarray(img)
     if rad.size:
         counts = disc_counts(pos, rad, height, width)
-        levels = counts.astype(np.int16)
-        table = _blend_table(alpha, int(levels.max()))
+        table = _blend_table(alpha, int(counts.max()))
         if table is None:
             return _stock_add_fog(img, intensity, alpha_coef, pos, rad)
-        flat = out.reshape(height, width * 3)
-        where = cv2.merge([flat.astype(np.int16), cv2.merge([levels] * 3).reshape(height, -1)])
-        looked = cv2.remap(table, where, None, cv2.INTER_NEAREST)
+        # out[y, x, c] = table[counts[y, x], img[y, x, c]]: a nearest-neighbour remap of the
+        # table, with the pixel value as column and the disc count as row (exact integers).
+        column = out.reshape(height, width * 3).astype(np.float32)
+        row = cv2.merge([counts] * 3).reshape(height, width * 3)
+        looked = cv2.remap(table, column, row, cv2.INTER_NEAREST)
         out = np.asarray(looked, dtype=np.uint8).reshape(img.shape)
     blur = _blur_size(height, width)
     return np.asarray(cv2.GaussianBlur(out, (blur, blur), 0), dtype=np.uint8)
