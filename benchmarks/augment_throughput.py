@@ -62,17 +62,18 @@ def patches(n: int, size: int) -> list[np.ndarray]:
 LOAD: list[float] = []  # cpu/wall of every timed run
 
 
-def rate(fn: Callable[[Any, int], object], items: list[Any], repeat: int) -> float:
-    """Best-of-``repeat`` items per second of ``fn`` over ``items``."""
-    best = float("inf")
+def rate(fn: Callable[[Any, int], object], items: list[Any], repeat: int) -> tuple[float, float]:
+    """Best-of-``repeat`` items per second of ``fn`` over ``items``: per wall-clock second and
+    per CPU second of this process (the second hardly moves when other jobs share the CPU)."""
+    best, best_cpu = float("inf"), float("inf")
     for _ in range(repeat):
         t0, c0 = time.perf_counter(), time.process_time()
         for i, item in enumerate(items):
             fn(item, i)
-        wall = time.perf_counter() - t0
-        LOAD.append((time.process_time() - c0) / wall)
-        best = min(best, wall)
-    return len(items) / best
+        wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+        LOAD.append(cpu / wall)
+        best, best_cpu = min(best, wall), min(best_cpu, cpu)
+    return len(items) / best, len(items) / best_cpu
 
 
 class StageProfile:
@@ -160,15 +161,15 @@ def fog_side_by_side(alb: Any, imgs: list[np.ndarray], repeat: int) -> None:
         return fn
 
     n = min(len(imgs), 40)
-    stock_rate = rate(run(stock), imgs[:n], 1)
-    ours_rate = rate(run(ours), imgs, repeat)
+    stock_rate, stock_cpu = rate(run(stock), imgs[:n], 1)
+    ours_rate, ours_cpu = rate(run(ours), imgs, repeat)
     same = sum(
         run(stock)(im, i).tobytes() == run(ours)(im, i).tobytes() for i, im in enumerate(imgs[:n])
     )
     print(
-        f"fog, same images and seeds: albumentations RandomFog {stock_rate:.1f} /s, "
-        f"bearing-data {ours_rate:.0f} /s ({ours_rate / stock_rate:.0f}x); "
-        f"same bytes {same}/{n}"
+        f"fog, same images and seeds: albumentations RandomFog {stock_rate:.1f} /s "
+        f"({stock_cpu:.1f} per CPU s), bearing-data {ours_rate:.0f} /s ({ours_cpu:.0f} per CPU s)"
+        f": {ours_cpu / stock_cpu:.0f}x per CPU s; same bytes {same}/{n}"
     )
 
 
@@ -228,8 +229,10 @@ def main() -> None:
         f"albumentations {alb.__version__}, {args.size} px, {args.images} images, one process, "
         f"{args.cores} core(s), OpenCV threads {cv2.getNumThreads()}"
     )
-    print(f"{'condition':<14}{'apply_weather':>16}{'decode+augment+encode':>26}")
+    print("images/s per wall-clock second (per CPU second)")
+    print(f"{'condition':<14}{'apply_weather':>20}{'decode+augment+encode':>28}")
     per_image: list[float] = []
+    per_image_cpu: list[float] = []
     for c in CONDITIONS:
 
         def aug(im: np.ndarray, i: int, c: str = c) -> None:
@@ -240,12 +243,13 @@ def main() -> None:
             out, _ = apply_weather(rgb, c, weather_seed(0, f"s{i}"))
             encode_image(out, "jpg", 95)
 
-        a = rate(aug, list(imgs), args.repeat)
-        f = rate(full, list(jpegs), args.repeat)
+        a, a_cpu = rate(aug, list(imgs), args.repeat)
+        f, f_cpu = rate(full, list(jpegs), args.repeat)
         per_image.append(1 / f)
-        print(f"{c:<14}{a:>12.0f} /s{f:>22.0f} /s")
-    mean_rate = 1 / statistics.mean(per_image)
-    print(f"{'paper mix':<14}{'':>16}{mean_rate:>22.0f} /s  (equal shares of the four)")
+        per_image_cpu.append(1 / f_cpu)
+        print(f"{c:<14}{a:>8.0f} /s ({a_cpu:>5.0f}){f:>14.0f} /s ({f_cpu:>5.0f})")
+    mix, mix_cpu = 1 / statistics.mean(per_image), 1 / statistics.mean(per_image_cpu)
+    print(f"{'paper mix':<34}{mix:>8.0f} /s ({mix_cpu:>5.0f})  (equal shares of the four)")
     fog_side_by_side(alb, imgs, args.repeat)
     print(f"cpu/wall of the timed runs: median {statistics.median(LOAD):.2f} (1.00 = unloaded)")
     if args.dataset_samples:
