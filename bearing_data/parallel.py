@@ -27,6 +27,7 @@ from concurrent.futures import (
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from dataclasses import dataclass
+from functools import partial
 from multiprocessing import get_context
 from typing import Any, Generic, Literal, TypeVar
 
@@ -243,6 +244,13 @@ def _worker_died() -> WorkerError:
     )
 
 
+def _cluster_failed(exc: BaseException) -> WorkerError:
+    return WorkerError(
+        f"the Dask cluster failed while running work units ({exc})",
+        "run the same command again to resume",
+    )
+
+
 def _distributed() -> Any:
     """``dask.distributed``, imported on first use (the optional ``[dask]`` extra)."""
     try:
@@ -361,6 +369,46 @@ class Executor:
             self._start()
         return Pending(self, fn, tasks)
 
+    @property
+    def slots(self) -> int:
+        """Units that run at once: the pool's processes, the Dask cluster's threads, else 1."""
+        if self.scheduler.kind == "dask":
+            self._start()
+            return max(1, int(sum(self._client.nthreads().values())))
+        return self.scheduler.n_workers
+
+    def stream(self, fn: Callable[[T], R], tasks: Sequence[T]) -> Iterator[tuple[int, R]]:
+        """``(index, fn(task))`` as units end, with at most :attr:`slots` handed to the
+        workers at a time (each to a worker, even a lone one). The next unit is handed over
+        only when the caller asks for the next result, so the units it submits meanwhile (the
+        ones that depend on this result) queue before it. With one local worker they run here,
+        in order."""
+        if self.scheduler.kind == "local" and self.scheduler.n_workers == 1:
+            yield from ((i, fn(t)) for i, t in enumerate(tasks))
+            return
+        dask, slots, queue = self.scheduler.kind == "dask", self.slots, list(enumerate(tasks))
+        self._start()
+        put = partial(self._client.submit, pure=False) if dask else self._pool.submit  # type: ignore[union-attr]
+        waiter = _distributed().wait if dask else wait
+        running: dict[Any, int] = {}
+        try:
+            while queue or running:
+                n = max(0, slots - len(running))
+                running.update((put(fn, t), i) for i, t in queue[:n])
+                del queue[:n]
+                done = waiter(list(running), return_when=FIRST_COMPLETED).done
+                for fut in sorted(done, key=running.__getitem__):
+                    yield running.pop(fut), fut.result()
+        except BrokenProcessPool:
+            raise _worker_died() from None
+        except (OSError, TimeoutError) as exc:
+            if not dask:
+                raise
+            raise _cluster_failed(exc) from None
+        finally:
+            if dask and running:
+                self._client.cancel(list(running))
+
     def map(
         self,
         fn: Callable[[T], R],
@@ -435,10 +483,7 @@ class Pending(Generic[R]):
             raise
         except (OSError, TimeoutError) as exc:
             self._ex._client.cancel(futures)
-            raise WorkerError(
-                f"the Dask cluster failed while running work units ({exc})",
-                "run the same command again to resume",
-            ) from None
+            raise _cluster_failed(exc) from None
 
 
 @contextmanager

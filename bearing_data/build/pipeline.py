@@ -28,7 +28,7 @@ from bearing_data.build.sections import (
     table_counts,
 )
 from bearing_data.build.tiling import grid_for, tile_step
-from bearing_data.build.units import CitySampling, city_unit, finish_sampling, start_sampling
+from bearing_data.build.units import CitySampling, city_units, finish_sampling, start_sampling
 from bearing_data.dataset import city_ids, dataset_city_size, dataset_recipe
 from bearing_data.errors import DatasetError, OutputPathError, ParameterError
 from bearing_data.estimate import (
@@ -287,30 +287,28 @@ def build(
     report = BuildReport(root)
     with staged(root, resume_key=key) as stage, executor(scheduler) as ex:
         ex.warm_up(__name__)
-        journal, done = resume(stage)
+        _, done = resume(stage)
         report.resumed_units = len(done)
         for old in content:
             if old.is_dir():
                 stage.replace_dir(old.name)
-        # Pipelined: while the workers sample city k, this process ingests and tiles k + 1
-        # and formats k - 1's rows. A build writes its tables afresh, each once.
-        previous: CitySampling | None = None
+        # City units run on the workers; the block units of a city are submitted as soon as
+        # its city unit ends, before the next city unit is handed over. A build writes its
+        # tables afresh, each once.
         tables: dict[str, dict[str, pd.DataFrame]] = {layout.TILES_TABLE: {},
                                                        layout.BLOCKS_TABLE: {}}  # fmt: skip
+        sampling: dict[str, CitySampling] = {}
+        for creport, tiles_df, blocks_df in city_units(stage, ex, done, recipe, progress):
+            cid = creport.city_id
+            tables[layout.TILES_TABLE][cid] = tiles_df
+            tables[layout.BLOCKS_TABLE][cid] = blocks_df
+            grid = grid_for(creport.width, creport.height, recipe.grid)
+            sampling[cid] = start_sampling(
+                stage, ex, done, stage.path, cid, grid, creport, recipe, tiles_df
+            )
         samples: dict[str, tuple[int, str]] = {}
         for spec in recipe.cities:
-            creport, tiles_df, blocks_df = city_unit(stage, journal, done, spec, recipe, progress)
-            tables[layout.TILES_TABLE][spec.id] = tiles_df
-            tables[layout.BLOCKS_TABLE][spec.id] = blocks_df
-            grid = grid_for(creport.width, creport.height, recipe.grid)
-            sampling = start_sampling(
-                stage, ex, done, stage.path, spec.id, grid, creport, recipe, tiles_df
-            )
-            if previous is not None:
-                _collect(stage, previous, recipe, progress, report, samples)
-            previous = sampling
-        if previous is not None:
-            _collect(stage, previous, recipe, progress, report, samples)
+            _collect(stage, sampling[spec.id], recipe, progress, report, samples)
         counts: dict[str, int] = {}
         for name, frames in tables.items():
             table = sort_table(name, pd.concat([frames[k] for k in sorted(frames)]))

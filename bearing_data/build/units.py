@@ -1,13 +1,16 @@
-"""Work units of a build, each journaled so an interrupted run redoes only the rest: a city
-(ingest and tiles, in the calling process) and a block's samples (:class:`BlockTask`, run by
-:func:`run_block_task` on any worker); the city pixel cache the workers map, the city a worker
-keeps open between the blocks of one city, and the submission and collection of a city's
-block units.
+"""Work units of a build, each journaled so an interrupted run redoes only the rest, each run
+on any worker: a city (ingest and tiles, :class:`CityTask`, :func:`run_city_task`) and a
+block's samples (:class:`BlockTask`, :func:`run_block_task`); the city pixel cache the
+workers map, the city a worker keeps open between the blocks of one city, and the submission
+and collection of the units.
 """
 
 from __future__ import annotations
 
+import itertools
 import json
+import os
+from collections.abc import Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -16,7 +19,7 @@ import numpy as np
 import pandas as pd
 
 from bearing_data import layout
-from bearing_data.build.ingest import ingest_with_progress
+from bearing_data.build.ingest import ingest_city
 from bearing_data.build.records import metadata_frame
 from bearing_data.build.reports import CityReport
 from bearing_data.build.sampling import BlockResult, GivenPose, SampleContext, render_block
@@ -27,21 +30,31 @@ from bearing_data.io.codecs import atomic_path
 from bearing_data.io.journal import Journal, UnitRecord, write_unit_files
 from bearing_data.io.staging import JOURNAL_DIR, Stage
 from bearing_data.io.tables import read_table
-from bearing_data.parallel import Executor, LastOpened, Pending, thread_safe
-from bearing_data.progress import Progress
+from bearing_data.parallel import (
+    THREADS_ENV,
+    Executor,
+    LastOpened,
+    Pending,
+    Scheduler,
+    thread_safe,
+)
+from bearing_data.progress import NULL_PROGRESS, Progress
 from bearing_data.recipes import CitySpec, Recipe
-from bearing_data.sources.city import CityImage, QueryImage, geotiff_georeference
+from bearing_data.sources.city import GDAL_THREADS, CityImage, QueryImage, geotiff_georeference
 from bearing_data.uav.dataset import UavRenderer
 
 __all__ = [
     "BlockJob",
     "BlockTask",
     "CitySampling",
+    "CityTask",
     "add_uav_views",
     "cache_pixels",
-    "city_unit",
+    "city_units",
     "finish_sampling",
+    "gdal_threads",
     "run_block_task",
+    "run_city_task",
     "start_sampling",
 ]
 
@@ -194,42 +207,81 @@ def run_block_task(task: BlockTask) -> UnitRecord:
     return UnitRecord(task.key, tuple(files), payload)
 
 
-def city_unit(
+@dataclass(frozen=True)
+class CityTask:
+    """One work unit: a city ingested (or synthesised) and tiled into the stage, its pixels
+    cached for the block units. Small and picklable: a worker reads the sources itself."""
+
+    spec: CitySpec
+    recipe: Recipe
+    stage_root: Path
+    stage_path: Path
+    #: ``GDAL_NUM_THREADS`` of its reads and warps (:func:`gdal_threads`).
+    gdal_threads: str = "ALL_CPUS"
+
+    @property
+    def key(self) -> str:
+        return f"city/{self.spec.id}"
+
+
+def gdal_threads(scheduler: Scheduler) -> str:
+    """GDAL's threads for a city unit: one on a worker of a pool or cluster (the workers are
+    the parallelism, as for OpenCV), else the threads asked for (``Scheduler.threads``,
+    ``$BEARING_DATA_THREADS``), else every core."""
+    if scheduler.kind == "dask" or scheduler.n_workers > 1:
+        return "1"
+    asked = scheduler.threads or os.environ.get(THREADS_ENV, "").strip()
+    return str(scheduler.lanes) if asked else "ALL_CPUS"
+
+
+def run_city_task(task: CityTask) -> UnitRecord:
+    """Run one city unit: ingest and tile the city into the stage, cache its pixels, record it
+    in the journal; return the record (payload: its report, tiles and blocks rows)."""
+    stage = Stage(root=task.stage_root, path=task.stage_path)
+    token = GDAL_THREADS.set(task.gdal_threads)
+    try:
+        city, source = ingest_city(task.spec, task.recipe)
+    finally:
+        GDAL_THREADS.reset(token)
+    report, tiles_df, blocks_df = tile_step(stage, city, source, task.recipe, NULL_PROGRESS)
+    cache_pixels(task.stage_path, city)
+    del city
+    files = tuple(stage.records.values())
+    payload = Journal(task.stage_path).record(task.key, files, {
+        "report": asdict(report),
+        "tiles": tiles_df.to_dict("records"),
+        "blocks": blocks_df.to_dict("records"),
+    })  # fmt: skip
+    return UnitRecord(task.key, files, payload)
+
+
+def city_units(
     stage: Stage,
-    journal: Journal,
+    ex: Executor,
     done: dict[str, UnitRecord],
-    spec: CitySpec,
     recipe: Recipe,
     progress: Progress,
-) -> tuple[CityReport, pd.DataFrame, pd.DataFrame]:
-    """Ingest (or synthesise) and tile one city as a journaled unit: skipped when complete."""
-    key = f"city/{spec.id}"
-    stage.replace_dir(layout.city_dir(spec.id))
-    stage.replace_dir(f"tiles/{spec.id}")
-    rec = done.get(key)
-    if rec is None:
-        city, source = ingest_with_progress(spec, recipe, progress)
-        before = set(stage.records)
-        report, tiles_df, blocks_df = tile_step(stage, city, source, recipe, progress)
-        cache_pixels(stage.path, city)
-        del city
-        stage.flush()
-        payload = journal.record(
-            key,
-            [stage.records[k] for k in stage.records if k not in before],
-            {
-                "report": asdict(report),
-                "tiles": tiles_df.to_dict("records"),
-                "blocks": blocks_df.to_dict("records"),
-            },
-        )
-    else:
-        progress.start(f"resuming {spec.id}", 1)
+) -> Iterator[tuple[CityReport, pd.DataFrame, pd.DataFrame]]:
+    """Every city of ``recipe`` ingested and tiled by city units on the executor's workers
+    (those the journal holds are taken from it): each city's report, tiles and blocks as soon
+    as its unit ends, so the caller submits the city's block units before the next city unit
+    is handed over (:meth:`Executor.stream`)."""
+    progress.start(f"ingesting and tiling {len(recipe.cities)} cities", len(recipe.cities))
+    todo = []
+    for spec in recipe.cities:
+        stage.replace_dir(layout.city_dir(spec.id))
+        stage.replace_dir(f"tiles/{spec.id}")
+        task = CityTask(spec, recipe, stage.root, stage.path, gdal_threads(ex.scheduler))
+        if task.key not in done:
+            todo.append(task)
+    resumed = (done[f"city/{s.id}"] for s in recipe.cities if f"city/{s.id}" in done)
+    fresh = (rec for _, rec in ex.stream(run_city_task, todo))
+    for rec in itertools.chain(resumed, fresh):
         stage.add_records(rec.files)
-        payload = rec.payload
         progress.advance(1)
-    report = CityReport(**payload["report"])
-    return report, pd.DataFrame(payload["tiles"]), pd.DataFrame(payload["blocks"])
+        payload = rec.payload
+        report = CityReport(**payload["report"])
+        yield report, pd.DataFrame(payload["tiles"]), pd.DataFrame(payload["blocks"])
 
 
 @dataclass

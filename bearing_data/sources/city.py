@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import warnings
+from contextvars import ContextVar
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -36,6 +37,7 @@ from bearing_data.sources.reference import (
 )
 
 __all__ = [
+    "GDAL_THREADS",
     "CityImage",
     "FitPolicy",
     "NodataPolicy",
@@ -48,6 +50,11 @@ __all__ = [
     "load_dsm",
     "write_geotiff",
 ]
+
+
+#: ``GDAL_NUM_THREADS`` of the reads and warps of a city (here and in :mod:`.warp`): every core,
+#: unless the caller runs on one worker of many (``build.units``: the workers are the parallelism).
+GDAL_THREADS: ContextVar[str] = ContextVar("GDAL_THREADS", default="ALL_CPUS")
 
 RASTER_SUFFIXES = (".tif", ".tiff")
 #: Largest relative difference between a pixel's ground width and height taken as square: above
@@ -194,7 +201,7 @@ def _read_geotiff(path: Path) -> tuple[NDArray[np.uint8], NDArray[np.bool_] | No
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", NotGeoreferencedWarning)
             # GDAL decompresses the GeoTIFF's blocks on every core (about half the time on 2)
-            with rasterio.Env(GDAL_NUM_THREADS="ALL_CPUS"), rasterio.open(path) as ds:
+            with rasterio.Env(GDAL_NUM_THREADS=GDAL_THREADS.get()), rasterio.open(path) as ds:
                 tied = control_points(ds)
                 if tied is not None:
                     raise refuse_control_points(path, tied)

@@ -41,6 +41,7 @@ from rasterio.warp import reproject
 from bearing_data.errors import GeoreferenceError, ImageReadError, ParameterError
 from bearing_data.io.codecs import hash_file
 from bearing_data.sources.city import (
+    GDAL_THREADS,
     CityImage,
     NodataPolicy,
     QueryImage,
@@ -266,7 +267,7 @@ def read_onto_grid(
     pass (a separate mask read, from the nodata value or the alpha, warps everything again)."""
     kw = {} if overview is None else {"overview_level": overview}
     try:
-        with rasterio.Env(GDAL_NUM_THREADS="ALL_CPUS"), _open(path, **kw) as src:
+        with rasterio.Env(GDAL_NUM_THREADS=GDAL_THREADS.get()), _open(path, **kw) as src:
             if control_points(src) is not None:
                 return _tied_pixels(_reproject_tied(src, grid, bands, Resampling[resampling]),
                                     src.dtypes[0])  # fmt: skip
