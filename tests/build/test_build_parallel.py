@@ -117,3 +117,45 @@ def test_deep_validation_finds_the_same_on_workers(small_dataset: Path, tmp_path
     threaded = check_dataset(ds, deep=True)
     pooled = check_dataset(ds, deep=True, scheduler=Scheduler(workers=2))
     assert not threaded.ok and threaded.to_dict()["checks"] == pooled.to_dict()["checks"]
+
+
+@pytest.mark.slow
+def test_file_city_bytes_do_not_depend_on_workers_or_gdal_threads(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Three cities warped from one GeoTIFF (cubic, upsampled): city units in this process
+    with GDAL on every core and on one thread, and on two pool workers, give one manifest
+    (every file's sha256) and the same manifest bytes."""
+    import json
+
+    import yaml
+
+    from bearing_data.build import build_recipe_file, units
+    from bearing_data.sources.city import GDAL_THREADS
+    from tests.build.test_build_warped import TOKYO, merc_image
+
+    merc_image(tmp_path / "merc.tif")
+    cities = [{"id": f"w{i}", "image": "merc.tif", "gsd": 0.25,
+               "aoi": {"center": [TOKYO[0] + 0.002 * (i - 1), TOKYO[1]], "size_m": 256}}
+              for i in range(3)]  # fmt: skip
+    recipe = tmp_path / "recipe.yaml"
+    recipe.write_text(yaml.safe_dump({"name": "warped", "sampling": {"per_block": 2},
+                                      "cities": cities}))  # fmt: skip
+    seen: list[str] = []
+    ingest = units.ingest_city
+
+    def spy(*args: object, **kwargs: object) -> object:
+        seen.append(GDAL_THREADS.get())
+        return ingest(*args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(units, "ingest_city", spy)
+    runs = {"all": Scheduler(workers=1), "one": Scheduler(workers=1, threads=1),
+            "pool": Scheduler(workers=2)}  # fmt: skip
+    manifests = {}
+    for name, scheduler in runs.items():
+        build_recipe_file(recipe, tmp_path / name, scheduler=scheduler)
+        manifests[name] = (tmp_path / name / "manifest.json").read_bytes()
+    assert seen == ["ALL_CPUS"] * 3 + ["1"] * 3  # the pool's units ran in its workers
+    files = json.loads(manifests["all"])["files"]
+    assert len([p for p in files if p.startswith("tiles/")]) == 3 * 16
+    assert manifests["one"] == manifests["all"] and manifests["pool"] == manifests["all"]

@@ -289,3 +289,37 @@ def test_a_full_disk_names_the_problem_and_the_same_command_resumes(
     assert result.exit_code == 0, result.output
     assert not list(root.glob(f"{STAGING_PREFIX}*")), "the stage must be gone"
     assert file_hashes(root) == reference
+
+
+def test_city_units_journaled_before_an_interrupt_are_not_ingested_again(
+    recipe_file: Path,
+    reference: dict[str, str],
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    file_hashes: Callable[[Path], dict[str, str]],
+) -> None:
+    """Ctrl-C in the first block unit, once both city units are journaled (one thread: block
+    units run after the city units): the same build again ingests no city, takes both from
+    the journal, and ends with the bytes of a clean build."""
+    from bearing_data.build import units
+
+    def interrupt(task: object) -> object:
+        raise KeyboardInterrupt
+
+    root, one = tmp_path / "ds", Scheduler(workers=1, threads=1)
+    monkeypatch.setattr(units, "run_block_task", interrupt)
+    with pytest.raises(KeyboardInterrupt):
+        build(load_recipe(recipe_file), root, scheduler=one)
+    assert _journaled(root) == 2
+    ingested: list[str] = []
+    run_city = units.run_city_task
+
+    def counted(task: units.CityTask) -> object:
+        ingested.append(task.spec.id)
+        return run_city(task)
+
+    monkeypatch.undo()
+    monkeypatch.setattr(units, "run_city_task", counted)
+    report = build(load_recipe(recipe_file), root, scheduler=one)
+    assert ingested == [] and report.resumed_units == 2
+    assert file_hashes(root) == reference
