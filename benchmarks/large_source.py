@@ -129,12 +129,14 @@ def write_source(folder: Path, per_side: int, file_px: int, gsd: float) -> Path:
 
 
 class PeakRss:
-    """The peak of the summed RSS of a process and its descendants, sampled every 20 ms."""
+    """The peak of the summed RSS of a process and its descendants, sampled every 20 ms (and
+    the CPU seconds of the process itself, without its children, at the last sample)."""
 
     def __init__(self, pid: int) -> None:
         import psutil
 
         self.proc, self.peak, self._stop = psutil.Process(pid), 0, threading.Event()
+        self.cpu = 0.0
         self._thread = threading.Thread(target=self._run, daemon=True)
         self._thread.start()
 
@@ -149,6 +151,8 @@ class PeakRss:
                     with contextlib.suppress(psutil.Error):
                         total += p.memory_info().rss
                 self.peak = max(self.peak, total)
+                t = self.proc.cpu_times()
+                self.cpu = t.user + t.system
             except psutil.Error:
                 return
             time.sleep(0.02)
@@ -159,10 +163,12 @@ class PeakRss:
         return self.peak
 
 
-def run_measured(cmd: list[str], *, pin_one_cpu: bool = False) -> dict[str, Any]:
+def run_measured(
+    cmd: list[str], *, pin_one_cpu: bool = False, env: dict[str, str] | None = None
+) -> dict[str, Any]:
     """Run a child process; its wall time, tree peak RSS (MB), largest process (MB, from
     ``wait4``: the child and its reaped descendants), stdout and stderr."""
-    env = {**os.environ, "PYTHONPATH": str(ROOT), "COLUMNS": "250"}
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "COLUMNS": "250", **(env or {})}
     pre = (lambda: os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})) if pin_one_cpu else None
     with tempfile.TemporaryFile("w+") as fo, tempfile.TemporaryFile("w+") as fe:
         t0 = time.perf_counter()
@@ -172,12 +178,13 @@ def run_measured(cmd: list[str], *, pin_one_cpu: bool = False) -> dict[str, Any]
         seconds = time.perf_counter() - t0
         proc.returncode = os.waitstatus_to_exitcode(status)
         peak = sampler.stop()
+        driver_cpu = sampler.cpu
         fo.seek(0)
         fe.seek(0)
         out, err = fo.read(), fe.read()
     if proc.returncode:
         raise SystemExit(f"{' '.join(cmd[3:])} failed:\n{err}")
-    return {"seconds": seconds, "tree_peak_mb": peak / 2**20,
+    return {"seconds": seconds, "tree_peak_mb": peak / 2**20, "driver_cpu_s": driver_cpu,
             "max_process_mb": usage.ru_maxrss / 1024, "stdout": out, "stderr": err}  # fmt: skip
 
 

@@ -1,0 +1,203 @@
+"""Cities on the workers: a 16-city build from the 32,768 px source of ``large_source.py`` with
+one worker and with two, side by side in one run, byte for byte; and a per-city profile.
+
+Usage (from the repository root)::
+
+    PYTHONPATH=$PWD python benchmarks/city_scaling.py --source /tmp/big/ortho.vrt
+    PYTHONPATH=$PWD python benchmarks/city_scaling.py            # writes the source first (slow)
+    PYTHONPATH=$PWD python benchmarks/city_scaling.py --source S --repeat 2 --json out.json
+
+1. ``cities SOURCE --size-m 1024 --gsd 0.25``; 16 of its cities, spread over the source, into a
+   recipe with ``sampling.per_block: 1`` (the measure is the cities, not the sampling).
+2. ``build`` with ``--workers 1`` and ``BEARING_DATA_THREADS=1`` (one thread: lanes, OpenCV
+   and GDAL), then with ``--workers 2`` (two pool processes of one thread each: a city unit on
+   a worker reads with one GDAL thread, as a block unit warps with one OpenCV thread), each in
+   a child process, ``--repeat`` times in turn. Wall seconds, the ratio, the peak RSS of the
+   process tree, and the CPU seconds of the main process (the driver: submitting units,
+   collecting them, the tables and the manifest).
+3. Every file of the two datasets hashed: the manifests and all files must be identical.
+4. The per-city profile, in a child pinned to one CPU, over ``--profile`` cities: seconds per
+   stage of a city unit (read: a plain window read of the source under the city, decoding
+   what the warp decodes; warp: the ingest minus that read; write GeoTIFF: ``write_city``;
+   tile: ``tile_city``; pixel cache), then its block units at 1 and at 100 poses per block.
+
+Target (issue 19): the two-worker build >= 1.7x the one-worker build, byte-identical.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import os
+import shutil
+import sys
+import tempfile
+import time
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from large_source import CLI, pick, run_measured, write_source
+
+STAGES = ("read", "warp", "write GeoTIFF", "tile", "pixel cache", "blocks (1 pose)",
+          "blocks (100 poses)")  # fmt: skip
+
+
+def tree_hashes(root: Path) -> dict[str, str]:
+    """sha256 of every file under ``root``, by relative path."""
+    return {p.relative_to(root).as_posix(): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(root.rglob("*")) if p.is_file()}  # fmt: skip
+
+
+def profile_child(recipe_path: Path, n: int) -> None:
+    """(In the child, pinned to one CPU) seconds of each stage for ``n`` cities; print JSON."""
+    import numpy as np
+    import rasterio
+    from rasterio.warp import transform_bounds
+
+    from bearing_data.build.ingest import ingest_city
+    from bearing_data.build.tiling import make_grid, tile_city, write_city
+    from bearing_data.build.units import BlockJob, BlockTask, cache_pixels, run_block_task
+    from bearing_data.io.staging import Stage
+    from bearing_data.recipes import load_recipe
+    from bearing_data.sources.city import GDAL_THREADS
+
+    GDAL_THREADS.set("1")
+    recipe = load_recipe(recipe_path)
+    idx = sorted({round(i) for i in np.linspace(0, len(recipe.cities) - 1, n)})
+    rows = []
+    for spec in (recipe.cities[i] for i in idx):
+        work = Path(tempfile.mkdtemp(prefix="bd-prof-", dir="/tmp"))
+        try:
+            t: dict[str, float] = {}
+            t0 = time.perf_counter()
+            city, source = ingest_city(spec, recipe)
+            ingest = time.perf_counter() - t0
+            assert spec.image is not None
+            g = city.georef
+            corners = [*g.pixel_to_crs(0, g.height), *g.pixel_to_crs(g.width, 0)]
+            with rasterio.Env(GDAL_NUM_THREADS="1"), rasterio.open(spec.image) as src:
+                box = transform_bounds(g.crs.to_wkt(), src.crs, *map(float, corners))
+                t0 = time.perf_counter()
+                src.read([1, 2, 3], window=src.window(*box).round_offsets().round_lengths())
+                t["read"] = time.perf_counter() - t0
+            t["warp"] = ingest - t["read"]
+            stage = Stage(root=work, path=work / "stage")
+            grid = make_grid(city, recipe.grid)
+            t0 = time.perf_counter()
+            write_city(stage, city, grid, source=source)
+            t["write GeoTIFF"] = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            tiles, _ = tile_city(stage, city, grid, recipe.output)
+            t["tile"] = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            cache_pixels(stage.path, city)
+            t["pixel cache"] = time.perf_counter() - t0
+            for per in (1, 100):
+                r = replace(recipe, sampling=replace(recipe.sampling, per_block=per))
+                paths = tuple(zip(tiles["tile_id"], tiles["path"], strict=True))
+                job = BlockJob(stage.path, spec.id, stage.path, r, paths)
+                t0 = time.perf_counter()
+                for b in grid.blocks():
+                    run_block_task(BlockTask(job, b))
+                t[f"blocks ({per} pose{'s' * (per > 1)})"] = time.perf_counter() - t0
+                shutil.rmtree(stage.path / "sat", ignore_errors=True)
+            rows.append({"city": spec.id, "px": city.width, "blocks": len(grid.blocks()), **t})
+            del city
+        finally:
+            shutil.rmtree(work, ignore_errors=True)
+    print(json.dumps({"cities": rows, "cpus": sorted(os.sched_getaffinity(0))}))
+
+
+def build_once(recipe: Path, out: Path, workers: int) -> dict[str, Any]:
+    """One measured build; its figures (wall, peak RSS, the driver's CPU seconds)."""
+    threads = {"BEARING_DATA_THREADS": "1"} if workers == 1 else {}
+    r = run_measured([*CLI, "build", str(recipe), "--out", str(out), "--workers", str(workers)],
+                     env=threads)  # fmt: skip
+    return {"workers": workers, "seconds": r["seconds"], "tree_peak_mb": r["tree_peak_mb"],
+            "max_process_mb": r["max_process_mb"], "driver_cpu_s": r["driver_cpu_s"],
+            "summary": r["stderr"].strip().splitlines()[-1]}  # fmt: skip
+
+
+def report(result: dict[str, Any]) -> None:
+    print(f"source: {result['source']}; {result['built']} cities of {result['px']} px, "
+          f"load average before {result['load_before']}, after {result['load_after']}")  # fmt: skip
+    print("run | workers (threads each) | wall s | tree peak MB | largest process MB | "
+          "driver CPU s")  # fmt: skip
+    for i, b in enumerate(result["builds"]):
+        print(f"{i // 2 + 1} | {b['workers']} (1) | {b['seconds']:.1f} | {b['tree_peak_mb']:.0f} | "
+              f"{b['max_process_mb']:.0f} | {b['driver_cpu_s']:.1f}")  # fmt: skip
+    for i, ratio in enumerate(result["ratios"], start=1):
+        print(f"run {i}: 2 workers {ratio:.2f}x one worker (one thread per worker on both sides)")
+    print(f"bytes: {result['identical']}")
+    prof = result.get("profile")
+    if prof:
+        rows = prof["cities"]
+        total = sum(sum(r[s] for s in STAGES[:-1]) for r in rows) / len(rows)
+        print(f"profile ({len(rows)} cities, one CPU {prof['cpus']}; share of a city's work "
+              f"with 1 pose per block, {total:.2f} s):")  # fmt: skip
+        for s in STAGES:
+            mean = sum(r[s] for r in rows) / len(rows)
+            share = f"{100 * mean / total:4.0f} %" if s != STAGES[-1] else "     -"
+            print(f"  {s:<20} {mean:6.2f} s  {share}")
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--source", type=Path, help="the VRT of large_source.py --write-source")
+    parser.add_argument("--cities", type=int, default=16)
+    parser.add_argument("--gsd", type=float, default=0.25)
+    parser.add_argument("--size-m", type=float, default=1024.0, help="side of a city")
+    parser.add_argument("--repeat", type=int, default=1, help="pairs of builds, in turn")
+    parser.add_argument("--profile", type=int, default=2, help="cities to profile (0: none)")
+    parser.add_argument("--json", type=Path)
+    parser.add_argument("--profile-child", type=Path, help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.profile_child is not None:
+        profile_child(args.profile_child, args.profile)
+        return 0
+    work = Path(tempfile.mkdtemp(prefix="bd-scaling-", dir="/tmp"))
+    try:
+        vrt = args.source or write_source(work, 4, 8192, 0.25)
+        every = work / "cities.yaml"
+        run_measured([*CLI, "cities", str(vrt), "--size-m", str(args.size_m), "--gsd", str(args.gsd),
+                      "--out", str(every)])  # fmt: skip
+        chosen = pick(yaml.safe_load(every.read_text()), args.cities)
+        recipe = work / "recipe.yaml"
+        recipe.write_text(yaml.safe_dump(chosen, sort_keys=False, default_flow_style=None))
+        load = " ".join(f"{v:.1f}" for v in os.getloadavg())
+        result: dict[str, Any] = {"source": str(vrt), "built": len(chosen["cities"]),
+                                  "px": round(args.size_m / args.gsd), "builds": [], "ratios": [],
+                                  "load_before": load}  # fmt: skip
+        hashes: dict[int, dict[str, str]] = {}
+        for _ in range(args.repeat):
+            pair = {}
+            for workers in (1, 2):
+                out = work / f"w{workers}"
+                shutil.rmtree(out, ignore_errors=True)
+                pair[workers] = build_once(recipe, out, workers)
+                result["builds"].append(pair[workers])
+                hashes[workers] = tree_hashes(out)
+            result["ratios"].append(pair[1]["seconds"] / pair[2]["seconds"])
+        same = hashes[1] == hashes[2]
+        result["identical"] = (f"all {len(hashes[1]):,} files identical (manifest.json included)"
+                               if same else "DIFFERENT")  # fmt: skip
+        result["load_after"] = " ".join(f"{v:.1f}" for v in os.getloadavg())
+        if args.profile:
+            child = run_measured([sys.executable, __file__, "--profile-child", str(recipe),
+                                  "--profile", str(args.profile)], pin_one_cpu=True)  # fmt: skip
+            result["profile"] = json.loads(child["stdout"].strip().splitlines()[-1])
+        report(result)
+        if args.json is not None:
+            args.json.write_text(json.dumps(result, indent=1))
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    return 0 if same else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
