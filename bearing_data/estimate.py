@@ -282,8 +282,11 @@ def estimate_build(recipe: Recipe, scheduler: Scheduler | None = None) -> Estima
                        + TILE_ROW_BYTES)  # fmt: skip
     nbytes += sum(c.blocks for c in cities) * BLOCK_ROW_BYTES + len(cities) * CITY_JSON_BYTES
     nbytes += files * MANIFEST_BYTES_PER_FILE
-    # the main process holds one city at a time; the pixel cache waits in the stage
-    decode = max(
+    # each worker ingests one city at a time (one worker: the main process; a remote Dask
+    # cluster's: not counted); the pixel cache waits in the stage
+    lanes, processes, _ = _lanes(scheduler)
+    at_once = min(max(1, processes), len(cities)) if lanes else 0
+    decode = at_once * max(
         (
             int(c.pixels * (SYNTH_BYTES_PER_PX if c.synthetic else CITY_BYTES_PER_PX))
             for c in cities

@@ -120,16 +120,18 @@ def build_once(recipe: Path, out: Path, workers: int) -> dict[str, Any]:
                      env=threads)  # fmt: skip
     return {"workers": workers, "seconds": r["seconds"], "tree_peak_mb": r["tree_peak_mb"],
             "max_process_mb": r["max_process_mb"], "driver_cpu_s": r["driver_cpu_s"],
+            "cpu_s": r["cpu_s"],
             "summary": r["stderr"].strip().splitlines()[-1]}  # fmt: skip
 
 
 def report(result: dict[str, Any]) -> None:
     print(f"source: {result['source']}; {result['built']} cities of {result['px']} px, "
           f"load average before {result['load_before']}, after {result['load_after']}")  # fmt: skip
-    print("run | workers (threads each) | wall s | tree peak MB | largest process MB | "
-          "driver CPU s")  # fmt: skip
+    print("run | workers (threads each) | wall s | CPU s (all processes) | tree peak MB | "
+          "largest process MB | driver CPU s")  # fmt: skip
     for i, b in enumerate(result["builds"]):
-        print(f"{i // 2 + 1} | {b['workers']} (1) | {b['seconds']:.1f} | {b['tree_peak_mb']:.0f} | "
+        print(f"{i // 2 + 1} | {b['workers']} (1) | {b['seconds']:.1f} | {b['cpu_s']:.1f} | "
+              f"{b['tree_peak_mb']:.0f} | "
               f"{b['max_process_mb']:.0f} | {b['driver_cpu_s']:.1f}")  # fmt: skip
     for i, ratio in enumerate(result["ratios"], start=1):
         print(f"run {i}: 2 workers {ratio:.2f}x one worker (one thread per worker on both sides)")
@@ -164,8 +166,8 @@ def main() -> int:
     try:
         vrt = args.source or write_source(work, 4, 8192, 0.25)
         every = work / "cities.yaml"
-        run_measured([*CLI, "cities", str(vrt), "--size-m", str(args.size_m), "--gsd", str(args.gsd),
-                      "--out", str(every)])  # fmt: skip
+        run_measured([*CLI, "cities", str(vrt), "--size-m", str(args.size_m),
+                      "--gsd", str(args.gsd), "--out", str(every)])  # fmt: skip
         chosen = pick(yaml.safe_load(every.read_text()), args.cities)
         recipe = work / "recipe.yaml"
         recipe.write_text(yaml.safe_dump(chosen, sort_keys=False, default_flow_style=None))

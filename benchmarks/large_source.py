@@ -184,7 +184,9 @@ def run_measured(
         out, err = fo.read(), fe.read()
     if proc.returncode:
         raise SystemExit(f"{' '.join(cmd[3:])} failed:\n{err}")
+    cpu = usage.ru_utime + usage.ru_stime  # the child and the descendants it reaped
     return {"seconds": seconds, "tree_peak_mb": peak / 2**20, "driver_cpu_s": driver_cpu,
+            "cpu_s": cpu,
             "max_process_mb": usage.ru_maxrss / 1024, "stdout": out, "stderr": err}  # fmt: skip
 
 

@@ -251,11 +251,12 @@ def build(
 ) -> BuildReport:
     """Build a whole dataset from a recipe into ``root``, which must be new or empty.
 
-    Each city (ingest + tiles) and each block (samples) is a work unit: blocks run on
-    ``scheduler`` (default: in this process), and every finished unit is journaled, so the
-    same call after an interruption (Ctrl-C, a kill, power loss) redoes only the rest and
-    ends with the same bytes as an uninterrupted build. Before anything is written, a build
-    whose estimate exceeds the free disk or memory is refused (``size_check``).
+    Each city (ingest + tiles) and each block (samples) is a work unit run on ``scheduler``
+    (default: in this process), a city's blocks as soon as its own unit has ended; every
+    finished unit is journaled, so the same call after an interruption (Ctrl-C, a kill,
+    power loss) redoes only the rest and ends with the same bytes as an uninterrupted build.
+    Before anything is written, a build whose estimate exceeds the free disk or memory is
+    refused (``size_check``).
     """
     progress = progress or NULL_PROGRESS
     if root.exists() and not root.is_dir():

@@ -7,10 +7,13 @@ and collection of the units.
 
 from __future__ import annotations
 
+import ctypes
 import itertools
 import json
 import os
+import sys
 from collections.abc import Iterator
+from contextlib import suppress
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -246,6 +249,7 @@ def run_city_task(task: CityTask) -> UnitRecord:
     report, tiles_df, blocks_df = tile_step(stage, city, source, task.recipe, NULL_PROGRESS)
     cache_pixels(task.stage_path, city)
     del city
+    _trim_heap()
     files = tuple(stage.records.values())
     payload = Journal(task.stage_path).record(task.key, files, {
         "report": asdict(report),
@@ -253,6 +257,15 @@ def run_city_task(task: CityTask) -> UnitRecord:
         "blocks": blocks_df.to_dict("records"),
     })  # fmt: skip
     return UnitRecord(task.key, files, payload)
+
+
+def _trim_heap() -> None:
+    """Give the heap a city unit freed back to the system (glibc keeps it): a worker that
+    goes on to block units then holds no city-sized slack while another worker ingests
+    (a 4096 px city: 80 MB less per worker)."""
+    if sys.platform.startswith("linux"):
+        with suppress(OSError, AttributeError):
+            ctypes.CDLL("libc.so.6").malloc_trim(0)
 
 
 def city_units(
