@@ -53,6 +53,27 @@ def tree_hashes(root: Path) -> dict[str, str]:
             for p in sorted(root.rglob("*")) if p.is_file()}  # fmt: skip
 
 
+def folder_mb(folder: Path) -> float:
+    """MB of the files under ``folder``."""
+    return sum(p.stat().st_size for p in folder.rglob("*") if p.is_file()) / 2**20
+
+
+def window_mb(vrt: Path, box: tuple[float, float, float, float]) -> float:
+    """MB of the source's files that fall in ``box`` (its CRS), pro rata of each file's area:
+    what a city unit reads from the source's storage."""
+    import rasterio
+    from rasterio.coords import BoundingBox
+
+    total = 0.0
+    for tif in sorted(vrt.parent.glob("*.tif")):
+        with rasterio.open(tif) as ds:
+            b: BoundingBox = ds.bounds
+        w = max(0.0, min(b.right, box[2]) - max(b.left, box[0]))
+        h = max(0.0, min(b.top, box[3]) - max(b.bottom, box[1]))
+        total += tif.stat().st_size * w * h / ((b.right - b.left) * (b.top - b.bottom))
+    return total / 2**20
+
+
 def profile_child(recipe_path: Path, n: int) -> None:
     """(In the child, pinned to one CPU) seconds of each stage for ``n`` cities; print JSON."""
     import numpy as np
@@ -73,7 +94,7 @@ def profile_child(recipe_path: Path, n: int) -> None:
     for spec in (recipe.cities[i] for i in idx):
         work = Path(tempfile.mkdtemp(prefix="bd-prof-", dir="/tmp"))
         try:
-            t: dict[str, float] = {}
+            t: dict[str, Any] = {}
             t0 = time.perf_counter()
             city, source = ingest_city(spec, recipe)
             ingest = time.perf_counter() - t0
@@ -105,7 +126,11 @@ def profile_child(recipe_path: Path, n: int) -> None:
                 for b in grid.blocks():
                     run_block_task(BlockTask(job, b))
                 t[f"blocks ({per} pose{'s' * (per > 1)})"] = time.perf_counter() - t0
+                t[f"sat MB ({per})"] = folder_mb(stage.path / "sat")
                 shutil.rmtree(stage.path / "sat", ignore_errors=True)
+            t["source MB"] = window_mb(spec.image, box)
+            written = {"rsi.tif": "cities", "tiles": "tiles", "pixel cache": ".bearing-journal"}
+            t["written MB"] = {k: folder_mb(stage.path / v) for k, v in written.items()}
             rows.append({"city": spec.id, "px": city.width, "blocks": len(grid.blocks()), **t})
             del city
         finally:
@@ -120,21 +145,24 @@ def build_once(recipe: Path, out: Path, workers: int) -> dict[str, Any]:
                      env=threads)  # fmt: skip
     return {"workers": workers, "seconds": r["seconds"], "tree_peak_mb": r["tree_peak_mb"],
             "max_process_mb": r["max_process_mb"], "driver_cpu_s": r["driver_cpu_s"],
-            "cpu_s": r["cpu_s"],
+            "cpu_s": r["cpu_s"], "busiest_cpu_s": r["process_cpu_s"][0],
             "summary": r["stderr"].strip().splitlines()[-1]}  # fmt: skip
 
 
 def report(result: dict[str, Any]) -> None:
     print(f"source: {result['source']}; {result['built']} cities of {result['px']} px, "
           f"load average before {result['load_before']}, after {result['load_after']}")  # fmt: skip
-    print("run | workers (threads each) | wall s | CPU s (all processes) | tree peak MB | "
-          "largest process MB | driver CPU s")  # fmt: skip
+    print("run | workers (threads each) | wall s | CPU s (all processes) | busiest process "
+          "CPU s | driver CPU s | tree peak MB | largest process MB")  # fmt: skip
     for i, b in enumerate(result["builds"]):
         print(f"{i // 2 + 1} | {b['workers']} (1) | {b['seconds']:.1f} | {b['cpu_s']:.1f} | "
-              f"{b['tree_peak_mb']:.0f} | "
-              f"{b['max_process_mb']:.0f} | {b['driver_cpu_s']:.1f}")  # fmt: skip
+              f"{b['busiest_cpu_s']:.1f} | {b['driver_cpu_s']:.1f} | {b['tree_peak_mb']:.0f} | "
+              f"{b['max_process_mb']:.0f}")  # fmt: skip
     for i, ratio in enumerate(result["ratios"], start=1):
-        print(f"run {i}: 2 workers {ratio:.2f}x one worker (one thread per worker on both sides)")
+        two = result["builds"][2 * i - 1]
+        print(f"run {i}: 2 workers {ratio:.2f}x one worker in wall time (one thread per worker "
+              f"on both sides); CPU balance {two['cpu_s'] / two['busiest_cpu_s']:.2f}x (all "
+              "CPU seconds over the busiest process's: the bound on an idle machine)")  # fmt: skip
     print(f"bytes: {result['identical']}")
     prof = result.get("profile")
     if prof:

@@ -130,13 +130,13 @@ def write_source(folder: Path, per_side: int, file_px: int, gsd: float) -> Path:
 
 class PeakRss:
     """The peak of the summed RSS of a process and its descendants, sampled every 20 ms (and
-    the CPU seconds of the process itself, without its children, at the last sample)."""
+    the CPU seconds of each process, ``cpus``, the first one's in ``cpu``, at the last sample)."""
 
     def __init__(self, pid: int) -> None:
         import psutil
 
         self.proc, self.peak, self._stop = psutil.Process(pid), 0, threading.Event()
-        self.cpu = 0.0
+        self.cpu, self.cpus = 0.0, {}
         self._thread = threading.Thread(target=self._run, daemon=True)
         self._thread.start()
 
@@ -151,8 +151,11 @@ class PeakRss:
                     with contextlib.suppress(psutil.Error):
                         total += p.memory_info().rss
                 self.peak = max(self.peak, total)
-                t = self.proc.cpu_times()
-                self.cpu = t.user + t.system
+                for p in procs:
+                    with contextlib.suppress(psutil.Error):
+                        t = p.cpu_times()
+                        self.cpus[p.pid] = t.user + t.system
+                self.cpu = self.cpus.get(self.proc.pid, self.cpu)
             except psutil.Error:
                 return
             time.sleep(0.02)
@@ -178,7 +181,7 @@ def run_measured(
         seconds = time.perf_counter() - t0
         proc.returncode = os.waitstatus_to_exitcode(status)
         peak = sampler.stop()
-        driver_cpu = sampler.cpu
+        driver_cpu, cpus = sampler.cpu, sorted(sampler.cpus.values(), reverse=True)
         fo.seek(0)
         fe.seek(0)
         out, err = fo.read(), fe.read()
@@ -186,7 +189,7 @@ def run_measured(
         raise SystemExit(f"{' '.join(cmd[3:])} failed:\n{err}")
     cpu = usage.ru_utime + usage.ru_stime  # the child and the descendants it reaped
     return {"seconds": seconds, "tree_peak_mb": peak / 2**20, "driver_cpu_s": driver_cpu,
-            "cpu_s": cpu,
+            "cpu_s": cpu, "process_cpu_s": cpus,
             "max_process_mb": usage.ru_maxrss / 1024, "stdout": out, "stderr": err}  # fmt: skip
 
 

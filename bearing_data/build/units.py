@@ -10,6 +10,7 @@ from __future__ import annotations
 import ctypes
 import itertools
 import json
+import multiprocessing
 import os
 import sys
 from collections.abc import Iterator
@@ -240,6 +241,8 @@ def gdal_threads(scheduler: Scheduler) -> str:
 def run_city_task(task: CityTask) -> UnitRecord:
     """Run one city unit: ingest and tile the city into the stage, cache its pixels, record it
     in the journal; return the record (payload: its report, tiles and blocks rows)."""
+    if multiprocessing.parent_process() is not None:  # a worker: its last blocks' city goes
+        _BLOCK_CONTEXT.clear()
     stage = Stage(root=task.stage_root, path=task.stage_path)
     token = GDAL_THREADS.set(task.gdal_threads)
     try:
