@@ -12,14 +12,21 @@ Usage (from the repository root)::
 2. ``build`` with ``--workers 1`` and ``BEARING_DATA_THREADS=1`` (one thread: lanes, OpenCV
    and GDAL), then with ``--workers 2`` (two pool processes of one thread each: a city unit on
    a worker reads with one GDAL thread, as a block unit warps with one OpenCV thread), each in
-   a child process, ``--repeat`` times in turn. Wall seconds, the ratio, the peak RSS of the
-   process tree, and the CPU seconds of the main process (the driver: submitting units,
-   collecting them, the tables and the manifest).
+   a child process, ``--repeat`` times in turn. Wall seconds, the ratio, the CPU seconds of
+   the whole tree and of its busiest process (their quotient bounds the speed-up on an idle
+   machine), the CPU seconds of the main process (the driver: submitting units, collecting
+   them, the tables and the manifest) and the peak RSS of the process tree.
 3. Every file of the two datasets hashed: the manifests and all files must be identical.
-4. The per-city profile, in a child pinned to one CPU, over ``--profile`` cities: seconds per
-   stage of a city unit (read: a plain window read of the source under the city, decoding
-   what the warp decodes; warp: the ingest minus that read; write GeoTIFF: ``write_city``;
-   tile: ``tile_city``; pixel cache), then its block units at 1 and at 100 poses per block.
+4. The per-city profile, in a child pinned to one CPU, over ``--profile`` cities: CPU seconds
+   (wall seconds would measure a shared machine's load) per stage of a city unit (read: a
+   plain window read of the source under the city, decoding what the warp decodes; warp: the
+   ingest minus that read; write GeoTIFF: ``write_city``; tile: ``tile_city``; pixel cache),
+   then its block units at 1 and at 100 poses per block; and the MB a city reads from the
+   source's files (pro rata of their area) and writes.
+
+On a shared Linux machine with autogroup scheduling (``/proc/sys/kernel/sched_autogroup_enabled``)
+a build's processes share one session's slice of the CPUs, however many workers it has: compare
+wall times only on an idle machine, and read the CPU balance otherwise.
 
 Target (issue 19): the two-worker build >= 1.7x the one-worker build, byte-identical.
 """
@@ -95,37 +102,37 @@ def profile_child(recipe_path: Path, n: int) -> None:
         work = Path(tempfile.mkdtemp(prefix="bd-prof-", dir="/tmp"))
         try:
             t: dict[str, Any] = {}
-            t0 = time.perf_counter()
+            t0 = time.process_time()
             city, source = ingest_city(spec, recipe)
-            ingest = time.perf_counter() - t0
+            ingest = time.process_time() - t0
             assert spec.image is not None
             g = city.georef
             corners = [*g.pixel_to_crs(0, g.height), *g.pixel_to_crs(g.width, 0)]
             with rasterio.Env(GDAL_NUM_THREADS="1"), rasterio.open(spec.image) as src:
                 box = transform_bounds(g.crs.to_wkt(), src.crs, *map(float, corners))
-                t0 = time.perf_counter()
+                t0 = time.process_time()
                 src.read([1, 2, 3], window=src.window(*box).round_offsets().round_lengths())
-                t["read"] = time.perf_counter() - t0
+                t["read"] = time.process_time() - t0
             t["warp"] = ingest - t["read"]
             stage = Stage(root=work, path=work / "stage")
             grid = make_grid(city, recipe.grid)
-            t0 = time.perf_counter()
+            t0 = time.process_time()
             write_city(stage, city, grid, source=source)
-            t["write GeoTIFF"] = time.perf_counter() - t0
-            t0 = time.perf_counter()
+            t["write GeoTIFF"] = time.process_time() - t0
+            t0 = time.process_time()
             tiles, _ = tile_city(stage, city, grid, recipe.output)
-            t["tile"] = time.perf_counter() - t0
-            t0 = time.perf_counter()
+            t["tile"] = time.process_time() - t0
+            t0 = time.process_time()
             cache_pixels(stage.path, city)
-            t["pixel cache"] = time.perf_counter() - t0
+            t["pixel cache"] = time.process_time() - t0
             for per in (1, 100):
                 r = replace(recipe, sampling=replace(recipe.sampling, per_block=per))
                 paths = tuple(zip(tiles["tile_id"], tiles["path"], strict=True))
                 job = BlockJob(stage.path, spec.id, stage.path, r, paths)
-                t0 = time.perf_counter()
+                t0 = time.process_time()
                 for b in grid.blocks():
                     run_block_task(BlockTask(job, b))
-                t[f"blocks ({per} pose{'s' * (per > 1)})"] = time.perf_counter() - t0
+                t[f"blocks ({per} pose{'s' * (per > 1)})"] = time.process_time() - t0
                 t[f"sat MB ({per})"] = folder_mb(stage.path / "sat")
                 shutil.rmtree(stage.path / "sat", ignore_errors=True)
             t["source MB"] = window_mb(spec.image, box)
@@ -168,8 +175,8 @@ def report(result: dict[str, Any]) -> None:
     if prof:
         rows = prof["cities"]
         total = sum(sum(r[s] for s in STAGES[:-1]) for r in rows) / len(rows)
-        print(f"profile ({len(rows)} cities, one CPU {prof['cpus']}; share of a city's work "
-              f"with 1 pose per block, {total:.2f} s):")  # fmt: skip
+        print(f"profile ({len(rows)} cities, CPU seconds on one CPU {prof['cpus']}; share of a "
+              f"city's work with 1 pose per block, {total:.2f} s):")  # fmt: skip
         for s in STAGES:
             mean = sum(r[s] for r in rows) / len(rows)
             share = f"{100 * mean / total:4.0f} %" if s != STAGES[-1] else "     -"
