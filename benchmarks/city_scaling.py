@@ -189,7 +189,7 @@ def main() -> int:
     parser.add_argument("--cities", type=int, default=16)
     parser.add_argument("--gsd", type=float, default=0.25)
     parser.add_argument("--size-m", type=float, default=1024.0, help="side of a city")
-    parser.add_argument("--repeat", type=int, default=1, help="pairs of builds, in turn")
+    parser.add_argument("--repeat", type=int, default=1, help="pairs of builds (0: profile only)")
     parser.add_argument("--profile", type=int, default=2, help="cities to profile (0: none)")
     parser.add_argument("--json", type=Path)
     parser.add_argument("--profile-child", type=Path, help=argparse.SUPPRESS)
@@ -220,8 +220,9 @@ def main() -> int:
                 result["builds"].append(pair[workers])
                 hashes[workers] = tree_hashes(out)
             result["ratios"].append(pair[1]["seconds"] / pair[2]["seconds"])
-        same = hashes[1] == hashes[2]
-        result["identical"] = (f"all {len(hashes[1]):,} files identical (manifest.json included)"
+        same = hashes.get(1) == hashes.get(2)
+        result["identical"] = ("no builds (--repeat 0)" if not hashes else
+                               f"all {len(hashes[1]):,} files identical (manifest.json included)"
                                if same else "DIFFERENT")  # fmt: skip
         result["load_after"] = " ".join(f"{v:.1f}" for v in os.getloadavg())
         if args.profile:
