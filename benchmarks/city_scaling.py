@@ -165,11 +165,13 @@ def report(result: dict[str, Any]) -> None:
         print(f"{i // 2 + 1} | {b['workers']} (1) | {b['seconds']:.1f} | {b['cpu_s']:.1f} | "
               f"{b['busiest_cpu_s']:.1f} | {b['driver_cpu_s']:.1f} | {b['tree_peak_mb']:.0f} | "
               f"{b['max_process_mb']:.0f}")  # fmt: skip
+    cores = result["cores"]
     for i, ratio in enumerate(result["ratios"], start=1):
-        two = result["builds"][2 * i - 1]
+        one, two = result["builds"][2 * i - 2], result["builds"][2 * i - 1]
+        bound = one["cpu_s"] / max(two["busiest_cpu_s"], two["cpu_s"] / cores)
         print(f"run {i}: 2 workers {ratio:.2f}x one worker in wall time (one thread per worker "
-              f"on both sides); CPU balance {two['cpu_s'] / two['busiest_cpu_s']:.2f}x (all "
-              "CPU seconds over the busiest process's: the bound on an idle machine)")  # fmt: skip
+              f"on both sides); {bound:.2f}x on {cores} idle cores from the CPU seconds (one "
+              "worker's over the larger of the busiest process's and all / cores)")  # fmt: skip
     print(f"bytes: {result['identical']}")
     prof = result.get("profile")
     if prof:
@@ -209,7 +211,8 @@ def main() -> int:
         load = " ".join(f"{v:.1f}" for v in os.getloadavg())
         result: dict[str, Any] = {"source": str(vrt), "built": len(chosen["cities"]),
                                   "px": round(args.size_m / args.gsd), "builds": [], "ratios": [],
-                                  "load_before": load}  # fmt: skip
+                                  "load_before": load,
+                                  "cores": len(os.sched_getaffinity(0))}  # fmt: skip
         hashes: dict[int, dict[str, str]] = {}
         for _ in range(args.repeat):
             pair = {}
