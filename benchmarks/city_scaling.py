@@ -183,6 +183,13 @@ def report(result: dict[str, Any]) -> None:
             mean = sum(r[s] for r in rows) / len(rows)
             share = f"{100 * mean / total:4.0f} %" if s != STAGES[-1] else "     -"
             print(f"  {s:<20} {mean:6.2f} s  {share}")
+        if "source MB" in rows[0]:
+            written = {k: sum(r["written MB"][k] for r in rows) / len(rows) for k in
+                       rows[0]["written MB"]}  # fmt: skip
+            mb = {k: sum(r[k] for r in rows) / len(rows) for k in ("source MB", "sat MB (100)")}
+            print(f"  per city: {mb['source MB']:.0f} MB of the source's files read; written "
+                  + ", ".join(f"{k} {v:.0f} MB" for k, v in written.items())
+                  + f"; samples at 100 poses per block {mb['sat MB (100)']:.0f} MB")  # fmt: skip
 
 
 def main() -> int:
