@@ -12,9 +12,10 @@ from dataclasses import replace
 from typing import Any, Protocol
 
 import numpy as np
+from numpy.typing import NDArray
 
 from bearing_data.build.rendering import extract_patch
-from bearing_data.errors import ParameterError
+from bearing_data.errors import DatasetError, ParameterError
 from bearing_data.geometry import patch_corners
 from bearing_data.io.manifest import read_manifest
 from bearing_data.recipes import UavSpec
@@ -79,7 +80,10 @@ class UavViewRenderer:
     ``numpy.random.SeedSequence(seed, spawn_key=(city_key, 0x4E415600, u, v, heading))``
     (u, v, heading in hundredths of a pixel / degree): one draw per step, the same view for
     the same pose whatever the route, method or order. ``tilt_deg`` fixes the tilt instead of
-    drawing it from the recipe's range. ``seed`` defaults to the recipe's seed.
+    drawing it from the recipe's range. ``seed`` defaults to the recipe's seed. With the
+    recipe's ``uav: {source: query}`` the views are ray-cast over the city's query epoch and its
+    own DSM (else the city's), as the dataset's UAV views were, so navigation flies over the
+    epoch the queries show.
     """
 
     def __init__(
@@ -113,21 +117,34 @@ class UavViewRenderer:
         params = draw_view_params(np.random.default_rng(seq), self.spec)
         if self.tilt_deg is not None:
             params = replace(params, tilt_deg=float(self.tilt_deg))
-        city = self.ds.city_image(city_id)
+        _, dsm = self.surface(city_id)
         gsd = self.ds.city(city_id).gsd_m
-        ground = ground_height(city.dsm, patch_corners(u, v, size, heading_deg))
+        ground = ground_height(dsm, patch_corners(u, v, size, heading_deg))
         height = self.spec.height_for(size * gsd)
         cam = UavCamera(u, v, gsd, size, heading_deg, params.tilt_deg, height, ground)
         return cam, params
 
+    def surface(self, city_id: str) -> tuple[ImageBGR, NDArray[np.float32] | None]:
+        """The pixels (BGR) and DSM the views of a city are ray-cast over: the city's, or with
+        ``source: query`` its query epoch's (its own DSM when it has one, else the city's)."""
+        city = self.ds.city_image(city_id)
+        if self.spec.source != "query":
+            return city.bgr, city.dsm
+        query = city.query
+        if query is None:
+            raise DatasetError(
+                f"city '{city_id}' has no query epoch, but the dataset's UAV views are "
+                "rendered from it (uav source: query)",
+                "rebuild the city with query: files or synthetic.query",
+            )
+        return query.bgr, query.dsm if query.dsm is not None else city.dsm
+
     def render(self, city_id: str, u: float, v: float, heading_deg: float) -> ImageBGR:
         cam, params = self._camera_and_params(city_id, u, v, heading_deg)
-        city = self.ds.city_image(city_id)
+        bgr, dsm = self.surface(city_id)
         if city_id not in self._dsm_max:
-            self._dsm_max[city_id] = float(city.dsm.max()) if city.dsm is not None else 0.0
-        return render_view(
-            city.bgr, city.dsm, cam, params, self.spec, dsm_max=self._dsm_max[city_id]
-        )
+            self._dsm_max[city_id] = float(dsm.max()) if dsm is not None else 0.0
+        return render_view(bgr, dsm, cam, params, self.spec, dsm_max=self._dsm_max[city_id])
 
 
 def make_renderer(

@@ -4,9 +4,11 @@ benchmark, the query loader, and the navigation loop's :class:`UavViewRenderer`.
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+import cv2
 import numpy as np
 import pandas as pd
 import pytest
@@ -186,3 +188,34 @@ def test_navigate_and_benchmark_with_view_uav(
     assert any("27 of 63 split samples have none" in n for n in doc["notes"])
     nav = json.loads((bench / "navigation_m2t-retrieval.json").read_text())
     assert "view: uav" in nav["notes"]
+
+
+def test_renderer_flies_over_the_query_epoch_with_source_query(
+    tmp_path_factory: pytest.TempPathFactory,
+) -> None:
+    """``uav: {source: query}``: the navigation renderer ray-casts over the query epoch and its
+    own DSM, so at a sample's pose (fixed tilt, no photometry) it reproduces the build's UAV
+    view of that sample (JPEG apart), not the reference epoch's view."""
+    root = tmp_path_factory.mktemp("evaluavq") / "ds"
+    fixed = {"tilt_deg": [12, 12], "per_block": 1, "photometric": {"enabled": False},
+             "haze": {"enabled": False}, "shadow": {"enabled": False}}  # fmt: skip
+    data = {"name": "eval-uav-query", "seed": 5, "sampling": {"per_block": 2},
+            "uav": {**fixed, "source": "query"},
+            "cities": [{"id": "q3bc", "synthetic": {"seed": 3, "size": 768,
+                                                    "query": {"gap": 1.0}}}]}  # fmt: skip
+    build(parse_recipe(data, root.parent), root)
+    ds = EvalDataset(root)
+    query_renderer, reference_renderer = UavViewRenderer(ds), UavViewRenderer(ds)
+    assert query_renderer.spec.source == "query"
+    reference_renderer.spec = replace(query_renderer.spec, source="reference")
+    meta = pd.read_csv(root / "metadata.csv", dtype={"city_id": str}, keep_default_na=False)
+    rows = meta[meta["uav_path"] != ""]
+    assert len(rows) == 4
+    to_query, to_reference = [], []
+    for _, row in rows.iterrows():
+        stored = cv2.imread(str(root / row["uav_path"])).astype(np.float32)
+        pose = ("q3bc", float(row["u"]), float(row["v"]), float(row["heading_deg"]))
+        to_query.append(np.abs(query_renderer.render(*pose) - stored).mean())
+        to_reference.append(np.abs(reference_renderer.render(*pose) - stored).mean())
+    assert max(to_query) < 3.0  # the same view, up to the JPEG encode
+    assert min(to_reference) > 15.0  # another epoch: the gap-1.0 look
