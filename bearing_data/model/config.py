@@ -40,7 +40,7 @@ BACKBONES: tuple[str, ...] = ("vgg16", "resnet18", "mobilenet_v3_small", "tiny")
 Backbone = Literal["vgg16", "resnet18", "mobilenet_v3_small", "tiny"]
 Pooling = Literal["gluf", "gap"]
 PsgSource = Literal["embedded", "raw"]
-View = Literal["target", "sat", "uav"]
+View = Literal["target", "sat", "uav", "query"]
 Augment = Literal["none", "gentle"]
 
 
@@ -116,7 +116,8 @@ class ModelConfig:
 class DataConfig:
     """What the training loader reads from a dataset."""
 
-    #: Query column: ``target`` (target_path), ``sat`` (sat_path) or ``uav`` (uav_path).
+    #: Query column: ``target`` (target_path), ``sat`` (sat_path), ``uav`` (uav_path) or
+    #: ``query`` (query_path: the patch of the city's query epoch).
     view: View = "target"
     #: Use each sample's weather image (``weather_path``, from ``bearing-data augment``) when
     #: it has one (the paper's weather training).

@@ -52,7 +52,12 @@ __all__ = [
 #: Shares of the deterministic random split used for a reference-layout table without a
 #: ``split`` column (the authors' ratios; not their exact permutation).
 REFERENCE_SPLIT = (("train", 0.85), ("val", 0.05), ("test", 0.10))
-_VIEW_COLUMNS = {"target": "target_path", "sat": "sat_path", "uav": "uav_path"}
+_VIEW_COLUMNS = {
+    "target": "target_path",
+    "sat": "sat_path",
+    "uav": "uav_path",
+    "query": "query_path",
+}
 _TILE_COLUMNS = ("p1_path", "p2_path", "p3_path", "p4_path")
 _LABELS = ("x_norm", "y_norm", "x_cosa", "y_sina")
 
@@ -110,7 +115,7 @@ class SampleTable:
         """Rows of ``split`` from a dataset folder or a reference-layout ``metadata.csv``."""
         source = Path(source)
         if view not in _VIEW_COLUMNS:
-            raise ParameterError(f"view '{view}' is unknown", "use target, sat or uav")
+            raise ParameterError(f"view '{view}' is unknown", "use target, sat, uav or query")
         if source.is_file() and source.suffix.lower() == ".csv":
             return cls._from_reference(source, split, view, path_root)
         return cls._from_dataset(source, split, view, weather, table)

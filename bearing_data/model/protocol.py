@@ -112,6 +112,8 @@ class ProtocolOptions:
     test_limit: int | None = None
     n_routes: int | None = None
     baselines: Sequence[str] = BASELINES
+    #: Whether the test benchmark also flies routes (False: localisation only).
+    navigation: bool = True
     threads: int = 2
     notes: list[str] = field(default_factory=list)
 
@@ -136,7 +138,9 @@ class ProtocolOptions:
 
 
 def _eval_view(cfg: Config) -> str:
-    return "uav" if cfg.data.view == "uav" else "sat"
+    """The evaluator's view of the training view (``target`` and ``sat`` are the satellite
+    view), so val and test are scored on the kind of query the model was trained on."""
+    return cfg.data.view if cfg.data.view in ("uav", "query") else "sat"
 
 
 def _previous(out: Path) -> dict[str, Any] | None:
@@ -305,7 +309,7 @@ def run_protocol(
         "candidates": records,
         "test": {"split": "test", "scorings": scorings + 1, "status": "started",
                  "scored_once": False, "candidate": chosen},
-        "notes": list(options.notes),
+        "notes": [*options.notes, *([] if options.navigation else ["test: no routes flown"])],
     }  # fmt: skip
     _write(out, doc)  # the scoring counts from here, even if it fails
     run = out / "candidates" / chosen
@@ -317,7 +321,7 @@ def run_protocol(
     report = run_benchmark(
         ds, "test", methods=[*options.baselines, "bearing-uav"], params=params,
         n_routes=options.n_routes, limit=options.test_limit, out_dir=out / "test" / "benchmark",
-        log=say, view=_eval_view(loaded.config),
+        log=say, view=_eval_view(loaded.config), routes=None if options.navigation else [],
     )  # fmt: skip
     doc["test"] = {
         "split": "test", "scorings": scorings + 1, "status": "scored",

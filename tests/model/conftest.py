@@ -58,6 +58,27 @@ def tiny_dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return root
 
 
+@pytest.fixture(scope="session")
+def query_dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The tiny dataset's layout with a synthetic query epoch at gap 1.0 (query_path patches)
+    and UAV views rendered from it, split the same way."""
+    root = tmp_path_factory.mktemp("model-query") / "ds"
+    recipe = parse_recipe(
+        {
+            "name": "model-query-test",
+            "seed": 5,
+            "sampling": {"per_block": 6},
+            "cities": [{"id": "m1bc", "synthetic": {"seed": 11, "size": 768,
+                                                    "query": {"gap": 1.0}}}],
+            "uav": {"per_block": 2, "source": "query"},
+        },
+        root.parent,
+    )  # fmt: skip
+    build(recipe, root)
+    split_dataset(root, strategy="block", ratios=parse_ratios("0.5,0.25,0.25"), seed=1)
+    return root
+
+
 @pytest.fixture
 def tiny_config() -> dict[str, Any]:
     """A fresh copy of the tiny config as a mapping (tests may edit it)."""

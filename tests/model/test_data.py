@@ -57,6 +57,20 @@ def test_sat_view_and_missing_split(tiny_dataset: Path) -> None:
         SampleTable.from_source(tiny_dataset, "nope")
 
 
+def test_query_view_reads_the_query_epoch_patches(query_dataset: Path, tiny_dataset: Path) -> None:
+    meta = pd.read_csv(query_dataset / "metadata.csv", dtype=str, keep_default_na=False)
+    rows = meta[meta["split"] == "train"]
+    table = SampleTable.from_source(query_dataset, "train", view="query")
+    assert table.query_paths == [query_dataset / p for p in rows["query_path"]]
+    assert all("/query/" in str(p) for p in table.query_paths)
+    sat = SampleTable.from_source(query_dataset, "train", view="sat")
+    assert table.sample_ids == sat.sample_ids and np.array_equal(table.targets, sat.targets)
+    q, s = BearingDataset(table, 64)[0]["query"], BearingDataset(sat, 64)[0]["query"]
+    assert float((q - s).abs().mean()) * 255 > 15  # another epoch at gap 1.0
+    with pytest.raises(DatasetError, match="no 'query_path' column"):
+        SampleTable.from_source(tiny_dataset, "train", view="query")  # no query epoch
+
+
 def test_block_batch_sampler_covers_every_sample_once() -> None:
     keys = [("c", b % 5, 0) for b in range(40)]
     sampler = BlockBatchSampler(keys, batch_size=8, per_block=4, seed=3, drop_last=False)

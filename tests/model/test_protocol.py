@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import json
 import shutil
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+import pandas as pd
 import pytest
 import yaml
 
@@ -101,3 +103,29 @@ def test_protocol_checks_its_options(tmp_path: Path, tiny_config: dict[str, Any]
     cands.write_text("- a\n")
     with pytest.raises(ParameterError, match="not a mapping"):
         read_candidates(cands)
+
+
+def test_protocol_trains_and_scores_on_the_query_view(
+    query_dataset: Path, tiny_config: dict[str, Any], tmp_path: Path
+) -> None:
+    """``data.view=query``: trained on the query-epoch patches, val and test scored on them;
+    ``navigation=False`` flies no route."""
+    opts = replace(
+        _options(tmp_path, tiny_config),
+        overrides=("data.view=query",),
+        candidates=(Candidate("only"),),
+        navigation=False,
+    )
+    out = tmp_path / "q"
+    doc = run_protocol(query_dataset, out, opts)
+    assert (
+        list(validator("protocol").iter_errors(json.loads((out / "protocol.json").read_text())))
+        == []
+    )
+    val = json.loads((out / "candidates" / "only" / "val" / "evaluation.json").read_text())
+    n_val = int((pd.read_csv(query_dataset / "metadata.csv")["split"] == "val").sum())
+    assert val["n_evaluated"] == n_val
+    bench = json.loads((out / doc["test"]["benchmark"]).read_text())
+    assert any("query-epoch patches" in n for n in bench["notes"])
+    assert bench["routes"] == [] and all(m["navigation"] is None for m in bench["methods"])
+    assert "test: no routes flown" in doc["notes"]
