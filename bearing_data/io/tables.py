@@ -7,12 +7,16 @@ are merged by replacing the rows of the city being (re)written.
 from __future__ import annotations
 
 import io
+import math
 from collections.abc import Collection
+from functools import cache
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import orjson
 import pandas as pd
+from numpy.typing import NDArray
 
 from bearing_data.errors import DatasetError
 from bearing_data.io.codecs import FileRecord
@@ -81,17 +85,50 @@ def _plain_field_text(values: list[str]) -> bool:
     return not any(c in joined for c in _QUOTED)
 
 
+#: Values whose shortest round-trip digits are tricky (ties, subnormals, the ends of the
+#: fixed-point range): orjson must write each as ``float.__repr__`` does, or is not used.
+_FLOAT_PROBES = (0.0, -0.0, 0.1, 1.0, 2.5, 1e-4, 0.00012345678901234567, 123456789012345.67,
+                 9999999999999998.0, 5e-324, 2.2250738585072014e-308, 0.3, 2 / 3, 1e15, 1e-3,
+                 4.35, 0.000123, 1.7976931348623157e308, 9007199254740993.0)  # fmt: skip
+
+
+@cache
+def _orjson_floats_match() -> bool:
+    """Whether this orjson writes floats of the fixed-point range as ``float.__repr__``."""
+    probes = [x for x in _FLOAT_PROBES if 1e-4 <= abs(x) < 1e16 or x == 0]
+    return orjson.dumps(probes).decode()[1:-1].split(",") == list(map(float.__repr__, probes))
+
+
+def _float_fields(numbers: NDArray[np.float64]) -> list[str]:
+    """``float.__repr__`` of every value (the shortest round-trip digits, as pandas' CSV
+    writer formats a float64 column), empty for NaN.
+
+    orjson writes the same digits about 4x faster (a 90k-row metadata.csv has 1.8 million
+    floats); only where ``repr`` switches to an exponent (below 1e-4, from 1e16) or the value
+    is not finite do the two differ, and those few are formatted by ``repr`` itself.
+    """
+    values = numbers.tolist()
+    if not values:
+        return []
+    if not _orjson_floats_match():
+        text = list(map(float.__repr__, values))
+    else:
+        text = orjson.dumps(values).decode().removeprefix("[").removesuffix("]").split(",")
+    with np.errstate(invalid="ignore"):
+        magnitude = np.abs(numbers)
+        plain = ((magnitude >= 1e-4) & (magnitude < 1e16)) | (numbers == 0)
+    for i in np.flatnonzero(~plain).tolist():
+        x = values[i]
+        text[i] = "" if math.isnan(x) else float.__repr__(x)
+    return text
+
+
 def _column_text(col: pd.Series) -> list[str] | None:
     """A column's fields as pandas' CSV writer formats them, or None when it is not plain."""
     dtype = col.dtype
     if isinstance(dtype, np.dtype):
         if dtype == np.float64:
-            numbers = col.to_numpy()
-            # float.__repr__ and numpy's str() are both the shortest round-trip digits
-            text = list(map(float.__repr__, numbers.tolist()))
-            for i in np.flatnonzero(np.isnan(numbers)).tolist():
-                text[i] = ""
-            return text
+            return _float_fields(col.to_numpy())
         if dtype.kind in "iub":
             return list(map(str, col.tolist()))
         if dtype.kind != "O":

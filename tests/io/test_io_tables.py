@@ -112,3 +112,26 @@ def test_empty_tables() -> None:
     df = pd.DataFrame({"a": pd.Series([], dtype=float), "b": pd.Series([], dtype=str)})
     assert table_to_csv(df) == pandas_csv(df) == "a,b\n"
     assert table_to_csv(df, header=False) == pandas_csv(df, header=False) == ""
+
+
+@pytest.mark.parametrize("orjson_ok", [True, False])
+def test_float_columns_match_pandas_over_every_magnitude(orjson_ok: bool) -> None:
+    # the fast float writer (orjson digits, repr where repr takes an exponent) and its
+    # fallback (repr for all) against pandas' own writer, over 1e-320 .. 1e300 and specials
+    rng = np.random.default_rng(11)
+    n = 20_000
+    mags = 10 ** rng.uniform(-320, 300, n) * rng.choice([-1.0, 1.0], n)
+    edges = [0.0, -0.0, 1e-4, -1e-4, 9.999999999999999e-05, 1e16, 9999999999999998.0,
+             5e-324, np.nan, np.inf, -np.inf, 0.1, 1 / 3]  # fmt: skip
+    df = pd.DataFrame(
+        {
+            "wide": np.concatenate([mags, edges]),
+            "unit": np.concatenate([rng.random(n) * 2 - 1, np.zeros(len(edges))]),
+            "i": np.arange(n + len(edges)),
+        }
+    )
+    metadata._orjson_floats_match.cache_clear()
+    with pytest.MonkeyPatch.context() as mp:
+        if not orjson_ok:
+            mp.setattr(metadata, "_orjson_floats_match", lambda: False)
+        assert table_to_csv(df) == pandas_csv(df)
