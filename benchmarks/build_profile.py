@@ -180,14 +180,9 @@ def main(argv: list[str] | None = None) -> int:
     lines.append(f"  {'imports of a fresh interpreter (each worker too)':<52}{imports:>8.2f}")
     print("\n".join(lines))
     if args.json is not None:
-        args.json.write_text(
-            json.dumps(
-                {"samples": samples, "cpu_s": cpu, "wall_s": wall, "load": load,
-                 "imports_cpu_s": imports, "stages": stages},
-                indent=2,
-            )  # fmt: skip
-            + "\n"
-        )
+        summary = {"samples": samples, "cpu_s": cpu, "wall_s": wall, "load": load,
+                   "imports_cpu_s": imports, "stages": stages}  # fmt: skip
+        args.json.write_text(json.dumps(summary, indent=2) + "\n")
     return 0
 
 

@@ -1,4 +1,6 @@
-"""Throughput of the ``sample`` step: bearing_data's patch warp against the reference rotation.
+"""Throughput of the ``sample`` step: bearing_data's patch warp against the reference rotation
+and against the floor of any sample step (the patch warp plus its JPEG encode), every ratio
+with the same number of threads on both sides.
 
 Usage::
 
@@ -9,27 +11,31 @@ Usage::
         [--cities-from DATASET] [--workdir DIR] [--json OUT] [--no-dask]
 
 ``--full`` builds the four-city 90k recipe from existing city images with 1 worker, 2 workers
-and Dask (2 local workers) and prints wall time, samples/s, peak memory and the scaling; see
-``benchmarks/full_build.py``. Without it, everything runs in this one process:
+and Dask (2 local workers) and prints wall time, CPU time, samples/s, peak memory and the
+scaling; see ``benchmarks/full_build.py``. Without it, everything runs in this one process,
+each measurement twice: on one thread (OpenCV held to one thread too) and on ``L`` threads,
+``L`` being the lanes one worker runs by default (``Scheduler.lanes``, one per core):
 
 1. A synthetic city (``--size`` px, 0.25 m/px) is tiled into a dataset by
    ``build.tile_into``. Not timed.
 2. **real** -- the ``sample`` step itself: ``build.sample_dataset`` (what ``bearing-data
-   sample DATASET --workers 1`` runs) on a fresh copy of that dataset: every block's poses,
-   patches, JPEGs and JSON written and journaled, ``metadata.csv``, the manifest and the
-   commit. Run twice: with the block units on one thread each per core (the default for one
-   worker, ``Scheduler.lanes``) and on one thread (``Scheduler(threads=1)``). The targets are
-   judged on the default.
+   sample DATASET --workers 1`` runs) on a fresh copy of that dataset: the city decoded,
+   every block's poses, patches, JPEGs and JSON written and journaled, ``metadata.csv``,
+   the manifest and the commit. On ``L`` threads: the block units on the worker's ``L``
+   lanes (the default); on one thread: ``Scheduler(threads=1)``.
 3. **reference** -- the reference code's way (CONVENTIONS.md section 3), on
    ``--reference-samples`` poses of the real run: per sample, rotate the whole city with
    ``cv2.getRotationMatrix2D`` about the integer-truncated centre and ``cv2.warpAffine``
-   (dsize = full image, OpenCV's default threads), crop 256x256, JPEG-encode, write it plus the
-   same JSON. Slow, so the rate is extrapolated from these samples.
-4. **encode-only** -- ``output.encode_image`` on the patches of ``--encode-samples`` poses of
-   the real run, extracted beforehand (same encoder and quality, nothing written): the floor
-   any sample step has to pay.
-5. The table of rates and the issue's targets (>= 500 samples/s, >= 100x the reference,
-   >= 40 % of encode-only), each marked PASS or FAIL.
+   (dsize = full image; on ``L`` threads: OpenCV's own threads), crop 256x256, JPEG-encode,
+   write it plus the same JSON. Slow, so the rate is extrapolated from these samples.
+4. **floor** -- the patch warp and the JPEG encode alone on the patches of about
+   ``--encode-samples`` poses of the real run (whole blocks, spread over the city), warped
+   the way the sample step warps them (from one copy of the block's part of the city),
+   encoded with the same encoder and quality, nothing written: what any sample step has to
+   pay. On ``L`` threads the blocks are shared by ``L`` threads.
+5. The table of rates and the targets (issue 19: the one-thread sample step at >= 85 % of the
+   one-thread floor; earlier: >= 500 samples/s, >= 100x the reference, >= 40 % of the
+   encode alone), each marked PASS or FAIL and naming the threads of both sides.
 
 Each measurement runs ``--repeat`` times and the fastest run is reported (the machine may be
 shared); ``--json OUT`` saves the results, every run's rate included. Files go to a temporary
@@ -48,6 +54,9 @@ import shutil
 import sys
 import tempfile
 import time
+from collections.abc import Callable, Iterator
+from concurrent.futures import ThreadPoolExecutor
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -62,8 +71,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bearing_data import layout
 from bearing_data.build import sample_dataset, tile_into
-from bearing_data.build.rendering import extract_patch
+from bearing_data.build.rendering import extract_patch, footprints_window, warp_patch
 from bearing_data.dataset import load_dataset_city
+from bearing_data.geometry import Window, patch_affine, patch_corners
 from bearing_data.io.codecs import encode_image, json_bytes
 from bearing_data.parallel import Scheduler
 from bearing_data.recipes import CitySpec, OutputOptions, Recipe, SamplingOptions, SyntheticSpec
@@ -72,10 +82,12 @@ CITY_ID = "bnch"
 GSD = 0.25
 CENTER = (139.6929, 35.6709)
 
-#: The issue's per-process targets.
+#: The earlier issue's per-process targets (judged on L threads, the default).
 TARGET_RATE = 500.0
 TARGET_SPEEDUP = 100.0
 TARGET_ENCODE_SHARE = 0.40
+#: Issue 19: the sample step on one thread against the floor (warp + encode) on one thread.
+TARGET_FLOOR_SHARE = 0.85
 
 Patch = NDArray[np.uint8]
 
@@ -127,17 +139,31 @@ def spread(rows: pd.DataFrame, n: int) -> pd.DataFrame:
 # --------------------------------------------------------------------------- measurements
 
 
+@contextmanager
+def cv2_threads(n: int) -> Iterator[None]:
+    """OpenCV's own threads held to ``n`` (0: its default) for the block, then restored."""
+    before = cv2.getNumThreads()
+    if n:
+        cv2.setNumThreads(n)
+    try:
+        yield
+    finally:
+        cv2.setNumThreads(before)
+
+
 def run_real(tiled: Path, out: Path, threads: int, per_block: int, seed: int) -> Timing:
-    """Time ``sample_dataset`` on a fresh copy of the tiled dataset (the copy is not timed)."""
+    """Time ``sample_dataset`` on a fresh copy of the tiled dataset (the copy is not timed):
+    ``threads`` 1 holds the units and OpenCV to one thread; 0 is the default (the lanes)."""
     shutil.rmtree(out, ignore_errors=True)
     shutil.copytree(tiled, out)
     settle()
-    c0 = time.process_time()
-    t0 = time.perf_counter()
-    report = sample_dataset(
-        out, per_block=per_block, seed=seed, scheduler=Scheduler(workers=1, threads=threads)
-    )
-    seconds = time.perf_counter() - t0
+    with cv2_threads(threads):
+        c0 = time.process_time()
+        t0 = time.perf_counter()
+        report = sample_dataset(
+            out, per_block=per_block, seed=seed, scheduler=Scheduler(workers=1, threads=threads)
+        )
+        seconds = time.perf_counter() - t0
     return Timing(report.samples, seconds, time.process_time() - c0)
 
 
@@ -162,27 +188,29 @@ def reference_patch(image: Patch, u: float, v: float, heading_deg: float, size: 
 
 
 def run_reference(
-    image: Patch, dataset: Path, rows: pd.DataFrame, out_dir: Path, quality: int
+    image: Patch, dataset: Path, rows: pd.DataFrame, out_dir: Path, quality: int, threads: int
 ) -> tuple[Timing, float]:
-    """Time the reference way on ``rows``' poses; also the mean |difference| to our patches."""
+    """Time the reference way on ``rows``' poses (OpenCV on ``threads``, 0: its default);
+    also the mean |difference| to our patches."""
     size = int(rows["patch_size"].iloc[0])
     records = {
         r.json_path: json.loads((dataset / r.json_path).read_text()) for r in rows.itertuples()
     }
     t_warp = 0.0
     patches: list[Patch] = []
-    c0 = time.process_time()
-    t0 = time.perf_counter()
-    for r in rows.itertuples():
-        a = time.perf_counter()
-        patch = reference_patch(image, r.u, r.v, r.heading_deg, size)
-        t_warp += time.perf_counter() - a
-        target = out_dir / r.json_path
-        target.parent.mkdir(parents=True, exist_ok=True)
-        target.with_suffix(".jpg").write_bytes(encode_image(patch, "jpg", quality, bgr=True))
-        target.write_bytes(json_bytes(records[r.json_path]))  # the same writer as ours
-        patches.append(patch)
-    seconds = time.perf_counter() - t0
+    with cv2_threads(threads):
+        c0 = time.process_time()
+        t0 = time.perf_counter()
+        for r in rows.itertuples():
+            a = time.perf_counter()
+            patch = reference_patch(image, r.u, r.v, r.heading_deg, size)
+            t_warp += time.perf_counter() - a
+            target = out_dir / r.json_path
+            target.parent.mkdir(parents=True, exist_ok=True)
+            target.with_suffix(".jpg").write_bytes(encode_image(patch, "jpg", quality, bgr=True))
+            target.write_bytes(json_bytes(records[r.json_path]))  # the same writer as ours
+            patches.append(patch)
+        seconds = time.perf_counter() - t0
     timing = Timing(len(rows), seconds, time.process_time() - c0, {"whole-image warp": t_warp})
     diffs = [
         np.abs(
@@ -194,21 +222,60 @@ def run_reference(
     return timing, float(np.mean(diffs))
 
 
-def run_encode_only(image: Patch, rows: pd.DataFrame, quality: int) -> tuple[Timing, float, float]:
-    """Time ``encode_image`` alone on ``rows``' patches, extracted beforehand.
-
-    Returns the encode timing, the seconds per patch of the extraction on its own (the patch
-    warp, for the warp-only comparison) and the mean encoded size in bytes.
-    """
+def block_warps(image: Patch, rows: pd.DataFrame) -> list[tuple[Patch, NDArray[np.float64]]]:
+    """Per block of ``rows``: the part of the city its patches read and their warp matrices,
+    as ``build.sampling.render_block`` makes them (not timed: the copy is per block)."""
     size = int(rows["patch_size"].iloc[0])
-    t0 = time.perf_counter()
-    patches = [extract_patch(image, r.u, r.v, r.heading_deg, size) for r in rows.itertuples()]
-    warp = (time.perf_counter() - t0) / len(patches)
-    c0 = time.process_time()
-    t0 = time.perf_counter()
-    n_bytes = sum(len(encode_image(p, "jpg", quality, bgr=True)) for p in patches)
-    seconds = time.perf_counter() - t0
-    return Timing(len(patches), seconds, time.process_time() - c0), warp, n_bytes / len(patches)
+    full = Window(0, 0, image.shape[1], image.shape[0])
+    out = []
+    for _, b in rows.groupby(["block_y", "block_x"], sort=True):
+        us, vs, hs = (b[c].to_numpy(dtype=np.float64) for c in ("u", "v", "heading_deg"))
+        box = footprints_window(patch_corners(us, vs, size, hs), full)
+        source, ox, oy = image, 0, 0
+        if box is not None:
+            source, ox, oy = np.ascontiguousarray(image[box.slices()]), box.col_off, box.row_off
+        out.append((source, patch_affine(us - ox, vs - oy, size, hs)))
+    return out
+
+
+def _floor_blocks(
+    blocks: list[tuple[Patch, NDArray[np.float64]]], size: int, quality: int
+) -> tuple[float, float, int, int]:
+    """Warp then encode each block's patches: warp seconds, encode seconds, patches, bytes."""
+    t_warp = t_enc = 0.0
+    count = n_bytes = 0
+    for source, affines in blocks:
+        t0 = time.perf_counter()
+        patches = [warp_patch(source, m, size) for m in affines]
+        t1 = time.perf_counter()
+        n_bytes += sum(len(encode_image(p, "jpg", quality, bgr=True)) for p in patches)
+        t_warp, t_enc = t_warp + t1 - t0, t_enc + time.perf_counter() - t1
+        count += len(patches)
+    return t_warp, t_enc, count, n_bytes
+
+
+def run_floor(
+    blocks: list[tuple[Patch, NDArray[np.float64]]], size: int, quality: int, threads: int
+) -> tuple[Timing, float]:
+    """Time the patch warp and the JPEG encode alone (nothing written) on ``threads``
+    threads, the blocks dealt out among them, OpenCV on one thread each (as the lanes of
+    the sample step run); the parts are the warp and encode seconds summed over threads.
+    Also returns the mean encoded size in bytes."""
+    work: Callable[[list[tuple[Patch, NDArray[np.float64]]]], tuple[float, float, int, int]]
+    work = lambda part: _floor_blocks(part, size, quality)  # noqa: E731
+    with cv2_threads(1):
+        c0 = time.process_time()
+        t0 = time.perf_counter()
+        if threads == 1:
+            parts = [work(blocks)]
+        else:
+            with ThreadPoolExecutor(threads) as pool:
+                parts = list(pool.map(work, [blocks[k::threads] for k in range(threads)]))
+        seconds = time.perf_counter() - t0
+        cpu = time.process_time() - c0
+    warp, enc, count, n_bytes = (sum(p[k] for p in parts) for k in range(4))
+    timing = Timing(int(count), seconds, cpu, {"warp": warp, "encode": enc})
+    return timing, n_bytes / max(count, 1)
 
 
 # --------------------------------------------------------------------------- report
@@ -216,16 +283,31 @@ def run_encode_only(image: Patch, rows: pd.DataFrame, quality: int) -> tuple[Tim
 
 def target(name: str, value: str, ok: bool) -> str:
     """One target line: name, measured value, PASS or FAIL."""
-    return f"    {name:<32}{value:>12}   {'PASS' if ok else 'FAIL'}"
+    return f"    {name:<44}{value:>12}   {'PASS' if ok else 'FAIL'}"
+
+
+def _rates(results: dict[str, Any], tag: str) -> dict[str, float]:
+    """The rates of one thread setting (tag "" for L threads, "_one_thread" for one)."""
+    real, ref, floor = (results[k + tag] for k in ("real", "reference", "floor"))
+    threads = 1 if tag else results["lanes"]
+    # the encode alone: the floor run's encode seconds, summed over its threads
+    encode = floor["samples"] * threads / floor["parts"]["encode"]
+    rate = real["rate"]
+    cpu = real["cpu_seconds"] / floor["cpu_seconds"] * floor["samples"] / real["samples"]
+    return {"real": rate, "reference": ref["rate"], "floor": floor["rate"], "encode": encode,
+            "speedup": rate / ref["rate"], "floor_share": rate / floor["rate"],
+            "floor_share_cpu": 1 / cpu, "encode_share": rate / encode}  # fmt: skip
 
 
 def report(results: dict[str, Any]) -> str:
     """The printed table."""
-    real, single = results["real"], results["real_one_thread"]
-    ref, enc = results["reference"], results["encode_only"]
-    speedup, share = results["speedup"], results["encode_share"]
-    whole_ms = results["whole_image_warp_seconds"] * 1e3
-    patch_us = results["patch_warp_seconds"] * 1e6
+    lanes = results["lanes"]
+    one, many = _rates(results, "_one_thread"), _rates(results, "")
+    floor1 = results["floor_one_thread"]
+    warp_us = floor1["parts"]["warp"] / floor1["samples"] * 1e6
+    enc_us = floor1["parts"]["encode"] / floor1["samples"] * 1e6
+    ref1 = results["reference_one_thread"]
+    whole_ms = ref1["parts"]["whole-image warp"] / ref1["samples"] * 1e3
     lines = [
         "",
         "bearing_data sample-step throughput (one process)",
@@ -237,48 +319,63 @@ def report(results: dict[str, Any]) -> str:
         f"({results['cv2_threads']} thread(s) by default), 1-min load "
         f"{results['load_average_1min']:.2f}",
         f"  timing    : fastest of {results['repeat']} run(s) of each measurement "
-        f"(all rates in --json)",
+        f"(all rates in --json); L = {lanes} thread(s), the lanes of one worker",
         "",
-        f"  {'measurement':<48}{'samples':>8}{'seconds':>10}{'samples/s':>12}{'cpu/wall':>10}",
-        f"  {'-' * 88}",
+        f"  {'measurement':<54}{'samples':>8}{'seconds':>10}{'samples/s':>12}{'cpu/wall':>10}",
+        f"  {'-' * 94}",
     ]
 
     def line(name: str, t: dict[str, Any]) -> str:
         util = t["cpu_seconds"] / t["seconds"] if t["seconds"] > 0 else 0.0
-        return f"  {name:<48}{t['samples']:>8}{t['seconds']:>10.3f}{t['rate']:>12.1f}{util:>10.2f}"
+        return f"  {name:<54}{t['samples']:>8}{t['seconds']:>10.3f}{t['rate']:>12.1f}{util:>10.2f}"
 
-    lines.append(line(f"real sample step ({results['lanes']} lanes, the default)", real))
-    lines.append(line("real sample step (Scheduler(threads=1))", single))
-    lines.append(line("reference (rotate whole city, crop, write)", ref))
-    lines.append(
-        f"  {'    whole-image warp':<48}{'':>8}"
-        f"{ref['parts']['whole-image warp']:>10.3f}{'':>12}"
-        f"{ref['parts']['whole-image warp'] / ref['seconds']:>9.0%} "
-    )
-    lines.append(line("encode-only (encode_image, no writes)", enc))
+    for tag, threads in (("_one_thread", "1 thread"), ("", f"{lanes} threads")):
+        lines += [
+            line(f"real sample step, {threads}", results["real" + tag]),
+            line(f"floor: patch warp + JPEG encode, {threads}", results["floor" + tag]),
+            line(f"reference (rotate whole city, crop, write), {threads}",
+                 results["reference" + tag]),
+        ]  # fmt: skip
     lines += [
-        f"  {'-' * 88}",
-        f"  speed-up real / reference       : {speedup:10.1f}x "
-        f"(one thread: {results['speedup_one_thread']:.1f}x)",
-        f"  real as share of encode-only    : {share:10.1%} "
-        f"(one thread: {results['encode_share_one_thread']:.1%})",
+        f"  {'-' * 94}",
+        "  ratios, the same threads on both sides      1 thread    " + f"{lanes} threads",
+        f"    real / floor (warp + encode)            {one['floor_share']:>9.1%}"
+        f"   {many['floor_share']:>9.1%}",
+        f"    real / encode alone                     {one['encode_share']:>9.1%}"
+        f"   {many['encode_share']:>9.1%}   (encode alone: {one['encode']:.0f} / "
+        f"{many['encode']:.0f} patches/s)",
+        f"    speed-up real / reference               {one['speedup']:>9.1f}x"
+        f"  {many['speedup']:>9.1f}x",
+        f"    real / floor on CPU seconds             {one['floor_share_cpu']:>9.1%}"
+        "               (one thread: little moved by other jobs on the machine)",
+        f"  floor per patch, one thread     : warp {warp_us:.0f} us + encode {enc_us:.0f} us "
+        f"= {warp_us + enc_us:.0f} us",
         f"  mean JPEG size                  : {results['mean_jpeg_bytes'] / 1024:10.1f} KiB",
-        f"  warp alone: whole image / patch : {whole_ms:10.2f} ms / {patch_us:.0f} us "
-        f"= {whole_ms * 1e3 / patch_us:.0f}x (not a target)",
+        f"  whole-image warp, one thread    : {whole_ms:10.2f} ms = "
+        f"{whole_ms * 1e3 / warp_us:.0f}x the patch warp (not a target)",
         f"  mean |reference - real| patch   : {results['reference_mean_abs_diff']:10.2f} "
         "(0-255; integer centre vs sub-pixel)",
         "",
-        "  targets (per process, default lanes)",
+        "  targets",
         target(
-            f"real >= {TARGET_RATE:.0f} samples/s",
-            f"{real['rate']:.1f}",
-            real["rate"] >= TARGET_RATE,
+            f"real >= {TARGET_FLOOR_SHARE:.0%} of floor, 1 vs 1 thread",
+            f"{one['floor_share']:.1%}",
+            one["floor_share"] >= TARGET_FLOOR_SHARE,
         ),
-        target(f"speed-up >= {TARGET_SPEEDUP:.0f}x", f"{speedup:.1f}x", speedup >= TARGET_SPEEDUP),
         target(
-            f"real >= {TARGET_ENCODE_SHARE:.0%} of encode-only",
-            f"{share:.1%}",
-            share >= TARGET_ENCODE_SHARE,
+            f"real >= {TARGET_RATE:.0f} samples/s, {lanes} threads",
+            f"{many['real']:.1f}",
+            many["real"] >= TARGET_RATE,
+        ),
+        target(
+            f"speed-up >= {TARGET_SPEEDUP:.0f}x, {lanes} vs {lanes} threads",
+            f"{many['speedup']:.1f}x",
+            many["speedup"] >= TARGET_SPEEDUP,
+        ),
+        target(
+            f"real >= {TARGET_ENCODE_SHARE:.0%} of encode, {lanes} vs {lanes} threads",
+            f"{many['encode_share']:.1%}",
+            many["encode_share"] >= TARGET_ENCODE_SHARE,
         ),
         "",
     ]
@@ -330,87 +427,82 @@ def main(argv: list[str] | None = None) -> int:
         args.workdir.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix="bearing-bench-", dir=args.workdir))
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    cv2_threads = cv2.getNumThreads()
+    cv2_threads_default = cv2.getNumThreads()
+    lanes = Scheduler(workers=1).lanes
+    runs: dict[str, list[Timing]] = {}
     try:
         print(f"tiling a {args.size}x{args.size} synthetic city (not timed) ...", flush=True)
         tiled = tmp / "tiled"
         make_tiled(tiled, args.size, args.per_block, args.seed, args.quality)
         image = load_dataset_city(tiled, CITY_ID, with_dsm=False)[0].bgr
-        reals: list[Timing] = []
-        singles: list[Timing] = []
-        refs: list[Timing] = []
-        encs: list[Timing] = []
-        warps: list[float] = []
+        blocks: list[tuple[Patch, NDArray[np.float64]]] = []
         for r in range(args.repeat):
             tag = f"[{r + 1}/{args.repeat}]"
-            for threads, runs in ((0, reals), (1, singles)):
-                print(f"{tag} real sample step, threads={threads or 'default'} ...", flush=True)
-                runs.append(run_real(tiled, tmp / "real", threads, args.per_block, args.seed))
+            for threads, name in ((1, "real_one_thread"), (0, "real")):
+                print(f"{tag} real sample step, {threads or lanes} thread(s) ...", flush=True)
+                run = run_real(tiled, tmp / "real", threads, args.per_block, args.seed)
+                runs.setdefault(name, []).append(run)
             meta = pd.read_csv(tmp / "real" / layout.METADATA)
-            print(f"{tag} reference run: {args.reference_samples} samples ...", flush=True)
-            ref_dir = tmp / "reference"
-            settle()
-            ref, diff = run_reference(
-                image, tmp / "real", spread(meta, args.reference_samples), ref_dir, args.quality
-            )
-            refs.append(ref)
-            shutil.rmtree(ref_dir, ignore_errors=True)
-            print(f"{tag} encode-only run: {args.encode_samples} patches ...", flush=True)
-            settle()
-            enc, warp, mean_bytes = run_encode_only(
-                image, spread(meta, args.encode_samples), args.quality
-            )
-            encs.append(enc)
-            warps.append(warp)
+            size = int(meta["patch_size"].iloc[0])
+            ref_rows = spread(meta, args.reference_samples)
+            for threads, name in ((1, "reference_one_thread"), (0, "reference")):
+                print(f"{tag} reference, {args.reference_samples} samples, "
+                      f"{threads or cv2_threads_default} thread(s) ...", flush=True)  # fmt: skip
+                ref_dir = tmp / "reference"
+                settle()
+                ref, diff = run_reference(
+                    image, tmp / "real", ref_rows, ref_dir, args.quality, threads
+                )
+                runs.setdefault(name, []).append(ref)
+                shutil.rmtree(ref_dir, ignore_errors=True)
+            if not blocks:  # whole blocks spread over the city, about --encode-samples poses
+                keys = meta[["block_y", "block_x"]].drop_duplicates()
+                keys = spread(keys, max(1, round(args.encode_samples / args.per_block)))
+                chosen = meta.merge(keys, on=["block_y", "block_x"])
+                blocks = block_warps(image, chosen)
+            for threads, name in ((1, "floor_one_thread"), (lanes, "floor")):
+                print(f"{tag} floor (warp + encode), {threads} thread(s) ...", flush=True)
+                settle()
+                floor, mean_bytes = run_floor(blocks, size, args.quality, threads)
+                runs.setdefault(name, []).append(floor)
     finally:
         if args.keep:
             print(f"files kept in {tmp}")
         else:
             shutil.rmtree(tmp, ignore_errors=True)
-    real, single, ref, enc = (
-        min(ts, key=lambda t: t.seconds) for ts in (reals, singles, refs, encs)
-    )
-    per_block = args.per_block
+    fastest = {name: min(ts, key=lambda t: t.seconds) for name, ts in runs.items()}
+    real = fastest["real"]
+    ref1 = fastest["reference_one_thread"]
     results: dict[str, Any] = {
         "size": args.size,
-        "blocks": real.samples // per_block,
-        "per_block": per_block,
-        "patch_size": int(meta["patch_size"].iloc[0]),
+        "blocks": real.samples // args.per_block,
+        "per_block": args.per_block,
+        "patch_size": size,
         "quality": args.quality,
         "workdir": str(args.workdir or Path(tempfile.gettempdir())),
-        "cv2_threads": cv2_threads,
-        "lanes": Scheduler(workers=1).lanes,
+        "cv2_threads": cv2_threads_default,
+        "lanes": lanes,
         "repeat": args.repeat,
         "load_average_1min": load,
-        "all_rates": {
-            "real": [t.rate for t in reals],
-            "real_one_thread": [t.rate for t in singles],
-            "reference": [t.rate for t in refs],
-            "encode_only": [t.rate for t in encs],
-        },
+        "load_average_1min_end": os.getloadavg()[0] if hasattr(os, "getloadavg") else load,
+        "all_rates": {name: [t.rate for t in ts] for name, ts in runs.items()},
         "machine": f"{platform.machine()} {os.cpu_count()} CPUs, Python "
         f"{platform.python_version()}",
-        "real": {**asdict(real), "rate": real.rate},
-        "real_one_thread": {**asdict(single), "rate": single.rate},
-        "reference": {**asdict(ref), "rate": ref.rate},
-        "encode_only": {**asdict(enc), "rate": enc.rate},
-        "speedup": real.rate / ref.rate,
-        "speedup_one_thread": single.rate / ref.rate,
-        "encode_share": real.rate / enc.rate,
-        "encode_share_one_thread": single.rate / enc.rate,
+        **{name: {**asdict(t), "rate": t.rate} for name, t in fastest.items()},
         "mean_jpeg_bytes": mean_bytes,
-        "patch_warp_seconds": min(warps),
-        "whole_image_warp_seconds": ref.parts["whole-image warp"] / ref.samples,
+        "whole_image_warp_seconds": ref1.parts["whole-image warp"] / ref1.samples,
         "reference_mean_abs_diff": diff,
-        "targets": {
-            "rate": {"target": TARGET_RATE, "pass": real.rate >= TARGET_RATE},
-            "speedup": {"target": TARGET_SPEEDUP, "pass": real.rate / ref.rate >= TARGET_SPEEDUP},
-            "encode_share": {
-                "target": TARGET_ENCODE_SHARE,
-                "pass": real.rate / enc.rate >= TARGET_ENCODE_SHARE,
-            },
-        },
     }
+    one, many = _rates(results, "_one_thread"), _rates(results, "")
+    results["ratios"] = {"one_thread": one, f"{lanes}_threads": many}
+    results["targets"] = {
+        "floor_share_one_thread": {"target": TARGET_FLOOR_SHARE,
+                                   "pass": one["floor_share"] >= TARGET_FLOOR_SHARE},
+        "rate": {"target": TARGET_RATE, "pass": many["real"] >= TARGET_RATE},
+        "speedup": {"target": TARGET_SPEEDUP, "pass": many["speedup"] >= TARGET_SPEEDUP},
+        "encode_share": {"target": TARGET_ENCODE_SHARE,
+                         "pass": many["encode_share"] >= TARGET_ENCODE_SHARE},
+    }  # fmt: skip
     print(report(results))
     if args.json is not None:
         args.json.parent.mkdir(parents=True, exist_ok=True)

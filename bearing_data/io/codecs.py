@@ -148,11 +148,12 @@ def write_atomic(path: str | Path, data: bytes) -> None:
 _WRITE_FLAGS = os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_CLOEXEC | getattr(os, "O_BINARY", 0)
 
 
-def write_bytes(path: str, data: bytes) -> None:
+def write_bytes(path: str, data: bytes, *, dir_fd: int | None = None) -> None:
     """Write ``data`` to ``path`` (created or truncated) with the three system calls it
     needs (open, write, close), not the six of a Python file object: a build writes two
-    files per sample."""
-    fd = os.open(path, _WRITE_FLAGS, 0o666)
+    files per sample. With ``dir_fd`` (an open folder), ``path`` is a name in that folder,
+    and the kernel does not walk the folder's path again for every file."""
+    fd = os.open(path, _WRITE_FLAGS, 0o666, dir_fd=dir_fd)
     try:
         view = memoryview(data)
         while view:

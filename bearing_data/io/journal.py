@@ -19,7 +19,7 @@ from typing import Any
 import orjson
 
 from bearing_data.io.codecs import FileRecord, hash_file, json_bytes, write_atomic
-from bearing_data.io.staging import JOURNAL_DIR, LOCK_FILE, stage_file
+from bearing_data.io.staging import JOURNAL_DIR, LOCK_FILE, stage_files
 
 __all__ = ["Journal", "UnitRecord", "write_unit_files"]
 
@@ -38,8 +38,7 @@ def write_unit_files(stage_path: Path, files: Iterable[tuple[str, bytes]]) -> li
     rename per file: until the unit's record exists, a resumed run treats every one of them
     as an orphan (:meth:`Journal.prune`), half-written or not, and a rename per file would
     double the file-system operations of a build (costly on shared cluster storage)."""
-    made: set[str] = set()
-    return [stage_file(stage_path, rel, data, made, atomic=False) for rel, data in files]
+    return stage_files(stage_path, files)
 
 
 def _file_name(key: str) -> str:

@@ -28,6 +28,7 @@ from bearing_data.io.codecs import (
     FileRecord,
     hash_file,
     json_bytes,
+    sha256_hex,
     write_atomic,
     write_bytes,
 )
@@ -42,6 +43,7 @@ __all__ = [
     "resolves_inside",
     "safe_relpath",
     "stage_file",
+    "stage_files",
     "staged",
     "staged_bytes",
 ]
@@ -191,6 +193,51 @@ def stage_file(
     else:
         write_bytes(target, data)
     return FileRecord.of(key, data)
+
+
+#: Whether files can be opened relative to an open folder here (not on Windows).
+_DIR_FDS = os.open in os.supports_dir_fd and hasattr(os, "O_DIRECTORY")
+
+
+def stage_files(stage_path: Path, files: Iterable[tuple[str, bytes]]) -> list[FileRecord]:
+    """:func:`stage_file` (not atomic) for many files, most of them in a few folders (a work
+    unit's): each folder's path is checked and created once and held open, and each file
+    is created by name inside it, so a file costs its open, write, close and hash only."""
+    base = os.fspath(stage_path)
+    if not _DIR_FDS:  # pragma: no cover - Windows
+        made: set[str] = set()
+        return [stage_file(stage_path, rel, data, made, atomic=False) for rel, data in files]
+    folders: dict[str, tuple[int, str]] = {}  # folder as given -> (open folder, key prefix)
+    out: list[FileRecord] = []
+    try:
+        for rel, data in files:
+            folder, _, name = rel.rpartition("/")
+            if name in ("", ".", ".."):  # not a file name: the general path says what it is
+                out.append(stage_file(stage_path, rel, data, atomic=False))
+                continue
+            opened = folders.get(folder)
+            if opened is None:  # the first file of a folder checks the whole path
+                if len(folders) >= _OPEN_FOLDERS:
+                    _close_all(folders)
+                key = relkey(rel).rpartition("/")[0]
+                os.makedirs(os.path.join(base, key), exist_ok=True)
+                fd = os.open(os.path.join(base, key), os.O_RDONLY | os.O_DIRECTORY | os.O_CLOEXEC)
+                opened = folders[folder] = (fd, f"{key}/" if key else "")
+            write_bytes(name, data, dir_fd=opened[0])
+            out.append(FileRecord(opened[1] + name, len(data), sha256_hex(data)))
+    finally:
+        _close_all(folders)
+    return out
+
+
+#: Folders :func:`stage_files` holds open at most (a unit writes into one to three).
+_OPEN_FOLDERS = 32
+
+
+def _close_all(folders: dict[str, tuple[int, str]]) -> None:
+    for fd, _ in folders.values():
+        os.close(fd)
+    folders.clear()
 
 
 @dataclass

@@ -4,6 +4,7 @@ or a refused write inside a staged step."""
 from __future__ import annotations
 
 import errno
+import hashlib
 import os
 import re
 from collections.abc import Callable
@@ -13,7 +14,14 @@ import pytest
 
 from bearing_data.curation import curate_dataset
 from bearing_data.errors import DiskFullError, OutputPathError, StorageError
-from bearing_data.io.staging import STAGING_PREFIX, check_output_path, staged
+from bearing_data.io import staging
+from bearing_data.io.staging import (
+    STAGING_PREFIX,
+    check_output_path,
+    stage_file,
+    stage_files,
+    staged,
+)
 from bearing_data.preview import write_uav_sheet
 from bearing_data.uav.poses import export_poses
 from bearing_data.validation import check_dataset
@@ -122,3 +130,34 @@ def test_a_refused_write_in_a_stage_names_the_file(tmp_path: Path) -> None:
     with pytest.raises(StorageError, match=re.escape(f"cannot write '{target}'")):
         refuse()
     assert not (tmp_path / "ds").exists()
+
+
+def test_stage_files_match_stage_file(tmp_path: Path) -> None:
+    # the batched writer: the same files, bytes and records as one stage_file per file
+    files = [("sat/a/1.jpg", b"one"), ("sat/a/1.json", b"{}"), ("sat/b//2.jpg", b"two"),
+             ("./top.json", b"[]"), ("sat/a/3.jpg", b""), ("q/./c/4.jpg", b"4" * 70_000)]  # fmt: skip
+    batched, single = tmp_path / "batched", tmp_path / "single"
+    records = stage_files(batched, files)
+    expected = [stage_file(single, rel, data, atomic=False) for rel, data in files]
+    assert records == expected
+    for rec, (_, data) in zip(records, files, strict=True):
+        assert (batched / rec.path).read_bytes() == data
+        assert rec.sha256 == hashlib.sha256(data).hexdigest()
+    assert sorted(p.relative_to(batched) for p in batched.rglob("*")) == sorted(
+        p.relative_to(single) for p in single.rglob("*")
+    )
+
+
+def test_stage_files_refuse_paths_that_escape(tmp_path: Path) -> None:
+    for rel in ("../out.jpg", "sat/../../out.jpg", "/abs/out.jpg", "sat/.."):
+        with pytest.raises(OutputPathError):
+            stage_files(tmp_path / "stage", [("sat/a/1.jpg", b"1"), (rel, b"x")])
+    assert not (tmp_path / "out.jpg").exists()
+
+
+def test_stage_files_many_folders(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(staging, "_OPEN_FOLDERS", 2)  # folders closed and reopened on the way
+    files = [(f"d{i % 5}/f{i}.txt", str(i).encode()) for i in range(20)]
+    records = stage_files(tmp_path, files)
+    assert [r.path for r in records] == [rel for rel, _ in files]
+    assert all((tmp_path / rel).read_bytes() == data for rel, data in files)
