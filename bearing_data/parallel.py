@@ -443,8 +443,12 @@ class Pending(Generic[R]):
 
 @contextmanager
 def executor(scheduler: Scheduler | None = None) -> Iterator[Executor]:
-    """An :class:`Executor` for the duration of a command; workers stop when it ends."""
+    """An :class:`Executor` for the duration of a command; workers stop when it ends. The
+    collector is relaxed meanwhile (:func:`relax_gc`) in this process too: it runs the units
+    inline on one worker, and with more it holds every unit's returned rows and file records
+    (a full collection walks them all; 0.23 s of a one-city build on one thread)."""
     ex = Executor(scheduler or Scheduler(workers=1))
+    gc_state = relax_gc()
     try:
         yield ex
     except BaseException:
@@ -452,3 +456,5 @@ def executor(scheduler: Scheduler | None = None) -> Iterator[Executor]:
         raise
     else:
         ex.close()
+    finally:
+        restore_gc(gc_state)

@@ -20,10 +20,10 @@ __all__ = [
     "LABEL_KEYS",
     "SAMPLE_SCHEMA_VERSION",
     "BlockFrame",
-    "SampleValues",
+    "BlockValues",
     "metadata_frame",
-    "metadata_row",
-    "sample_record",
+    "metadata_rows",
+    "sample_records",
 ]
 
 SAMPLE_SCHEMA_VERSION = "1.0"
@@ -65,118 +65,149 @@ class BlockFrame:
 
 
 @dataclass(frozen=True)
-class SampleValues:
-    """One sample's pose and every value computed for it (plain Python numbers)."""
+class BlockValues:
+    """Every value computed for the samples of one block, one list per field (item ``i``
+    belongs to sample ``i``; plain Python numbers), so a block's records are built in one
+    pass without an object per sample."""
 
-    sample_id: str
-    index: int
-    u: float
-    v: float
-    heading_deg: float
-    draws: int
-    lon: float
-    lat: float
-    gsd: float
-    footprint_px: list[list[float]]
-    footprint_lonlat: list[list[float]]
-    true_heading_deg: float
-    theta_deg: float
-    convergence_deg: float
-    labels: dict[str, float]
-    ious: list[float]
-    outside_fraction: float
-    nodata_fraction: float
-    m_per_deg_lon: float
-    m_per_deg_lat: float
+    sample_ids: list[str]
+    u: list[float]
+    v: list[float]
+    heading_deg: list[float]
+    draws: list[int]
+    lon: list[float]
+    lat: list[float]
+    gsd: list[float]
+    footprint_px: list[list[list[float]]]
+    footprint_lonlat: list[list[list[float]]]
+    true_heading_deg: list[float]
+    theta_deg: list[float]
+    convergence_deg: list[float]
+    labels: list[dict[str, float]]
+    ious: list[list[float]]
+    outside_fraction: list[float]
+    nodata_fraction: list[float]
+    m_per_deg_lon: list[float]
+    m_per_deg_lat: list[float]
     #: Height of the orthographic camera whose footprint is the patch.
-    camera_height_m: float
-    #: Where a given pose came from (``sample --poses``); None for a drawn pose.
-    pose: dict[str, Any] | None = None
+    camera_height_m: list[float]
+    #: Where each given pose came from (``sample --poses``); None for drawn poses.
+    pose: list[dict[str, Any]] | None = None
 
 
-def sample_record(f: BlockFrame, s: SampleValues) -> dict[str, Any]:
-    """The sample's JSON record (schemas/sample.schema.json)."""
-    patch_m = f.patch_size * s.gsd
-    record: dict[str, Any] = {
-        "schema_version": SAMPLE_SCHEMA_VERSION,
-        "sample_id": s.sample_id,
-        "image": f"{s.sample_id}.{f.image_format}",
-        "image_path": f.image_path(s.sample_id),
-        "city_id": f.city_id,
-        "block_x": f.block.block_x,
-        "block_y": f.block.block_y,
-        "sample_index": s.index,
-        "view": "satellite",
-        "source": "satellite_crop",
-        "center_px": [s.u, s.v],
-        "center_lonlat": [s.lon, s.lat],
-        "crs": f.crs,
-        "meters_per_pixel": s.gsd,
-        "patch_size_px": f.patch_size,
-        "patch_size_m": patch_m,
-        "footprint_px": s.footprint_px,
-        "footprint_lonlat": s.footprint_lonlat,
-        "heading_deg": s.heading_deg,
-        "true_heading_deg": s.true_heading_deg,
-        "theta_deg": s.theta_deg,
-        "meridian_convergence_deg": s.convergence_deg,
-        "camera": {
-            "model": "orthographic_nadir",
-            "height_above_ground_m": s.camera_height_m,
-            "tilt_deg": 0.0,
-            "fov_deg": math.degrees(2 * math.atan(patch_m / 2 / s.camera_height_m)),
-        },
-        "labels": {**s.labels, "norm_unit_px": f.norm_unit},
-        "tiles": dict(zip(_SLOTS, f.tile_paths, strict=True)),
-        "iou": dict(zip(_SLOTS, s.ious, strict=True)),
-        "outside_fraction": s.outside_fraction,
-        "nodata_fraction": s.nodata_fraction,
-        "draws": s.draws,
-        "meters_per_degree": {"lon": s.m_per_deg_lon, "lat": s.m_per_deg_lat},
-    }
-    if s.pose is not None:
-        record["pose"] = s.pose
-    query = f.query_path(s.sample_id)
-    if query is not None:
-        record["query_path"] = query
-        if f.query_epoch is not None:
-            record["query_epoch"] = f.query_epoch
-    return record
+def sample_records(f: BlockFrame, b: BlockValues) -> list[dict[str, Any]]:
+    """The samples' JSON records (schemas/sample.schema.json), in sample order."""
+    tiles = dict(zip(_SLOTS, f.tile_paths, strict=True))
+    fmt, size, cid = f.image_format, f.patch_size, f.city_id
+    bx, by, norm_unit = f.block.block_x, f.block.block_y, f.norm_unit
+    poses = b.pose if b.pose is not None else [None] * len(b.sample_ids)
+    out = []
+    for (i, sid, u, v, lon, lat, gsd, corners, corners_ll, heading, true_heading, theta,
+         convergence, labels, ious, outside, nodata, draws, m_lon, m_lat, height, pose) in zip(
+        range(len(b.sample_ids)), b.sample_ids, b.u, b.v, b.lon, b.lat, b.gsd, b.footprint_px,
+        b.footprint_lonlat, b.heading_deg, b.true_heading_deg, b.theta_deg, b.convergence_deg,
+        b.labels, b.ious, b.outside_fraction, b.nodata_fraction, b.draws, b.m_per_deg_lon,
+        b.m_per_deg_lat, b.camera_height_m, poses, strict=True,
+    ):  # fmt: skip
+        patch_m = size * gsd
+        record: dict[str, Any] = {
+            "schema_version": SAMPLE_SCHEMA_VERSION,
+            "sample_id": sid,
+            "image": f"{sid}.{fmt}",
+            "image_path": f.image_path(sid),
+            "city_id": cid,
+            "block_x": bx,
+            "block_y": by,
+            "sample_index": i,
+            "view": "satellite",
+            "source": "satellite_crop",
+            "center_px": [u, v],
+            "center_lonlat": [lon, lat],
+            "crs": f.crs,
+            "meters_per_pixel": gsd,
+            "patch_size_px": size,
+            "patch_size_m": patch_m,
+            "footprint_px": corners,
+            "footprint_lonlat": corners_ll,
+            "heading_deg": heading,
+            "true_heading_deg": true_heading,
+            "theta_deg": theta,
+            "meridian_convergence_deg": convergence,
+            "camera": {
+                "model": "orthographic_nadir",
+                "height_above_ground_m": height,
+                "tilt_deg": 0.0,
+                "fov_deg": math.degrees(2 * math.atan(patch_m / 2 / height)),
+            },
+            "labels": {**labels, "norm_unit_px": norm_unit},
+            "tiles": tiles.copy(),
+            "iou": dict(zip(_SLOTS, ious, strict=True)),
+            "outside_fraction": outside,
+            "nodata_fraction": nodata,
+            "draws": draws,
+            "meters_per_degree": {"lon": m_lon, "lat": m_lat},
+        }
+        if pose is not None:
+            record["pose"] = pose
+        query = f.query_path(sid)
+        if query is not None:
+            record["query_path"] = query
+            if f.query_epoch is not None:
+                record["query_epoch"] = f.query_epoch
+        out.append(record)
+    return out
 
 
-def metadata_row(f: BlockFrame, s: SampleValues) -> dict[str, Any]:
-    """The sample's row of ``metadata.csv`` (without ``uav_path``, which the UAV view adds)."""
-    image = f.image_path(s.sample_id)
-    row: dict[str, Any] = {
-        "sample_id": s.sample_id,
-        "city_id": f.city_id,
-        "block_x": f.block.block_x,
-        "block_y": f.block.block_y,
-        "sample_index": s.index,
-        "u": s.u,
-        "v": s.v,
-        "lon": s.lon,
-        "lat": s.lat,
-        "heading_deg": s.heading_deg,
-        "true_heading_deg": s.true_heading_deg,
-        "theta": s.theta_deg,
-        **s.labels,
-    }
-    for k, rel in enumerate(f.tile_paths, start=1):
-        row[f"p{k}_path"] = rel
-    row["sat_path"] = image
-    row["target_path"] = image
-    row["json_path"] = f.json_path(s.sample_id)
-    for k, iou in enumerate(s.ious, start=1):
-        row[f"iou_p{k}"] = iou
-    row["outside_fraction"] = s.outside_fraction
-    row["nodata_fraction"] = s.nodata_fraction
-    row["gsd_m"] = s.gsd
-    row["patch_size"] = f.patch_size
-    query = f.query_path(s.sample_id)
-    if query is not None:
-        row["query_path"] = query
-    return row
+def metadata_rows(f: BlockFrame, b: BlockValues) -> list[dict[str, Any]]:
+    """The samples' rows of ``metadata.csv`` (without ``uav_path``, which the UAV view
+    adds), in sample order."""
+    cid, bx, by = f.city_id, f.block.block_x, f.block.block_y
+    p1, p2, p3, p4 = f.tile_paths
+    size = f.patch_size
+    out = []
+    for (i, sid, u, v, lon, lat, heading, true_heading, theta, labels, ious, outside, nodata,
+         gsd) in zip(
+        range(len(b.sample_ids)), b.sample_ids, b.u, b.v, b.lon, b.lat, b.heading_deg,
+        b.true_heading_deg, b.theta_deg, b.labels, b.ious, b.outside_fraction,
+        b.nodata_fraction, b.gsd, strict=True,
+    ):  # fmt: skip
+        image = f.image_path(sid)
+        iou1, iou2, iou3, iou4 = ious
+        row: dict[str, Any] = {
+            "sample_id": sid,
+            "city_id": cid,
+            "block_x": bx,
+            "block_y": by,
+            "sample_index": i,
+            "u": u,
+            "v": v,
+            "lon": lon,
+            "lat": lat,
+            "heading_deg": heading,
+            "true_heading_deg": true_heading,
+            "theta": theta,
+            **labels,
+            "p1_path": p1,
+            "p2_path": p2,
+            "p3_path": p3,
+            "p4_path": p4,
+            "sat_path": image,
+            "target_path": image,
+            "json_path": f.json_path(sid),
+            "iou_p1": iou1,
+            "iou_p2": iou2,
+            "iou_p3": iou3,
+            "iou_p4": iou4,
+            "outside_fraction": outside,
+            "nodata_fraction": nodata,
+            "gsd_m": gsd,
+            "patch_size": size,
+        }
+        query = f.query_path(sid)
+        if query is not None:
+            row["query_path"] = query
+        out.append(row)
+    return out
 
 
 def metadata_frame(

@@ -16,9 +16,9 @@ from bearing_data import layout
 from bearing_data.build.records import (
     LABEL_KEYS,
     BlockFrame,
-    SampleValues,
-    metadata_row,
-    sample_record,
+    BlockValues,
+    metadata_rows,
+    sample_records,
 )
 from bearing_data.build.rendering import (
     footprint_fraction_invalid,
@@ -233,44 +233,46 @@ def render_block(
     lons, lats, convergence, gsds = lon.tolist(), lat.tolist(), up_az.tolist(), step.tolist()
     m_lons, m_lats = m_lon.tolist(), m_lat.tolist()
 
-    for i, p in enumerate(poses):
-        sid = sample_id(cid, block, i)
-        patch = warp_patch(source, affines[i], size, border=ctx.sampling.border)
-        image = encode_image(patch, frame.image_format, ctx.output.jpeg_quality, bgr=True)
-        result.files.append((frame.image_path(sid), image))
+    border, fmt, quality = ctx.sampling.border, frame.image_format, ctx.output.jpeg_quality
+    sids = [sample_id(cid, block, i) for i in range(len(poses))]
+    images: list[tuple[str, bytes]] = []
+    for i, sid in enumerate(sids):
+        patch = warp_patch(source, affines[i], size, border=border)
+        images.append((frame.image_path(sid), encode_image(patch, fmt, quality, bgr=True)))
         if query is not None:  # the same pose cut from the second epoch, the same way
-            qpatch = warp_patch(query, affines[i], size, border=ctx.sampling.border)
-            qimage = encode_image(qpatch, frame.image_format, ctx.output.jpeg_quality, bgr=True)
-            result.files.append((str(frame.query_path(sid)), qimage))
-        gsd = gsds[i]
-        values = SampleValues(
-            sample_id=sid,
-            index=i,
-            u=p.u,
-            v=p.v,
-            heading_deg=p.heading_deg,
-            draws=p.draws,
-            lon=lons[i],
-            lat=lats[i],
-            gsd=gsd,
-            footprint_px=corners_px[i],
-            footprint_lonlat=corners_lonlat[i],
-            true_heading_deg=true_headings[i],
-            theta_deg=thetas[i],
-            convergence_deg=convergence[i],
-            labels=labels_all[i],
-            ious=iou_rows[i],
-            outside_fraction=outsides[i],
-            nodata_fraction=(
-                footprint_fraction_invalid(valid, p.u, p.v, p.heading_deg, size)
-                if valid is not None
-                else 0.0
-            ),
-            m_per_deg_lon=m_lons[i],
-            m_per_deg_lat=m_lats[i],
-            camera_height_m=ctx.camera.height_for(size * gsd),
-            pose=None if given is None else given[i].record,
-        )
-        result.files.append((frame.json_path(sid), json_bytes(sample_record(frame, values))))
-        result.rows.append(metadata_row(frame, values))
+            qpatch = warp_patch(query, affines[i], size, border=border)
+            qimage = encode_image(qpatch, fmt, quality, bgr=True)
+            images.append((str(frame.query_path(sid)), qimage))
+    values = BlockValues(
+        sample_ids=sids,
+        u=[p.u for p in poses],
+        v=[p.v for p in poses],
+        heading_deg=[p.heading_deg for p in poses],
+        draws=[p.draws for p in poses],
+        lon=lons,
+        lat=lats,
+        gsd=gsds,
+        footprint_px=corners_px,
+        footprint_lonlat=corners_lonlat,
+        true_heading_deg=true_headings,
+        theta_deg=thetas,
+        convergence_deg=convergence,
+        labels=labels_all,
+        ious=iou_rows,
+        outside_fraction=outsides,
+        nodata_fraction=[
+            footprint_fraction_invalid(valid, p.u, p.v, p.heading_deg, size) for p in poses
+        ]
+        if valid is not None
+        else [0.0] * len(poses),
+        m_per_deg_lon=m_lons,
+        m_per_deg_lat=m_lats,
+        camera_height_m=[ctx.camera.height_for(size * gsd) for gsd in gsds],
+        pose=None if given is None else [g.record for g in given],
+    )
+    per_sample = 1 if query is None else 2  # image files per sample, in order
+    for i, (sid, record) in enumerate(zip(sids, sample_records(frame, values), strict=True)):
+        result.files.extend(images[i * per_sample : (i + 1) * per_sample])
+        result.files.append((frame.json_path(sid), json_bytes(record)))
+    result.rows = metadata_rows(frame, values)
     return result

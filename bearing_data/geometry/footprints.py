@@ -93,13 +93,17 @@ def footprint_ious(corners: FloatArray, windows: list[Window], area: float) -> F
     origin = np.array([min(w.col_off for w in windows), min(w.row_off for w in windows)])
     polys = (np.asarray(corners, dtype=np.float64) - origin).astype(np.float32)
     rects = [(w.corners() - origin).astype(np.float32).reshape(-1, 1, 2) for w in windows]
-    out = np.zeros((polys.shape[0], len(windows)), dtype=np.float64)
-    for i, poly in enumerate(polys):
-        p = poly.reshape(-1, 1, 2)
-        for k, rect in enumerate(rects):
-            inter = max(float(cv2.intersectConvexConvex(p, rect)[0]), 0.0)
-            out[i, k] = inter / (area + windows[k].area - inter)
-    return out
+    sums = [area + w.area for w in windows]  # the union is this less the intersection
+    clip = cv2.intersectConvexConvex
+    rows = []
+    for p in polys.reshape(polys.shape[0], -1, 1, 2):
+        row = []
+        for rect, total in zip(rects, sums, strict=True):
+            inter = float(clip(p, rect)[0])
+            inter = 0.0 if inter < 0.0 else inter  # OpenCV reports no overlap as negative
+            row.append(inter / (total - inter))
+        rows.append(row)
+    return np.array(rows, dtype=np.float64).reshape(polys.shape[0], len(windows))
 
 
 def footprint_iou(corners: FloatArray, window: Window) -> float:

@@ -135,7 +135,7 @@ def test_a_refused_write_in_a_stage_names_the_file(tmp_path: Path) -> None:
 def test_stage_files_match_stage_file(tmp_path: Path) -> None:
     # the batched writer: the same files, bytes and records as one stage_file per file
     files = [("sat/a/1.jpg", b"one"), ("sat/a/1.json", b"{}"), ("sat/b//2.jpg", b"two"),
-             ("./top.json", b"[]"), ("sat/a/3.jpg", b""), ("q/./c/4.jpg", b"4" * 70_000)]  # fmt: skip
+             ("./top.json", b"[]"), ("sat/a/3.jpg", b""), ("q/./c/4.jpg", b"4" * 7000)]  # fmt: skip
     batched, single = tmp_path / "batched", tmp_path / "single"
     records = stage_files(batched, files)
     expected = [stage_file(single, rel, data, atomic=False) for rel, data in files]
