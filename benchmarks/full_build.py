@@ -6,12 +6,13 @@ local workers, in one run.
    cities) are written once as GeoTIFFs (``--cities-from DATASET`` reuses the ``rsi.tif`` of an
    earlier build instead). Not timed: the target is the build *from existing city images*.
 2. A recipe naming those files is built by ``bearing-data build`` in a child process for each
-   configuration; the wall time of the child, samples/s and the peak memory of the whole
+   configuration; the wall time of the child, the CPU seconds of its whole process tree
+   (user + system, the workers included), samples/s and the peak memory of the whole
    process tree (the child and its workers, from /proc: the sum of
    resident set sizes, and the sum of proportional set sizes, which counts pages the
    processes share once) are recorded (sampled twice a second: the reading itself costs CPU).
 3. The manifests of all runs must list the same files with the same sha256 (byte-identical
-   output), and the targets are checked: 2 workers <= 120 s, 2 workers >= 1.7x one worker on
+   output), and the targets are checked: 2 workers <= 30 s (issue 19; earlier 120 s), 2 workers >= 1.7x one worker on
    one thread (``BEARING_DATA_THREADS=1``: one core, the baseline a scaling needs), peak
    memory with 2 workers < 2 GB.
 """
@@ -21,6 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import shutil
 import subprocess
 import sys
@@ -86,6 +88,7 @@ def run_build(
     """One ``bearing-data build`` in a child process: wall time and peak tree memory."""
     cmd = [sys.executable, "-c", CLI, "build", str(recipe), "--out", str(out), *options]
     peak = {"rss": 0, "pss": 0}
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     proc = subprocess.Popen(
         cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env={**os.environ, **(env or {})}
@@ -101,6 +104,8 @@ def run_build(
     sampler.start()
     text, _ = proc.communicate()
     wall = time.perf_counter() - t0
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)  # the child and its workers
     sampler.join()
     if proc.returncode != 0:
         raise SystemExit(f"build failed ({' '.join(options)}):\n{text.decode()[-2000:]}")
@@ -108,6 +113,7 @@ def run_build(
     samples = int(manifest["counts"]["metadata"])
     return {
         "wall_s": wall,
+        "cpu_s": cpu,
         "samples": samples,
         "samples_per_s": samples / wall,
         "peak_rss_mb": peak["rss"] / 1024,
@@ -173,7 +179,8 @@ def main(argv: list[str]) -> int:
             shutil.rmtree(out)
             r = results[name]
             print(
-                f"  {r['wall_s']:.1f} s, {r['samples_per_s']:.0f} samples/s, peak "
+                f"  {r['wall_s']:.1f} s ({r['cpu_s']:.1f} CPU s), {r['samples_per_s']:.0f} "
+                "samples/s, peak "
                 f"{r['peak_rss_mb']:.0f} MB RSS / {r['peak_pss_mb']:.0f} MB PSS",
                 flush=True,
             )
@@ -189,18 +196,18 @@ def main(argv: list[str]) -> int:
         f"{len(paths)}-city build from existing images: {one['samples']:,} samples, "
         f"{len(ref):,} files, {os.cpu_count()} cores, load {load:.2f}",
         "",
-        "| run | wall (s) | samples/s | speed-up | peak RSS (MB) | peak PSS (MB) |",
-        "|---|---|---|---|---|---|",
+        "| run | wall (s) | CPU (s) | samples/s | speed-up | peak RSS (MB) | peak PSS (MB) |",
+        "|---|---|---|---|---|---|---|",
     ]
     for name, r in results.items():
         lines.append(
-            f"| {name} | {r['wall_s']:.1f} | {r['samples_per_s']:.0f} | "
+            f"| {name} | {r['wall_s']:.1f} | {r['cpu_s']:.1f} | {r['samples_per_s']:.0f} | "
             f"{one['wall_s'] / r['wall_s']:.2f}x | {r['peak_rss_mb']:.0f} | "
             f"{r['peak_pss_mb']:.0f} |"
         )
     checks = [
         ("byte-identical output (every file's sha256)", identical),
-        (f"2 workers <= 120 s: {two['wall_s']:.1f} s", two["wall_s"] <= 120),
+        (f"2 workers <= 30 s (issue 19): {two['wall_s']:.1f} s", two["wall_s"] <= 30),
         (f"2 workers >= 1.7x one worker on one thread: {speedup:.2f}x", speedup >= 1.7),
         (f"peak memory with 2 workers < 2 GB: {two['peak_pss_mb']:.0f} MB PSS, "
          f"{two['peak_rss_mb']:.0f} MB RSS", two["peak_rss_mb"] < 2048),
