@@ -43,35 +43,40 @@ from full_build import write_cities  # noqa: E402
 
 Key = tuple[str, int, str]
 
-#: (stage, function, caller or None): the function's cumulative time, counted only when
-#: called from ``caller`` where one is named. "module:function" names, module relative to
-#: bearing_data/.
-STAGES: list[tuple[str, str, str | None]] = [
-    ("city load (GeoTIFF read)", "build/ingest.py:ingest_city", None),
-    ("tiling (tile JPEGs, rsi.tif)", "build/tiling.py:tile_step", None),
-    ("pixel cache for the workers", "build/units.py:cache_pixels", None),
-    ("pose draw", "build/sampling.py:draw_poses", None),
-    ("patch warp", "build/rendering.py:warp_patch", "build/sampling.py:render_block"),
-    ("patch JPEG encode", "io/codecs.py:encode_image", "build/sampling.py:render_block"),
-    ("sample JSON record", "build/records.py:sample_record", None),
-    ("JSON encode (orjson)", "io/codecs.py:json_bytes", "build/sampling.py:render_block"),
-    ("metadata row", "build/records.py:metadata_row", None),
-    ("file writes (open/write/close)", "io/codecs.py:write_bytes", "io/staging.py:stage_file"),
-    ("sha256 of each file", "io/codecs.py:of", "io/staging.py:stage_file"),
-    ("journal records", "io/journal.py:record", "build/units.py:run_block_task"),
-    ("metadata.csv", "build/pipeline.py:_collect", None),
-    ("tiles.csv, blocks.csv", "io/tables.py:table_to_csv", "build/pipeline.py:build"),
-    ("manifest (file list, JSON)", "io/manifest.py:update_manifest", "build/pipeline.py:build"),
-    ("commit (move into place)", "io/staging.py:commit", None),
-]
+#: (stage, [(function, caller or None), ...]): the functions' cumulative time, counted only
+#: when called from ``caller`` where one is named; "module:function" names, module relative
+#: to bearing_data/. A stage lists the names of earlier versions of the code too, so one
+#: table reads the same for old and new checkouts.
+STAGES: list[tuple[str, list[tuple[str, str | None]]]] = [
+    ("city load (GeoTIFF read)", [("build/ingest.py:ingest_city", None)]),
+    ("tiling (tile JPEGs, rsi.tif)", [("build/tiling.py:tile_step", None)]),
+    ("pixel cache for the workers", [("build/units.py:cache_pixels", None)]),
+    ("pose draw", [("build/sampling.py:draw_poses", None)]),
+    ("patch warp", [("build/rendering.py:warp_patch", "build/sampling.py:render_block")]),
+    ("patch JPEG encode", [("io/codecs.py:encode_image", "build/sampling.py:render_block")]),
+    ("sample JSON records", [("build/records.py:sample_record", None),
+                             ("build/records.py:sample_records", None)]),
+    ("JSON encode (orjson)", [("io/codecs.py:json_bytes", "build/sampling.py:render_block")]),
+    ("metadata rows", [("build/records.py:metadata_row", None),
+                       ("build/records.py:metadata_rows", None)]),
+    ("file writes (open/write/close)", [("io/codecs.py:write_bytes", "io/staging.py:stage_file"),
+                                        ("io/codecs.py:write_bytes", "io/staging.py:stage_files")]),
+    ("sha256 of each file", [("io/codecs.py:of", "io/staging.py:stage_file"),
+                             ("io/codecs.py:sha256_hex", "io/staging.py:stage_files")]),
+    ("journal records", [("io/journal.py:record", "build/units.py:run_block_task")]),
+    ("metadata.csv", [("build/pipeline.py:_collect", None)]),
+    ("tiles.csv, blocks.csv", [("io/tables.py:table_to_csv", "build/pipeline.py:build")]),
+    ("manifest (file list, JSON)", [("io/manifest.py:update_manifest", "build/pipeline.py:build")]),
+    ("commit (move into place)", [("io/staging.py:commit", None)]),
+]  # fmt: skip
 #: Stages whose time is what is left of a function once the named stages inside it are
 #: taken out: (stage, function, the stages inside it).
 REMAINDERS: list[tuple[str, str, list[str]]] = [
     (
         "block geometry and sample loop",
         "build/sampling.py:render_block",
-        ["pose draw", "patch warp", "patch JPEG encode", "sample JSON record",
-         "JSON encode (orjson)", "metadata row"],
+        ["pose draw", "patch warp", "patch JPEG encode", "sample JSON records",
+         "JSON encode (orjson)", "metadata rows"],
     ),
     (
         "file path checks, folders",
@@ -104,7 +109,7 @@ def _cum(stats: dict[Key, Any], name: str, caller: str | None = None) -> float:
 def stage_times(prof: pstats.Stats, total: float) -> dict[str, float]:
     """Seconds per stage, plus "other" (the rest of ``total``)."""
     stats: dict[Key, Any] = prof.stats  # type: ignore[attr-defined]
-    out = {name: _cum(stats, fn, caller) for name, fn, caller in STAGES}
+    out = {name: sum(_cum(stats, fn, caller) for fn, caller in alts) for name, alts in STAGES}
     out["metadata.csv"] -= _cum(stats, INSIDE_COLLECT)
     for name, fn, inside in REMAINDERS:
         out[name] = _cum(stats, fn) - sum(out[s] for s in inside)
