@@ -13,8 +13,8 @@ local workers, in one run.
    processes share once) are recorded (sampled twice a second: the reading itself costs CPU).
 3. The manifests of all runs must list the same files with the same sha256 (byte-identical
    output), and the targets are checked: 2 workers <= 30 s (issue 19; earlier 120 s),
-   2 workers >= 1.7x one worker on one thread (``BEARING_DATA_THREADS=1``: one core, the baseline a scaling needs), peak
-   memory with 2 workers < 2 GB.
+   2 workers >= 1.7x one worker on one thread (``BEARING_DATA_THREADS=1``: one core, the
+   baseline a scaling needs), peak memory with 2 workers < 2 GB.
 """
 
 from __future__ import annotations
