@@ -7,11 +7,13 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from collections.abc import Callable, Iterator, Sequence
 from functools import cache
 from typing import Any
 
 import fastjsonschema
+import orjson
 
 from bearing_data.schemas import describe_error, load_schema, validator
 
@@ -131,18 +133,24 @@ def _fast_reject(schema_name: str) -> Callable[[Any], str | None]:
     return reject
 
 
-class _NonFiniteError(ValueError):
-    """NaN or Infinity met while parsing (JSON has neither)."""
-
-
-def _refuse_constant(name: str) -> Any:
-    raise _NonFiniteError(name)
+#: A run of digits that orjson may read differently from ``json`` (integers past 64 bits
+#: become floats there); such documents take the ``json`` path.
+_LONG_NUMBER = re.compile(rb"[0-9]{19}")
 
 
 def _loads(data: bytes) -> tuple[Any, bool]:
-    """A parsed JSON document and whether it is free of NaN/Infinity (seen while parsing, so
-    no second walk over the document is needed)."""
-    try:
-        return json.loads(data, parse_constant=_refuse_constant), True
-    except _NonFiniteError:
-        return json.loads(data), False
+    """A parsed JSON document and whether it is known to be free of NaN/Infinity (so the
+    schema gate need not walk it again); ``ValueError`` when it is not JSON.
+
+    orjson first (about 5x faster than ``json``): it accepts a subset of what ``json``
+    accepts (no NaN, Infinity, lone surrogates or out-of-range numbers) and reads that
+    subset to the same values (integers past 64 bits aside: such documents skip it). What it
+    refuses, ``json`` reads (or refuses) as before, and the caller looks for non-finite
+    numbers (``json`` reads ``NaN``, but also ``1e400``, as a float).
+    """
+    if _LONG_NUMBER.search(data) is None:
+        try:
+            return orjson.loads(data), True
+        except orjson.JSONDecodeError:
+            pass
+    return json.loads(data), False

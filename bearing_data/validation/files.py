@@ -1,16 +1,17 @@
-"""The files pass: paths, existence, manifest listing, then one threaded (or pooled) read of
-every listed or referenced file.
+"""The files pass: paths, existence, manifest listing, then one read of every listed or
+referenced file, in work units of one folder each (a block's patches and JSONs) on worker
+processes or threads, merged in path order.
 """
 
 from __future__ import annotations
 
 import os
 import re
-from collections.abc import Iterable, Mapping
-from concurrent.futures import ThreadPoolExecutor
+from collections.abc import Iterable, Iterator, Mapping, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import pandas as pd
@@ -18,9 +19,9 @@ import pandas as pd
 from bearing_data import layout
 from bearing_data.errors import OutputPathError
 from bearing_data.io.staging import STAGING_PREFIX, resolves_inside, safe_relpath
-from bearing_data.parallel import Scheduler, executor
+from bearing_data.parallel import Executor, Pending
 from bearing_data.progress import Progress
-from bearing_data.validation.inspection import _FilePlan, _FileResult, _inspect
+from bearing_data.validation.inspection import _FilePlan, _inspect_unit, _UnitResult, _UnitTask
 from bearing_data.validation.report import _Collector
 from bearing_data.validation.rows import _City, _num, _Rows, _text
 
@@ -114,17 +115,33 @@ def _image_shapes(
     return shapes
 
 
-def _table_refs(refs: dict[str, str], name: str, df: pd.DataFrame, columns: Iterable[str]) -> None:
+class _RowRef(NamedTuple):
+    """Where a table refers to a path: its first row and column, worded only when a finding
+    needs it (a 90k metadata.csv names 270,000 distinct paths)."""
+
+    rows: _Rows
+    row: int
+    column: str
+
+    def __str__(self) -> str:
+        return f"{self.rows.where(self.row)}, {self.column}"
+
+
+#: Who refers to each path: a text, or a table row (:class:`_RowRef`).
+_Refs = dict[str, "str | _RowRef"]
+
+
+def _table_refs(refs: _Refs, name: str, df: pd.DataFrame, columns: Iterable[str]) -> None:
     """Paths a table refers to, each with the first row that does."""
     rows = _Rows(_Collector(0), name, df, "sample_id")
     for column in columns:
         if column not in df.columns:
             continue
         values = _text(df, column)
-        for i in np.flatnonzero(~df[column].duplicated().to_numpy()):
-            p = values[i]
-            if isinstance(p, str) and p:
-                refs.setdefault(p, f"{rows.where(int(i))}, {column}")
+        first = np.flatnonzero(~df[column].duplicated().to_numpy())
+        for i, p in zip(first.tolist(), values[first].tolist(), strict=True):
+            if isinstance(p, str) and p and p not in refs:
+                refs[p] = _RowRef(rows, i, column)
 
 
 def _listed(col: _Collector, manifest: Any) -> dict[str, tuple[int, str]] | None:
@@ -141,44 +158,58 @@ def _listed(col: _Collector, manifest: Any) -> dict[str, tuple[int, str]] | None
     return listed
 
 
-@dataclass(frozen=True)
-class _ChunkTask:
-    """A work unit of the files pass: some files of one dataset."""
-
-    root: Path
-    plans: tuple[_FilePlan, ...]
-    deep: bool
+#: Most files in one work unit (a block folder holds 200: its patches and their JSONs).
+_UNIT_FILES = 512
+#: Files that make a unit on their own (city rasters: tens of MB each, seconds to decode).
+_ALONE = frozenset({"tif", "tiff"})
 
 
-def _inspect_chunk(task: _ChunkTask) -> list[_FileResult]:
-    return [_inspect(task.root, p, task.deep) for p in task.plans]
+def _units(plans: Sequence[_FilePlan]) -> list[tuple[_FilePlan, ...]]:
+    """``plans`` (sorted by path) cut into work units: one folder each (at most
+    :data:`_UNIT_FILES` files), a city raster alone; in the same order."""
+    units: list[tuple[_FilePlan, ...]] = []
+    current: list[_FilePlan] = []
+    folder = ""
+    for plan in plans:
+        here, _, name = plan.rel.rpartition("/")
+        alone = name.rsplit(".", 1)[-1].lower() in _ALONE
+        if current and (alone or here != folder or len(current) >= _UNIT_FILES):
+            units.append(tuple(current))
+            current = []
+        current.append(plan)
+        folder = here
+        if alone:
+            units.append(tuple(current))
+            current = []
+    if current:
+        units.append(tuple(current))
+    return units
 
 
 @dataclass(frozen=True)
 class _FilesPass:
-    """What :func:`_check_files` counted, and the valid sample JSONs' fields by metadata row."""
+    """What the files pass counted, and the valid sample JSONs: their metadata.csv rows,
+    paths, and :data:`~bearing_data.validation.samples._MATCH` fields as columns."""
 
     stats: dict[str, int]
-    samples: list[tuple[int, str, tuple[Any, ...]]]
+    rows: list[int]
+    rels: list[str]
+    columns: list[list[Any]]
 
 
-def _check_files(
+def _plan_files(
     root: Path,
     col: _Collector,
     listed: dict[str, tuple[int, str]] | None,
-    refs: dict[str, str],
+    refs: _Refs,
     sample_rows: Mapping[str, int],
     shapes: Mapping[str, tuple[int, int]],
-    deep: bool,
-    threads: int,
-    progress: Progress,
-    scheduler: Scheduler | None = None,
-) -> _FilesPass:
-    """Paths, existence and manifest listing, then one threaded read of every listed or
-    referenced file (hashlib, file reads and image decoding release the GIL)."""
+) -> list[_FilePlan]:
+    """Paths, existence and manifest listing; then every listed or referenced file that
+    exists, to read (sorted by path)."""
     for rel, where in list(refs.items()):
         if (why := _escape_reason(rel)) is not None:
-            col.add("paths.escape", where, f"{rel!r}: {why}", "a path inside the dataset root")
+            col.add("paths.escape", str(where), f"{rel!r}: {why}", "a path inside the dataset root")
             del refs[rel]
     on_disk, links = _walk(root)
     for rel in links:
@@ -186,42 +217,81 @@ def _check_files(
     wanted = set(listed or ()) | set(refs)
     for rel in sorted(wanted - on_disk):
         if rel in refs:
-            col.add("files.exist", refs[rel], f"{rel}: no such file", "the file it names")
+            col.add("files.exist", str(refs[rel]), f"{rel}: no such file", "the file it names")
         else:
             col.add("files.exist", rel, "no such file", "the file manifest.json lists")
     if listed is not None:
         for rel in sorted(on_disk - set(listed) - {layout.MANIFEST, layout.CROISSANT}):
             col.add("manifest.listed", rel, "not in manifest.json", "listed with size and sha256")
-    plans = [
-        _FilePlan(rel, (listed or {}).get(rel), shapes.get(rel), sample_rows.get(rel))
+    entries = listed or {}
+    return [
+        _FilePlan(rel, entries.get(rel), shapes.get(rel), sample_rows.get(rel))
         for rel in sorted(wanted & on_disk)
     ]
-    progress.start("checking files", len(plans))
-    chunks = [plans[i : i + 256] for i in range(0, len(plans), 256)]
-    n_bytes = 0
-    samples: list[tuple[int, str, tuple[Any, ...]]] = []
 
-    def work(chunk: list[_FilePlan]) -> list[_FileResult]:
-        return [_inspect(root, p, deep) for p in chunk]
 
-    def take(chunk: list[_FilePlan], results: list[_FileResult]) -> None:
-        nonlocal n_bytes
-        for plan, res in zip(chunk, results, strict=True):
+class _FilesRun:
+    """The reads of the files pass, started at once (on worker processes when ``ex`` is
+    given, else on ``threads`` threads) so the caller's own checks overlap them; then taken
+    in the units' order, so the report is the same for any number of workers."""
+
+    def __init__(
+        self,
+        root: Path,
+        plans: Sequence[_FilePlan],
+        deep: bool,
+        threads: int,
+        progress: Progress,
+        ex: Executor | None,
+    ) -> None:
+        self._n_files = len(plans)
+        self._progress = progress
+        progress.start("checking files", len(plans))
+        tasks = [_UnitTask(root, unit, deep) for unit in _units(plans)]
+        self._sizes = [len(t.plans) for t in tasks]
+        self._pending: Pending[_UnitResult] | None = None
+        self._threads: ThreadPoolExecutor | None = None
+        self._futures: list[Future[_UnitResult]] = []
+        if ex is not None:
+            self._pending = ex.submit(_inspect_unit, tasks)
+        else:
+            self._threads = ThreadPoolExecutor(max_workers=threads, thread_name_prefix="validate")
+            self._futures = [self._threads.submit(_inspect_unit, t) for t in tasks]
+
+    def _ordered(self) -> Iterator[_UnitResult]:
+        """Unit results in unit order, as soon as each and all before it are done."""
+        if self._pending is None:
+            assert self._threads is not None
+            try:
+                for fut, n in zip(self._futures, self._sizes, strict=True):
+                    yield fut.result()
+                    self._progress.advance(n)
+            finally:
+                self.close()
+            return
+        # results() hands them back in task order, whatever order the workers finish in
+        yield from self._pending.results(lambda i, _r: self._progress.advance(self._sizes[i]))
+
+    def close(self) -> None:
+        """Drop what has not started (a no-op once :meth:`finish` has run)."""
+        if self._threads is not None:
+            self._threads.shutdown(wait=True, cancel_futures=True)
+
+    def finish(self, col: _Collector, n_sample_jsons: int) -> _FilesPass:
+        """Wait for every unit; their findings into ``col`` in the files' order."""
+        n_bytes = 0
+        rows: list[int] = []
+        rels: list[str] = []
+        columns: list[list[Any]] = []
+        for res in self._ordered():
             n_bytes += res.size
             for raw in res.raws:
                 col.add(*raw)
-            if res.values is not None and plan.sample_row is not None:
-                samples.append((plan.sample_row, plan.rel, res.values))
-        progress.advance(len(chunk))
-
-    if scheduler is not None and scheduler.n_workers > 1:
-        # Decoding is CPU-bound: chunks of files as work units on worker processes.
-        tasks = [_ChunkTask(root, tuple(c), deep) for c in chunks]
-        with executor(scheduler) as ex:
-            ex.map(_inspect_chunk, tasks, lambda i, res: take(chunks[i], res))
-    else:
-        with ThreadPoolExecutor(max_workers=threads, thread_name_prefix="validate") as pool:
-            for chunk, results in zip(chunks, pool.map(work, chunks), strict=True):
-                take(chunk, results)
-    stats = {"files": len(plans), "bytes": n_bytes, "sample_jsons": len(sample_rows)}
-    return _FilesPass(stats, samples)
+            rows += res.rows
+            rels += res.rels
+            if not columns:
+                columns = [[] for _ in res.columns]
+            for mine, theirs in zip(columns, res.columns, strict=True):
+                mine += theirs
+        stats = {"files": self._n_files, "bytes": n_bytes, "sample_jsons": n_sample_jsons}
+        return _FilesPass(stats, rows, rels, columns)

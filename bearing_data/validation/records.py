@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+import orjson
 import pandas as pd
 
 from bearing_data import layout
@@ -13,8 +14,13 @@ from bearing_data.dataset import city_ids
 from bearing_data.errors import BearingDataError
 from bearing_data.geometry import GridSpec
 from bearing_data.sources.georef import Georeference
-from bearing_data.validation.documents import _fast_reject, validate_json
-from bearing_data.validation.files import _escape_reason
+from bearing_data.validation.documents import (
+    _LONG_NUMBER,
+    _fast_reject,
+    _fast_schema,
+    validate_json,
+)
+from bearing_data.validation.files import _escape_reason, _Refs
 from bearing_data.validation.report import _Collector
 from bearing_data.validation.rows import _City, _Rows
 from bearing_data.validation.tables import read_csv_table, table_issues
@@ -24,21 +30,38 @@ __all__: list[str] = []  # helpers of check_dataset, no public names
 
 def _load_json(root: Path, rel: str, col: _Collector, check: str) -> Any:
     """A JSON document, or None after a finding when it is unreadable (missing: files.exist)."""
+    return _load_json_doc(root, rel, col, check)[0]
+
+
+def _load_json_doc(root: Path, rel: str, col: _Collector, check: str) -> tuple[Any, bool]:
+    """:func:`_load_json`, and whether the document is known to hold no NaN/Infinity (read
+    by orjson, which refuses them; what it refuses is read by ``json`` as before)."""
     path = root / rel
     if not path.is_file():
         col.add("files.exist", rel, "no such file", "the file the dataset layout names")
-        return None
+        return None, False
     try:
-        return json.loads(path.read_text(encoding="utf-8"))
+        data = path.read_bytes()
+        if _LONG_NUMBER.search(data) is None:
+            return orjson.loads(data), True
+    except orjson.JSONDecodeError:
+        pass
+    except OSError as exc:
+        col.add(check, rel, f"unreadable or not JSON ({exc})", "a JSON document")
+        return None, False
+    try:
+        return json.loads(path.read_text(encoding="utf-8")), False
     except (OSError, ValueError) as exc:
         col.add(check, rel, f"unreadable or not JSON ({exc})", "a JSON document")
-        return None
+        return None, False
 
 
-def _schema_findings(col: _Collector, check: str, rel: str, name: str, doc: Any) -> bool:
+def _schema_findings(
+    col: _Collector, check: str, rel: str, name: str, doc: Any, *, finite: bool = False
+) -> bool:
     """Schema findings of one document (fast gate; jsonschema words the rejected); True when
-    it is valid."""
-    why = _fast_reject(name)(doc)
+    it is valid (``finite``: the caller knows it holds no NaN/Infinity)."""
+    why = (_fast_schema if finite else _fast_reject)(name)(doc)
     if why is None:
         return True
     messages = validate_json(name, doc) or [f"{why} (fastjsonschema)"]
@@ -47,7 +70,7 @@ def _schema_findings(col: _Collector, check: str, rel: str, name: str, doc: Any)
     return not messages
 
 
-def _check_cities(root: Path, col: _Collector, refs: dict[str, str]) -> dict[str, _City]:
+def _check_cities(root: Path, col: _Collector, refs: _Refs) -> dict[str, _City]:
     """City records and sidecars against their schemas; the usable cities by id."""
     cities: dict[str, _City] = {}
     for cid in city_ids(root):
@@ -83,17 +106,20 @@ def _check_cities(root: Path, col: _Collector, refs: dict[str, str]) -> dict[str
 _ID_COLUMN = {"metadata": "sample_id", "tiles": "tile_id", "blocks": "block_id"}
 
 
-def _check_table(root: Path, col: _Collector, name: str, schema: str) -> pd.DataFrame | None:
-    """One CSV table against its row schema: ``columns``, ``schema.{schema}``, ``ids.unique``
-    (None when it is missing: the file checks report that)."""
+def _read_table(root: Path, col: _Collector, name: str, schema: str) -> pd.DataFrame | None:
+    """One CSV table (None when it is missing, for the file checks to report, or unreadable)."""
     path = root / name
     if not path.is_file():
         return None
     try:
-        df = read_csv_table(schema, path)
+        return read_csv_table(schema, path)
     except (OSError, ValueError) as exc:
         col.add(f"schema.{schema}", name, f"unreadable as CSV ({exc})", "a CSV table")
         return None
+
+
+def _table_findings(col: _Collector, name: str, schema: str, df: pd.DataFrame) -> None:
+    """One table against its row schema: ``columns``, ``schema.{schema}``, ``ids.unique``."""
     rows = _Rows(col, name, df, _ID_COLUMN.get(schema))
     checks = {"columns": "columns", "cells": f"schema.{schema}", "unique": "ids.unique"}
     for issue in table_issues(schema, df):
@@ -101,7 +127,6 @@ def _check_table(root: Path, col: _Collector, name: str, schema: str) -> pd.Data
             col.add("columns", name, issue.problem, issue.expected)
         else:
             rows.flag(checks[issue.kind], issue.rows, issue.found, issue.expected)
-    return df
 
 
 def _check_sidecar(root: Path, col: _Collector, record: Any) -> None:

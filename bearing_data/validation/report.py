@@ -171,6 +171,14 @@ class _Collector:
             i = int(r)
             self.findings.append(Finding(check, location(i), found(i), expected(i)))
 
+    def extend(self, other: _Collector) -> None:
+        """Take ``other``'s findings after this one's, as if they had been added here (checks
+        that ran out of order are merged back in the order of the report)."""
+        self.counts.update(other.counts)
+        room = max(self.max_errors - len(self.findings), 0)
+        self.findings += other.findings[:room]
+        self.ran |= other.ran
+
     @contextmanager
     def guard(self, what: str, *checks: str) -> Iterator[None]:
         """Run a group of checks; an exception becomes an ``internal`` finding, not a crash."""

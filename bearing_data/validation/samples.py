@@ -200,17 +200,21 @@ _MATCH: tuple[tuple[str, str, Callable[[dict[str, Any]], Any]], ...] = (
 
 
 def _check_sample_match(
-    col: _Collector, meta: pd.DataFrame, found: Sequence[tuple[int, str, tuple[Any, ...]]]
+    col: _Collector,
+    meta: pd.DataFrame,
+    rows: Sequence[int],
+    rels: Sequence[str],
+    columns: Sequence[Sequence[Any]],
 ) -> None:
-    """``samples.match``: the fields of every valid per-sample JSON against its metadata row."""
-    if not found:
+    """``samples.match``: the fields of every valid per-sample JSON against its metadata row
+    (``rows``, ``rels``: each JSON's row and path; ``columns``: its :data:`_MATCH` fields, one
+    sequence per field)."""
+    if not rows:
         return
-    rows = np.array([r for r, _, _ in found], dtype=np.intp)
-    rels = [rel for _, rel, _ in found]
-    for k, (label, column, _) in enumerate(_MATCH):
+    at = np.array(rows, dtype=np.intp)
+    for (label, column, _), got in zip(_MATCH, columns, strict=True):
         if column in meta.columns:
-            got = [values[k] for _, _, values in found]
-            _match_column(col, meta, rows, rels, label, column, got)
+            _match_column(col, meta, at, rels, label, column, got)
 
 
 def _match_column(
