@@ -15,9 +15,9 @@ from bearing_data.errors import BearingDataError
 from bearing_data.geometry import GridSpec
 from bearing_data.sources.georef import Georeference
 from bearing_data.validation.documents import (
-    _LONG_NUMBER,
     _fast_reject,
     _fast_schema,
+    _long_integer,
     validate_json,
 )
 from bearing_data.validation.files import _escape_reason, _Refs
@@ -42,7 +42,7 @@ def _load_json_doc(root: Path, rel: str, col: _Collector, check: str) -> tuple[A
         return None, False
     try:
         data = path.read_bytes()
-        if _LONG_NUMBER.search(data) is None:
+        if not _long_integer(data):
             return orjson.loads(data), True
     except orjson.JSONDecodeError:
         pass
