@@ -10,6 +10,7 @@ from rich.console import Console
 from rich.table import Table
 
 from bearing_data.cli._common import DatasetArg, progress_bar
+from bearing_data.cli._parallel import AddressOption, SchedulerOption, scheduler_from
 from bearing_data.validation import ValidationReport
 
 __all__ = ["print_report", "validate_cmd"]
@@ -61,10 +62,13 @@ def validate_cmd(
     workers: Annotated[
         int,
         typer.Option(
-            help="Worker processes for --deep decoding; 0 = all cores (or "
-            "$BEARING_DATA_WORKERS). The fast pass reads on threads."
+            help="Worker processes that read, hash and decode the files with --deep, one "
+            "block folder per work unit; 0 = all cores (or $BEARING_DATA_WORKERS); 1: threads "
+            "in this process, as without --deep. The report is the same for any value."
         ),
     ] = 0,
+    scheduler: SchedulerOption = "local",
+    scheduler_address: AddressOption = None,
 ) -> None:
     """Check a dataset: schemas, labels, tiles, files, checksums, ids, splits, paths.
 
@@ -72,18 +76,17 @@ def validate_cmd(
     findings, each naming the file or row, the check, and the found and expected values.
     Exits 0 only when every check passes, 1 otherwise.
     """
-    from bearing_data.parallel import Scheduler
     from bearing_data.validation import check_dataset
 
     json_path = None if json_out in (None, "-") else Path(str(json_out))
-    sched = Scheduler(workers=workers) if deep else None
+    sched = scheduler_from(workers, scheduler, scheduler_address)
     with progress_bar() as progress:
         report = check_dataset(
             dataset,
             deep=deep,
             max_errors=max_errors,
             progress=progress,
-            scheduler=sched,
+            scheduler=sched if deep else None,
             json_out=json_path,
         )
     # The table goes to stdout, unless the JSON report does.

@@ -42,6 +42,18 @@ CASES = [
         ("cannot write --json", str(PROC_OUT)),
     ),
     Case(
+        "validate-workers-negative",
+        argv("validate", ds, "--deep", "--workers", -2),
+        BAD_USAGE,
+        ("--workers is -2",),
+    ),
+    Case(
+        "validate-scheduler-unknown",
+        argv("validate", ds, "--scheduler", "slurm"),
+        BAD_USAGE,
+        ("--scheduler is 'slurm'",),
+    ),
+    Case(
         "validate-json-is-folder",
         argv("validate", ds, "--json", in_ds("sat")),
         BAD_DATA,

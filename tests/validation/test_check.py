@@ -25,6 +25,7 @@ from bearing_data.build import build, sample_dataset, tile_into
 from bearing_data.cli import app
 from bearing_data.errors import ParameterError
 from bearing_data.io.tables import read_table, table_to_csv
+from bearing_data.parallel import Scheduler
 from bearing_data.recipes import load_recipe, parse_recipe
 from bearing_data.splits import split_dataset
 from bearing_data.validation import CHECKS, check_dataset, validate_json
@@ -285,6 +286,40 @@ def test_deep_decodes_a_same_size_corrupt_jpeg(demo_copy: Path) -> None:
     f = next(f for f in report["findings"] if f["check"] == "files.decode")
     assert f["location"] == path.relative_to(demo_copy).as_posix()
     assert f["found"] == "does not decode"
+
+
+def test_report_is_the_same_for_any_number_of_workers(demo_copy: Path) -> None:
+    """Damage in many blocks (so in many work units), checked on one thread, four threads and
+    two worker processes: the same findings in the same order, listed or not."""
+    meta = read_table(demo_copy / layout.METADATA)
+    for row in range(0, len(meta), 37):  # a patch cut short every few blocks
+        path = demo_copy / str(meta.loc[row, "sat_path"])
+        path.write_bytes(path.read_bytes()[:500])
+    for row in range(11, len(meta), 53):  # a sample JSON cut short
+        path = demo_copy / str(meta.loc[row, "json_path"])
+        path.write_bytes(path.read_bytes()[:40])
+    edit_sample_json(shift_json_centre, row=200)(demo_copy)
+    change_tile_after_manifest(demo_copy)
+    unlisted_file(demo_copy)
+    cell("lon", 4, lambda x: x + 1e-5)(demo_copy)  # a table finding, made while files are read
+    runs: dict[str, dict[str, Any]] = {
+        "one thread": {"threads": 1},
+        "four threads": {"threads": 4},
+        "two workers": {"scheduler": Scheduler(workers=2)},
+    }
+    listed = {}
+    for max_errors in (7, 10_000):
+        reports: dict[str, dict[str, Any]] = {}
+        for name, kw in runs.items():
+            report = check_dataset(demo_copy, deep=True, max_errors=max_errors, **kw).to_dict()
+            reports[name] = {k: v for k, v in report.items() if k != "seconds"}
+        first = reports["one thread"]
+        assert all(r == first for r in reports.values())
+        listed[max_errors] = first["findings"]
+    assert listed[7] == listed[10_000][:7]
+    folders = {f["location"].rsplit("/", 1)[0] for f in first["findings"] if "/" in f["location"]}
+    assert len(folders) >= 10 and first["total"] == len(first["findings"]) > 40
+    assert "labels.lonlat" in {f["check"] for f in first["findings"]}
 
 
 def test_max_errors_stops_listing_but_counts_all(demo_copy: Path) -> None:
