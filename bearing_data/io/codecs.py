@@ -29,6 +29,7 @@ __all__ = [
     "encode_image",
     "hash_file",
     "json_bytes",
+    "read_bytes",
     "read_image",
     "sha256_hex",
     "write_atomic",
@@ -146,6 +147,24 @@ def write_atomic(path: str | Path, data: bytes) -> None:
 
 #: Flags of :func:`write_bytes`: create or truncate, write only, no inheritance by children.
 _WRITE_FLAGS = os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_CLOEXEC | getattr(os, "O_BINARY", 0)
+
+
+def read_bytes(path: str) -> bytes:
+    """The bytes of the file at ``path``, with four system calls (open, fstat, read, close)
+    and no Python file object: about 3x cheaper than ``Path.read_bytes`` on small files (the
+    validator reads two per sample). Errors are the ``OSError`` that ``open`` would raise."""
+    fd = os.open(path, os.O_RDONLY | getattr(os, "O_BINARY", 0))
+    try:
+        size = os.fstat(fd).st_size
+        data = os.read(fd, size + 1)  # one byte more: it grew since fstat if that comes back
+        if len(data) == size:
+            return data
+        parts = [data]  # grown, or a short read (Linux reads at most 2 GiB at once)
+        while chunk := os.read(fd, 1 << 24):
+            parts.append(chunk)
+        return b"".join(parts)
+    finally:
+        os.close(fd)
 
 
 def write_bytes(path: str, data: bytes) -> None:

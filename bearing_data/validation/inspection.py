@@ -5,13 +5,14 @@ files (one block's patches and JSONs) on a worker.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, NamedTuple
 
 import cv2
 
-from bearing_data.io.codecs import decode_image, sha256_hex
+from bearing_data.io.codecs import decode_image, read_bytes, sha256_hex
 from bearing_data.validation.documents import _loads
 from bearing_data.validation.samples import _MATCH, _sample_issues
 
@@ -25,9 +26,10 @@ _IMAGE_EXT = frozenset({"jpg", "jpeg", "png", "tif", "tiff"})
 _JPEG_SOF = frozenset(
     {0xC0, 0xC1, 0xC2, 0xC3, 0xC5, 0xC6, 0xC7, 0xC9, 0xCA, 0xCB, 0xCD, 0xCE, 0xCF}
 )
-#: An eighth-scale decode: every entropy-coded byte is still decoded (that is where damage
-#: shows), but the inverse DCT, upsampling and colour conversion shrink 64-fold.
-_REDUCED = cv2.IMREAD_REDUCED_COLOR_8 | cv2.IMREAD_IGNORE_ORIENTATION
+#: An eighth-scale grey decode: every entropy-coded byte of every component is still decoded
+#: (that is where damage shows), but the inverse DCT shrinks 64-fold and the chroma's, the
+#: upsampling and the colour conversion are left out.
+_REDUCED = cv2.IMREAD_REDUCED_GRAYSCALE_8 | cv2.IMREAD_IGNORE_ORIENTATION
 
 _Raw = tuple[str, str, str, str]  # check, location, found, expected
 
@@ -133,7 +135,7 @@ def _inspect(root: Path, plan: _FilePlan, deep: bool) -> _FileResult:
     per-sample JSON its schema and consistency, keeping the fields to match with its row."""
     rel = plan.rel
     try:
-        data = (root / rel).read_bytes()
+        data = read_bytes(os.path.join(root, rel))
     except OSError as exc:
         why = f"unreadable ({exc.strerror or exc})"
         return _FileResult(raws=[("files.exist", rel, why, "a readable file")])
