@@ -257,6 +257,7 @@ def part_profile(args: argparse.Namespace) -> None:
     import hashlib
 
     from bearing_data import layout
+    from bearing_data.io.codecs import read_bytes
     from bearing_data.validation import check as ck
     from bearing_data.validation import documents, files, grid, inspection, labels, records
     from bearing_data.validation import samples as sm
@@ -302,7 +303,7 @@ def part_profile(args: argparse.Namespace) -> None:
     n_jpg = 0
     for p in plans:
         with stage("reading"):
-            data = (root / p.rel).read_bytes()
+            data = read_bytes(os.path.join(root, p.rel))
         with stage("hashing"):
             hashlib.sha256(data).hexdigest()
         ext = p.rel.rsplit(".", 1)[-1]
