@@ -37,7 +37,8 @@ from bearing_data.parallel import LastOpened, Scheduler, executor
 from bearing_data.progress import NULL_PROGRESS, Progress
 from bearing_data.recipes import UavSpec
 from bearing_data.sources.city import CityImage, write_geotiff
-from bearing_data.uav.render import BISECTIONS, MARCH_DZ_M, MARCH_STEP_PX, render_view
+from bearing_data.uav.raycast import BISECTIONS, MARCH_DZ_M, MARCH_STEP_PX
+from bearing_data.uav.render import render_view
 from bearing_data.uav.spec import (
     SpecOverrides,
     dataset_spec,
