@@ -31,6 +31,7 @@ __all__ = [
     "MARCH_DZ_M",
     "MARCH_STEP_PX",
     "MARCH_SUBSTEPS",
+    "RENDERER_VERSION",
     "Rays",
     "camera_rays",
     "cast",
@@ -41,6 +42,10 @@ __all__ = [
 F32 = NDArray[np.float32]
 Idx = NDArray[np.intp]
 
+#: Version of the renderer's output, recorded with every rendered view (``renderer.version``):
+#: bumped whenever the pixels a given pose, DSM and draw render to change. Records without it
+#: were made by version 1 (the renderer of the first releases, whose pixels this one keeps).
+RENDERER_VERSION = 1
 #: Largest height step (m) and ground step (city pixels) of the ray march.
 MARCH_DZ_M = 2.0
 MARCH_STEP_PX = 4.0

@@ -34,6 +34,7 @@ from bearing_data.sources.georef import Georeference
 from bearing_data.uav.attach import attach_uav, fit_image
 from bearing_data.uav.dataset import render_dataset
 from bearing_data.uav.poses import KML_NS, POSE_COLUMNS, export_poses
+from bearing_data.uav.raycast import RENDERER_VERSION
 
 Image = NDArray[np.uint8]
 
@@ -109,6 +110,9 @@ def test_build_renders_uav_views(uav_ds: Path) -> None:
         uav = doc["uav"]
         assert not list(validator.iter_errors(uav))
         assert uav["image_path"] == uav_path and uav["source"] == "rendered"
+        assert uav["renderer"]["version"] == RENDERER_VERSION
+        stale = {**uav, "renderer": {**uav["renderer"], "version": 0}}
+        assert list(validator.iter_errors(stale))  # the schema checks the version
         assert uav_path in manifest["files"]
         img = cv2.imread(str(uav_ds / uav_path))
         assert img is not None and img.shape == (256, 256, 3)
