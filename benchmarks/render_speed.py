@@ -11,14 +11,17 @@ the per-sample photometric values of the default recipe (exposure, white balance
 extra shadows for half the views; ``--plain`` switches them off), then times:
 
 1. **dsm** -- ``bearing_data.uav.render_view`` with DSM parallax (ray march, occlusion, walls):
-   the figure the issue's target (>= 100 views/s per process) is about;
+   the figure issue #19's target (>= 250 views/s on one core, photometric gap included, JPEG
+   encode excluded) is about;
 2. **dsm+jpeg** -- the same plus the JPEG encode a build does (quality 95);
 3. **flat** -- ``render_view`` without a DSM (the plane homography only);
 4. **satellite** -- ``bearing_data.build.rendering.extract_patch`` for the same poses, for scale.
 
 OpenCV runs on ``--cv2-threads`` threads (default 1: one process, one core). Each measurement
 runs ``--repeat`` times; the fastest run is reported with its CPU time / wall time ratio (well
-below 1 means the process waited for a CPU on a shared machine).
+below 1 means the process waited for a CPU on a shared machine) and the rate that CPU time
+alone would give. Then a per-stage profile of the dsm run: the share of its CPU time spent in
+each stage of ``render_view`` (the stage functions timed one call at a time).
 """
 
 from __future__ import annotations
@@ -36,6 +39,9 @@ from typing import Any
 import cv2
 import numpy as np
 
+import bearing_data.uav.raycast as raycast_module
+import bearing_data.uav.render as render_module
+
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bearing_data.build.rendering import extract_patch
@@ -45,7 +51,18 @@ from bearing_data.recipes import UavHaze, UavPhotometric, UavShadow, UavSpec
 from bearing_data.sources.synth.io import synthetic_city
 from bearing_data.uav import UavCamera, draw_view_params, ground_height, render_view
 
-TARGET = 100.0
+TARGET = 250.0
+
+#: The stages of ``render_view`` timed by the profile: (function in bearing_data.uav.render or
+#: .raycast, label).
+STAGES = (
+    ("camera_rays", "rays (per-pixel ray coefficients)"),
+    ("_brackets", "march (segments, guard, sub-steps)"),
+    ("cast", "cast other (height range, guard dilate, refine)"),
+    ("wall_hits", "walls (colour coordinates, wall test)"),
+    ("_shadow_mask", "extra shadows (sun-ray march)"),
+    ("_lut", "exposure/white balance/gamma table"),
+)
 
 
 def _time(fn: Callable[[], None], repeat: int) -> dict[str, float]:
@@ -57,6 +74,43 @@ def _time(fn: Callable[[], None], repeat: int) -> dict[str, float]:
         if not best or wall < best["wall_s"]:
             best = {"wall_s": wall, "cpu_s": cpu}
     return best
+
+
+def _profile(run: Callable[[], None]) -> tuple[float, dict[str, float]]:
+    """CPU seconds of one run and of each stage in it (stage functions wrapped meanwhile; a
+    stage's time excludes the stages it calls)."""
+    spent = {name: 0.0 for name, _ in STAGES}
+    saved: list[tuple[Any, str, Any]] = []
+    stack: list[float] = []
+
+    def wrap(fn: Callable[..., Any], name: str) -> Callable[..., Any]:
+        def timed(*a: Any, **k: Any) -> Any:
+            t0 = time.thread_time()
+            stack.append(0.0)
+            try:
+                return fn(*a, **k)
+            finally:
+                inner = stack.pop()
+                took = time.thread_time() - t0
+                spent[name] += took - inner
+                if stack:
+                    stack[-1] += took
+
+        return timed
+
+    for name, _ in STAGES:
+        for mod in (render_module, raycast_module):
+            if hasattr(mod, name):
+                saved.append((mod, name, getattr(mod, name)))
+                setattr(mod, name, wrap(getattr(mod, name), name))
+    try:
+        t0 = time.thread_time()
+        run()
+        total = time.thread_time() - t0
+    finally:
+        for mod, name, fn in saved:
+            setattr(mod, name, fn)
+    return total, spent
 
 
 def main() -> int:
@@ -129,13 +183,21 @@ def main() -> int:
     print(f"city: synthetic {args.size} px (DSM max {dsm_max:.1f} m, made in {synth_s:.1f} s); "
           f"{args.views} views at 256x256, tilt {lo:g}-{hi:g} deg, "
           f"{'no photometric gap' if args.plain else 'default photometric gap'}")  # fmt: skip
-    print(f"{'run':<10} {'views/s':>9} {'ms/view':>9} {'cpu/wall':>9}")
+    print(f"{'run':<10} {'views/s':>9} {'ms/view':>9} {'cpu/wall':>9} {'cpu views/s':>12}")
     for name, r in results.items():
         print(f"{name:<10} {r['views_per_s']:>9.1f} {1000 / r['views_per_s']:>9.2f} "
-              f"{r['cpu_over_wall']:>9.2f}")  # fmt: skip
+              f"{r['cpu_over_wall']:>9.2f} {r['cpu_views_per_s']:>12.1f}")  # fmt: skip
+    total, spent = _profile(dsm_only)
+    stages = {label: spent[name] / total for name, label in STAGES}
+    stages["colour remap, shading, haze, table look-up"] = 1.0 - sum(stages.values())
+    print(f"profile of the dsm run ({1000 * total / args.views:.2f} ms CPU per view):")
+    for label, share in stages.items():
+        print(f"  {share:6.1%}  {label}")
     rate = results["dsm"]["views_per_s"]
     verdict = "PASS" if rate >= TARGET else "FAIL"
-    print(f"target >= {TARGET:.0f} views/s with DSM parallax: {rate:.1f} -> {verdict}")
+    print(f"target >= {TARGET:.0f} views/s with DSM parallax on one core: {rate:.1f} "
+          f"(CPU-time rate {results['dsm']['cpu_views_per_s']:.1f}) -> {verdict}")  # fmt: skip
+    results["profile"] = stages
     if args.json is not None:
         saved = {"args": {k: str(v) for k, v in vars(args).items()}, "load": list(load)}
         args.json.write_text(json.dumps({**saved, "results": results}, indent=2))
