@@ -56,12 +56,12 @@ TARGET = 250.0
 #: The stages of ``render_view`` timed by the profile: (function in bearing_data.uav.render or
 #: .raycast, label).
 STAGES = (
-    ("camera_rays", "rays (per-pixel ray coefficients)"),
-    ("_brackets", "march (segments, guard, sub-steps)"),
-    ("cast", "cast other (height range, guard dilate, refine)"),
-    ("wall_hits", "walls (colour coordinates, wall test)"),
-    ("_shadow_mask", "extra shadows (sun-ray march)"),
+    ("_height_range", "height range under the view (corner rays, DSM min/max)"),
+    ("_block_max", "block maxima of the DSM under the view"),
+    ("_cast_kernel", "ray cast (rays, block and cell traversal, walls)"),
+    ("_shadow_mask", "extra shadows (sun-ray march, resize, blur)"),
     ("_lut", "exposure/white balance/gamma table"),
+    ("_colour_kernel", "colour (bilinear sample, shade, haze, table)"),
 )
 
 

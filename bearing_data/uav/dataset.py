@@ -37,7 +37,7 @@ from bearing_data.parallel import LastOpened, Scheduler, executor
 from bearing_data.progress import NULL_PROGRESS, Progress
 from bearing_data.recipes import UavSpec
 from bearing_data.sources.city import CityImage, write_geotiff
-from bearing_data.uav.raycast import BISECTIONS, MARCH_DZ_M, MARCH_STEP_PX, RENDERER_VERSION
+from bearing_data.uav.raycast import RENDERER_VERSION
 from bearing_data.uav.render import render_view
 from bearing_data.uav.spec import (
     SpecOverrides,
@@ -114,9 +114,6 @@ class UavRenderer:
                 "version": RENDERER_VERSION,
                 "method": "dsm_ray_march" if has_dsm else "flat_ground",
                 "dsm": self.dsm_path if has_dsm else None,
-                "march_dz_m": MARCH_DZ_M,
-                "march_step_px": MARCH_STEP_PX,
-                "bisections": BISECTIONS,
                 "seed_offset": self.spec.seed_offset,
             },
             "capture": None,

@@ -1,16 +1,22 @@
 """Casting a UAV view's rays into a DSM: the first surface hit of every pixel's ray.
 
-For every UVP pixel the ray from the camera is cast into the height field, all pixels at once:
+The DSM is a field of square columns (pixel (r, c) is a column of height ``dsm[r, c]`` over
+OpenCV index square [c - 0.5, c + 0.5) x [r - 0.5, r + 0.5); off the DSM the ground is the lowest
+height under the view). Every pixel's ray is traced exactly through it, one compiled loop per
+ray (``_trace``), from just above the highest DSM value under the view down to the lowest:
 
-1. **March** — the ray is sampled at a few heights z_k from just above the highest DSM value
-   under the view down to the lowest (nearest-neighbour DSM look-ups with ``cv2.remap``); the
-   first z_k at which the ray is at or below the surface brackets the first hit, so a tall
-   object occludes what lies behind it. Steps are at most ``MARCH_DZ_M`` high and
-   ``MARCH_STEP_PX`` long on the ground.
-2. **Refine** — where both ends of a bracket lie over the same height the hit is on that
-   plateau, exactly; elsewhere (walls, slopes) the bracket is bisected ``BISECTIONS`` times.
-3. **Walls** — a hit on a building's side (the surface just beyond the hit is much higher than
-   the hit) takes the colour of the roof edge: walls facing the camera show.
+1. **Blocks** — the ray walks the grid of ``BLOCK`` x ``BLOCK`` cell blocks it crosses (a 2-D
+   DDA); a block whose highest column stays below the ray all the way across is skipped.
+2. **Cells** — in any other block the ray walks the cells it crosses, in order; the first
+   column the ray is at or below when it leaves the cell is hit: on its roof (the ray was above
+   it when it entered) at the roof's height, or on its side (it entered below the top) where it
+   entered, so a tall object occludes what lies behind it. No step size, no bisection: the hit
+   is exact up to rounding.
+3. **Walls** — a hit on a column's side more than ``WALL_M`` below its top is a wall facing the
+   camera; its colour is taken from the column's top edge (half a pixel further along the ray).
+
+Over flat ground (no DSM, or one flatter than ``FLAT_M`` under the view) every ray meets the
+plane; the mapping is then the exact plane homography.
 """
 
 from __future__ import annotations
@@ -24,67 +30,41 @@ import numpy as np
 from numpy.typing import NDArray
 
 from bearing_data.uav.camera import UavCamera
+from bearing_data.uav.jit import inline, kernel
 
-__all__ = [
-    "BISECTIONS",
-    "FLAT_M",
-    "MARCH_DZ_M",
-    "MARCH_STEP_PX",
-    "MARCH_SUBSTEPS",
-    "RENDERER_VERSION",
-    "Rays",
-    "camera_rays",
-    "cast",
-    "remap_flat",
-    "wall_hits",
-]
+__all__ = ["BLOCK", "FLAT_M", "RENDERER_VERSION", "WALL_M", "Hits", "cast"]
 
 F32 = NDArray[np.float32]
-Idx = NDArray[np.intp]
 
 #: Version of the renderer's output, recorded with every rendered view (``renderer.version``):
 #: bumped whenever the pixels a given pose, DSM and draw render to change. Records without it
-#: were made by version 1 (the renderer of the first releases, whose pixels this one keeps).
-RENDERER_VERSION = 1
-#: Largest height step (m) and ground step (city pixels) of the ray march.
-MARCH_DZ_M = 2.0
-MARCH_STEP_PX = 4.0
-#: Exact-DSM steps inside the first segment that may touch the surface.
-MARCH_SUBSTEPS = 4
-#: Bisections of each ray's bracket (dz / MARCH_SUBSTEPS / 2**BISECTIONS high at the end).
-BISECTIONS = 3
+#: were made by version 1 (the stepped ray march of the first releases); version 2 traces every
+#: ray exactly through the DSM's columns and samples, shades and hazes in one compiled pass.
+RENDERER_VERSION = 2
+#: Side (cells) of the blocks whose highest column lets a ray skip them.
+BLOCK = 8
 #: Height differences (m) below which the surface under a view counts as flat.
 FLAT_M = 0.05
-#: A hit is on a wall when the surface half a pixel further along the ray is this much higher.
+#: A hit on a column's side this much (m) below its top is on a wall.
 WALL_M = 0.1
 
 
 @dataclass(frozen=True)
-class Rays:
-    """Ray coefficients: the ray at height z is at OpenCV index ``(x0 + kx z, y0 + ky z)`` of
-    the city image, at distance ``(cz - z) * rk`` metres from the camera."""
+class Hits:
+    """Where every pixel's ray meets the surface.
 
-    x0: F32
-    kx: F32
-    y0: F32
-    ky: F32
-    rk: F32
-    cz: float
+    ``mx, my``: OpenCV index coordinates in the city image to take the pixel's colour from;
+    ``z``: height of the hit (m); ``dist_m``: camera-to-hit distance (m); ``wall``: 1 where the
+    hit is on a wall; ``z_bot, z_top``: lowest and highest DSM value under the view.
+    """
 
-    def at(self, z: float | F32) -> tuple[F32, F32]:
-        """Index maps of the rays at height z (a number or one height per ray)."""
-        zz = np.float32(z) if isinstance(z, float) else z
-        mx = self.kx * zz
-        mx += self.x0
-        my = self.ky * zz
-        my += self.y0
-        return mx, my
-
-    def corner_bounds(self, z: float) -> tuple[float, float, float, float]:
-        """Bounding box (index space) of the rays at height z (extreme at the corners)."""
-        xs = [float(self.x0[i, j] + self.kx[i, j] * z) for i in (0, -1) for j in (0, -1)]
-        ys = [float(self.y0[i, j] + self.ky[i, j] * z) for i in (0, -1) for j in (0, -1)]
-        return min(xs), min(ys), max(xs), max(ys)
+    mx: F32
+    my: F32
+    z: F32
+    dist_m: F32
+    wall: NDArray[np.uint8]
+    z_bot: float
+    z_top: float
 
 
 @cache
@@ -93,57 +73,26 @@ def _pixel_axis(size: int, focal_px: float) -> NDArray[np.float64]:
     return (np.arange(size, dtype=np.float64) + 0.5 - size / 2.0) / focal_px
 
 
-def camera_rays(cam: UavCamera) -> Rays:
-    """Ray coefficients of every pixel centre; the direction is separable in (row, column)."""
-    f32 = np.float32
+def _corner_bounds(cam: UavCamera, z: float) -> tuple[float, float, float, float]:
+    """Bounding box (OpenCV index space) of the rays at height z (extreme at the corners)."""
     a = _pixel_axis(cam.size, cam.focal_px)
-    r = cam.R
-    c = cam.center
-    g = cam.gsd
-    # direction = a * R[0] + b * R[1] + R[2]: a column term plus a row term per component.
-    dx, dy, dz = (
-        (a * r[0, k]).astype(f32)[None, :] + (a * r[1, k] + r[2, k]).astype(f32)[:, None]
-        for k in range(3)
-    )
-    inv = f32(1.0) / dz
-    kx = dx * inv
-    kx *= f32(1.0 / g)
-    ky = dy * inv
-    ky *= f32(-1.0 / g)
-    x0 = kx * f32(-c[2])
-    x0 += f32(cam.u + c[0] / g - 0.5)
-    y0 = ky * f32(-c[2])
-    y0 += f32(cam.v - c[1] / g - 0.5)
-    rk = dx * dx
-    rk += dy * dy
-    rk += dz * dz
-    np.sqrt(rk, out=rk)
-    rk *= -inv
-    return Rays(x0=x0, kx=kx, y0=y0, ky=ky, rk=rk, cz=float(c[2]))
-
-
-def remap_flat(src: F32, mx: F32, my: F32, border: float) -> F32:
-    """Nearest-neighbour ``cv2.remap`` of coordinate arrays of any shape (laid out 256 wide)."""
-    shape = mx.shape
-    fx, fy = mx.reshape(-1), my.reshape(-1)
-    m = fx.size
-    rows = -(-m // 256)
-    pad = rows * 256 - m
-    if pad:
-        fx = np.concatenate([fx, np.full(pad, -1e6, np.float32)])
-        fy = np.concatenate([fy, np.full(pad, -1e6, np.float32)])
-    out = cv2.remap(src, fx.reshape(rows, 256), fy.reshape(rows, 256), cv2.INTER_NEAREST,
-                    borderMode=cv2.BORDER_CONSTANT, borderValue=border)  # fmt: skip
-    return np.asarray(out, dtype=np.float32).reshape(-1)[:m].reshape(shape)
+    r, c, g = cam.R, cam.center, cam.gsd
+    xs, ys = [], []
+    for ai in (a[0], a[-1]):
+        for bi in (a[0], a[-1]):
+            d = ai * r[0] + bi * r[1] + r[2]
+            xs.append(cam.u + c[0] / g - 0.5 + d[0] / d[2] / g * (z - c[2]))
+            ys.append(cam.v - c[1] / g - 0.5 - d[1] / d[2] / g * (z - c[2]))
+    return min(xs), min(ys), max(xs), max(ys)
 
 
 def _height_range(
-    dsm: F32, rays: Rays, z_lo: float, z_hi: float
+    dsm: F32, cam: UavCamera, z_lo: float, z_hi: float
 ) -> tuple[float, float, tuple[int, int, int, int]]:
     """Lowest and highest DSM value in the box (x0, y0, x1, y1 in pixels, clipped to the
     DSM) the rays cross between heights z_lo and z_hi, and the box."""
     h, w = dsm.shape
-    boxes = [rays.corner_bounds(z_lo), rays.corner_bounds(z_hi)]
+    boxes = [_corner_bounds(cam, z_lo), _corner_bounds(cam, z_hi)]
     x0 = max(math.floor(min(b[0] for b in boxes)) - 1, 0)
     y0 = max(math.floor(min(b[1] for b in boxes)) - 1, 0)
     x1 = min(math.ceil(max(b[2] for b in boxes)) + 2, w)
@@ -154,154 +103,188 @@ def _height_range(
     return float(lo), float(hi), (x0, y0, x1, y1)
 
 
-def _brackets(
-    dsm: F32, guard: F32, origin: tuple[int, int], rays: Rays, top: float, dz: float, n: int,
-    z_bot: float,
-) -> F32:  # fmt: skip
-    """Per ray, the height just above its first surface hit (to within dz / MARCH_SUBSTEPS).
+@kernel
+def _tiles(dsm, x0, y0, x1, y1, floor):  # type: ignore[no-untyped-def]
+    """dsm[y0:y1, x0:x1] cut into BLOCK x BLOCK tiles (``tiles[bj, bi]``, padded with
+    ``floor``), each stored contiguously so a ray's look-ups stay in cache, and the highest
+    column of each tile."""
+    nby, nbx = (y1 - y0 + BLOCK - 1) // BLOCK, (x1 - x0 + BLOCK - 1) // BLOCK
+    tiles = np.full((nby, nbx, BLOCK, BLOCK), floor, np.float32)
+    top = np.full((nby, nbx), floor, np.float32)
+    for r in range(y0, y1):
+        br, rr = (r - y0) // BLOCK, (r - y0) % BLOCK
+        for c in range(x0, x1):
+            bc, cc = (c - x0) // BLOCK, (c - x0) % BLOCK
+            h = dsm[r, c]
+            tiles[br, bc, rr, cc] = h
+            if h > top[br, bc]:
+                top[br, bc] = h
+    return tiles, top
 
-    Segment k of a ray spans heights [top - k dz, top - (k-1) dz]. Going down segment by
-    segment, a ray is a candidate when the guard (the DSM dilated by more than half a
-    segment's ground length) at the segment's middle reaches the segment's lower end, so no
-    thin roof edge is stepped over; candidates are searched in MARCH_SUBSTEPS steps on the
-    exact DSM, and the first step at or below the surface ends the ray's march.
-    """
-    f32 = np.float32
-    shape = rays.x0.shape
-    x0, kx, y0, ky = (a.reshape(-1) for a in (rays.x0, rays.kx, rays.y0, rays.ky))
-    gx0, gy0 = x0 - f32(origin[0]), y0 - f32(origin[1])
-    total = x0.size
-    hi = np.full(total, f32(z_bot), np.float32)
-    still = np.ones(total, dtype=bool)
-    cand = np.empty(total, dtype=bool)
-    mx, my = np.empty(total, f32), np.empty(total, f32)
-    sub = MARCH_SUBSTEPS
-    for k in range(1, n + 1):
-        z_seg = top - k * dz
-        z_mid = f32(z_seg + dz / 2)
-        np.multiply(kx, z_mid, out=mx)
-        mx += gx0
-        np.multiply(ky, z_mid, out=my)
-        my += gy0
-        g = remap_flat(guard, mx, my, z_bot)
-        if k < n:
-            np.greater_equal(g, f32(z_seg), out=cand)
-            cand &= still
-        else:  # every ray ends in the last segment; those with only floor around, on it
-            np.greater(g, f32(z_bot), out=cand)
-            cand &= still
-            still &= ~cand  # hi is already the floor height for them
-        idx = np.flatnonzero(cand)
-        if idx.size == 0:
-            continue
-        z_start = top - (k - 1) * dz
-        dense = idx.size * 4 > total
-        if dense:
-            sx0, skx, sy0, sky = x0, kx, y0, ky
+
+@inline
+def _exit(cell: int, size: float, p: float, inv: float, d: float) -> float:
+    """Parameter at which a point at position p, moving d (1 / inv = |d|) per unit, leaves
+    grid cell ``cell`` of cells ``size`` long (inf when it does not move)."""
+    if d > 0:
+        return ((cell + 1) * size - p) * inv
+    if d < 0:
+        return (p - cell * size) * inv
+    return math.inf
+
+
+@inline
+def _trace(tiles, bmax, x0, kx, y0, ky, top, z_bot):  # type: ignore[no-untyped-def]
+    """First hit of the ray (x0 + kx z, y0 + ky z) (indices relative to the tiles' origin)
+    going down from height ``top``: its height, the height of the column hit, and whether the
+    ray entered that column from the side."""
+    nby, nbx = bmax.shape
+    t_end = top - z_bot  # the ray is at height top - t; by t_end it is on the floor
+    px, py = x0 + kx * top + 0.5, y0 + ky * top + 0.5  # cell = floor(p)
+    dx, dy = -kx, -ky
+    ix, iy = 1.0 / abs(dx), 1.0 / abs(dy)
+    sx, sy = (1 if dx > 0 else -1), (1 if dy > 0 else -1)
+    bi, bj = int(math.floor(px / BLOCK)), int(math.floor(py / BLOCK))
+    tnx, tny = _exit(bi, BLOCK, px, ix, dx), _exit(bj, BLOCK, py, iy, dy)
+    dtx, dty = BLOCK * ix, BLOCK * iy
+    t = 0.0
+    while True:
+        t_out = min(tnx, tny, t_end)
+        inside = 0 <= bi < nbx and 0 <= bj < nby
+        m = bmax[bj, bi] if inside else z_bot
+        if top - t_out <= m or t_out >= t_end:
+            lo_i, lo_j = bi * BLOCK, bj * BLOCK
+            ci = min(max(int(math.floor(px + dx * t)), lo_i), lo_i + BLOCK - 1)
+            cj = min(max(int(math.floor(py + dy * t)), lo_j), lo_j + BLOCK - 1)
+            fnx, fny = _exit(ci, 1.0, px, ix, dx), _exit(cj, 1.0, py, iy, dy)
+            tt = t
+            while True:
+                c_out = min(fnx, fny, t_out)
+                if inside:
+                    li = min(max(ci - lo_i, 0), BLOCK - 1)
+                    lj = min(max(cj - lo_j, 0), BLOCK - 1)
+                    h = tiles[bj, bi, lj, li]
+                else:
+                    h = z_bot
+                if top - c_out <= h or c_out >= t_end:
+                    z_in = top - tt
+                    if z_in <= h:
+                        return z_in, h, True
+                    return float(h), h, False
+                if c_out >= t_out:
+                    break
+                tt = c_out
+                if fnx <= fny:
+                    ci += sx
+                    fnx += ix
+                else:
+                    cj += sy
+                    fny += iy
+        t = t_out
+        if tnx <= tny:
+            bi += sx
+            tnx += dtx
         else:
-            sx0, skx, sy0, sky = x0[idx], kx[idx], y0[idx], ky[idx]
-        m = sx0.size
-        above = np.ones(m, dtype=bool)
-        below = np.empty(m, dtype=bool)
-        count = np.zeros(m, dtype=np.int32)
-        smx, smy = (mx, my) if dense else (np.empty(m, f32), np.empty(m, f32))
-        for j in range(1, sub + 1):
-            z = f32(z_start - j * dz / sub)
-            np.multiply(skx, z, out=smx)
-            smx += sx0
-            np.multiply(sky, z, out=smy)
-            smy += sy0
-            h = remap_flat(dsm, smx, smy, z_bot)
-            np.less(h, z, out=below)
-            above &= below
-            count += above
-        if dense:
-            count = count[idx]
-        found = count < sub if k < n else np.ones(idx.size, dtype=bool)
-        done = idx[found]
-        hi[done] = f32(z_start) - f32(dz / sub) * count[found].astype(f32)
-        still[done] = False
-        if not still.any():
-            break
-    return hi.reshape(shape)
+            bj += sy
+            tny += dty
 
 
-def cast(
-    dsm: F32 | None, cam: UavCamera, rays: Rays, dsm_max: float
-) -> tuple[F32, float, float, NDArray[np.intp]]:
-    """Height of each ray's first surface hit, the lowest and highest DSM value under the view
-    (rays leaving the DSM land on the lowest), and the rays whose hit is not on a plateau
-    (flat indices: walls and slopes)."""
+@inline
+def _ray(axis, rot, centre, gsd, u, v, i, j):  # type: ignore[no-untyped-def]
+    """Pixel (i, j)'s ray: at height z it is at OpenCV index (x0 + kx z, y0 + ky z), at
+    distance (cz - z) rk from the camera."""
+    a, b = axis[j], axis[i]
+    d0 = a * rot[0, 0] + b * rot[1, 0] + rot[2, 0]
+    d1 = a * rot[0, 1] + b * rot[1, 1] + rot[2, 1]
+    d2 = a * rot[0, 2] + b * rot[1, 2] + rot[2, 2]
+    kx, ky = d0 / d2 / gsd, -d1 / d2 / gsd
+    x0 = u + centre[0] / gsd - 0.5 - kx * centre[2]
+    y0 = v - centre[1] / gsd - 0.5 - ky * centre[2]
+    return x0, kx, y0, ky, math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) / -d2
+
+
+@inline
+def _on_plateau(tiles, z_bot, x0, kx, y0, ky, i, j, col, side):  # type: ignore[no-untyped-def]
+    """Whether pixel (i, j), between traced pixels (even row and column) that all hit the roof
+    of columns of one height, lands on a column of that height too; the height (or nan)."""
+    n = col.shape[0]
+    i0, j0 = i - (i & 1), j - (j & 1)
+    i1, j1 = i0 + 2 * (i & 1), j0 + 2 * (j & 1)
+    if i1 >= n or j1 >= n:
+        return math.nan
+    h = col[i0, j0]
+    same = col[i0, j1] == h and col[i1, j0] == h and col[i1, j1] == h
+    if not same or side[i0, j0] or side[i0, j1] or side[i1, j0] or side[i1, j1]:
+        return math.nan
+    c = int(math.floor(x0 + kx * h + 0.5))
+    r = int(math.floor(y0 + ky * h + 0.5))
+    nby, nbx = tiles.shape[0], tiles.shape[1]
+    inside = 0 <= c < nbx * BLOCK and 0 <= r < nby * BLOCK
+    below = tiles[r // BLOCK, c // BLOCK, r % BLOCK, c % BLOCK] if inside else z_bot
+    return float(h) if below == h else math.nan
+
+
+@kernel
+def _cast_kernel(tiles, bmax, origin, axis, rot, centre, gsd, u, v, top, z_bot, flat,  # type: ignore[no-untyped-def]
+                 mx, my, zh, dist, wall):  # fmt: skip
+    """Every pixel's ray traced into the DSM (or onto the plane z_bot when ``flat``); fills
+    the output arrays. Pixels of even row and column are traced first; one between traced
+    pixels that all hit roofs (or ground) of one height and whose ray meets a column of that
+    height there is taken to hit it (an object narrower than two pixels' ray spacing could
+    hide between them); every other pixel is traced."""
+    n = axis.size
+    col = np.empty((n, n), np.float32)
+    side = np.zeros((n, n), np.bool_)
+    for phase in range(2):
+        for i in range(n):
+            for j in range(n):
+                even = (i & 1) == 0 and (j & 1) == 0
+                if even != (phase == 0):
+                    continue
+                x0, kx, y0, ky, rk = _ray(axis, rot, centre, gsd, u, v, i, j)
+                x0, y0 = x0 - origin[0], y0 - origin[1]  # relative to the tiles
+                on_wall = False
+                if flat:
+                    z = z_bot
+                else:
+                    z = math.nan if even else _on_plateau(tiles, z_bot, x0, kx, y0, ky, i, j,
+                                                          col, side)  # fmt: skip
+                    if math.isnan(z):
+                        z, h, enter = _trace(tiles, bmax, x0, kx, y0, ky, top, z_bot)
+                        col[i, j], side[i, j] = h, enter
+                        on_wall = enter and h - z > WALL_M
+                    else:
+                        col[i, j] = z
+                x, y = x0 + kx * z + origin[0], y0 + ky * z + origin[1]
+                if on_wall:  # half a pixel further from the camera: the column's top edge
+                    s = 0.5 / (math.sqrt(kx * kx + ky * ky) + 1e-12)
+                    x, y = x - kx * s, y - ky * s
+                mx[i, j], my[i, j], zh[i, j] = x, y, z
+                dist[i, j] = (centre[2] - z) * rk
+                wall[i, j] = on_wall
+
+
+def cast(dsm: F32 | None, cam: UavCamera, dsm_max: float) -> Hits:
+    """Every pixel's first surface hit over ``dsm`` (None: flat ground at ``cam.ground_m``);
+    ``dsm_max`` is the DSM's highest value (bounds the height range searched)."""
     size = cam.size
-    none = np.zeros(0, dtype=np.intp)
-    if dsm is None:
-        return np.full((size, size), np.float32(cam.ground_m)), cam.ground_m, cam.ground_m, none
-    z_bot, z_top, _ = _height_range(dsm, rays, cam.ground_m, max(dsm_max, cam.ground_m))
-    z_bot, z_top, (bx0, by0, bx1, by1) = _height_range(dsm, rays, min(z_bot, cam.ground_m), z_top)
-    if z_top - z_bot < FLAT_M:
-        return np.full((size, size), np.float32(z_bot)), z_bot, z_top, none
-    # Ground distance per metre of height at the most oblique ray (a corner).
-    slope = max(
-        math.hypot(float(rays.kx[i, j]), float(rays.ky[i, j])) for i in (0, -1) for j in (0, -1)
-    )
-    dz_max = min(MARCH_DZ_M, MARCH_STEP_PX / max(slope, 1e-9))
-    top = z_top + 0.01
-    n = max(1, math.ceil((top - z_bot) / dz_max))
-    dz = (top - z_bot) / n
-    r = math.ceil(MARCH_STEP_PX / 2) + 1
-    guard = np.asarray(
-        cv2.dilate(dsm[by0:by1, bx0:bx1], np.ones((2 * r + 1, 2 * r + 1), np.uint8)), np.float32
-    )
-    hi = _brackets(dsm, guard, (bx0, by0), rays, top, dz, n, z_bot)
-    lo = hi - np.float32(dz / MARCH_SUBSTEPS)
-    np.maximum(lo, np.float32(z_bot), out=lo)
-    d_hi = remap_flat(dsm, *rays.at(hi), z_bot)
-    d_lo = remap_flat(dsm, *rays.at(lo), z_bot)
-    # The DSM is a field of square columns (nearest neighbour). Where both ends of a bracket
-    # lie over the same height (a roof, the ground) the hit is on that plateau, exactly;
-    # elsewhere (walls, slopes) the bracket is bisected, on those rays only.
-    z_hit = np.minimum(np.maximum(d_lo, lo), hi)
-    edges = np.flatnonzero(d_hi.reshape(-1) != d_lo.reshape(-1))
-    if edges.size:
-        x0, kx, y0, ky = (a.reshape(-1)[edges] for a in (rays.x0, rays.kx, rays.y0, rays.ky))
-        e_hi, e_lo = hi.reshape(-1)[edges], lo.reshape(-1)[edges]
-        e_dhi, e_dlo = d_hi.reshape(-1)[edges], d_lo.reshape(-1)[edges]
-        for _ in range(BISECTIONS):
-            mid = (e_hi + e_lo) * np.float32(0.5)
-            d_mid = remap_flat(dsm, x0 + kx * mid, y0 + ky * mid, z_bot)
-            up = mid > d_mid
-            e_hi, e_dhi = np.where(up, mid, e_hi), np.where(up, d_mid, e_dhi)
-            e_lo, e_dlo = np.where(up, e_lo, mid), np.where(up, e_dlo, d_mid)
-        plateau = e_dhi == e_dlo
-        z_e = np.where(plateau, np.clip(e_dlo, e_lo, e_hi), (e_hi + e_lo) * np.float32(0.5))
-        z_hit.reshape(-1)[edges] = z_e
-    return z_hit, z_bot, z_top, edges
-
-
-def wall_hits(
-    dsm: F32, rays: Rays, z_hit: F32, z_bot: float, edges: Idx
-) -> tuple[F32, F32, F32 | None]:
-    """Sampling coordinates of the colours, and the wall mask (1.0 on walls, or None).
-
-    A hit (among the non-plateau ones) is on a wall when the column just beyond it (half a
-    pixel further along the ray) rises above it; its colour is then taken from that column's
-    top edge (the roof edge).
-    """
-    mx, my = rays.at(z_hit)
-    if edges.size == 0:
-        return mx, my, None
-    kx, ky = rays.kx.reshape(-1)[edges], rays.ky.reshape(-1)[edges]
-    ex, ey = mx.reshape(-1)[edges], my.reshape(-1)[edges]
-    # Rays go down, so a point further from the camera lies against (kx, ky).
-    scale = np.float32(-0.5) / (np.sqrt(kx * kx + ky * ky) + np.float32(1e-6))
-    ux, uy = kx * scale, ky * scale  # half a pixel, away from the camera
-    ahead = remap_flat(dsm, ex + ux, ey + uy, z_bot)
-    on_wall = ahead - z_hit.reshape(-1)[edges] > np.float32(WALL_M)
-    if not on_wall.any():
-        return mx, my, None
-    ids = edges[on_wall]
-    mx.reshape(-1)[ids] += ux[on_wall]
-    my.reshape(-1)[ids] += uy[on_wall]
-    wall = np.zeros(z_hit.size, np.float32)
-    wall[ids] = 1.0
-    return mx, my, wall.reshape(z_hit.shape)
+    out = [np.empty((size, size), np.float32) for _ in range(4)]
+    wall = np.empty((size, size), np.uint8)
+    flat = dsm is None
+    z_bot = z_top = cam.ground_m
+    box = np.zeros(4, np.int64)
+    if dsm is not None:
+        z_bot, z_top, _ = _height_range(dsm, cam, cam.ground_m, max(dsm_max, cam.ground_m))
+        z_bot, z_top, b = _height_range(dsm, cam, min(z_bot, cam.ground_m), z_top)
+        box[:] = b
+        flat = z_top - z_bot < FLAT_M
+    if flat or dsm is None:
+        tiles, bmax = np.zeros((1, 1, BLOCK, BLOCK), np.float32), np.zeros((1, 1), np.float32)
+    else:
+        tiles, bmax = _tiles(np.ascontiguousarray(dsm, np.float32), *box, np.float32(z_bot))
+    _cast_kernel(
+        tiles, bmax, box[:2].astype(np.float64), _pixel_axis(size, cam.focal_px),
+        np.ascontiguousarray(cam.R), np.asarray(cam.center, np.float64), float(cam.gsd),
+        float(cam.u), float(cam.v), z_top + 0.01, float(z_bot), flat, *out, wall,
+    )  # fmt: skip
+    return Hits(*out, wall=wall, z_bot=z_bot, z_top=z_top)

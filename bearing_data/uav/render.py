@@ -30,7 +30,8 @@ from numpy.typing import NDArray
 
 from bearing_data.recipes import UavSpec
 from bearing_data.uav.camera import UavCamera
-from bearing_data.uav.raycast import FLAT_M, MARCH_DZ_M, camera_rays, cast, wall_hits
+from bearing_data.uav.jit import kernel
+from bearing_data.uav.raycast import FLAT_M, Hits, cast
 
 __all__ = [
     "FACADE_SHADE",
@@ -48,6 +49,10 @@ FACADE_SHADE = 0.65
 #: Sun-ray steps of the extra-shadow test (at most) and their largest ground step (px).
 SHADOW_STEPS = 12
 SHADOW_STEP_PX = 6.0
+#: Largest height step (m) of the sun-ray march.
+SHADOW_DZ_M = 2.0
+_IDENTITY = np.repeat(np.arange(256, dtype=np.uint8)[:, None], 3, axis=1)
+_NO_MASK = np.zeros((0, 0), np.float32)
 
 
 @dataclass(frozen=True)
@@ -123,48 +128,77 @@ def ground_height(dsm: F32 | None, corners: NDArray[np.float64]) -> float:
     return float(np.percentile(dsm[y0:y1:4, x0:x1:4], 5))
 
 
-def _sample(src: F32, mx: F32, my: F32, interp: int, border: float, out: F32 | None = None) -> F32:
-    res = cv2.remap(
-        src, mx, my, interp, dst=out, borderMode=cv2.BORDER_CONSTANT, borderValue=border
-    )
-    return np.asarray(res, dtype=np.float32)
+@kernel
+def _shadow_kernel(dsm, mx, my, zh, sx, sy, dz, steps, z_bot, z_max, out):  # type: ignore[no-untyped-def]
+    """1 on the half-resolution pixels (every other row and column) whose hit sees the DSM
+    above it within ``steps`` sun-ray steps of ``dz`` metres (ground step (sx, sy) px per m)."""
+    h, w = dsm.shape
+    for i in range(out.shape[0]):
+        for j in range(out.shape[1]):
+            x, y, z = mx[2 * i, 2 * j], my[2 * i, 2 * j], zh[2 * i, 2 * j] + 0.3
+            blocked = 0.0
+            for k in range(1, steps + 1):
+                rise = k * dz
+                if z + rise >= z_max:
+                    break  # above every column of the DSM: nothing left to block the sun
+                c = int(math.floor(x + sx * rise + 0.5))
+                r = int(math.floor(y + sy * rise + 0.5))
+                top = dsm[r, c] if 0 <= r < h and 0 <= c < w else z_bot
+                if top - rise > z:
+                    blocked = 1.0
+                    break
+            out[i, j] = blocked
 
 
-def _shadow_mask(dsm: F32, hx: F32, hy: F32, z_hit: F32, p: ViewParams, gsd: float,
-                 z_bot: float, z_top: float) -> F32:  # fmt: skip
-    """1 where the sun drawn for this view is blocked by the DSM: tested on every other pixel,
-    then resized and softened (shadows have soft edges anyway)."""
+def _shadow_mask(dsm: F32, hits: Hits, p: ViewParams, gsd: float, z_max: float) -> F32 | None:
+    """1 where the sun drawn for this view is blocked by the DSM (None: nowhere): tested on
+    every other pixel, then resized and softened (shadows have soft edges anyway)."""
     az, el = math.radians(p.sun_azimuth_deg), math.radians(p.sun_elevation_deg)
     run = 1.0 / math.tan(el)  # ground metres per metre of rise towards the sun
-    sx, sy = np.float32(math.sin(az) * run / gsd), np.float32(-math.cos(az) * run / gsd)
-    span = z_top - z_bot
-    size = z_hit.shape[1], z_hit.shape[0]
+    span = hits.z_top - hits.z_bot
     if span < FLAT_M:
-        return np.zeros(z_hit.shape, np.float32)
-    x, y, z = (np.ascontiguousarray(a[::2, ::2]) for a in (hx, hy, z_hit))
-    z = z + np.float32(0.3)
-    dz = max(span / SHADOW_STEPS, min(MARCH_DZ_M, SHADOW_STEP_PX * gsd / max(run, 1e-9)))
-    blocked = np.zeros(z.shape, dtype=bool)
-    mx, my = np.empty_like(x), np.empty_like(y)
-    for j in range(1, math.ceil(span / dz) + 1):
-        rise = np.float32(j * dz)
-        np.multiply(sx, rise, out=mx)
-        mx += x
-        np.multiply(sy, rise, out=my)
-        my += y
-        h = _sample(dsm, mx, my, cv2.INTER_NEAREST, z_bot)
-        h -= rise
-        blocked |= h > z
-    mask = cv2.resize(blocked.astype(np.float32), size, interpolation=cv2.INTER_LINEAR)
+        return None
+    dz = max(span / SHADOW_STEPS, min(SHADOW_DZ_M, SHADOW_STEP_PX * gsd / max(run, 1e-9)))
+    n = hits.z.shape[0]
+    half = np.empty(((n + 1) // 2, (hits.z.shape[1] + 1) // 2), np.float32)
+    _shadow_kernel(np.ascontiguousarray(dsm, np.float32), hits.mx, hits.my, hits.z,
+                   math.sin(az) * run / gsd, -math.cos(az) * run / gsd, dz,
+                   math.ceil(span / dz), hits.z_bot, z_max, half)  # fmt: skip
+    if not half.any():
+        return None
+    mask = cv2.resize(half, (hits.z.shape[1], n), interpolation=cv2.INTER_LINEAR)
     return np.asarray(cv2.blur(mask, (3, 3)), dtype=np.float32)
 
 
 def _lut(exposure: float, white_balance: float, gamma: float) -> U8:
-    """A (1, 256, 3) BGR lookup table: per-channel gain, then the gamma curve."""
+    """A (256, 3) BGR lookup table: per-channel gain, then the gamma curve."""
     i = np.arange(256, dtype=np.float64) / 255.0
     gains = (exposure * (1.0 - white_balance), exposure, exposure * (1.0 + white_balance))
     cols = [np.clip(i * gain, 0.0, 1.0) ** (1.0 / gamma) for gain in gains]
-    return np.round(np.stack(cols, axis=-1) * 255.0).astype(np.uint8)[None]
+    return np.ascontiguousarray(np.round(np.stack(cols, axis=-1) * 255.0).astype(np.uint8))
+
+
+@kernel
+def _finish_kernel(img, wall, mask, strength, dist, haze, air, lut):  # type: ignore[no-untyped-def]
+    """In place, every pixel of the sampled view: wall and shadow shade (sky-lit: red darkens
+    most, blue least), haze towards ``air`` with the distance, rounded once, then the
+    exposure / white-balance / gamma table."""
+    has_mask = mask.shape[0] > 0
+    for i in range(img.shape[0]):
+        for j in range(img.shape[1]):
+            shade = FACADE_SHADE if wall[i, j] else 1.0
+            if has_mask:
+                shade *= 1.0 - strength * mask[i, j]
+            t = math.exp(-haze * dist[i, j] * 1e-3) if haze > 0 else 1.0
+            if shade == 1.0 and t == 1.0:
+                for k in range(3):
+                    img[i, j, k] = lut[img[i, j, k], k]
+                continue
+            dark = 1.0 - shade
+            for k in range(3):
+                tint = 0.9 if k == 0 else (0.95 if k == 1 else 1.0)
+                v = img[i, j, k] * (1.0 - tint * dark) * t + air[k] * (1.0 - t)
+                img[i, j, k] = lut[min(max(int(v + 0.5), 0), 255), k]
 
 
 def render_view(
@@ -182,35 +216,21 @@ def render_view(
     ``dsm_max`` its maximum, when known (saves a pass over the DSM). Pixels whose rays leave
     the city image are black, as the satellite-view patch's are.
     """
-    rays = camera_rays(cam)
     top = float(dsm.max()) if dsm is not None and dsm_max is None else (dsm_max or 0.0)
-    z_hit, z_bot, z_top, edges = cast(dsm, cam, rays, top)
-    if dsm is not None:
-        mx, my, wall = wall_hits(dsm, rays, z_hit, z_bot, edges)
-    else:
-        mx, my = rays.at(z_hit)
-        wall = None
-    out = cv2.remap(bgr, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
-    img = np.asarray(out, dtype=np.uint8)
-    shade: F32 | None = None
-    if wall is not None:
-        shade = np.float32(1.0) - np.float32(1.0 - FACADE_SHADE) * wall
+    hits = cast(dsm, cam, top)
+    mask = None
     if dsm is not None and params.shadow and spec.shadow.enabled:
-        mask = _shadow_mask(dsm, mx, my, z_hit, params, cam.gsd, z_bot, z_top)
-        if mask.any():
-            dark = np.float32(1.0) - np.float32(params.shadow_strength) * mask
-            shade = dark if shade is None else shade * dark
-    if shade is not None:
-        dark = np.float32(1.0) - shade  # sky-lit shade: red darkens most, blue least
-        factor = cv2.merge([np.float32(1.0) - np.float32(t) * dark for t in (0.9, 0.95, 1.0)])
-        img = np.asarray(cv2.multiply(img, factor, dtype=cv2.CV_8U), dtype=np.uint8)
-    if params.haze_density_per_km > 0:
-        dist_km = (np.float32(rays.cz) - z_hit) * rays.rk * np.float32(1e-3)
-        trans = np.exp(-np.float32(params.haze_density_per_km) * dist_km).astype(np.float32)
-        air = np.empty_like(img)
-        air[...] = np.array(spec.haze.colour[::-1], np.uint8)  # RGB -> BGR
-        img = np.asarray(cv2.blendLinear(img, air, trans, 1.0 - trans), dtype=np.uint8)
+        mask = _shadow_mask(dsm, hits, params, cam.gsd, top)
     if (params.exposure, params.white_balance, params.gamma) != (1.0, 0.0, 1.0):
         lut = _lut(params.exposure, params.white_balance, params.gamma)
-        img = np.asarray(cv2.LUT(img, lut), dtype=np.uint8)
+    else:
+        lut = _IDENTITY
+    out = cv2.remap(bgr, hits.mx, hits.my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
+                    borderValue=0)  # fmt: skip
+    img = np.ascontiguousarray(out, dtype=np.uint8)
+    _finish_kernel(
+        img, hits.wall, _NO_MASK if mask is None else mask, float(params.shadow_strength),
+        hits.dist_m, float(params.haze_density_per_km),
+        np.array(spec.haze.colour[::-1], np.float64), lut,
+    )  # fmt: skip
     return img
