@@ -133,134 +133,115 @@ def _exit(cell: int, size: float, p: float, inv: float, d: float) -> float:
     return math.inf
 
 
-@inline
-def _trace(tiles, bmax, x0, kx, y0, ky, top, z_bot):  # type: ignore[no-untyped-def]
-    """First hit of the ray (x0 + kx z, y0 + ky z) (indices relative to the tiles' origin)
-    going down from height ``top``: its height, the height of the column hit, and whether the
-    ray entered that column from the side."""
-    nby, nbx = bmax.shape
-    t_end = top - z_bot  # the ray is at height top - t; by t_end it is on the floor
-    px, py = x0 + kx * top + 0.5, y0 + ky * top + 0.5  # cell = floor(p)
-    dx, dy = -kx, -ky
-    ix, iy = 1.0 / abs(dx), 1.0 / abs(dy)
-    sx, sy = (1 if dx > 0 else -1), (1 if dy > 0 else -1)
-    bi, bj = int(math.floor(px / BLOCK)), int(math.floor(py / BLOCK))
-    tnx, tny = _exit(bi, BLOCK, px, ix, dx), _exit(bj, BLOCK, py, iy, dy)
-    dtx, dty = BLOCK * ix, BLOCK * iy
-    t = 0.0
-    while True:
-        t_out = min(tnx, tny, t_end)
-        inside = 0 <= bi < nbx and 0 <= bj < nby
-        m = bmax[bj, bi] if inside else z_bot
-        if top - t_out <= m or t_out >= t_end:
-            lo_i, lo_j = bi * BLOCK, bj * BLOCK
-            ci = min(max(int(math.floor(px + dx * t)), lo_i), lo_i + BLOCK - 1)
-            cj = min(max(int(math.floor(py + dy * t)), lo_j), lo_j + BLOCK - 1)
-            fnx, fny = _exit(ci, 1.0, px, ix, dx), _exit(cj, 1.0, py, iy, dy)
-            tt = t
-            while True:
-                c_out = min(fnx, fny, t_out)
-                if inside:
-                    li = min(max(ci - lo_i, 0), BLOCK - 1)
-                    lj = min(max(cj - lo_j, 0), BLOCK - 1)
-                    h = tiles[bj, bi, lj, li]
-                else:
-                    h = z_bot
-                if top - c_out <= h or c_out >= t_end:
-                    z_in = top - tt
-                    if z_in <= h:
-                        return z_in, h, True
-                    return float(h), h, False
-                if c_out >= t_out:
-                    break
-                tt = c_out
-                if fnx <= fny:
-                    ci += sx
-                    fnx += ix
-                else:
-                    cj += sy
-                    fny += iy
-        t = t_out
-        if tnx <= tny:
-            bi += sx
-            tnx += dtx
-        else:
-            bj += sy
-            tny += dty
-
-
-@inline
-def _ray(axis, rot, centre, gsd, u, v, i, j):  # type: ignore[no-untyped-def]
-    """Pixel (i, j)'s ray: at height z it is at OpenCV index (x0 + kx z, y0 + ky z), at
-    distance (cz - z) rk from the camera."""
-    a, b = axis[j], axis[i]
-    d0 = a * rot[0, 0] + b * rot[1, 0] + rot[2, 0]
-    d1 = a * rot[0, 1] + b * rot[1, 1] + rot[2, 1]
-    d2 = a * rot[0, 2] + b * rot[1, 2] + rot[2, 2]
-    kx, ky = d0 / d2 / gsd, -d1 / d2 / gsd
-    x0 = u + centre[0] / gsd - 0.5 - kx * centre[2]
-    y0 = v - centre[1] / gsd - 0.5 - ky * centre[2]
-    return x0, kx, y0, ky, math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) / -d2
-
-
-@inline
-def _on_plateau(tiles, z_bot, x0, kx, y0, ky, i, j, col, side):  # type: ignore[no-untyped-def]
-    """Whether pixel (i, j), between traced pixels (even row and column) that all hit the roof
-    of columns of one height, lands on a column of that height too; the height (or nan)."""
-    n = col.shape[0]
-    i0, j0 = i - (i & 1), j - (j & 1)
-    i1, j1 = i0 + 2 * (i & 1), j0 + 2 * (j & 1)
-    if i1 >= n or j1 >= n:
-        return math.nan
-    h = col[i0, j0]
-    same = col[i0, j1] == h and col[i1, j0] == h and col[i1, j1] == h
-    if not same or side[i0, j0] or side[i0, j1] or side[i1, j0] or side[i1, j1]:
-        return math.nan
-    c = int(math.floor(x0 + kx * h + 0.5))
-    r = int(math.floor(y0 + ky * h + 0.5))
-    nby, nbx = tiles.shape[0], tiles.shape[1]
-    inside = 0 <= c < nbx * BLOCK and 0 <= r < nby * BLOCK
-    below = tiles[r // BLOCK, c // BLOCK, r % BLOCK, c % BLOCK] if inside else z_bot
-    return float(h) if below == h else math.nan
-
-
 @kernel
 def _cast_kernel(tiles, bmax, origin, axis, rot, centre, gsd, u, v, top, z_bot, flat,  # type: ignore[no-untyped-def]
                  mx, my, zh, dist, wall):  # fmt: skip
-    """Every pixel's ray traced into the DSM (or onto the plane z_bot when ``flat``); fills
-    the output arrays. Pixels of even row and column are traced first; one between traced
-    pixels that all hit roofs (or ground) of one height and whose ray meets a column of that
-    height there is taken to hit it (an object narrower than two pixels' ray spacing could
-    hide between them); every other pixel is traced."""
+    """Every pixel's ray traced into the DSM tiles (or onto the plane z_bot when ``flat``);
+    fills the output arrays.
+
+    Pixels of even row and column are traced first. A pixel between traced ones that all hit
+    roofs (or ground) of one height, and whose ray meets a column of that height at that
+    height, is taken to hit it (an object narrower than two pixels' ray spacing could hide
+    between them); every other pixel is traced. Everything is written out in this one
+    function: a call to a compiled helper taking arrays costs more than the work (numba
+    counts the references to them, atomically).
+    """
     n = axis.size
-    col = np.empty((n, n), np.float32)
-    side = np.zeros((n, n), np.bool_)
+    col = np.empty((n, n), np.float32)  # height of the column each ray hit
+    side = np.zeros((n, n), np.bool_)  # the ray entered that column from the side
+    nby, nbx = bmax.shape
+    span_x, span_y = nbx * BLOCK, nby * BLOCK
+    t_end = top - z_bot  # a ray is at height top - t; by t_end it is on the floor
+    r00, r01, r02, cz = rot[0, 0], rot[0, 1], rot[0, 2], centre[2]
+    ox = u + centre[0] / gsd - 0.5 - origin[0]  # tile index of the camera's ground point
+    oy = v - centre[1] / gsd - 0.5 - origin[1]
     for phase in range(2):
         for i in range(n):
+            b = axis[i]
+            e0, e1, e2 = b * rot[1, 0] + rot[2, 0], b * rot[1, 1] + rot[2, 1], b * rot[1, 2] + rot[2, 2]
             for j in range(n):
-                even = (i & 1) == 0 and (j & 1) == 0
-                if even != (phase == 0):
+                if ((i | j) & 1) != phase:  # even row and column first
                     continue
-                x0, kx, y0, ky, rk = _ray(axis, rot, centre, gsd, u, v, i, j)
-                x0, y0 = x0 - origin[0], y0 - origin[1]  # relative to the tiles
+                # The ray: at height z at tile index (x0 + kx z, y0 + ky z).
+                a = axis[j]
+                d0, d1, d2 = a * r00 + e0, a * r01 + e1, a * r02 + e2
+                inv = 1.0 / (d2 * gsd)
+                kx, ky = d0 * inv, -d1 * inv
+                x0, y0 = ox - kx * cz, oy - ky * cz
+                z = z_bot if flat else math.nan
+                if not flat and phase:  # on the plateau its traced neighbours hit?
+                    i0, j0 = i - (i & 1), j - (j & 1)
+                    i1, j1 = i0 + 2 * (i & 1), j0 + 2 * (j & 1)
+                    if i1 < n and j1 < n:
+                        hh = col[i0, j0]
+                        same = col[i0, j1] == hh and col[i1, j0] == hh and col[i1, j1] == hh
+                        if same and not (side[i0, j0] or side[i0, j1] or side[i1, j0]
+                                         or side[i1, j1]):  # fmt: skip
+                            c = int(math.floor(x0 + kx * hh + 0.5))
+                            r = int(math.floor(y0 + ky * hh + 0.5))
+                            inside = 0 <= c < span_x and 0 <= r < span_y
+                            below = tiles[r // BLOCK, c // BLOCK, r % BLOCK, c % BLOCK] if inside else z_bot
+                            if below == hh:
+                                z = float(hh)
+                                col[i, j] = hh
                 on_wall = False
-                if flat:
-                    z = z_bot
-                else:
-                    z = math.nan if even else _on_plateau(tiles, z_bot, x0, kx, y0, ky, i, j,
-                                                          col, side)  # fmt: skip
-                    if math.isnan(z):
-                        z, h, enter = _trace(tiles, bmax, x0, kx, y0, ky, top, z_bot)
-                        col[i, j], side[i, j] = h, enter
-                        on_wall = enter and h - z > WALL_M
-                    else:
-                        col[i, j] = z
+                if math.isnan(z):  # trace: blocks, then the cells of blocks it may hit
+                    px, py = x0 + kx * top + 0.5, y0 + ky * top + 0.5  # cell = floor(p)
+                    dx, dy = -kx, -ky
+                    ix, iy = 1.0 / abs(dx), 1.0 / abs(dy)
+                    sx, sy = (1 if dx > 0 else -1), (1 if dy > 0 else -1)
+                    bi, bj = int(math.floor(px / BLOCK)), int(math.floor(py / BLOCK))
+                    tnx, tny = _exit(bi, BLOCK, px, ix, dx), _exit(bj, BLOCK, py, iy, dy)
+                    dtx, dty = BLOCK * ix, BLOCK * iy
+                    t = 0.0
+                    h = z_bot
+                    enter = False
+                    while math.isnan(z):
+                        t_out = min(tnx, tny, t_end)
+                        inside = 0 <= bi < nbx and 0 <= bj < nby
+                        m = bmax[bj, bi] if inside else z_bot
+                        if top - t_out <= m or t_out >= t_end:
+                            lo_i, lo_j = bi * BLOCK, bj * BLOCK
+                            ci = min(max(int(math.floor(px + dx * t)), lo_i), lo_i + BLOCK - 1)
+                            cj = min(max(int(math.floor(py + dy * t)), lo_j), lo_j + BLOCK - 1)
+                            fnx, fny = _exit(ci, 1.0, px, ix, dx), _exit(cj, 1.0, py, iy, dy)
+                            tt = t
+                            while True:
+                                c_out = min(fnx, fny, t_out)
+                                if inside:
+                                    li = min(max(ci - lo_i, 0), BLOCK - 1)
+                                    lj = min(max(cj - lo_j, 0), BLOCK - 1)
+                                    h = tiles[bj, bi, lj, li]
+                                else:
+                                    h = z_bot
+                                if top - c_out <= h or c_out >= t_end:
+                                    enter = top - tt <= h
+                                    z = top - tt if enter else float(h)
+                                    break
+                                if c_out >= t_out:
+                                    break
+                                tt = c_out
+                                if fnx <= fny:
+                                    ci += sx
+                                    fnx += ix
+                                else:
+                                    cj += sy
+                                    fny += iy
+                        t = t_out
+                        if tnx <= tny:
+                            bi += sx
+                            tnx += dtx
+                        else:
+                            bj += sy
+                            tny += dty
+                    col[i, j], side[i, j] = h, enter
+                    on_wall = enter and h - z > WALL_M
                 x, y = x0 + kx * z + origin[0], y0 + ky * z + origin[1]
                 if on_wall:  # half a pixel further from the camera: the column's top edge
                     s = 0.5 / (math.sqrt(kx * kx + ky * ky) + 1e-12)
                     x, y = x - kx * s, y - ky * s
                 mx[i, j], my[i, j], zh[i, j] = x, y, z
-                dist[i, j] = (centre[2] - z) * rk
+                dist[i, j] = (cz - z) * math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) / -d2
                 wall[i, j] = on_wall
 
 
