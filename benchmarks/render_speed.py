@@ -61,7 +61,7 @@ STAGES = (
     ("_cast_kernel", "ray cast (rays, block and cell traversal, walls)"),
     ("_shadow_mask", "extra shadows (sun-ray march, resize, blur)"),
     ("_lut", "exposure/white balance/gamma table"),
-    ("_colour_kernel", "colour (bilinear sample, shade, haze, table)"),
+    ("_finish_kernel", "finish (wall shade, shadows, haze, rounding, table)"),
 )
 
 
@@ -189,7 +189,7 @@ def main() -> int:
               f"{r['cpu_over_wall']:>9.2f} {r['cpu_views_per_s']:>12.1f}")  # fmt: skip
     total, spent = _profile(dsm_only)
     stages = {label: spent[name] / total for name, label in STAGES}
-    stages["colour remap, shading, haze, table look-up"] = 1.0 - sum(stages.values())
+    stages["colour remap (cv2.remap) and the rest of render_view"] = 1.0 - sum(stages.values())
     print(f"profile of the dsm run ({1000 * total / args.views:.2f} ms CPU per view):")
     for label, share in stages.items():
         print(f"  {share:6.1%}  {label}")

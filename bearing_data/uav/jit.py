@@ -43,14 +43,14 @@ def _writable(folder: Path) -> bool:
 
 def _ensure_cache_dir() -> None:
     """Give numba a writable cache folder when neither its in-tree nor its user-wide one is."""
-    if os.environ.get("NUMBA_CACHE_DIR") or numba.config.CACHE_DIR:
+    if os.environ.get("NUMBA_CACHE_DIR") or getattr(numba.config, "CACHE_DIR", ""):
         return
     if _writable(Path(__file__).with_name("__pycache__")):
         return
     user = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "numba"
     if _writable(user):
         return
-    numba.config.CACHE_DIR = str(Path(tempfile.gettempdir()) / "bearing-data-numba")
+    setattr(numba.config, "CACHE_DIR", str(Path(tempfile.gettempdir()) / "bearing-data-numba"))  # noqa: B010
 
 
 _ensure_cache_dir()
@@ -64,4 +64,6 @@ def kernel(fn: _F) -> _F:
 def inline(fn: _F) -> _F:
     """A helper of kernels, inlined into them by numba (a call between compiled functions
     would count references to every array argument, atomically: more than the work)."""
-    return cast(_F, numba.njit(inline="always", nogil=True, fastmath=False, error_model="numpy")(fn))
+    return cast(
+        _F, numba.njit(inline="always", nogil=True, fastmath=False, error_model="numpy")(fn)
+    )

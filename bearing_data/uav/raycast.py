@@ -35,6 +35,7 @@ from bearing_data.uav.jit import inline, kernel
 __all__ = ["BLOCK", "FLAT_M", "RENDERER_VERSION", "WALL_M", "Hits", "cast"]
 
 F32 = NDArray[np.float32]
+F64 = NDArray[np.float64]
 
 #: Version of the renderer's output, recorded with every rendered view (``renderer.version``):
 #: bumped whenever the pixels a given pose, DSM and draw render to change. Records without it
@@ -104,7 +105,7 @@ def _height_range(
 
 
 @kernel
-def _tiles(dsm, x0, y0, x1, y1, floor):  # type: ignore[no-untyped-def]
+def _tiles(dsm: F32, x0: int, y0: int, x1: int, y1: int, floor: np.float32) -> tuple[F32, F32]:
     """dsm[y0:y1, x0:x1] cut into BLOCK x BLOCK tiles (``tiles[bj, bi]``, padded with
     ``floor``), each stored contiguously so a ray's look-ups stay in cache, and the highest
     column of each tile."""
@@ -134,8 +135,11 @@ def _exit(cell: int, size: float, p: float, inv: float, d: float) -> float:
 
 
 @kernel
-def _cast_kernel(tiles, bmax, origin, axis, rot, centre, gsd, u, v, top, z_bot, flat,  # type: ignore[no-untyped-def]
-                 mx, my, zh, dist, wall):  # fmt: skip
+def _cast_kernel(
+    tiles: F32, bmax: F32, origin: F64, axis: F64, rot: F64, centre: F64, gsd: float, u: float,
+    v: float, top: float, z_bot: float, flat: bool, mx: F32, my: F32, zh: F32, dist: F32,
+    wall: NDArray[np.uint8],
+) -> None:  # fmt: skip
     """Every pixel's ray traced into the DSM tiles (or onto the plane z_bot when ``flat``);
     fills the output arrays.
 
@@ -158,7 +162,11 @@ def _cast_kernel(tiles, bmax, origin, axis, rot, centre, gsd, u, v, top, z_bot, 
     for phase in range(2):
         for i in range(n):
             b = axis[i]
-            e0, e1, e2 = b * rot[1, 0] + rot[2, 0], b * rot[1, 1] + rot[2, 1], b * rot[1, 2] + rot[2, 2]
+            e0, e1, e2 = (
+                b * rot[1, 0] + rot[2, 0],
+                b * rot[1, 1] + rot[2, 1],
+                b * rot[1, 2] + rot[2, 2],
+            )
             for j in range(n):
                 if ((i | j) & 1) != phase:  # even row and column first
                     continue
@@ -177,10 +185,14 @@ def _cast_kernel(tiles, bmax, origin, axis, rot, centre, gsd, u, v, top, z_bot, 
                         same = col[i0, j1] == hh and col[i1, j0] == hh and col[i1, j1] == hh
                         if same and not (side[i0, j0] or side[i0, j1] or side[i1, j0]
                                          or side[i1, j1]):  # fmt: skip
-                            c = int(math.floor(x0 + kx * hh + 0.5))
-                            r = int(math.floor(y0 + ky * hh + 0.5))
+                            c = math.floor(x0 + kx * hh + 0.5)
+                            r = math.floor(y0 + ky * hh + 0.5)
                             inside = 0 <= c < span_x and 0 <= r < span_y
-                            below = tiles[r // BLOCK, c // BLOCK, r % BLOCK, c % BLOCK] if inside else z_bot
+                            below = (
+                                tiles[r // BLOCK, c // BLOCK, r % BLOCK, c % BLOCK]
+                                if inside
+                                else z_bot
+                            )
                             if below == hh:
                                 z = float(hh)
                                 col[i, j] = hh
@@ -190,7 +202,7 @@ def _cast_kernel(tiles, bmax, origin, axis, rot, centre, gsd, u, v, top, z_bot, 
                     dx, dy = -kx, -ky
                     ix, iy = 1.0 / abs(dx), 1.0 / abs(dy)
                     sx, sy = (1 if dx > 0 else -1), (1 if dy > 0 else -1)
-                    bi, bj = int(math.floor(px / BLOCK)), int(math.floor(py / BLOCK))
+                    bi, bj = math.floor(px / BLOCK), math.floor(py / BLOCK)
                     tnx, tny = _exit(bi, BLOCK, px, ix, dx), _exit(bj, BLOCK, py, iy, dy)
                     dtx, dty = BLOCK * ix, BLOCK * iy
                     t = 0.0
@@ -202,8 +214,8 @@ def _cast_kernel(tiles, bmax, origin, axis, rot, centre, gsd, u, v, top, z_bot, 
                         m = bmax[bj, bi] if inside else z_bot
                         if top - t_out <= m or t_out >= t_end:
                             lo_i, lo_j = bi * BLOCK, bj * BLOCK
-                            ci = min(max(int(math.floor(px + dx * t)), lo_i), lo_i + BLOCK - 1)
-                            cj = min(max(int(math.floor(py + dy * t)), lo_j), lo_j + BLOCK - 1)
+                            ci = min(max(math.floor(px + dx * t), lo_i), lo_i + BLOCK - 1)
+                            cj = min(max(math.floor(py + dy * t), lo_j), lo_j + BLOCK - 1)
                             fnx, fny = _exit(ci, 1.0, px, ix, dx), _exit(cj, 1.0, py, iy, dy)
                             tt = t
                             while True:
@@ -249,7 +261,7 @@ def cast(dsm: F32 | None, cam: UavCamera, dsm_max: float) -> Hits:
     """Every pixel's first surface hit over ``dsm`` (None: flat ground at ``cam.ground_m``);
     ``dsm_max`` is the DSM's highest value (bounds the height range searched)."""
     size = cam.size
-    out = [np.empty((size, size), np.float32) for _ in range(4)]
+    mx, my, zh, dist = (np.empty((size, size), np.float32) for _ in range(4))
     wall = np.empty((size, size), np.uint8)
     flat = dsm is None
     z_bot = z_top = cam.ground_m
@@ -262,10 +274,13 @@ def cast(dsm: F32 | None, cam: UavCamera, dsm_max: float) -> Hits:
     if flat or dsm is None:
         tiles, bmax = np.zeros((1, 1, BLOCK, BLOCK), np.float32), np.zeros((1, 1), np.float32)
     else:
-        tiles, bmax = _tiles(np.ascontiguousarray(dsm, np.float32), *box, np.float32(z_bot))
+        x0, y0, x1, y1 = (int(k) for k in box)
+        tiles, bmax = _tiles(
+            np.ascontiguousarray(dsm, np.float32), x0, y0, x1, y1, np.float32(z_bot)
+        )
     _cast_kernel(
         tiles, bmax, box[:2].astype(np.float64), _pixel_axis(size, cam.focal_px),
         np.ascontiguousarray(cam.R), np.asarray(cam.center, np.float64), float(cam.gsd),
-        float(cam.u), float(cam.v), z_top + 0.01, float(z_bot), flat, *out, wall,
+        float(cam.u), float(cam.v), z_top + 0.01, float(z_bot), flat, mx, my, zh, dist, wall,
     )  # fmt: skip
-    return Hits(*out, wall=wall, z_bot=z_bot, z_top=z_top)
+    return Hits(mx, my, zh, dist, wall, z_bot, z_top)

@@ -1,21 +1,19 @@
 """Rendering a UAV view (UVP): inverse mapping with DSM parallax, then a photometric gap.
 
-For every UVP pixel the ray from the camera is cast into the height field (the city's DSM, or
-flat ground without one), all pixels at once:
+Every UVP pixel's ray from the camera is cast into the height field (the city's DSM, or flat
+ground without one): ``bearing_data.uav.raycast.cast`` gives each pixel the point of the city
+image to take its colour from (a wall hit takes the colour of the roof edge above it), the
+hit's height and its distance from the camera. Then:
 
-1. **March** — the ray is sampled at a few heights z_k from just above the highest DSM value
-   under the view down to the lowest (nearest-neighbour DSM look-ups with ``cv2.remap``); the
-   first z_k at which the ray is at or below the surface brackets the first hit, so a tall
-   object occludes what lies behind it. Steps are at most 2 m high and 4 px long on the ground.
-2. **Refine** — two bisections of the bracket on the bilinear DSM, then a secant step.
-3. **Shade** — the city image is sampled bilinearly (``cv2.remap``) at the hit points. A hit on
-   a building's side (the surface just beyond the hit is much higher than the hit) takes the
-   colour of the roof edge, darkened (``FACADE_SHADE``): walls facing the camera show.
+1. **Sample** — the city image is sampled bilinearly (``cv2.remap``) at those points.
+2. **Finish** — one compiled pass (``_finish_kernel``) over the sampled view: walls darkened
+   (``FACADE_SHADE``), extra cast shadows from the DSM under a sun in another direction
+   (``_shadow_kernel`` on every other pixel, resized and softened), haze growing with the
+   camera-to-surface distance, one rounding, and exposure / white-balance / gamma through one
+   lookup table, as drawn per sample.
 
-Over flat ground the march is skipped and the mapping is the exact plane homography, so a nadir
-camera reproduces the satellite-view patch. Then, in this order and as drawn per sample: extra
-cast shadows from the DSM under a sun in another direction, haze growing with the camera-to-
-surface distance, and exposure / white-balance / gamma through one lookup table.
+Over flat ground the mapping is the exact plane homography, so a nadir camera reproduces the
+satellite-view patch.
 """
 
 from __future__ import annotations
@@ -129,7 +127,10 @@ def ground_height(dsm: F32 | None, corners: NDArray[np.float64]) -> float:
 
 
 @kernel
-def _shadow_kernel(dsm, mx, my, zh, sx, sy, dz, steps, z_bot, z_max, out):  # type: ignore[no-untyped-def]
+def _shadow_kernel(
+    dsm: F32, mx: F32, my: F32, zh: F32, sx: float, sy: float, dz: float, steps: int,
+    z_bot: float, z_max: float, out: F32,
+) -> None:  # fmt: skip
     """1 on the half-resolution pixels (every other row and column) whose hit sees the DSM
     above it within ``steps`` sun-ray steps of ``dz`` metres (ground step (sx, sy) px per m)."""
     h, w = dsm.shape
@@ -141,8 +142,8 @@ def _shadow_kernel(dsm, mx, my, zh, sx, sy, dz, steps, z_bot, z_max, out):  # ty
                 rise = k * dz
                 if z + rise >= z_max:
                     break  # above every column of the DSM: nothing left to block the sun
-                c = int(math.floor(x + sx * rise + 0.5))
-                r = int(math.floor(y + sy * rise + 0.5))
+                c = math.floor(x + sx * rise + 0.5)
+                r = math.floor(y + sy * rise + 0.5)
                 top = dsm[r, c] if 0 <= r < h and 0 <= c < w else z_bot
                 if top - rise > z:
                     blocked = 1.0
@@ -179,7 +180,10 @@ def _lut(exposure: float, white_balance: float, gamma: float) -> U8:
 
 
 @kernel
-def _finish_kernel(img, wall, mask, strength, dist, haze, air, lut):  # type: ignore[no-untyped-def]
+def _finish_kernel(
+    img: U8, wall: U8, mask: F32, strength: float, dist: F32, haze: float,
+    air: NDArray[np.float64], lut: U8,
+) -> None:  # fmt: skip
     """In place, every pixel of the sampled view: wall and shadow shade (sky-lit: red darkens
     most, blue least), haze towards ``air`` with the distance, rounded once, then the
     exposure / white-balance / gamma table."""

@@ -61,7 +61,8 @@ def _brute_force(dsm: F32, cam: UavCamera) -> F32:
 
 
 @pytest.mark.parametrize(
-    ("seed", "tilt", "heading"), [(0, 0.0, 0.0), (1, 15.0, 37.0), (2, 25.0, 200.0), (3, 30.0, 301.0)]
+    ("seed", "tilt", "heading"),
+    [(0, 0.0, 0.0), (1, 15.0, 37.0), (2, 25.0, 200.0), (3, 30.0, 301.0)],
 )
 def test_cast_agrees_with_a_brute_force_ray_caster(seed: int, tilt: float, heading: float) -> None:
     dsm = _scene(seed)
@@ -97,7 +98,7 @@ def test_kernel_cache_falls_back_to_a_temporary_folder(
     monkeypatch.setattr(jit.tempfile, "gettempdir", lambda: str(tmp_path))
     monkeypatch.setattr(jit, "_writable", lambda folder: False)
     jit._ensure_cache_dir()
-    assert jit.numba.config.CACHE_DIR == str(tmp_path / "bearing-data-numba")
+    assert str(tmp_path / "bearing-data-numba") == jit.numba.config.CACHE_DIR
     monkeypatch.setattr(jit, "_writable", lambda folder: True)
     monkeypatch.setattr(jit.numba.config, "CACHE_DIR", "")
     jit._ensure_cache_dir()  # a writable __pycache__: numba's own choice stands
