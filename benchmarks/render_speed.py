@@ -57,7 +57,7 @@ TARGET = 250.0
 #: .raycast, label).
 STAGES = (
     ("_height_range", "height range under the view (corner rays, DSM min/max)"),
-    ("_block_max", "block maxima of the DSM under the view"),
+    ("_tiles", "DSM tiles and their maxima under the view"),
     ("_cast_kernel", "ray cast (rays, block and cell traversal, walls)"),
     ("_shadow_mask", "extra shadows (sun-ray march, resize, blur)"),
     ("_lut", "exposure/white balance/gamma table"),

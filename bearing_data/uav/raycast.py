@@ -76,15 +76,24 @@ def _pixel_axis(size: int, focal_px: float) -> NDArray[np.float64]:
 
 def _corner_bounds(cam: UavCamera, z: float) -> tuple[float, float, float, float]:
     """Bounding box (OpenCV index space) of the rays at height z (extreme at the corners)."""
-    a = _pixel_axis(cam.size, cam.focal_px)
-    r, c, g = cam.R, cam.center, cam.gsd
     xs, ys = [], []
-    for ai in (a[0], a[-1]):
-        for bi in (a[0], a[-1]):
-            d = ai * r[0] + bi * r[1] + r[2]
-            xs.append(cam.u + c[0] / g - 0.5 + d[0] / d[2] / g * (z - c[2]))
-            ys.append(cam.v - c[1] / g - 0.5 - d[1] / d[2] / g * (z - c[2]))
+    for x0, kx, y0, ky in _corner_rays(cam):
+        xs.append(x0 + kx * z)
+        ys.append(y0 + ky * z)
     return min(xs), min(ys), max(xs), max(ys)
+
+
+def _corner_rays(cam: UavCamera) -> list[tuple[float, float, float, float]]:
+    """(x0, kx, y0, ky) of the four corner pixels' rays (see ``_cast_kernel``)."""
+    a = _pixel_axis(cam.size, cam.focal_px)
+    (r0, r1, r2), (c0, c1, c2), g = cam.R.tolist(), cam.center.tolist(), cam.gsd
+    rays = []
+    for ai in (float(a[0]), float(a[-1])):
+        for bi in (float(a[0]), float(a[-1])):
+            d = [ai * r0[k] + bi * r1[k] + r2[k] for k in range(3)]
+            kx, ky = d[0] / d[2] / g, -d[1] / d[2] / g
+            rays.append((cam.u + c0 / g - 0.5 - kx * c2, kx, cam.v - c1 / g - 0.5 - ky * c2, ky))
+    return rays
 
 
 def _height_range(
