@@ -3,7 +3,7 @@
 The DSM is a field of square columns (pixel (r, c) is a column of height ``dsm[r, c]`` over
 OpenCV index square [c - 0.5, c + 0.5) x [r - 0.5, r + 0.5); off the DSM the ground is the lowest
 height under the view). Every pixel's ray is traced exactly through it, one compiled loop per
-ray (``_trace``), from just above the highest DSM value under the view down to the lowest:
+ray (``_cast_kernel``), from just above the highest DSM value under the view down to the lowest:
 
 1. **Blocks** — the ray walks the grid of ``BLOCK`` x ``BLOCK`` cell blocks it crosses (a 2-D
    DDA); a block whose highest column stays below the ray all the way across is skipped.
@@ -14,6 +14,11 @@ ray (``_trace``), from just above the highest DSM value under the view down to t
    is exact up to rounding.
 3. **Walls** — a hit on a column's side more than ``WALL_M`` below its top is a wall facing the
    camera; its colour is taken from the column's top edge (half a pixel further along the ray).
+
+Pixels of even row and column are traced first; a pixel between traced ones that all hit roofs
+(or ground) of one height, and whose own ray meets a column of that height at that height,
+takes that hit without a trace (a pole narrower than two pixels' ray spacing can hide between
+them); every other pixel is traced.
 
 Over flat ground (no DSM, or one flatter than ``FLAT_M`` under the view) every ray meets the
 plane; the mapping is then the exact plane homography.
