@@ -12,9 +12,9 @@ import pytest
 from typer.testing import CliRunner
 
 from bearing_data.cli import app
+from bearing_data.collector import GC_GEN0_THRESHOLD
 from bearing_data.errors import ImageReadError, ParameterError, RecipeError, WorkerError
 from bearing_data.parallel import (
-    GC_GEN0_THRESHOLD,
     Executor,
     LastOpened,
     Scheduler,
