@@ -39,6 +39,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+import bearing_data.uav.kernels as kernels_module
 import bearing_data.uav.raycast as raycast_module
 import bearing_data.uav.render as render_module
 
@@ -53,15 +54,15 @@ from bearing_data.uav import UavCamera, draw_view_params, ground_height, render_
 
 TARGET = 250.0
 
-#: The stages of ``render_view`` timed by the profile: (function in bearing_data.uav.render or
-#: .raycast, label).
+#: The stages of ``render_view`` timed by the profile: (function in bearing_data.uav.render,
+#: .raycast or .kernels, label).
 STAGES = (
     ("_height_range", "height range under the view (corner rays, DSM min/max)"),
-    ("_tiles", "DSM tiles and their maxima under the view"),
-    ("_cast_kernel", "ray cast (rays, block and cell traversal, walls)"),
+    ("dsm_tiles", "DSM tiles and their maxima under the view"),
+    ("cast_kernel", "ray cast (rays, block and cell traversal, walls)"),
     ("_shadow_mask", "extra shadows (sun-ray march, resize, blur)"),
     ("_lut", "exposure/white balance/gamma table"),
-    ("_finish_kernel", "finish (wall shade, shadows, haze, rounding, table)"),
+    ("finish_kernel", "finish (wall shade, shadows, haze, rounding, table)"),
 )
 
 
@@ -99,7 +100,7 @@ def _profile(run: Callable[[], None]) -> tuple[float, dict[str, float]]:
         return timed
 
     for name, _ in STAGES:
-        for mod in (render_module, raycast_module):
+        for mod in (render_module, raycast_module, kernels_module):
             if hasattr(mod, name):
                 saved.append((mod, name, getattr(mod, name)))
                 setattr(mod, name, wrap(getattr(mod, name), name))

@@ -6,9 +6,9 @@ image to take its colour from (a wall hit takes the colour of the roof edge abov
 hit's height and its distance from the camera. Then:
 
 1. **Sample** — the city image is sampled bilinearly (``cv2.remap``) at those points.
-2. **Finish** — one compiled pass (``_finish_kernel``) over the sampled view: walls darkened
+2. **Finish** — one compiled pass (``kernels.finish_kernel``) over the sampled view: walls darkened
    (``FACADE_SHADE``), extra cast shadows from the DSM under a sun in another direction
-   (``_shadow_kernel`` on every other pixel, resized and softened), haze growing with the
+   (``kernels.shadow_kernel`` on every other pixel, resized and softened), haze growing with the
    camera-to-surface distance, one rounding, and exposure / white-balance / gamma through one
    lookup table, as drawn per sample.
 
@@ -28,7 +28,6 @@ from numpy.typing import NDArray
 
 from bearing_data.recipes import UavSpec
 from bearing_data.uav.camera import UavCamera
-from bearing_data.uav.jit import kernel
 from bearing_data.uav.raycast import FLAT_M, Hits, cast
 
 __all__ = [
@@ -126,34 +125,11 @@ def ground_height(dsm: F32 | None, corners: NDArray[np.float64]) -> float:
     return float(np.percentile(dsm[y0:y1:4, x0:x1:4], 5))
 
 
-@kernel
-def _shadow_kernel(
-    dsm: F32, mx: F32, my: F32, zh: F32, sx: float, sy: float, dz: float, steps: int,
-    z_bot: float, z_max: float, out: F32,
-) -> None:  # fmt: skip
-    """1 on the half-resolution pixels (every other row and column) whose hit sees the DSM
-    above it within ``steps`` sun-ray steps of ``dz`` metres (ground step (sx, sy) px per m)."""
-    h, w = dsm.shape
-    for i in range(out.shape[0]):
-        for j in range(out.shape[1]):
-            x, y, z = mx[2 * i, 2 * j], my[2 * i, 2 * j], zh[2 * i, 2 * j] + 0.3
-            blocked = 0.0
-            for k in range(1, steps + 1):
-                rise = k * dz
-                if z + rise >= z_max:
-                    break  # above every column of the DSM: nothing left to block the sun
-                c = math.floor(x + sx * rise + 0.5)
-                r = math.floor(y + sy * rise + 0.5)
-                top = dsm[r, c] if 0 <= r < h and 0 <= c < w else z_bot
-                if top - rise > z:
-                    blocked = 1.0
-                    break
-            out[i, j] = blocked
-
-
 def _shadow_mask(dsm: F32, hits: Hits, p: ViewParams, gsd: float, z_max: float) -> F32 | None:
     """1 where the sun drawn for this view is blocked by the DSM (None: nowhere): tested on
     every other pixel, then resized and softened (shadows have soft edges anyway)."""
+    from bearing_data.uav import kernels
+
     az, el = math.radians(p.sun_azimuth_deg), math.radians(p.sun_elevation_deg)
     run = 1.0 / math.tan(el)  # ground metres per metre of rise towards the sun
     span = hits.z_top - hits.z_bot
@@ -162,7 +138,7 @@ def _shadow_mask(dsm: F32, hits: Hits, p: ViewParams, gsd: float, z_max: float) 
     dz = max(span / SHADOW_STEPS, min(SHADOW_DZ_M, SHADOW_STEP_PX * gsd / max(run, 1e-9)))
     n = hits.z.shape[0]
     half = np.empty(((n + 1) // 2, (hits.z.shape[1] + 1) // 2), np.float32)
-    _shadow_kernel(np.ascontiguousarray(dsm, np.float32), hits.mx, hits.my, hits.z,
+    kernels.shadow_kernel(np.ascontiguousarray(dsm, np.float32), hits.mx, hits.my, hits.z,
                    math.sin(az) * run / gsd, -math.cos(az) * run / gsd, dz,
                    math.ceil(span / dz), hits.z_bot, z_max, half)  # fmt: skip
     if not half.any():
@@ -177,32 +153,6 @@ def _lut(exposure: float, white_balance: float, gamma: float) -> U8:
     gains = (exposure * (1.0 - white_balance), exposure, exposure * (1.0 + white_balance))
     cols = [np.clip(i * gain, 0.0, 1.0) ** (1.0 / gamma) for gain in gains]
     return np.ascontiguousarray(np.round(np.stack(cols, axis=-1) * 255.0).astype(np.uint8))
-
-
-@kernel
-def _finish_kernel(
-    img: U8, wall: U8, mask: F32, strength: float, dist: F32, haze: float,
-    air: NDArray[np.float64], lut: U8,
-) -> None:  # fmt: skip
-    """In place, every pixel of the sampled view: wall and shadow shade (sky-lit: red darkens
-    most, blue least), haze towards ``air`` with the distance, rounded once, then the
-    exposure / white-balance / gamma table."""
-    has_mask = mask.shape[0] > 0
-    for i in range(img.shape[0]):
-        for j in range(img.shape[1]):
-            shade = FACADE_SHADE if wall[i, j] else 1.0
-            if has_mask:
-                shade *= 1.0 - strength * mask[i, j]
-            t = math.exp(-haze * dist[i, j] * 1e-3) if haze > 0 else 1.0
-            if shade == 1.0 and t == 1.0:
-                for k in range(3):
-                    img[i, j, k] = lut[img[i, j, k], k]
-                continue
-            dark = 1.0 - shade
-            for k in range(3):
-                tint = 0.9 if k == 0 else (0.95 if k == 1 else 1.0)
-                v = img[i, j, k] * (1.0 - tint * dark) * t + air[k] * (1.0 - t)
-                img[i, j, k] = lut[min(max(int(v + 0.5), 0), 255), k]
 
 
 def render_view(
@@ -220,6 +170,8 @@ def render_view(
     ``dsm_max`` its maximum, when known (saves a pass over the DSM). Pixels whose rays leave
     the city image are black, as the satellite-view patch's are.
     """
+    from bearing_data.uav import kernels  # numba, loaded by the first render only
+
     top = float(dsm.max()) if dsm is not None and dsm_max is None else (dsm_max or 0.0)
     hits = cast(dsm, cam, top)
     mask = None
@@ -232,9 +184,9 @@ def render_view(
     out = cv2.remap(bgr, hits.mx, hits.my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
                     borderValue=0)  # fmt: skip
     img = np.ascontiguousarray(out, dtype=np.uint8)
-    _finish_kernel(
-        img, hits.wall, _NO_MASK if mask is None else mask, float(params.shadow_strength),
-        hits.dist_m, float(params.haze_density_per_km),
+    kernels.finish_kernel(
+        img, hits.wall, FACADE_SHADE, _NO_MASK if mask is None else mask,
+        float(params.shadow_strength), hits.dist_m, float(params.haze_density_per_km),
         np.array(spec.haze.colour[::-1], np.float64), lut,
     )  # fmt: skip
     return img
