@@ -13,12 +13,11 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-import orjson
 import pandas as pd
 
 from bearing_data import layout
 from bearing_data.errors import DatasetError, OutputPathError, ParameterError
-from bearing_data.io.codecs import json_bytes
+from bearing_data.io.codecs import fast_json_loads, json_bytes
 from bearing_data.io.manifest import read_manifest
 from bearing_data.io.staging import relkey, resolves_inside
 from bearing_data.recipes import Recipe, parse_recipe
@@ -178,8 +177,8 @@ def read_sample_json(root: Path, rel: str) -> dict[str, Any]:
     """The per-sample JSON record at ``rel`` (a ``json_path`` of ``metadata.csv``)."""
     data = (root / rel).read_bytes()
     try:
-        record: dict[str, Any] = orjson.loads(data)  # ~4x faster than json; the same values
-    except orjson.JSONDecodeError:  # what orjson refuses (NaN, huge integers): json decides
+        record: dict[str, Any] = fast_json_loads(data)
+    except ValueError:
         record = json.loads(data)
     return record
 

@@ -154,6 +154,29 @@ def write_atomic(path: str | Path, data: bytes) -> None:
 _WRITE_FLAGS = os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_CLOEXEC | getattr(os, "O_BINARY", 0)
 
 
+_DIGIT_MASK = bytes(0x30 if 0x30 <= b <= 0x39 else 0x2E if b == 0x2E else 0x20 for b in range(256))
+_LONG_RUN = b"0" * 19
+
+
+def _long_integer(data: bytes) -> bool:
+    """Whether ``data`` may hold an integer of 19 digits or more (orjson reads integers past
+    64 bits as floats, ``json`` as integers): a run of 19 digits that follows no digit or
+    ``.`` (a fraction's digits follow a ``.``). One ``bytes.translate`` and one search, about
+    six times cheaper than a regular expression."""
+    mask = data.translate(_DIGIT_MASK)
+    return mask.startswith(_LONG_RUN) or b" " + _LONG_RUN in mask
+
+
+def fast_json_loads(data: bytes) -> Any:
+    """``data`` read by orjson (about 5x faster than ``json``) where that gives exactly what
+    ``json.loads`` gives; ``ValueError`` where ``json`` must decide: what orjson refuses (NaN,
+    Infinity, lone surrogates, a byte-order mark, out-of-range numbers) and documents that may
+    hold integers of 19 digits or more."""
+    if _long_integer(data):
+        raise ValueError("may hold an integer past 64 bits: json reads it")
+    return orjson.loads(data)
+
+
 def read_bytes(path: str) -> bytes:
     """The bytes of the file at ``path``, with four system calls (open, fstat, read, close)
     and no Python file object: about 3x cheaper than ``Path.read_bytes`` on small files (the

@@ -12,8 +12,8 @@ from functools import cache
 from typing import Any
 
 import fastjsonschema
-import orjson
 
+from bearing_data.io.codecs import fast_json_loads
 from bearing_data.schemas import describe_error, load_schema, validator
 
 __all__ = ["validate_json"]
@@ -133,19 +133,6 @@ def _fast_reject(schema_name: str) -> Callable[[Any], str | None]:
 
 
 #: Bytes to a digit mask: digits to "0", "." kept, anything else to " ".
-_DIGIT_MASK = bytes(0x30 if 0x30 <= b <= 0x39 else 0x2E if b == 0x2E else 0x20 for b in range(256))
-_LONG_RUN = b"0" * 19
-
-
-def _long_integer(data: bytes) -> bool:
-    """Whether ``data`` may hold an integer of 19 digits or more (orjson reads integers past
-    64 bits as floats, ``json`` as integers): a run of 19 digits that follows no digit or
-    ``.`` (a fraction's digits follow a ``.``). One ``bytes.translate`` and one search, about
-    six times cheaper than a regular expression."""
-    mask = data.translate(_DIGIT_MASK)
-    return mask.startswith(_LONG_RUN) or b" " + _LONG_RUN in mask
-
-
 def _loads(data: bytes) -> tuple[Any, bool]:
     """A parsed JSON document and whether it is known to be free of NaN/Infinity (so the
     schema gate need not walk it again); ``ValueError`` when it is not JSON.
@@ -156,9 +143,7 @@ def _loads(data: bytes) -> tuple[Any, bool]:
     refuses, ``json`` reads (or refuses) as before, and the caller looks for non-finite
     numbers (``json`` reads ``NaN``, but also ``1e400``, as a float).
     """
-    if not _long_integer(data):
-        try:
-            return orjson.loads(data), True
-        except orjson.JSONDecodeError:
-            pass
-    return json.loads(data), False
+    try:
+        return fast_json_loads(data), True
+    except ValueError:
+        return json.loads(data), False

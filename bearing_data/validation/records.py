@@ -6,18 +6,17 @@ import json
 from pathlib import Path
 from typing import Any
 
-import orjson
 import pandas as pd
 
 from bearing_data import layout
 from bearing_data.dataset import city_ids
 from bearing_data.errors import BearingDataError
 from bearing_data.geometry import GridSpec
+from bearing_data.io.codecs import fast_json_loads
 from bearing_data.sources.georef import Georeference
 from bearing_data.validation.documents import (
     _fast_reject,
     _fast_schema,
-    _long_integer,
     validate_json,
 )
 from bearing_data.validation.files import _escape_reason, _Refs
@@ -41,10 +40,8 @@ def _load_json_doc(root: Path, rel: str, col: _Collector, check: str) -> tuple[A
         col.add("files.exist", rel, "no such file", "the file the dataset layout names")
         return None, False
     try:
-        data = path.read_bytes()
-        if not _long_integer(data):
-            return orjson.loads(data), True
-    except orjson.JSONDecodeError:
+        return fast_json_loads(path.read_bytes()), True
+    except ValueError:  # what orjson refuses or may read differently: json decides below
         pass
     except OSError as exc:
         col.add(check, rel, f"unreadable or not JSON ({exc})", "a JSON document")
