@@ -17,6 +17,11 @@ Usage::
 
     python benchmarks/output_hashes.py --record before.json  # from the old checkout
     python benchmarks/output_hashes.py --check before.json   # from the new one: exit 1 on a change
+    python benchmarks/output_hashes.py --check before.json --diff diff.json --record after.json
+
+``--check`` prints the number of changed files per top-level group (``demo/uav/**``, ...);
+``--diff`` writes every missing, new and changed path; with both ``--check`` and ``--record``
+one run checks and records the new digests.
 """
 
 from __future__ import annotations
@@ -119,11 +124,13 @@ def run(work: Path) -> dict[str, str]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    mode = parser.add_mutually_exclusive_group(required=True)
-    mode.add_argument("--record", type=Path, help="write the digests to this JSON file")
-    mode.add_argument("--check", type=Path, help="compare with digests recorded before")
+    parser.add_argument("--record", type=Path, help="write the digests to this JSON file")
+    parser.add_argument("--check", type=Path, help="compare with digests recorded before")
+    parser.add_argument("--diff", type=Path, help="with --check: write every difference here")
     parser.add_argument("--keep", type=Path, help="run in this folder and keep it")
     args = parser.parse_args()
+    if args.record is None and args.check is None:
+        parser.error("give --record, --check or both")
     os.environ.setdefault("NO_ALBUMENTATIONS_UPDATE", "1")
     if args.keep:
         args.keep.mkdir(parents=True, exist_ok=False)
@@ -134,6 +141,7 @@ def main() -> None:
     print(f"{len(digests)} files hashed")
     if args.record:
         args.record.write_text(json.dumps(digests, indent=1, sort_keys=True) + "\n")
+    if args.check is None:
         return
     before: dict[str, str] = json.loads(args.check.read_text())
     missing = sorted(set(before) - set(digests))
@@ -144,6 +152,16 @@ def main() -> None:
             print(f"{name}: {k}")
         if len(keys) > 20:
             print(f"{name}: ... {len(keys) - 20} more")
+    groups: dict[str, int] = {}
+    for k in changed:
+        parts = k.split("/")
+        group = "/".join(parts[:2]) + ("/**" if len(parts) > 2 else "")
+        groups[group] = groups.get(group, 0) + 1
+    for group, count in sorted(groups.items()):
+        print(f"changed in {group}: {count}")
+    if args.diff:
+        lists = {"missing": missing, "new": extra, "changed": changed}
+        args.diff.write_text(json.dumps(lists, indent=1) + "\n")
     if missing or extra or changed:
         sys.exit(
             f"outputs differ: {len(missing)} missing, {len(extra)} new, {len(changed)} changed"

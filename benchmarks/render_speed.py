@@ -50,15 +50,14 @@ from bearing_data.geometry import patch_corners
 from bearing_data.io.codecs import encode_image
 from bearing_data.recipes import UavHaze, UavPhotometric, UavShadow, UavSpec
 from bearing_data.sources.synth.io import synthetic_city
-from bearing_data.uav import UavCamera, draw_view_params, ground_height, render_view
+from bearing_data.uav import Surface, UavCamera, draw_view_params, ground_height, render_view
 
 TARGET = 250.0
 
 #: The stages of ``render_view`` timed by the profile: (function in bearing_data.uav.render,
 #: .raycast or .kernels, label).
 STAGES = (
-    ("_height_range", "height range under the view (corner rays, DSM min/max)"),
-    ("dsm_tiles", "DSM tiles and their maxima under the view"),
+    ("_height_range", "height range under the view (corner rays, DSM block min/max)"),
     ("cast_kernel", "ray cast (rays, block and cell traversal, walls)"),
     ("_shadow_mask", "extra shadows (sun-ray march, resize, blur)"),
     ("_lut", "exposure/white balance/gamma table"),
@@ -133,6 +132,7 @@ def main() -> int:
     bgr, dsm = city.bgr, city.dsm
     assert dsm is not None
     dsm_max = float(dsm.max())
+    surface = Surface.of(dsm)
     spec = UavSpec(tilt_deg=(lo, hi))
     if args.plain:
         spec = UavSpec(
@@ -155,11 +155,11 @@ def main() -> int:
 
     def dsm_only() -> None:
         for cam, p in views:
-            render_view(bgr, dsm, cam, p, spec, dsm_max=dsm_max)
+            render_view(bgr, surface, cam, p, spec)
 
     def dsm_jpeg() -> None:
         for cam, p in views:
-            encode_image(render_view(bgr, dsm, cam, p, spec, dsm_max=dsm_max), "jpg", 95, bgr=True)
+            encode_image(render_view(bgr, surface, cam, p, spec), "jpg", 95, bgr=True)
 
     def flat() -> None:
         for cam, p in views:

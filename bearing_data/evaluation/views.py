@@ -20,7 +20,14 @@ from bearing_data.geometry import patch_corners
 from bearing_data.io.manifest import read_manifest
 from bearing_data.recipes import UavSpec
 from bearing_data.seeds import view_seed
-from bearing_data.uav import UavCamera, ViewParams, draw_view_params, ground_height, render_view
+from bearing_data.uav import (
+    Surface,
+    UavCamera,
+    ViewParams,
+    draw_view_params,
+    ground_height,
+    render_view,
+)
 from bearing_data.uav.spec import dataset_spec
 
 from .dataset import EvalDataset, query_column
@@ -103,7 +110,7 @@ class UavViewRenderer:
             seed = int(recipe.get("seed", 0) or 0)
         self.seed = seed
         self.patch_size = patch_size
-        self._dsm_max: dict[str, float] = {}
+        self._surfaces: dict[str, Surface | None] = {}
 
     def camera(self, city_id: str, u: float, v: float, heading_deg: float) -> UavCamera:
         """The camera of the view at a pose, with its drawn (or fixed) tilt."""
@@ -142,9 +149,9 @@ class UavViewRenderer:
     def render(self, city_id: str, u: float, v: float, heading_deg: float) -> ImageBGR:
         cam, params = self._camera_and_params(city_id, u, v, heading_deg)
         bgr, dsm = self.surface(city_id)
-        if city_id not in self._dsm_max:
-            self._dsm_max[city_id] = float(dsm.max()) if dsm is not None else 0.0
-        return render_view(bgr, dsm, cam, params, self.spec, dsm_max=self._dsm_max[city_id])
+        if city_id not in self._surfaces:
+            self._surfaces[city_id] = Surface.of(dsm) if dsm is not None else None
+        return render_view(bgr, self._surfaces[city_id], cam, params, self.spec)
 
 
 def make_renderer(

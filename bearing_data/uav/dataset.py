@@ -46,6 +46,7 @@ from bearing_data.uav.spec import (
     sample_camera,
     spec_record,
 )
+from bearing_data.uav.surface import Surface
 
 __all__ = [
     "UAV_SCHEMA_VERSION",
@@ -74,7 +75,7 @@ class UavRenderer:
     image_format: str = "jpg"
     jpeg_quality: int = 95
     dsm_path: str | None = None
-    _dsm_max: float = field(init=False, default=0.0)
+    _surface: Surface | None = field(init=False, default=None, repr=False)
     _bgr: NDArray[np.uint8] = field(init=False, repr=False)
     _dsm: NDArray[np.float32] | None = field(init=False, default=None, repr=False)
 
@@ -90,14 +91,13 @@ class UavRenderer:
             self._bgr = q.bgr
             if q.dsm is not None:
                 self._dsm, self.dsm_path = q.dsm, layout.city_query_dsm(self.city.city_id)
-        dsm = self._dsm
-        self._dsm_max = float(dsm.max()) if dsm is not None else 0.0
+        self._surface = Surface.of(self._dsm) if self._dsm is not None else None
 
     # ----------------------------------------------------------------- one sample
     def render(self, record: dict[str, Any]) -> tuple[NDArray[np.uint8], dict[str, Any]]:
         """A sample's UVP (BGR) and the ``uav`` object of its JSON."""
         cam, p = sample_camera(record, self.spec, self.seed, self._dsm, self.size)
-        img = render_view(self._bgr, self._dsm, cam, p, self.spec, dsm_max=self._dsm_max)
+        img = render_view(self._bgr, self._surface, cam, p, self.spec)
         sid, cid = str(record["sample_id"]), str(record["city_id"])
         block_id = f"{cid}_b{int(record['block_x']):02d}_{int(record['block_y']):02d}"
         rel = f"{layout.sample_dir('uav', cid, block_id)}/{sid}.{self.image_format}"

@@ -15,36 +15,34 @@ import numpy as np
 from numpy.typing import NDArray
 
 from bearing_data.uav.jit import inline, kernel
+from bearing_data.uav.surface import BLOCK
 
-__all__ = ["BLOCK", "WALL_M", "cast_kernel", "dsm_tiles", "finish_kernel", "shadow_kernel"]
+__all__ = ["WALL_M", "cast_kernel", "finish_kernel", "shadow_kernel"]
 
 F32 = NDArray[np.float32]
 F64 = NDArray[np.float64]
 U8 = NDArray[np.uint8]
 
-#: Side (cells) of the blocks whose highest column lets a ray skip them.
-BLOCK = 8
 #: A hit on a column's side this much (m) below its top is on a wall.
 WALL_M = 0.1
+#: Below this exponent the haze transmittance is 0 (exp(-40) = 4e-18 changes no 8-bit value).
+_EXP_FLOOR = -40.0
 
 
-@kernel
-def dsm_tiles(dsm: F32, x0: int, y0: int, x1: int, y1: int, floor: np.float32) -> tuple[F32, F32]:
-    """dsm[y0:y1, x0:x1] cut into BLOCK x BLOCK tiles (``tiles[bj, bi]``, padded with
-    ``floor``), each stored contiguously so a ray's look-ups stay in cache, and the highest
-    column of each tile."""
-    nby, nbx = (y1 - y0 + BLOCK - 1) // BLOCK, (x1 - x0 + BLOCK - 1) // BLOCK
-    tiles = np.full((nby, nbx, BLOCK, BLOCK), floor, np.float32)
-    top = np.full((nby, nbx), floor, np.float32)
-    for r in range(y0, y1):
-        br, rr = (r - y0) // BLOCK, (r - y0) % BLOCK
-        for c in range(x0, x1):
-            bc, cc = (c - x0) // BLOCK, (c - x0) % BLOCK
-            h = dsm[r, c]
-            tiles[br, bc, rr, cc] = h
-            if h > top[br, bc]:
-                top[br, bc] = h
-    return tiles, top
+@inline
+def _exp_neg(a: float) -> float:
+    """exp(a) for a <= 0 in IEEE arithmetic only (no libm), so it is the same everywhere and
+    cheap: exp(a / 128) by its Taylor series to degree 11, squared 7 times (relative error
+    below 1e-12 down to _EXP_FLOOR, below which it is 0)."""
+    if a < _EXP_FLOOR:
+        return 0.0
+    r = a * 0.0078125
+    p = 1.0 / 39916800.0
+    for k in (3628800.0, 362880.0, 40320.0, 5040.0, 720.0, 120.0, 24.0, 6.0, 2.0, 1.0, 1.0):
+        p = p * r + 1.0 / k
+    for _ in range(7):
+        p *= p
+    return p
 
 
 @inline
@@ -60,12 +58,14 @@ def _exit(cell: int, size: float, p: float, inv: float, d: float) -> float:
 
 @kernel
 def cast_kernel(
-    tiles: F32, bmax: F32, origin: F64, axis: F64, rot: F64, centre: F64, gsd: float, u: float,
-    v: float, top: float, z_bot: float, flat: bool, mx: F32, my: F32, zh: F32, dist: F32,
+    dsm: F32, rows: int, cols: int, bmax: F32, axis: F64, rot: F64, centre: F64, gsd: float,
+    u: float, v: float, top: float, z_bot: float, flat: bool, mx: F32, my: F32, zh: F32,
+    dist: F32,
     wall: NDArray[np.uint8],
 ) -> None:  # fmt: skip
-    """Every pixel's ray traced into the DSM tiles (or onto the plane z_bot when ``flat``);
-    fills the output arrays.
+    """Every pixel's ray traced into the columns of ``dsm`` (``Surface.heights``: the DSM's
+    ``rows`` x ``cols`` in a padded buffer), skipping blocks by ``bmax`` (or onto the plane z_bot
+    when ``flat``); columns off the DSM are at z_bot. Fills the output arrays.
 
     Pixels of even row and column are traced first. A pixel between traced ones that all hit
     roofs (or ground) of one height, and whose ray meets a column of that height at that
@@ -78,11 +78,10 @@ def cast_kernel(
     col = np.empty((n, n), np.float32)  # height of the column each ray hit
     side = np.zeros((n, n), np.bool_)  # the ray entered that column from the side
     nby, nbx = bmax.shape
-    span_x, span_y = nbx * BLOCK, nby * BLOCK
     t_end = top - z_bot  # a ray is at height top - t; by t_end it is on the floor
     r00, r01, r02, cz = rot[0, 0], rot[0, 1], rot[0, 2], centre[2]
-    ox = u + centre[0] / gsd - 0.5 - origin[0]  # tile index of the camera's ground point
-    oy = v - centre[1] / gsd - 0.5 - origin[1]
+    ox = u + centre[0] / gsd - 0.5  # index coordinates of the camera's ground point
+    oy = v - centre[1] / gsd - 0.5
     for phase in range(2):
         for i in range(n):
             b = axis[i]
@@ -111,12 +110,8 @@ def cast_kernel(
                                          or side[i1, j1]):  # fmt: skip
                             c = math.floor(x0 + kx * hh + 0.5)
                             r = math.floor(y0 + ky * hh + 0.5)
-                            inside = 0 <= c < span_x and 0 <= r < span_y
-                            below = (
-                                tiles[r // BLOCK, c // BLOCK, r % BLOCK, c % BLOCK]
-                                if inside
-                                else z_bot
-                            )
+                            inside = 0 <= c < cols and 0 <= r < rows
+                            below = dsm[r, c] if inside else z_bot
                             if below == hh:
                                 z = float(hh)
                                 col[i, j] = hh
@@ -138,17 +133,24 @@ def cast_kernel(
                         m = bmax[bj, bi] if inside else z_bot
                         if top - t_out <= m or t_out >= t_end:
                             lo_i, lo_j = bi * BLOCK, bj * BLOCK
-                            ci = min(max(math.floor(px + dx * t), lo_i), lo_i + BLOCK - 1)
-                            cj = min(max(math.floor(py + dy * t), lo_j), lo_j + BLOCK - 1)
+                            whole = inside and lo_i + BLOCK <= cols and lo_j + BLOCK <= rows
+                            # no column of the block is reached before the ray is down to m
+                            ts = min(max(t, top - m), t_out)
+                            ci = min(max(math.floor(px + dx * ts), lo_i), lo_i + BLOCK - 1)
+                            cj = min(max(math.floor(py + dy * ts), lo_j), lo_j + BLOCK - 1)
                             fnx, fny = _exit(ci, 1.0, px, ix, dx), _exit(cj, 1.0, py, iy, dy)
                             tt = t
+                            if ts > t:  # where the ray entered that cell
+                                ex = fnx - ix if dx != 0 else -math.inf
+                                ey = fny - iy if dy != 0 else -math.inf
+                                tt = max(t, ex, ey)
                             while True:
                                 c_out = min(fnx, fny, t_out)
-                                if inside:
-                                    li = min(max(ci - lo_i, 0), BLOCK - 1)
-                                    lj = min(max(cj - lo_j, 0), BLOCK - 1)
-                                    h = tiles[bj, bi, lj, li]
-                                else:
+                                li = min(max(ci, lo_i), lo_i + BLOCK - 1)
+                                lj = min(max(cj, lo_j), lo_j + BLOCK - 1)
+                                if whole or (inside and li < cols and lj < rows):
+                                    h = dsm[lj, li]
+                                else:  # off the DSM (or the unfilled part of an edge block)
                                     h = z_bot
                                 if top - c_out <= h or c_out >= t_end:
                                     enter = top - tt <= h
@@ -172,7 +174,7 @@ def cast_kernel(
                             tny += dty
                     col[i, j], side[i, j] = h, enter
                     on_wall = enter and h - z > WALL_M
-                x, y = x0 + kx * z + origin[0], y0 + ky * z + origin[1]
+                x, y = x0 + kx * z, y0 + ky * z
                 if on_wall:  # half a pixel further from the camera: the column's top edge
                     s = 0.5 / (math.sqrt(kx * kx + ky * ky) + 1e-12)
                     x, y = x - kx * s, y - ky * s
@@ -183,12 +185,11 @@ def cast_kernel(
 
 @kernel
 def shadow_kernel(
-    dsm: F32, mx: F32, my: F32, zh: F32, sx: float, sy: float, dz: float, steps: int,
-    z_bot: float, z_max: float, out: F32,
+    dsm: F32, rows: int, cols: int, mx: F32, my: F32, zh: F32, sx: float, sy: float, dz: float,
+    steps: int, z_bot: float, z_max: float, out: F32,
 ) -> None:  # fmt: skip
     """1 on the half-resolution pixels (every other row and column) whose hit sees the DSM
     above it within ``steps`` sun-ray steps of ``dz`` metres (ground step (sx, sy) px per m)."""
-    h, w = dsm.shape
     for i in range(out.shape[0]):
         for j in range(out.shape[1]):
             x, y, z = mx[2 * i, 2 * j], my[2 * i, 2 * j], zh[2 * i, 2 * j] + 0.3
@@ -199,7 +200,7 @@ def shadow_kernel(
                     break  # above every column of the DSM: nothing left to block the sun
                 c = math.floor(x + sx * rise + 0.5)
                 r = math.floor(y + sy * rise + 0.5)
-                top = dsm[r, c] if 0 <= r < h and 0 <= c < w else z_bot
+                top = dsm[r, c] if 0 <= r < rows and 0 <= c < cols else z_bot
                 if top - rise > z:
                     blocked = 1.0
                     break
@@ -213,19 +214,25 @@ def finish_kernel(
 ) -> None:  # fmt: skip
     """In place, every pixel of the sampled view: wall (``facade``) and shadow shade (sky-lit:
     red darkens most, blue least), haze towards ``air`` with the distance, rounded once, then the
-    exposure / white-balance / gamma table."""
+    exposure / white-balance / gamma table.
+
+    Row by row in separate passes (transmittance, shade, colour), so the first two compile to
+    vector instructions."""
     has_mask = mask.shape[0] > 0
-    for i in range(img.shape[0]):
-        for j in range(img.shape[1]):
-            shade = facade if wall[i, j] else 1.0
-            if has_mask:
-                shade *= 1.0 - strength * mask[i, j]
-            t = math.exp(-haze * dist[i, j] * 1e-3) if haze > 0 else 1.0
-            if shade == 1.0 and t == 1.0:
-                for k in range(3):
-                    img[i, j, k] = lut[img[i, j, k], k]
-                continue
-            dark = 1.0 - shade
+    n, m = img.shape[0], img.shape[1]
+    trans = np.ones(m, np.float64)
+    shade = np.empty(m, np.float64)
+    for i in range(n):
+        if haze > 0:
+            for j in range(m):
+                trans[j] = _exp_neg(-haze * dist[i, j] * 1e-3)
+        for j in range(m):
+            shade[j] = facade if wall[i, j] else 1.0
+        if has_mask:
+            for j in range(m):
+                shade[j] *= 1.0 - strength * mask[i, j]
+        for j in range(m):
+            dark, t = 1.0 - shade[j], trans[j]
             for k in range(3):
                 tint = 0.9 if k == 0 else (0.95 if k == 1 else 1.0)
                 v = img[i, j, k] * (1.0 - tint * dark) * t + air[k] * (1.0 - t)

@@ -6,9 +6,9 @@ height under the view). Every pixel's ray is traced exactly through it, one comp
 ray (``kernels.cast_kernel``), from just above the highest DSM value under the view down to the
 lowest:
 
-1. **Blocks** — the ray walks the grid of ``kernels.BLOCK`` x ``kernels.BLOCK`` cell blocks it
-   crosses (a 2-D DDA); a block whose highest column stays below the ray all the way across is
-   skipped.
+1. **Blocks** — the ray walks the grid of ``surface.BLOCK`` x ``surface.BLOCK`` cell blocks it
+   crosses (a 2-D DDA); a block whose highest column (``Surface.bmax``, computed once per DSM)
+   stays below the ray all the way across is skipped.
 2. **Cells** — in any other block the ray walks the cells it crosses, in order; the first
    column the ray is at or below when it leaves the cell is hit: on its roof (the ray was above
    it when it entered) at the roof's height, or on its side (it entered below the top) where it
@@ -33,11 +33,11 @@ import math
 from dataclasses import dataclass
 from functools import cache
 
-import cv2
 import numpy as np
 from numpy.typing import NDArray
 
 from bearing_data.uav.camera import UavCamera
+from bearing_data.uav.surface import Surface
 
 __all__ = ["FLAT_M", "RENDERER_VERSION", "Hits", "cast"]
 
@@ -47,8 +47,10 @@ F64 = NDArray[np.float64]
 #: Version of the renderer's output, recorded with every rendered view (``renderer.version``):
 #: bumped whenever the pixels a given pose, DSM and draw render to change. Records without it
 #: were made by version 1 (the stepped ray march of the first releases); version 2 traces every
-#: ray exactly through the DSM's columns and samples, shades and hazes in one compiled pass.
-RENDERER_VERSION = 2
+#: ray exactly through the DSM's columns and samples, shades and hazes in one compiled pass;
+#: version 3 samples at 1/32 pixel (OpenCV's fixed-point maps), bounds the
+#: height range by the DSM's blocks and computes the haze's exponential in IEEE arithmetic.
+RENDERER_VERSION = 3
 #: Height differences (m) below which the surface under a view counts as flat.
 FLAT_M = 0.05
 
@@ -59,7 +61,9 @@ class Hits:
 
     ``mx, my``: OpenCV index coordinates in the city image to take the pixel's colour from;
     ``z``: height of the hit (m); ``dist_m``: camera-to-hit distance (m); ``wall``: 1 where the
-    hit is on a wall; ``z_bot, z_top``: lowest and highest DSM value under the view.
+    hit is on a wall; ``z_bot, z_top``: lowest and highest DSM value under the view (bounds, to
+    a block); ``box``: the DSM pixels (x0, y0, x1, y1) every ray stays in ((0, 0, 0, 0) over
+    flat ground).
     """
 
     mx: F32
@@ -69,6 +73,11 @@ class Hits:
     wall: NDArray[np.uint8]
     z_bot: float
     z_top: float
+    box: tuple[int, int, int, int]
+
+
+#: What the cast is given over flat ground (it reads no column).
+_FLAT = Surface.of(np.zeros((1, 1), np.float32))
 
 
 @cache
@@ -100,11 +109,11 @@ def _corner_rays(cam: UavCamera) -> list[tuple[float, float, float, float]]:
 
 
 def _height_range(
-    dsm: F32, cam: UavCamera, z_lo: float, z_hi: float
+    surface: Surface, cam: UavCamera, z_lo: float, z_hi: float
 ) -> tuple[float, float, tuple[int, int, int, int]]:
-    """Lowest and highest DSM value in the box (x0, y0, x1, y1 in pixels, clipped to the
-    DSM) the rays cross between heights z_lo and z_hi, and the box."""
-    h, w = dsm.shape
+    """Lowest and highest column (to a block) in the box (x0, y0, x1, y1 in pixels, clipped
+    to the DSM) that the rays cross between heights z_lo and z_hi, and the box."""
+    h, w = surface.rows, surface.cols
     boxes = [_corner_bounds(cam, z_lo), _corner_bounds(cam, z_hi)]
     x0 = max(math.floor(min(b[0] for b in boxes)) - 1, 0)
     y0 = max(math.floor(min(b[1] for b in boxes)) - 1, 0)
@@ -112,39 +121,28 @@ def _height_range(
     y1 = min(math.ceil(max(b[3] for b in boxes)) + 2, h)
     if x1 <= x0 or y1 <= y0:
         return z_lo, z_lo, (0, 0, 0, 0)
-    lo, hi = cv2.minMaxLoc(dsm[y0:y1, x0:x1])[:2]
-    return float(lo), float(hi), (x0, y0, x1, y1)
+    return (*surface.height_range(x0, y0, x1, y1), (x0, y0, x1, y1))
 
 
-def cast(dsm: F32 | None, cam: UavCamera, dsm_max: float) -> Hits:
-    """Every pixel's first surface hit over ``dsm`` (None: flat ground at ``cam.ground_m``);
-    ``dsm_max`` is the DSM's highest value (bounds the height range searched)."""
+def cast(surface: Surface | None, cam: UavCamera) -> Hits:
+    """Every pixel's first surface hit over ``surface`` (None: flat ground at
+    ``cam.ground_m``)."""
     from bearing_data.uav import kernels  # numba, loaded by the first render only
 
     size = cam.size
     mx, my, zh, dist = (np.empty((size, size), np.float32) for _ in range(4))
     wall = np.empty((size, size), np.uint8)
-    flat = dsm is None
     z_bot = z_top = cam.ground_m
-    box = np.zeros(4, np.int64)
-    if dsm is not None:
-        z_bot, z_top, _ = _height_range(dsm, cam, cam.ground_m, max(dsm_max, cam.ground_m))
-        z_bot, z_top, b = _height_range(dsm, cam, min(z_bot, cam.ground_m), z_top)
-        box[:] = b
+    box = (0, 0, 0, 0)
+    flat = True
+    if surface is not None:
+        z_bot, z_top, _ = _height_range(surface, cam, cam.ground_m, max(surface.top, cam.ground_m))
+        z_bot, z_top, box = _height_range(surface, cam, min(z_bot, cam.ground_m), z_top)
         flat = z_top - z_bot < FLAT_M
-    if flat or dsm is None:
-        tiles, bmax = (
-            np.zeros((1, 1, kernels.BLOCK, kernels.BLOCK), np.float32),
-            np.zeros((1, 1), np.float32),
-        )
-    else:
-        x0, y0, x1, y1 = (int(k) for k in box)
-        tiles, bmax = kernels.dsm_tiles(
-            np.ascontiguousarray(dsm, np.float32), x0, y0, x1, y1, np.float32(z_bot)
-        )
+    s = _FLAT if flat or surface is None else surface
     kernels.cast_kernel(
-        tiles, bmax, box[:2].astype(np.float64), _pixel_axis(size, cam.focal_px),
+        s.heights, s.rows, s.cols, s.bmax, _pixel_axis(size, cam.focal_px),
         np.ascontiguousarray(cam.R), np.asarray(cam.center, np.float64), float(cam.gsd),
         float(cam.u), float(cam.v), z_top + 0.01, float(z_bot), flat, mx, my, zh, dist, wall,
     )  # fmt: skip
-    return Hits(mx, my, zh, dist, wall, z_bot, z_top)
+    return Hits(mx, my, zh, dist, wall, z_bot, z_top, box)

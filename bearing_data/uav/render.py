@@ -5,7 +5,8 @@ ground without one): ``bearing_data.uav.raycast.cast`` gives each pixel the poin
 image to take its colour from (a wall hit takes the colour of the roof edge above it), the
 hit's height and its distance from the camera. Then:
 
-1. **Sample** — the city image is sampled bilinearly (``cv2.remap``) at those points.
+1. **Sample** — the city image is sampled bilinearly (``cv2.remap``, at 1/32 pixel) at those
+   points.
 2. **Finish** — one compiled pass (``kernels.finish_kernel``) over the sampled view: walls darkened
    (``FACADE_SHADE``), extra cast shadows from the DSM under a sun in another direction
    (``kernels.shadow_kernel`` on every other pixel, resized and softened), haze growing with the
@@ -29,6 +30,7 @@ from numpy.typing import NDArray
 from bearing_data.recipes import UavSpec
 from bearing_data.uav.camera import UavCamera
 from bearing_data.uav.raycast import FLAT_M, Hits, cast
+from bearing_data.uav.surface import Surface
 
 __all__ = [
     "FACADE_SHADE",
@@ -125,7 +127,7 @@ def ground_height(dsm: F32 | None, corners: NDArray[np.float64]) -> float:
     return float(np.percentile(dsm[y0:y1:4, x0:x1:4], 5))
 
 
-def _shadow_mask(dsm: F32, hits: Hits, p: ViewParams, gsd: float, z_max: float) -> F32 | None:
+def _shadow_mask(surface: Surface, hits: Hits, p: ViewParams, gsd: float) -> F32 | None:
     """1 where the sun drawn for this view is blocked by the DSM (None: nowhere): tested on
     every other pixel, then resized and softened (shadows have soft edges anyway)."""
     from bearing_data.uav import kernels
@@ -136,11 +138,25 @@ def _shadow_mask(dsm: F32, hits: Hits, p: ViewParams, gsd: float, z_max: float) 
     if span < FLAT_M:
         return None
     dz = max(span / SHADOW_STEPS, min(SHADOW_DZ_M, SHADOW_STEP_PX * gsd / max(run, 1e-9)))
+    steps = math.ceil(span / dz)
+    sx, sy = math.sin(az) * run / gsd, -math.cos(az) * run / gsd  # px per metre of rise
+    # The march stops once above every column it can still reach: those of the hits' box
+    # stretched towards the sun by the longest march.
+    x0, y0, x1, y1 = hits.box
+    reach = steps * dz
+    x0, x1 = (
+        max(math.floor(x0 + min(sx * reach, 0.0)) - 1, 0),
+        x1 + math.ceil(max(sx * reach, 0.0)) + 1,
+    )
+    y0, y1 = (
+        max(math.floor(y0 + min(sy * reach, 0.0)) - 1, 0),
+        y1 + math.ceil(max(sy * reach, 0.0)) + 1,
+    )
+    z_max = surface.height_range(x0, y0, min(x1, surface.cols), min(y1, surface.rows))[1]
     n = hits.z.shape[0]
     half = np.empty(((n + 1) // 2, (hits.z.shape[1] + 1) // 2), np.float32)
-    kernels.shadow_kernel(np.ascontiguousarray(dsm, np.float32), hits.mx, hits.my, hits.z,
-                   math.sin(az) * run / gsd, -math.cos(az) * run / gsd, dz,
-                   math.ceil(span / dz), hits.z_bot, z_max, half)  # fmt: skip
+    kernels.shadow_kernel(surface.heights, surface.rows, surface.cols, hits.mx, hits.my, hits.z,
+                          sx, sy, dz, steps, hits.z_bot, z_max, half)  # fmt: skip
     if not half.any():
         return None
     mask = cv2.resize(half, (hits.z.shape[1], n), interpolation=cv2.INTER_LINEAR)
@@ -157,31 +173,31 @@ def _lut(exposure: float, white_balance: float, gamma: float) -> U8:
 
 def render_view(
     bgr: U8,
-    dsm: F32 | None,
+    surface: Surface | F32 | None,
     cam: UavCamera,
     params: ViewParams,
     spec: UavSpec,
-    *,
-    dsm_max: float | None = None,
 ) -> U8:
     """The UVP (BGR, ``cam.size`` square) of a camera over a city image and its DSM.
 
-    ``dsm`` is in metres on the city grid (None: flat ground at ``cam.ground_m``);
-    ``dsm_max`` its maximum, when known (saves a pass over the DSM). Pixels whose rays leave
-    the city image are black, as the satellite-view patch's are.
+    ``surface`` is the city's DSM (metres on the city grid) as a :class:`Surface`, made once
+    per city (a bare array is prepared on every call); None: flat ground at ``cam.ground_m``.
+    Pixels whose rays leave the city image are black, as the satellite-view patch's are.
     """
     from bearing_data.uav import kernels  # numba, loaded by the first render only
 
-    top = float(dsm.max()) if dsm is not None and dsm_max is None else (dsm_max or 0.0)
-    hits = cast(dsm, cam, top)
+    if surface is not None and not isinstance(surface, Surface):
+        surface = Surface.of(surface)
+    hits = cast(surface, cam)
     mask = None
-    if dsm is not None and params.shadow and spec.shadow.enabled:
-        mask = _shadow_mask(dsm, hits, params, cam.gsd, top)
+    if surface is not None and params.shadow and spec.shadow.enabled:
+        mask = _shadow_mask(surface, hits, params, cam.gsd)
     if (params.exposure, params.white_balance, params.gamma) != (1.0, 0.0, 1.0):
         lut = _lut(params.exposure, params.white_balance, params.gamma)
     else:
         lut = _IDENTITY
-    out = cv2.remap(bgr, hits.mx, hits.my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
+    xy, frac = cv2.convertMaps(hits.mx, hits.my, cv2.CV_16SC2)  # sampled at 1/32 px
+    out = cv2.remap(bgr, xy, frac, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT,
                     borderValue=0)  # fmt: skip
     img = np.ascontiguousarray(out, dtype=np.uint8)
     kernels.finish_kernel(

@@ -16,7 +16,7 @@ import pytest
 from numpy.typing import NDArray
 
 import bearing_data.uav.jit as jit
-from bearing_data.uav import UavCamera
+from bearing_data.uav import Surface, UavCamera
 from bearing_data.uav.raycast import cast
 
 F32 = NDArray[np.float32]
@@ -67,7 +67,7 @@ def _brute_force(dsm: F32, cam: UavCamera) -> F32:
 def test_cast_agrees_with_a_brute_force_ray_caster(seed: int, tilt: float, heading: float) -> None:
     dsm = _scene(seed)
     cam = UavCamera(160.3, 161.7, GSD, 64, heading, tilt, 60.0)
-    hits = cast(dsm, cam, float(dsm.max()))
+    hits = cast(Surface.of(dsm), cam)
     ref = _brute_force(dsm, cam)
     # The reference stops within one step below the exact hit (on a wall) or at most one step
     # below a roof; the two may also part where a ray grazes a column's corner.
@@ -79,7 +79,7 @@ def test_cast_agrees_with_a_brute_force_ray_caster(seed: int, tilt: float, headi
 
 def test_cast_over_flat_ground_meets_the_plane() -> None:
     cam = UavCamera(500.0, 500.0, GSD, 64, 80.0, 20.0, 60.0, ground_m=3.0)
-    hits = cast(None, cam, 0.0)
+    hits = cast(None, cam)
     n = cam.size
     px, py = np.meshgrid(np.arange(n) + 0.5, np.arange(n) + 0.5)
     ground = cam.ground_hits(px, py)
