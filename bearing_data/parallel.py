@@ -302,9 +302,11 @@ class Executor:
                 restore_gc(self._gc_state)
                 self._gc_state = None
 
-    def close(self) -> None:
+    def close(self, *, wait: bool = True) -> None:
+        """Stop the workers; ``wait=False`` lets the pool's processes exit in the background
+        (every unit having ended), so the caller goes on meanwhile."""
         if self._pool is not None:
-            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool.shutdown(wait=wait, cancel_futures=True)
             self._pool = None
         self._stop_lanes(wait=True)
         if self._client is not None:
@@ -410,6 +412,14 @@ class Pending(Generic[R]):
         elif ex.scheduler.lanes > 1 and getattr(fn, "thread_safe", False) and self._tasks:
             lanes = ex._lane_pool()
             self._futures = {lanes.submit(fn, t): i for i, t in enumerate(self._tasks)}
+
+    def ready(self) -> bool:
+        """Whether :meth:`results` would return without waiting: every unit handed to the
+        workers has ended (units run inline, in this process, are never ready before
+        :meth:`results` runs them)."""
+        if not self._futures:
+            return not self._tasks
+        return all(f.done() for f in self._futures)
 
     def results(
         self, on_done: Callable[[int, R], None] | None = None, *, collect: bool = True

@@ -92,6 +92,22 @@ def test_pool_keeps_task_order_and_reraises_user_errors() -> None:
     assert sorted(done) == list(range(20))
 
 
+def test_pending_is_ready_once_every_pooled_unit_has_ended() -> None:
+    import time
+
+    with executor(Scheduler(workers=2)) as ex:
+        pending = ex.submit(_square, list(range(6)))
+        deadline = time.monotonic() + 60
+        while not pending.ready() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert pending.ready()
+        assert pending.results() == [i * i for i in range(6)]
+    inline = Executor(Scheduler(workers=1)).submit(_square, [2, 3])
+    assert not inline.ready()  # inline units run only when collected
+    assert inline.results() == [4, 9]
+    assert Executor(Scheduler(workers=1)).submit(_square, []).ready()
+
+
 def test_inline_executor_runs_in_this_process() -> None:
     ex = Executor(Scheduler(workers=1))
     assert ex.map(_square, [3]) == [9] and ex._pool is None and ex._lanes is None

@@ -298,7 +298,16 @@ def build(
         # tables afresh, each once.
         tables: dict[str, dict[str, pd.DataFrame]] = {layout.TILES_TABLE: {},
                                                        layout.BLOCKS_TABLE: {}}  # fmt: skip
+        # Cities are collected in recipe order, each as soon as all its block units have
+        # ended, and let go: their rows as CSV text, not held as the units' records.
         sampling: dict[str, CitySampling] = {}
+        samples: dict[str, tuple[int, str]] = {}
+        order = [spec.id for spec in recipe.cities]
+
+        def collect(wait: bool) -> None:
+            while order and order[0] in sampling and (wait or sampling[order[0]].pending.ready()):
+                _collect(stage, sampling.pop(order.pop(0)), recipe, progress, report, samples)
+
         for creport, tiles_df, blocks_df in city_units(stage, ex, done, recipe, progress):
             cid = creport.city_id
             tables[layout.TILES_TABLE][cid] = tiles_df
@@ -307,14 +316,14 @@ def build(
             sampling[cid] = start_sampling(
                 stage, ex, done, stage.path, cid, grid, creport, recipe, tiles_df
             )
-        samples: dict[str, tuple[int, str]] = {}
-        for spec in recipe.cities:
-            _collect(stage, sampling[spec.id], recipe, progress, report, samples)
+            collect(wait=False)
         counts: dict[str, int] = {}
-        for name, frames in tables.items():
+        for name, frames in tables.items():  # every city is tiled: written while blocks run
             table = sort_table(name, pd.concat([frames[k] for k in sorted(frames)]))
             stage.write_text(name, table_to_csv(table))
             counts[name.removesuffix(".csv")] = len(table)
+        collect(wait=True)
+        ex.close(wait=False)  # every unit has ended: the workers go while the manifest is made
         empty = metadata_frame([], has_uav=recipe.uav is not None, has_query=recipe.has_query)
         header = table_to_csv(empty).strip() + "\n"
         stage.write_text(layout.METADATA, header + "".join(samples[k][1] for k in sorted(samples)))
