@@ -15,6 +15,13 @@ local workers, in one run.
    output), and the targets are checked: 2 workers <= 30 s (issue 19; earlier 120 s),
    2 workers >= 1.7x one worker on one thread (``BEARING_DATA_THREADS=1``: one core, the
    baseline a scaling needs), peak memory with 2 workers < 2 GB.
+
+``--baseline CHECKOUT --repeat N`` compares this checkout with another one (an older commit's
+worktree) in the same run instead: the "2 workers" build (or ``--config NAME``) with the
+baseline's code (``PYTHONPATH=CHECKOUT``) and with this checkout's, alternately, N times each,
+baseline first; prints every run, the medians, and checks issue 19's target on them: this
+checkout's median <= 30 s, its median peak RSS and PSS no higher than the baseline's, and the
+same files with the same sha256 as the baseline's.
 """
 
 from __future__ import annotations
@@ -153,6 +160,9 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--workdir", type=Path, default=None, help="default: system temp")
     ap.add_argument("--json", type=Path, default=None, help="save the results to this file")
     ap.add_argument("--no-dask", action="store_true", help="skip the Dask run")
+    ap.add_argument("--baseline", type=Path, default=None, help="checkout to compare with")
+    ap.add_argument("--repeat", type=int, default=3, help="with --baseline: runs of each")
+    ap.add_argument("--config", default="2 workers", help="with --baseline: the run to compare")
     args = ap.parse_args(argv)
 
     if args.workdir is not None:
@@ -167,6 +177,11 @@ def main(argv: list[str]) -> int:
     recipe_path = work / "recipe.yaml"
     recipe_path.write_text(yaml.safe_dump(recipe, sort_keys=False))
 
+    if args.baseline is not None:
+        try:
+            return compare(args, recipe_path, work)
+        finally:
+            shutil.rmtree(work, ignore_errors=True)
     configs = [c for c in CONFIGS if not (args.no_dask and "dask" in c[0])]
     results: dict[str, dict[str, Any]] = {}
     try:
@@ -219,4 +234,50 @@ def main(argv: list[str]) -> int:
             r.pop("files")
         summary = {"results": results, "speedup": speedup, "identical": identical, "load": load}
         args.json.write_text(json.dumps(summary, indent=2))
+    return 0 if all(ok for _, ok in checks) else 1
+
+
+def compare(args: argparse.Namespace, recipe: Path, work: Path) -> int:
+    """``--baseline``: one configuration, the baseline checkout's code and this one's in turn."""
+    import statistics
+
+    name, options, env = next(c for c in CONFIGS if c[0] == args.config)
+    checkouts = {"baseline": args.baseline.resolve(), "this": REPO}
+    runs: dict[str, list[dict[str, Any]]] = {"baseline": [], "this": []}
+    files: dict[str, Any] = {}
+    for i in range(args.repeat):
+        for tag, code in checkouts.items():
+            out = work / f"{tag}{i}"
+            os.sync()
+            time.sleep(1.0)
+            r = run_build(recipe, out, options, {**env, "PYTHONPATH": str(code)})
+            shutil.rmtree(out)
+            files.setdefault(tag, r.pop("files"))
+            runs[tag].append(r)
+            mem = f"{r['peak_rss_mb']:.0f} MB RSS / {r['peak_pss_mb']:.0f} MB PSS"
+            print(f"  {tag:8s} run {i + 1}: {r['wall_s']:.1f} s ({r['cpu_s']:.1f} CPU s), "
+                  f"peak {mem}", flush=True)  # fmt: skip
+    med = {tag: {k: statistics.median(r[k] for r in rs) for k in
+                 ("wall_s", "cpu_s", "peak_rss_mb", "peak_pss_mb")}
+           for tag, rs in runs.items()}  # fmt: skip
+    print(f"\n{name}, {args.repeat} runs each, alternating, baseline {checkouts['baseline']}; "
+          f"{os.cpu_count()} cores, load {os.getloadavg()[0]:.2f}")  # fmt: skip
+    print("| code | wall (s) | CPU (s) | peak RSS (MB) | peak PSS (MB) | every run's wall (s) |")
+    print("|---|---|---|---|---|---|")
+    for tag, m in med.items():
+        walls = ", ".join(f"{r['wall_s']:.1f}" for r in runs[tag])
+        print(f"| {tag} (median) | {m['wall_s']:.1f} | {m['cpu_s']:.1f} | "
+              f"{m['peak_rss_mb']:.0f} | {m['peak_pss_mb']:.0f} | {walls} |")  # fmt: skip
+    new, old = med["this"], med["baseline"]
+    checks = [
+        ("the same files as the baseline's (every sha256)", files["this"] == files["baseline"]),
+        (f"median wall <= 30 s (issue 19): {new['wall_s']:.1f} s", new["wall_s"] <= 30),
+        (f"median peak RSS not higher: {new['peak_rss_mb']:.0f} against "
+         f"{old['peak_rss_mb']:.0f} MB", new["peak_rss_mb"] <= old["peak_rss_mb"]),
+        (f"median peak PSS not higher: {new['peak_pss_mb']:.0f} against "
+         f"{old['peak_pss_mb']:.0f} MB", new["peak_pss_mb"] <= old["peak_pss_mb"]),
+    ]  # fmt: skip
+    print("\n".join(f"{'PASS' if ok else 'FAIL'}  {text}" for text, ok in checks))
+    if args.json is not None:
+        args.json.write_text(json.dumps({"runs": runs, "medians": med}, indent=2))
     return 0 if all(ok for _, ok in checks) else 1
