@@ -1,5 +1,5 @@
-"""The renderer's compiled per-pixel loops (numba): the DSM tiling and ray cast of
-:mod:`.raycast`, the sun-ray shadow march and the finishing pass of :mod:`.render`.
+"""The renderer's compiled per-pixel loops (numba): the ray cast of :mod:`.raycast`, the
+sun-ray shadow march and the finishing pass of :mod:`.render`.
 
 They live apart so that numba (about 50 MB of memory and 0.1 s per process) is imported only
 by a process that renders a UAV view: ``raycast.cast`` and ``render.render_view`` import this

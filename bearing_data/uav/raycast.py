@@ -9,7 +9,8 @@ lowest:
 1. **Blocks** — the ray walks the grid of ``surface.BLOCK`` x ``surface.BLOCK`` cell blocks it
    crosses (a 2-D DDA); a block whose highest column (``Surface.bmax``, computed once per DSM)
    stays below the ray all the way across is skipped.
-2. **Cells** — in any other block the ray walks the cells it crosses, in order; the first
+2. **Cells** — in any other block the ray walks the cells it crosses, in order, from where it
+   is down to the block's highest column (no column of the block is reached before); the first
    column the ray is at or below when it leaves the cell is hit: on its roof (the ray was above
    it when it entered) at the roof's height, or on its side (it entered below the top) where it
    entered, so a tall object occludes what lies behind it. No step size, no bisection: the hit
