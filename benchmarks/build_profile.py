@@ -39,7 +39,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(REPO / "benchmarks"))
 
-from full_build import write_cities  # noqa: E402
+from full_build import file_recipe  # noqa: E402
 
 Key = tuple[str, int, str]
 
@@ -149,12 +149,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.cities > 0:
             recipe["cities"] = recipe["cities"][: args.cities]
         print(f"cities of {args.recipe} as GeoTIFFs (not timed) ...", flush=True)
-        paths = write_cities(recipe, work / "cities", args.cities_from)
-        for c, p in zip(recipe["cities"], paths, strict=True):
-            c.pop("synthetic", None)
-            c["image"] = str(p)
-        recipe_path = work / "recipe.yaml"
-        recipe_path.write_text(yaml.safe_dump(recipe, sort_keys=False))
+        recipe_path = file_recipe(recipe, work, args.cities_from)
         cv2.setNumThreads(1)
         os.sync()
         print("building on one thread under cProfile (thread CPU clock) ...", flush=True)
@@ -176,7 +171,7 @@ def main(argv: list[str] | None = None) -> int:
     imports = import_seconds()
     load = os.getloadavg()[0]
     lines = [
-        f"build of {len(paths)} cities from GeoTIFFs, one thread: {samples:,} samples, "
+        f"build of {len(recipe['cities'])} cities from GeoTIFFs, one thread: {samples:,} samples, "
         f"{cpu:.1f} CPU s under the profiler ({wall:.1f} s wall), load {load:.2f}",
         f"  {'stage':<52}{'CPU s':>8}{'us/sample':>11}{'share':>8}",
     ]

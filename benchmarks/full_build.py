@@ -153,6 +153,18 @@ def write_cities(recipe: dict[str, Any], folder: Path, cities_from: Path | None)
     return paths
 
 
+def file_recipe(recipe: dict[str, Any], work: Path, cities_from: Path | None) -> Path:
+    """``recipe`` (modified in place) naming its cities' GeoTIFFs in ``work``/cities instead of
+    their synthetic sources (:func:`write_cities`), written to ``work``/recipe.yaml."""
+    paths = write_cities(recipe, work / "cities", cities_from)
+    for c, p in zip(recipe["cities"], paths, strict=True):
+        c.pop("synthetic", None)
+        c["image"] = str(p)
+    recipe_path = work / "recipe.yaml"
+    recipe_path.write_text(yaml.safe_dump(recipe, sort_keys=False))
+    return recipe_path
+
+
 def main(argv: list[str]) -> int:
     ap = argparse.ArgumentParser(prog="build_throughput.py --full", description=__doc__)
     ap.add_argument("--recipe", type=Path, default=REPO / "recipes" / "bearing-uav-90k.yaml")
@@ -170,12 +182,8 @@ def main(argv: list[str]) -> int:
     work = Path(tempfile.mkdtemp(prefix="bearing-full-", dir=args.workdir))
     recipe = yaml.safe_load(args.recipe.read_text())
     print(f"cities of {args.recipe} as GeoTIFFs in {work / 'cities'} ...", flush=True)
-    paths = write_cities(recipe, work / "cities", args.cities_from)
-    for c, p in zip(recipe["cities"], paths, strict=True):
-        c.pop("synthetic", None)
-        c["image"] = str(p)
-    recipe_path = work / "recipe.yaml"
-    recipe_path.write_text(yaml.safe_dump(recipe, sort_keys=False))
+    recipe_path = file_recipe(recipe, work, args.cities_from)
+    n_cities = len(recipe["cities"])
 
     if args.baseline is not None:
         try:
@@ -208,7 +216,7 @@ def main(argv: list[str]) -> int:
     speedup = one["wall_s"] / two["wall_s"]
     load = os.getloadavg()[0]
     lines = [
-        f"{len(paths)}-city build from existing images: {one['samples']:,} samples, "
+        f"{n_cities}-city build from existing images: {one['samples']:,} samples, "
         f"{len(ref):,} files, {os.cpu_count()} cores, load {load:.2f}",
         "",
         "| run | wall (s) | CPU (s) | samples/s | speed-up | peak RSS (MB) | peak PSS (MB) |",
