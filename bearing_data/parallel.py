@@ -477,8 +477,13 @@ def executor(scheduler: Scheduler | None = None) -> Iterator[Executor]:
     gc_state = relax_gc()
     try:
         yield ex
-    except BaseException:
+    except KeyboardInterrupt:
         ex.abort()
+        raise
+    except BaseException:
+        # queued units are dropped; running ones end first, so none writes into an output
+        # the caller is about to remove (a failed build's stage)
+        ex.close()
         raise
     else:
         ex.close()

@@ -323,3 +323,27 @@ def test_city_units_journaled_before_an_interrupt_are_not_ingested_again(
     report = build(load_recipe(recipe_file), root, scheduler=one)
     assert ingested == [] and report.resumed_units == 2
     assert file_hashes(root) == reference
+
+
+def test_a_failed_city_unit_on_a_worker_leaves_nothing_behind(tmp_path: Path) -> None:
+    """A user error in one city's unit while another city's unit runs on the other worker:
+    the build fails with that error, and neither the output folder nor a stage is left (the
+    running unit ends before the stage is removed, so it cannot write into a removed one)."""
+    from bearing_data.errors import BearingDataError
+    from bearing_data.sources.city import write_geotiff
+    from bearing_data.sources.synth.io import synthetic_city
+
+    city = synthetic_city("r2bc", seed=4, size=512, gsd=0.25)
+    tif = tmp_path / "r2.tif"
+    write_geotiff(tif, city.rgb, city.georef, valid=city.valid)
+    slow = {"id": "r1bc", "synthetic": {"seed": 3, "size": 2048, "gsd": 0.25}}  # still running
+    recipe = {**RECIPE, "cities": [
+        slow, {"id": "r2bc", "image": str(tif), "dsm": str(tmp_path / "no.tif")},
+    ]}  # fmt: skip
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(recipe))
+    root = tmp_path / "out" / "ds"
+    with pytest.raises(BearingDataError, match=r"no\.tif"):
+        build(load_recipe(path), root, scheduler=Scheduler(workers=2))
+    time.sleep(4.0)  # a unit left running would write into the removed stage by now
+    assert not (tmp_path / "out").exists()
