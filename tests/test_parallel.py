@@ -169,7 +169,9 @@ def test_lanes_leave_a_callers_frozen_objects_frozen() -> None:
         frozen = gc.get_freeze_count()
         with executor(Scheduler(workers=1, threads=2)) as ex:
             ex.map(_gc_settings, [1])
-        assert gc.get_freeze_count() >= frozen  # not unfrozen behind the caller's back
+        # not unfrozen behind the caller's back (unfreeze empties the permanent generation; a
+        # few frozen objects of earlier tests may still die by reference count meanwhile)
+        assert gc.get_freeze_count() >= frozen - 100
     finally:
         gc.unfreeze()
 
