@@ -161,21 +161,25 @@ def _previous(out: Path) -> dict[str, Any] | None:
 def _train_candidate(
     dataset: Path, cfg: Config, run: Path, say: Callable[[str], None]
 ) -> dict[str, Any]:
-    """Train (or reuse a finished run of exactly this config) and return its summary."""
+    """Train (reuse a finished run of exactly this config, or continue an interrupted one from
+    its ``last.pt``) and return its summary."""
     import json
 
-    best = run / "best.pt"
-    if best.is_file() and (run / "metrics.json").is_file():
-        saved = torch.load(best, map_location="cpu", weights_only=False)["config"]
+    last = run / "last.pt"
+    resume = False
+    if last.is_file() and (run / "metrics.json").is_file():
+        saved = torch.load(last, map_location="cpu", weights_only=False)["config"]
         summary: dict[str, Any] = json.loads((run / "metrics.json").read_text())["summary"]
         if saved != config_to_dict(cfg):
             raise OutputPathError(
                 f"'{run}' holds a run of another config", "use a new --out for other options"
             )
-        if summary.get("stop_reason") != "running":
+        if summary.get("stop_reason") != "running" and (run / "best.pt").is_file():
             say(f"{run.name}: reusing the finished run")
             return summary
-    result = train(dataset, cfg, run, overwrite=True, log=say)
+        resume = True
+        say(f"{run.name}: continuing the interrupted run from step {summary.get('steps')}")
+    result = train(dataset, cfg, run, resume=resume, overwrite=not resume, log=say)
     summary = json.loads((run / "metrics.json").read_text())["summary"]
     summary["steps"] = result.steps
     return summary

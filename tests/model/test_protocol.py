@@ -129,3 +129,49 @@ def test_protocol_trains_and_scores_on_the_query_view(
     assert any("query-epoch patches" in n for n in bench["notes"])
     assert bench["routes"] == [] and all(m["navigation"] is None for m in bench["methods"])
     assert "test: no routes flown" in doc["notes"]
+
+
+def test_protocol_continues_an_interrupted_candidate(
+    tiny_dataset: Path, tiny_config: dict[str, Any], tmp_path: Path
+) -> None:
+    """A protocol stopped mid-training continues the candidate from its ``last.pt`` and ends
+    with the same weights as one run straight through (not a fresh start)."""
+    import torch
+
+    tiny_config["train"] = {
+        **tiny_config["train"],
+        "val_every": 2,
+        "threads": 1,
+        "epochs": 3,
+    }  # 3 steps an epoch: the run crosses an epoch
+    opts = replace(
+        _options(tmp_path, tiny_config), candidates=(Candidate("only"),), steps=4,
+        navigation=False, threads=1,
+    )  # fmt: skip
+
+    class StopError(Exception):
+        pass
+
+    def stop_at_step_4(line: str) -> None:
+        if line.startswith("val @ step 4"):
+            raise StopError
+
+    out = tmp_path / "cut"
+    with pytest.raises(StopError):
+        run_protocol(tiny_dataset, out, opts, log=stop_at_step_4)
+    run = out / "candidates" / "only"
+    summary = json.loads((run / "metrics.json").read_text())["summary"]
+    assert summary["stop_reason"] == "running" and summary["steps"] == 2
+    lines: list[str] = []
+    doc = run_protocol(tiny_dataset, out, opts, log=lines.append)
+    assert any("continuing the interrupted run from step 2" in s for s in lines)
+    assert any(s.startswith("resumed at step 2") for s in lines)
+    assert doc["candidates"][0]["training"]["steps"] == 4
+
+    straight = tmp_path / "straight"
+    run_protocol(tiny_dataset, straight, opts)
+    for name in ("last.pt", "best.pt"):
+        a = torch.load(run / name, map_location="cpu", weights_only=False)["model"]
+        b = torch.load(straight / "candidates" / "only" / name, map_location="cpu",
+                       weights_only=False)["model"]  # fmt: skip
+        assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
