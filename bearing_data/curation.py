@@ -43,6 +43,7 @@ import pandas as pd
 from numpy.typing import ArrayLike, NDArray
 
 from bearing_data import layout
+from bearing_data.defaults import DUP_DISTANCE_PX, DUP_HEADING_DEG
 from bearing_data.errors import DatasetError, ImageReadError, ParameterError
 from bearing_data.geometry import angle_difference
 from bearing_data.io.codecs import decode_image, write_atomic
@@ -71,8 +72,6 @@ __all__ = [
     "texture_scores",
 ]
 
-DUP_DISTANCE_PX = 16.0
-DUP_HEADING_DEG = 10.0
 TEXTURE_DEFINITION = (
     "mean Sobel gradient magnitude (3x3, divided by 8) of the grey satellite-view patch, grey "
     "levels per pixel"

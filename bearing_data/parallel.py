@@ -3,7 +3,8 @@
 A work unit (one block, one shard) is a picklable task and a top-level function; it owns its
 randomness (seeded from the unit's identity) and writes only its own files, so the output is
 the same for any number of workers, any scheduler and any completion order. Results come back
-in task order; ``on_done`` is called as each unit finishes (progress bars).
+in task order; ``on_done`` is called as each unit finishes (progress bars). Where they run is a
+:class:`~bearing_data.scheduler.Scheduler` (re-exported here).
 """
 
 from __future__ import annotations
@@ -12,7 +13,6 @@ import ctypes
 import gc
 import importlib
 import logging
-import os
 import signal
 import sys
 import threading
@@ -26,10 +26,9 @@ from concurrent.futures import (
 )
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
-from dataclasses import dataclass
 from functools import partial
 from multiprocessing import get_context
-from typing import Any, Generic, Literal, TypeVar
+from typing import Any, Generic, TypeVar
 
 from bearing_data.collector import GC_GEN0_THRESHOLD, relax_gc, restore_gc
 from bearing_data.errors import (
@@ -37,6 +36,13 @@ from bearing_data.errors import (
     MissingDependencyError,
     ParameterError,
     WorkerError,
+)
+from bearing_data.scheduler import (
+    SCHEDULERS,
+    Scheduler,
+    available_cores,
+    default_threads,
+    default_workers,
 )
 
 __all__ = [
@@ -48,97 +54,13 @@ __all__ = [
     "available_cores",
     "default_threads",
     "default_workers",
+    "early_start",
     "executor",
     "thread_safe",
 ]
 
 T = TypeVar("T")
 R = TypeVar("R")
-
-SCHEDULERS = ("local", "dask")
-WORKERS_ENV = "BEARING_DATA_WORKERS"
-THREADS_ENV = "BEARING_DATA_THREADS"
-#: Most thread-safe units one worker runs at once: past this, the units' own Python (which
-#: holds the GIL) is the bottleneck and more threads only add switching.
-MAX_LANES = 4
-
-
-def available_cores() -> int:
-    """The cores this process may run on."""
-    if hasattr(os, "sched_getaffinity"):
-        return max(1, len(os.sched_getaffinity(0)))
-    return max(1, os.cpu_count() or 1)
-
-
-def _env_count(name: str) -> int:
-    """A positive whole number from the environment variable ``name``; 0 when unset."""
-    env = os.environ.get(name, "").strip()
-    if not env:
-        return 0
-    try:
-        n = int(env)
-    except ValueError:
-        raise ParameterError(
-            f"${name} is '{env}'", "set it to a whole number of at least 1"
-        ) from None
-    return max(n, 0)
-
-
-def default_workers() -> int:
-    """``$BEARING_DATA_WORKERS`` when set, else every core this process may use."""
-    return _env_count(WORKERS_ENV) or available_cores()
-
-
-def default_threads() -> int:
-    """``$BEARING_DATA_THREADS`` when set, else one per core (at most :data:`MAX_LANES`)."""
-    return _env_count(THREADS_ENV) or min(MAX_LANES, available_cores())
-
-
-@dataclass(frozen=True)
-class Scheduler:
-    """Where work units run: ``workers`` processes (0: :func:`default_workers`), on this
-    machine (``local``) or on Dask (a ``LocalCluster``, or the cluster at ``address``).
-    ``threads`` sets the :attr:`lanes` of a single local worker (0: :func:`default_threads`).
-    """
-
-    workers: int = 0
-    kind: Literal["local", "dask"] = "local"
-    address: str | None = None
-    threads: int = 0
-
-    def __post_init__(self) -> None:
-        if self.workers < 0:
-            raise ParameterError(f"--workers is {self.workers}", "give 1 or more (0: all cores)")
-        if self.kind not in SCHEDULERS:
-            raise ParameterError(
-                f"--scheduler is '{self.kind}'", f"choose one of {', '.join(SCHEDULERS)}"
-            )
-        if self.threads < 0:
-            raise ParameterError(f"threads is {self.threads}", "give 1 or more (0: all cores)")
-        _env_count(THREADS_ENV)  # a malformed $BEARING_DATA_THREADS fails before any work
-        if self.address is not None and self.kind != "dask":
-            raise ParameterError(
-                "--scheduler-address needs --scheduler dask", "add --scheduler dask"
-            )
-
-    @property
-    def n_workers(self) -> int:
-        return self.workers or default_workers()
-
-    @property
-    def lanes(self) -> int:
-        """Units that run at once in this process, on threads, when there is one local
-        worker and the unit is :func:`thread_safe`: ``threads``, else :func:`default_threads`.
-        A unit whose heavy work releases the GIL (OpenCV warps and encodes, hashing, file
-        writes) then uses the cores one worker would leave idle."""
-        if self.kind != "local" or self.n_workers > 1:
-            return 1
-        return self.threads or default_threads()
-
-    def describe(self) -> str:
-        where = self.address or ("a local Dask cluster" if self.kind == "dask" else "local")
-        return f"{self.n_workers} worker{'s' * (self.n_workers != 1)} ({where})"
-
 
 K = TypeVar("K")
 V = TypeVar("V")
@@ -242,6 +164,7 @@ class Executor:
         self._gc_state: tuple[tuple[int, int, int], bool] | None = None
         self._client: Any = None
         self._cluster: Any = None
+        self._warmed: set[str] = set()
 
     # ------------------------------------------------------------------ lifecycle
     def _start(self) -> None:
@@ -329,6 +252,9 @@ class Executor:
         """Start the workers now and have each import ``module``, so process start-up and
         imports overlap the caller's own preparation instead of delaying the first units."""
         if self.scheduler.kind == "local" and self.scheduler.n_workers > 1:
+            if module in self._warmed:
+                return
+            self._warmed.add(module)
             self._start()
             assert self._pool is not None
             for _ in range(self.scheduler.n_workers):
@@ -467,13 +393,38 @@ class Pending(Generic[R]):
             raise _cluster_failed(exc) from None
 
 
+#: Executors started by :func:`early_start`, waiting for the :func:`executor` of their scheduler.
+_EARLY: dict[int, Executor] = {}
+
+
+@contextmanager
+def early_start(scheduler: Scheduler, module: str) -> Iterator[None]:
+    """Start ``scheduler``'s local workers now, each importing ``module``, for the first
+    :func:`executor` of this same scheduler inside the block to use: the workers' start-up
+    and imports then overlap the caller's own (a command that imports its library after
+    parsing its options). Workers no executor took stop when the block ends."""
+    ex = Executor(scheduler)
+    ex.warm_up(module)
+    if ex._pool is None:  # one worker or Dask: nothing to start early
+        yield
+        return
+    _EARLY[id(scheduler)] = ex
+    try:
+        yield
+    finally:
+        left = _EARLY.pop(id(scheduler), None)
+        if left is not None:
+            left.close(wait=False)
+
+
 @contextmanager
 def executor(scheduler: Scheduler | None = None) -> Iterator[Executor]:
     """An :class:`Executor` for the duration of a command; workers stop when it ends. The
     collector is relaxed meanwhile (:func:`relax_gc`) in this process too: it runs the units
     inline on one worker, and with more it holds every unit's returned rows and file records
     (a full collection walks them all; 0.23 s of a one-city build on one thread)."""
-    ex = Executor(scheduler or Scheduler(workers=1))
+    early = _EARLY.pop(id(scheduler), None) if scheduler is not None else None
+    ex = early or Executor(scheduler or Scheduler(workers=1))
     gc_state = relax_gc()
     try:
         yield ex

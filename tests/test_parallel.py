@@ -19,6 +19,7 @@ from bearing_data.parallel import (
     LastOpened,
     Scheduler,
     default_workers,
+    early_start,
     executor,
     thread_safe,
 )
@@ -90,6 +91,43 @@ def test_pool_keeps_task_order_and_reraises_user_errors() -> None:
         with pytest.raises(ParameterError, match="x is -3"):
             ex.map(_square, [1, 2, -3, 4])
     assert sorted(done) == list(range(20))
+
+
+def _pid(_x: int) -> int:
+    import os
+
+    return os.getpid()
+
+
+def _workers() -> set[int]:
+    import multiprocessing
+
+    return {p.pid for p in multiprocessing.active_children() if p.pid is not None}
+
+
+def test_early_start_hands_its_workers_to_the_first_executor() -> None:
+    """The workers started early run the units of the scheduler's first executor (no second
+    pool); a later executor starts its own; workers no executor took stop with the block."""
+    import time
+
+    sched = Scheduler(workers=2)
+    before = _workers()
+    with early_start(sched, "json"):
+        started = _workers() - before
+        assert len(started) == 2
+        with executor(sched) as ex:
+            assert set(ex.map(_pid, list(range(8)))) <= started
+        with executor(sched) as ex:
+            assert not set(ex.map(_pid, list(range(8)))) & started
+    with early_start(sched, "json"):
+        unused = _workers() - before
+        assert len(unused) == 2
+    deadline = time.monotonic() + 60
+    while _workers() & unused and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not _workers() & unused
+    with early_start(Scheduler(workers=1), "json"):  # nothing to start with one worker
+        assert _workers() == before
 
 
 def test_pending_is_ready_once_every_pooled_unit_has_ended() -> None:

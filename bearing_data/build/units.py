@@ -34,16 +34,10 @@ from bearing_data.io.codecs import atomic_path
 from bearing_data.io.journal import Journal, UnitRecord, write_unit_files
 from bearing_data.io.staging import JOURNAL_DIR, Stage
 from bearing_data.io.tables import read_table
-from bearing_data.parallel import (
-    THREADS_ENV,
-    Executor,
-    LastOpened,
-    Pending,
-    Scheduler,
-    thread_safe,
-)
+from bearing_data.parallel import Executor, LastOpened, Pending, Scheduler, thread_safe
 from bearing_data.progress import NULL_PROGRESS, Progress
 from bearing_data.recipes import CitySpec, Recipe
+from bearing_data.scheduler import THREADS_ENV
 from bearing_data.sources.city import GDAL_THREADS, CityImage, QueryImage, geotiff_georeference
 from bearing_data.uav.dataset import UavRenderer
 

@@ -18,11 +18,15 @@ from bearing_data.cli._common import (
 )
 from bearing_data.cli._parallel import AddressOption, SchedulerOption, WorkersOption, scheduler_from
 from bearing_data.errors import ParameterError
+from bearing_data.parallel import early_start
 
 if TYPE_CHECKING:
     from bearing_data.build import BuildReport
 
 __all__ = ["build_cmd", "sample_cmd", "tile_cmd"]
+
+#: What the workers of build and sample run (they import it while this process imports it).
+PIPELINE = "bearing_data.build.pipeline"
 
 GsdOption = Annotated[
     float | None,
@@ -88,21 +92,22 @@ def build_cmd(
     stopped when the same command is run again. A build whose estimate exceeds the free
     disk or memory is refused before it writes anything (--force-size goes ahead).
     """
-    from bearing_data.build import build_recipe_file
-    from bearing_data.estimate import SizeCheck
-
     sched = scheduler_from(workers, scheduler, scheduler_address)
-    with progress_bar() as progress:
-        report = build_recipe_file(
-            recipe,
-            out,
-            city_images=_city_overrides(city),
-            gsd=gsd,
-            overwrite=overwrite,
-            progress=progress,
-            scheduler=sched,
-            size_check=SizeCheck(force_size, dry_run),
-        )
+    with early_start(sched, PIPELINE):  # the workers start while the library loads
+        from bearing_data.build import build_recipe_file
+        from bearing_data.estimate import SizeCheck
+
+        with progress_bar() as progress:
+            report = build_recipe_file(
+                recipe,
+                out,
+                city_images=_city_overrides(city),
+                gsd=gsd,
+                overwrite=overwrite,
+                progress=progress,
+                scheduler=sched,
+                size_check=SizeCheck(force_size, dry_run),
+            )
     _summary(report, "built")
 
 
@@ -177,22 +182,23 @@ def sample_cmd(
 
     A run whose estimate exceeds the free disk or memory is refused first (--force-size).
     """
-    from bearing_data.build import sample_dataset
-    from bearing_data.estimate import SizeCheck
-
     sched = scheduler_from(workers, scheduler, scheduler_address)
-    with progress_bar() as progress:
-        report = sample_dataset(
-            dataset,
-            per_block=per_block,
-            seed=seed,
-            patch_size=patch_size,
-            cities=city or None,
-            poses=poses,
-            progress=progress,
-            scheduler=sched,
-            size_check=SizeCheck(force_size, dry_run),
-        )
+    with early_start(sched, PIPELINE):
+        from bearing_data.build import sample_dataset
+        from bearing_data.estimate import SizeCheck
+
+        with progress_bar() as progress:
+            report = sample_dataset(
+                dataset,
+                per_block=per_block,
+                seed=seed,
+                patch_size=patch_size,
+                cities=city or None,
+                poses=poses,
+                progress=progress,
+                scheduler=sched,
+                size_check=SizeCheck(force_size, dry_run),
+            )
     _summary(report, "sampled")
     if report.poses is not None:
         missed = {k: n for k, n in report.poses.items() if k != "sampled" and n}

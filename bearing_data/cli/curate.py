@@ -3,19 +3,23 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
-import pandas as pd
 import typer
 from rich.table import Table
 
 from bearing_data.cli._common import DatasetArg, console, progress_bar
-from bearing_data.curation import DUP_DISTANCE_PX, DUP_HEADING_DEG
+from bearing_data.defaults import DUP_DISTANCE_PX, DUP_HEADING_DEG
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 __all__ = ["curate_cmd", "score_cmd"]
 
 
 def _table(title: str, df: pd.DataFrame) -> Table:
+    import pandas as pd
+
     table = Table(title=title, title_justify="left")
     for col in df.columns:
         numeric = pd.api.types.is_numeric_dtype(df[col])

@@ -3,18 +3,22 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
 from bearing_data.cli._common import DatasetArg, console
 from bearing_data.errors import ParameterError
-from bearing_data.geometry import BlockIndex
+
+if TYPE_CHECKING:
+    from bearing_data.geometry import BlockIndex
 
 __all__ = ["preview_cmd"]
 
 
 def _parse_block(text: str) -> BlockIndex:
+    from bearing_data.geometry import BlockIndex
+
     try:
         bx, by = (int(p) for p in text.split(","))
     except ValueError:

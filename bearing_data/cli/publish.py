@@ -3,20 +3,16 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 
 from bearing_data.cli._common import DatasetArg, ForceSizeOption, console, progress_bar
 from bearing_data.cli._parallel import AddressOption, SchedulerOption, WorkersOption, scheduler_from
-from bearing_data.publishing import (
-    DEFAULT_LICENSE,
-    DEFAULT_MAX_SHARD_MB,
-    PublishOptions,
-    PublishReport,
-    publish,
-    repo_url,
-)
+from bearing_data.defaults import DEFAULT_LICENSE, DEFAULT_MAX_SHARD_MB
+
+if TYPE_CHECKING:
+    from bearing_data.publishing import PublishOptions, PublishReport
 
 __all__ = ["publish_cmd"]
 
@@ -98,6 +94,7 @@ def publish_cmd(
     ahead); --dry-run prints that estimate, then stages without uploading.
     """
     from bearing_data.estimate import SizeCheck
+    from bearing_data.publishing import PublishOptions, publish
 
     options = PublishOptions(
         repo_id,
@@ -124,6 +121,8 @@ def publish_cmd(
 
 
 def _print_report(report: PublishReport, options: PublishOptions, *, dry_run: bool) -> None:
+    from bearing_data.publishing import repo_url
+
     if dry_run and report.estimate is not None:
         console.print(f"estimate: {report.estimate.line()}")
     for note in report.notes:

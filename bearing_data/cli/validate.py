@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+from contextlib import nullcontext
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
 import typer
 from rich.console import Console
@@ -11,9 +12,15 @@ from rich.table import Table
 
 from bearing_data.cli._common import DatasetArg, progress_bar
 from bearing_data.cli._parallel import AddressOption, SchedulerOption, scheduler_from
-from bearing_data.validation import ValidationReport
+from bearing_data.parallel import early_start
+
+if TYPE_CHECKING:
+    from bearing_data.validation import ValidationReport
 
 __all__ = ["print_report", "validate_cmd"]
+
+#: What the workers of ``validate --deep`` run (they import it while this process imports it).
+INSPECTION = "bearing_data.validation.inspection"
 
 _STYLE = {"pass": "green", "fail": "bold red", "skip": "dim"}
 
@@ -76,19 +83,20 @@ def validate_cmd(
     findings, each naming the file or row, the check, and the found and expected values.
     Exits 0 only when every check passes, 1 otherwise.
     """
-    from bearing_data.validation import check_dataset
-
     json_path = None if json_out in (None, "-") else Path(str(json_out))
     sched = scheduler_from(workers, scheduler, scheduler_address)
-    with progress_bar() as progress:
-        report = check_dataset(
-            dataset,
-            deep=deep,
-            max_errors=max_errors,
-            progress=progress,
-            scheduler=sched if deep else None,
-            json_out=json_path,
-        )
+    with early_start(sched, INSPECTION) if deep else nullcontext():
+        from bearing_data.validation import check_dataset
+
+        with progress_bar() as progress:
+            report = check_dataset(
+                dataset,
+                deep=deep,
+                max_errors=max_errors,
+                progress=progress,
+                scheduler=sched if deep else None,
+                json_out=json_path,
+            )
     # The table goes to stdout, unless the JSON report does.
     print_report(Console(stderr=json_out == "-"), report)
     if json_out == "-":

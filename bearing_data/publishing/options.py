@@ -11,6 +11,7 @@ import math
 import re
 from dataclasses import dataclass
 
+from bearing_data.defaults import DEFAULT_LICENSE, DEFAULT_MAX_SHARD_MB
 from bearing_data.errors import ParameterError
 from bearing_data.parallel import Scheduler
 
@@ -25,9 +26,6 @@ __all__ = [
 
 FORMATS: tuple[str, ...] = ("parquet", "imagefolder")
 TILE_MODES: tuple[str, ...] = ("table", "embed")
-#: No permission implied: the imagery's own licence decides what others may do.
-DEFAULT_LICENSE = "other"
-DEFAULT_MAX_SHARD_MB = 500.0
 ROWS_PER_GROUP = 100
 _LICENSE_RE = re.compile(r"^[a-z0-9][a-z0-9.+-]*$")
 

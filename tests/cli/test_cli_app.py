@@ -21,6 +21,19 @@ def test_version() -> None:
     assert result.output.strip() == f"bearing-data {__version__}"
 
 
+def test_the_command_line_starts_without_the_libraries() -> None:
+    """Importing the CLI loads none of the heavy libraries (each command imports its own when
+    it runs), so every command starts fast and build's workers start before the library
+    loads. Checked in a fresh interpreter."""
+    import subprocess
+    import sys
+
+    heavy = ("numpy", "pandas", "cv2", "rasterio", "pyproj", "torch")
+    code = f"import sys, bearing_data.cli; print([m for m in {heavy!r} if m in sys.modules])"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
+
+
 def test_every_command_is_listed_in_root_help() -> None:
     result = ok("--help")
     names = command_names()
