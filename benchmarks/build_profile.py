@@ -15,7 +15,8 @@ each line its CPU seconds, microseconds per sample and share of the whole. The p
 own cost per Python call is spread over the stages (most on the per-sample Python ones), so
 read the shares, not the absolute figures, and time with ``build_throughput.py``. Also
 printed: the CPU seconds of a fresh interpreter's imports (paid once by the build's process
-and once by every worker process).
+and once by every worker process), and of one importing the CLI (what a command pays before
+it starts its workers: ``build`` starts them before it imports the build).
 """
 
 from __future__ import annotations
@@ -117,9 +118,10 @@ def stage_times(prof: pstats.Stats, total: float) -> dict[str, float]:
     return out
 
 
-def import_seconds() -> float:
-    """CPU seconds of a fresh interpreter importing the build (what each worker pays)."""
-    code = "import bearing_data.build.pipeline"
+def import_seconds(module: str = "bearing_data.build.pipeline") -> float:
+    """CPU seconds of a fresh interpreter importing ``module``: the build (what each worker
+    pays) or the CLI (what every command pays before it starts its workers)."""
+    code = f"import {module}"
     t0 = os.times()
     subprocess.run([sys.executable, "-c", code], check=True, cwd=REPO)
     t1 = os.times()
@@ -168,7 +170,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.keep_profile is not None:
         stats.dump_stats(args.keep_profile)
     stages = stage_times(stats, cpu)
-    imports = import_seconds()
+    imports, cli_start = import_seconds(), import_seconds("bearing_data.cli")
     load = os.getloadavg()[0]
     lines = [
         f"build of {len(recipe['cities'])} cities from GeoTIFFs, one thread: {samples:,} samples, "
@@ -178,10 +180,12 @@ def main(argv: list[str] | None = None) -> int:
     for name, sec in stages.items():
         lines.append(f"  {name:<52}{sec:>8.2f}{sec / samples * 1e6:>11.1f}{sec / cpu:>8.1%}")
     lines.append(f"  {'imports of a fresh interpreter (each worker too)':<52}{imports:>8.2f}")
+    lines.append(f"  {'CLI start-up (a fresh interpreter: bearing_data.cli)':<52}{cli_start:>8.2f}")
     print("\n".join(lines))
     if args.json is not None:
         summary = {"samples": samples, "cpu_s": cpu, "wall_s": wall, "load": load,
-                   "imports_cpu_s": imports, "stages": stages}  # fmt: skip
+                   "imports_cpu_s": imports, "cli_start_cpu_s": cli_start,
+                   "stages": stages}  # fmt: skip
         args.json.write_text(json.dumps(summary, indent=2) + "\n")
     return 0
 

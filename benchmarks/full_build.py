@@ -92,13 +92,21 @@ def _memory_kb(pids: list[int]) -> tuple[int, int]:
 def run_build(
     recipe: Path, out: Path, options: list[str], env: dict[str, str] | None = None
 ) -> dict[str, Any]:
-    """One ``bearing-data build`` in a child process: wall time and peak tree memory."""
+    """One ``bearing-data build`` in a child process: wall time and peak tree memory. The
+    child runs in ``out``'s parent folder: ``python -c`` puts its working folder first on
+    ``sys.path``, so run from a checkout it would import that checkout's code whatever
+    ``PYTHONPATH`` says (and a ``--baseline`` run would time this checkout twice)."""
+    recipe, out = recipe.resolve(), out.resolve()
     cmd = [sys.executable, "-c", CLI, "build", str(recipe), "--out", str(out), *options]
     peak = {"rss": 0, "pss": 0}
     r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     proc = subprocess.Popen(
-        cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env={**os.environ, **(env or {})}
+        cmd,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        env={**os.environ, **(env or {})},
+        cwd=out.parent,
     )
 
     def sample() -> None:
@@ -253,6 +261,15 @@ def compare(args: argparse.Namespace, recipe: Path, work: Path) -> int:
     checkouts = {"baseline": args.baseline.resolve(), "this": REPO}
     runs: dict[str, list[dict[str, Any]]] = {"baseline": [], "this": []}
     files: dict[str, Any] = {}
+    for tag, code in checkouts.items():  # what a child really imports, where the builds run
+        found = subprocess.run(
+            [sys.executable, "-c", "import bearing_data; print(bearing_data.__file__)"],
+            env={**os.environ, "PYTHONPATH": str(code)}, cwd=work, capture_output=True,
+            text=True, check=True,
+        ).stdout.strip()  # fmt: skip
+        if not Path(found).resolve().is_relative_to(code):
+            raise SystemExit(f"the {tag} runs would import {found}, not the code in {code}")
+        print(f"  {tag}: {Path(found).parent}")
     for i in range(args.repeat):
         for tag, code in checkouts.items():
             out = work / f"{tag}{i}"
