@@ -34,7 +34,7 @@ API: dict[str, str] = {
     "tile_into": "bearing_data.build.pipeline",
     "sample_dataset": "bearing_data.build.pipeline",
     "BuildReport": "bearing_data.build.reports",
-    "Scheduler": "bearing_data.parallel",
+    "Scheduler": "bearing_data.scheduler",
     # inputs
     "Georeference": "bearing_data.sources.georef",
     "load_city": "bearing_data.sources.city",
