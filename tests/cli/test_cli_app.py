@@ -83,3 +83,17 @@ def test_an_environment_failure_outside_a_stage_is_one_line_with_the_fix(
     assert result.exit_code == 1 and len(lines) == 1, result.output
     assert lines[0].startswith("Error: ") and needle in lines[0], lines[0]
     assert "run the same command again" in lines[0] and "[Errno" not in lines[0]
+
+
+def test_early_started_workers_import_what_the_library_warms() -> None:
+    """The CLI names the modules its early workers import as text (importing them would defeat
+    the early start): they must be the ones build, sample and validate --deep warm up."""
+    import inspect
+
+    from bearing_data.build import pipeline
+    from bearing_data.cli.build import PIPELINE
+    from bearing_data.cli.validate import INSPECTION
+    from bearing_data.validation import check
+
+    assert pipeline.__name__ == PIPELINE and "ex.warm_up(__name__)" in inspect.getsource(pipeline)
+    assert f'ex.warm_up("{INSPECTION}")' in inspect.getsource(check)
