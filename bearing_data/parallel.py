@@ -239,6 +239,22 @@ class Executor:
             self._cluster.close()
             self._cluster = None
 
+    def discard(self) -> None:
+        """Stop workers that were never handed a unit (only warm-ups) at once: terminated,
+        not waited for, so a command that fails before its first unit (a user error found
+        while the workers still import) exits without waiting for their imports."""
+        pool, self._pool = self._pool, None
+        if pool is not None:
+            kill = getattr(pool, "terminate_workers", None)  # Python >= 3.14; shuts down too
+            if kill is not None:
+                kill()
+            else:
+                procs = list((getattr(pool, "_processes", None) or {}).values())
+                pool.shutdown(wait=False, cancel_futures=True)
+                for proc in procs:
+                    proc.terminate()
+        self.close()
+
     def abort(self) -> None:
         """Stop at once (Ctrl-C): queued units are dropped, running ones are left to die."""
         if self._pool is not None:
@@ -402,7 +418,7 @@ def early_start(scheduler: Scheduler, module: str) -> Iterator[None]:
     """Start ``scheduler``'s local workers now, each importing ``module``, for the first
     :func:`executor` of this same scheduler inside the block to use: the workers' start-up
     and imports then overlap the caller's own (a command that imports its library after
-    parsing its options). Workers no executor took stop when the block ends."""
+    parsing its options). Workers no executor took are terminated when the block ends."""
     ex = Executor(scheduler)
     ex.warm_up(module)
     if ex._pool is None:  # one worker or Dask: nothing to start early
@@ -413,8 +429,8 @@ def early_start(scheduler: Scheduler, module: str) -> Iterator[None]:
         yield
     finally:
         left = _EARLY.pop(id(scheduler), None)
-        if left is not None:
-            left.close(wait=False)
+        if left is not None:  # no executor took them: they ran warm-ups only
+            left.discard()
 
 
 @contextmanager

@@ -130,6 +130,32 @@ def test_early_start_hands_its_workers_to_the_first_executor() -> None:
         assert _workers() == before
 
 
+def test_early_workers_no_executor_took_are_terminated(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A command that fails before its first unit does not wait for its early workers'
+    imports: they are terminated when the block ends (here an import that would take 60 s)."""
+    import time
+
+    (tmp_path / "slow_warm_module.py").write_text("import time\ntime.sleep(60)\n")
+    monkeypatch.syspath_prepend(str(tmp_path))  # spawned workers get this sys.path
+    before = _workers()
+    unused: set[int] = set()
+
+    def fail_before_the_first_unit() -> None:
+        with early_start(Scheduler(workers=2), "slow_warm_module"):
+            unused.update(_workers() - before)
+            raise RuntimeError("a user error found before the first unit")
+
+    with pytest.raises(RuntimeError, match="user error"):
+        fail_before_the_first_unit()
+    assert len(unused) == 2
+    deadline = time.monotonic() + 20
+    while _workers() & unused and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not _workers() & unused
+
+
 def test_pending_is_ready_once_every_pooled_unit_has_ended() -> None:
     import time
 
