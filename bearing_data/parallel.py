@@ -160,7 +160,7 @@ class Executor:
         self.scheduler = scheduler
         self._pool: ProcessPoolExecutor | None = None
         self._lanes: ThreadPoolExecutor | None = None
-        self._cv2_threads = 0
+        self._cv2_threads: int | None = None  # OpenCV's own, while held to one
         self._gc_state: tuple[tuple[int, int, int], bool] | None = None
         self._client: Any = None
         self._cluster: Any = None
@@ -200,14 +200,26 @@ class Executor:
                 "start one with 'dask scheduler' or leave out --scheduler-address",
             ) from None
 
-    def _lane_pool(self) -> ThreadPoolExecutor:
-        if self._lanes is None:
+    def _hold_opencv(self) -> None:
+        """OpenCV on one thread until :meth:`close`: the lanes are the parallelism (its own
+        threads inside each call would only contend with them, as in a pool worker, see
+        _die_with_parent), or the caller asked for one thread."""
+        if self._cv2_threads is None:
             import cv2
 
-            # The lanes are the parallelism: OpenCV's own threads inside each call would
-            # only contend with them (as in a pool worker, see _die_with_parent).
             self._cv2_threads = cv2.getNumThreads()
             cv2.setNumThreads(1)
+
+    def _release_opencv(self) -> None:
+        if self._cv2_threads is not None:
+            import cv2
+
+            cv2.setNumThreads(self._cv2_threads)
+            self._cv2_threads = None
+
+    def _lane_pool(self) -> ThreadPoolExecutor:
+        if self._lanes is None:
+            self._hold_opencv()
             self._gc_state = relax_gc()
             self._lanes = ThreadPoolExecutor(
                 self.scheduler.lanes, thread_name_prefix="bearing-unit"
@@ -216,11 +228,8 @@ class Executor:
 
     def _stop_lanes(self, *, wait: bool) -> None:
         if self._lanes is not None:
-            import cv2
-
             self._lanes.shutdown(wait=wait, cancel_futures=True)
             self._lanes = None
-            cv2.setNumThreads(self._cv2_threads)
             if self._gc_state is not None:
                 restore_gc(self._gc_state)
                 self._gc_state = None
@@ -232,6 +241,7 @@ class Executor:
             self._pool.shutdown(wait=wait, cancel_futures=True)
             self._pool = None
         self._stop_lanes(wait=True)
+        self._release_opencv()
         if self._client is not None:
             self._client.close()
             self._client = None
@@ -441,6 +451,8 @@ def executor(scheduler: Scheduler | None = None) -> Iterator[Executor]:
     (a full collection walks them all; 0.23 s of a one-city build on one thread)."""
     early = _EARLY.pop(id(scheduler), None) if scheduler is not None else None
     ex = early or Executor(scheduler or Scheduler(workers=1))
+    if ex.scheduler.one_thread:  # the units run inline, and OpenCV would add its own threads
+        ex._hold_opencv()
     gc_state = relax_gc()
     try:
         yield ex

@@ -103,6 +103,18 @@ class Scheduler:
             return 1
         return self.threads or default_threads()
 
+    @property
+    def one_thread(self) -> bool:
+        """One local worker on one lane on a machine with more cores: the caller asked for
+        one thread (``threads=1``, ``$BEARING_DATA_THREADS=1``), so the libraries' own
+        threads (OpenCV's, GDAL's) are held to one as well."""
+        return (
+            self.kind == "local"
+            and self.n_workers == 1
+            and self.lanes == 1
+            and (available_cores() > 1)
+        )
+
     def describe(self) -> str:
         where = self.address or ("a local Dask cluster" if self.kind == "dask" else "local")
         return f"{self.n_workers} worker{'s' * (self.n_workers != 1)} ({where})"

@@ -156,6 +156,34 @@ def test_early_workers_no_executor_took_are_terminated(
     assert not _workers() & unused
 
 
+def _opencv_threads(_task: int) -> int:
+    import cv2
+
+    return int(cv2.getNumThreads())
+
+
+def test_one_thread_asked_holds_opencv_to_one_thread(monkeypatch: pytest.MonkeyPatch) -> None:
+    """``threads=1`` (``$BEARING_DATA_THREADS=1``) runs the units inline on one thread, with
+    OpenCV's own threads held to one too (a warp otherwise splits its rows over every core),
+    and OpenCV's setting is given back when the executor ends."""
+    import cv2
+
+    import bearing_data.scheduler as scheduler_module
+
+    monkeypatch.setattr(scheduler_module, "available_cores", lambda: 4)
+    assert Scheduler(workers=1, threads=1).one_thread
+    assert not Scheduler(workers=1, threads=2).one_thread
+    assert not Scheduler(workers=2, threads=1).one_thread
+    saved = cv2.getNumThreads()
+    cv2.setNumThreads(3)
+    try:
+        with executor(Scheduler(workers=1, threads=1)) as ex:
+            assert ex.map(_opencv_threads, [0, 1, 2]) == [1, 1, 1]
+        assert cv2.getNumThreads() == 3
+    finally:
+        cv2.setNumThreads(saved)
+
+
 def test_pending_is_ready_once_every_pooled_unit_has_ended() -> None:
     import time
 
