@@ -108,12 +108,8 @@ class Scheduler:
         """One local worker on one lane on a machine with more cores: the caller asked for
         one thread (``threads=1``, ``$BEARING_DATA_THREADS=1``), so the libraries' own
         threads (OpenCV's, GDAL's) are held to one as well."""
-        return (
-            self.kind == "local"
-            and self.n_workers == 1
-            and self.lanes == 1
-            and (available_cores() > 1)
-        )
+        local_one = self.kind == "local" and self.n_workers == 1
+        return local_one and self.lanes == 1 and available_cores() > 1
 
     def describe(self) -> str:
         where = self.address or ("a local Dask cluster" if self.kind == "dask" else "local")
