@@ -37,6 +37,7 @@ from bearing_data.errors import (
     ParameterError,
     WorkerError,
 )
+from bearing_data.hugepages import hold_small_pages, restore_pages
 from bearing_data.scheduler import (
     SCHEDULERS,
     Scheduler,
@@ -104,7 +105,8 @@ def thread_safe(fn: Callable[[T], R]) -> Callable[[T], R]:
 
 def _die_with_parent() -> None:
     """Pool worker start-up: exit when the parent dies (even by SIGKILL), leave Ctrl-C to the
-    parent, and keep OpenCV to one thread (the pool is the parallelism)."""
+    parent, keep OpenCV to one thread (the pool is the parallelism) and numpy off huge pages
+    (:mod:`.hugepages`)."""
     if sys.platform.startswith("linux"):
         try:
             libc = ctypes.CDLL("libc.so.6", use_errno=True)
@@ -115,6 +117,7 @@ def _die_with_parent() -> None:
     import cv2
 
     cv2.setNumThreads(1)
+    hold_small_pages()
 
 
 def _warm(module: str) -> None:
@@ -448,12 +451,14 @@ def executor(scheduler: Scheduler | None = None) -> Iterator[Executor]:
     """An :class:`Executor` for the duration of a command; workers stop when it ends. The
     collector is relaxed meanwhile (:func:`relax_gc`) in this process too: it runs the units
     inline on one worker, and with more it holds every unit's returned rows and file records
-    (a full collection walks them all; 0.23 s of a one-city build on one thread)."""
+    (a full collection walks them all; 0.23 s of a one-city build on one thread). numpy is
+    kept off huge pages here as in the workers (:mod:`.hugepages`): inline units allocate
+    their cities here."""
     early = _EARLY.pop(id(scheduler), None) if scheduler is not None else None
     ex = early or Executor(scheduler or Scheduler(workers=1))
     if ex.scheduler.one_thread:  # the units run inline, and OpenCV would add its own threads
         ex._hold_opencv()
-    gc_state = relax_gc()
+    gc_state, pages = relax_gc(), hold_small_pages()
     try:
         yield ex
     except KeyboardInterrupt:
@@ -468,3 +473,4 @@ def executor(scheduler: Scheduler | None = None) -> Iterator[Executor]:
         ex.close()
     finally:
         restore_gc(gc_state)
+        restore_pages(pages)

@@ -7,6 +7,7 @@ import gc
 import pickle
 import threading
 from pathlib import Path
+from typing import Any
 
 import pytest
 from typer.testing import CliRunner
@@ -298,3 +299,47 @@ def test_cli_rejects_a_bad_scheduler(tmp_path: Path) -> None:
     assert res.exit_code == 2
     assert "--scheduler is 'ray'" in res.output and "Traceback" not in res.output
     assert not (tmp_path / "x").exists()
+
+
+def _numpy_switch() -> Any:
+    try:
+        from numpy._core.multiarray import _set_madvise_hugepage
+    except ImportError:  # numpy 1.x
+        from numpy.core.multiarray import _set_madvise_hugepage
+    return _set_madvise_hugepage
+
+
+def _huge_pages(_task: int = 0) -> bool:
+    """numpy's huge-page advice in the process that runs this (read by setting it back)."""
+    switch = _numpy_switch()
+    on = bool(switch(True))
+    switch(on)
+    return on
+
+
+@pytest.mark.parametrize("scheduler", [Scheduler(workers=1, threads=1), Scheduler(workers=2)])
+def test_units_run_with_numpy_off_huge_pages(
+    monkeypatch: pytest.MonkeyPatch, scheduler: Scheduler
+) -> None:
+    """Inline units and pool workers allocate without numpy's huge-page advice, and this
+    process gets its own setting back when the executor ends."""
+    _set_madvise_hugepage = _numpy_switch()
+    monkeypatch.delenv("NUMPY_MADVISE_HUGEPAGE", raising=False)
+    saved = _set_madvise_hugepage(True)
+    try:
+        with executor(scheduler) as ex:
+            assert ex.map(_huge_pages, [0, 1, 2]) == [False, False, False]
+        assert _huge_pages()
+    finally:
+        _set_madvise_hugepage(saved)
+
+
+def test_a_users_huge_page_setting_is_left_alone(monkeypatch: pytest.MonkeyPatch) -> None:
+    _set_madvise_hugepage = _numpy_switch()
+    monkeypatch.setenv("NUMPY_MADVISE_HUGEPAGE", "1")
+    saved = _set_madvise_hugepage(True)
+    try:
+        with executor(Scheduler(workers=1, threads=1)) as ex:
+            assert ex.map(_huge_pages, [0]) == [True]
+    finally:
+        _set_madvise_hugepage(saved)

@@ -26,6 +26,7 @@ from PIL import Image, UnidentifiedImageError
 from pyproj import CRS
 from rasterio.enums import MaskFlags
 from rasterio.errors import NotGeoreferencedWarning, RasterioError
+from rasterio.windows import Window as RasterWindow
 
 from bearing_data.errors import GeoreferenceError, ImageReadError, OutputPathError, ParameterError
 from bearing_data.io.codecs import atomic_path
@@ -57,6 +58,8 @@ __all__ = [
 GDAL_THREADS: ContextVar[str] = ContextVar("GDAL_THREADS", default="ALL_CPUS")
 
 RASTER_SUFFIXES = (".tif", ".tiff")
+#: Tile size (px) of the GeoTIFFs the toolkit writes.
+GEOTIFF_BLOCK = 256
 #: Largest relative difference between a pixel's ground width and height taken as square: above
 #: the 0.4 % of the reference's 111,000 m per degree grid, far below a real 0.25 x 0.3 m pixel.
 SQUARE_TOLERANCE = 0.01
@@ -218,7 +221,11 @@ def _read_geotiff(path: Path) -> tuple[NDArray[np.uint8], NDArray[np.bool_] | No
                         "give the city a scale: in the recipe (e.g. scale: {method: percentile}) "
                         "to map it to 8 bits",
                     )
-                data = ds.read()
+                if ds.count >= 3:  # straight into (H, W, 3): no band-first copy to reorder
+                    rgb = np.empty((ds.height, ds.width, 3), np.uint8)
+                    ds.read([1, 2, 3], out=np.moveaxis(rgb, -1, 0))
+                else:
+                    rgb = np.repeat(ds.read(1)[:, :, None], 3, axis=2)
                 # no nodata value, mask band or alpha: every pixel is valid, nothing to read
                 all_valid = all(f == [MaskFlags.all_valid] for f in ds.mask_flag_enums)
                 mask = None if all_valid else ds.dataset_mask() > 0
@@ -226,8 +233,6 @@ def _read_geotiff(path: Path) -> tuple[NDArray[np.uint8], NDArray[np.bool_] | No
                 transform = ds.transform if ds.crs else None
     except RasterioError as exc:
         raise ImageReadError(path, _rasterio_reason(exc)) from exc
-    bands = data[:3] if data.shape[0] >= 3 else np.repeat(data, 3, axis=0)
-    rgb = np.ascontiguousarray(np.moveaxis(bands, 0, -1))
     return rgb, (None if mask is None or mask.all() else mask), crs, transform
 
 
@@ -445,7 +450,11 @@ def write_geotiff(
     valid: NDArray[np.bool_] | None = None,
     nodata: float | None = None,
 ) -> None:
-    """Write a (H, W, bands) or (H, W) array as a tiled, deflate-compressed GeoTIFF, atomically."""
+    """Write a (H, W, bands) or (H, W) array as a tiled, deflate-compressed GeoTIFF, atomically.
+
+    The pixels go in one row of tiles at a time: rasterio copies each write to band-first
+    order, and a tile row's copy is small and reused where the whole image's would be a
+    fresh image-sized allocation. The file is the same, byte for byte."""
     arr = data if data.ndim == 3 else data[:, :, None]
     profile = {
         "driver": "GTiff",
@@ -456,8 +465,8 @@ def write_geotiff(
         "crs": georef.crs.to_wkt(),
         "transform": georef.transform,
         "tiled": True,
-        "blockxsize": 256,
-        "blockysize": 256,
+        "blockxsize": GEOTIFF_BLOCK,
+        "blockysize": GEOTIFF_BLOCK,
         "compress": "deflate",
         "zlevel": 1,
         "predictor": 2 if arr.dtype.kind in "ui" else 3,
@@ -465,7 +474,10 @@ def write_geotiff(
     }
     try:
         with atomic_path(path) as tmp, rasterio.open(tmp, "w", **profile) as ds:
-            ds.write(np.moveaxis(arr, -1, 0))
+            for row in range(0, georef.height, GEOTIFF_BLOCK):
+                rows = arr[row : row + GEOTIFF_BLOCK]
+                window = RasterWindow(0, row, georef.width, rows.shape[0])
+                ds.write(np.moveaxis(rows, -1, 0), window=window)
             if valid is not None:
                 ds.write_mask(valid.astype(np.uint8) * 255)
     except RasterioError as exc:

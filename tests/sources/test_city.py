@@ -8,9 +8,11 @@ import numpy as np
 import pytest
 import rasterio
 from affine import Affine
+from pyproj import CRS
 
 from bearing_data.errors import ParameterError
-from bearing_data.sources.city import FitPolicy, NodataPolicy, load_city
+from bearing_data.sources.city import FitPolicy, NodataPolicy, load_city, write_geotiff
+from bearing_data.sources.georef import Georeference
 
 
 def write(path: Path, data: np.ndarray, crs: str, transform: Affine, **extra: object) -> Path:
@@ -98,3 +100,57 @@ def test_geographic_geotiff(tmp_path: Path) -> None:
     assert mx == pytest.approx(2.45e-6 * 90_540, rel=2e-3)  # metres per degree lon at 35.68 N
     assert my == pytest.approx(2.0e-6 * 110_950, rel=2e-3)
     assert city.georef.meridian_convergence(256, 256) == pytest.approx(0.0, abs=1e-6)
+
+
+@pytest.mark.parametrize(
+    ("bands", "interleave"), [(3, "pixel"), (3, "band"), (4, "pixel"), (1, "band")]
+)
+def test_pixels_are_the_bands_rasterio_reads(tmp_path: Path, bands: int, interleave: str) -> None:
+    """The city is read straight into (H, W, 3); the expected pixels are rasterio's own
+    band-first read, reordered by numpy (grey repeated into the three channels)."""
+    rng = np.random.default_rng(bands)
+    data = rng.integers(0, 256, (bands, 512, 768), dtype=np.uint8)
+    if bands == 4:
+        data[3] = 255  # an alpha band that marks every pixel valid
+    path = write(tmp_path / "p.tif", data, "EPSG:32654", UTM, tiled=True, interleave=interleave)
+    with rasterio.open(path) as ds:
+        read = ds.read()
+    want = np.moveaxis(read[:3] if bands >= 3 else np.repeat(read, 3, axis=0), 0, -1)
+    city = load_city(path, "34bc")
+    assert city.rgb.flags.c_contiguous
+    assert np.array_equal(city.rgb, want)
+
+
+def _one_call_write(path: Path, arr: np.ndarray, georef: Georeference, **extra: object) -> None:
+    """What write_geotiff wrote before it went one row of tiles at a time: the whole array in
+    one rasterio call, with the same profile."""
+    arr = arr if arr.ndim == 3 else arr[:, :, None]
+    with rasterio.open(path, "w", driver="GTiff", width=georef.width, height=georef.height,
+                       count=arr.shape[2], dtype=arr.dtype.name, crs=georef.crs.to_wkt(),
+                       transform=georef.transform, tiled=True, blockxsize=256, blockysize=256,
+                       compress="deflate", zlevel=1, predictor=2 if arr.dtype.kind in "ui" else 3,
+                       nodata=extra.get("nodata")) as ds:  # fmt: skip
+        ds.write(np.moveaxis(arr, -1, 0))
+        valid = extra.get("valid")
+        if isinstance(valid, np.ndarray):
+            ds.write_mask(valid.astype(np.uint8) * 255)
+
+
+@pytest.mark.parametrize("kind", ["rgb", "rgb-mask", "dsm"])
+def test_geotiff_written_by_tile_rows_is_the_one_call_file(tmp_path: Path, kind: str) -> None:
+    rng = np.random.default_rng(7)
+    h, w = 600, 520  # neither a multiple of the 256 px tiles
+    georef = Georeference(CRS.from_epsg(32654), UTM, w, h)
+    extra: dict[str, object] = {}
+    if kind == "dsm":
+        arr: np.ndarray = rng.normal(30.0, 5.0, (h, w)).astype(np.float32)
+        extra["nodata"] = -9999.0
+    else:
+        arr = rng.integers(0, 256, (h, w, 3), dtype=np.uint8)
+    if kind == "rgb-mask":
+        valid = np.ones((h, w), bool)
+        valid[:, :37] = False
+        extra["valid"] = valid
+    write_geotiff(tmp_path / "ours.tif", arr, georef, **extra)  # type: ignore[arg-type]
+    _one_call_write(tmp_path / "one.tif", arr, georef, **extra)
+    assert (tmp_path / "ours.tif").read_bytes() == (tmp_path / "one.tif").read_bytes()
