@@ -6,7 +6,8 @@ huge pages save it little, while the first touch of each such array makes the ke
 (compact) and zero whole 2 MiB pages. On the 2-core test machine a fresh copy of a 48 MiB
 city took 70-640 ms with the advice and 80-110 ms without; the 90k build spent about 3 s of
 kernel time on it (``benchmarks/README.md``). A user's own ``NUMPY_MADVISE_HUGEPAGE`` is
-left to decide.
+left to decide. The local pool's workers and the process that runs an executor are held;
+a Dask cluster's workers keep numpy's default (set the variable where they start).
 """
 
 from __future__ import annotations
