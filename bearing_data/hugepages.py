@@ -46,6 +46,5 @@ def hold_small_pages() -> bool | None:
 
 def restore_pages(state: bool | None) -> None:
     """Undo :func:`hold_small_pages`."""
-    switch = _switch() if state is not None else None
-    if switch is not None and state is not None:
+    if state is not None and (switch := _switch()) is not None:
         switch(state)
