@@ -323,23 +323,23 @@ def test_units_run_with_numpy_off_huge_pages(
 ) -> None:
     """Inline units and pool workers allocate without numpy's huge-page advice, and this
     process gets its own setting back when the executor ends."""
-    _set_madvise_hugepage = _numpy_switch()
+    switch = _numpy_switch()
     monkeypatch.delenv("NUMPY_MADVISE_HUGEPAGE", raising=False)
-    saved = _set_madvise_hugepage(True)
+    saved = switch(True)
     try:
         with executor(scheduler) as ex:
             assert ex.map(_huge_pages, [0, 1, 2]) == [False, False, False]
         assert _huge_pages()
     finally:
-        _set_madvise_hugepage(saved)
+        switch(saved)
 
 
 def test_a_users_huge_page_setting_is_left_alone(monkeypatch: pytest.MonkeyPatch) -> None:
-    _set_madvise_hugepage = _numpy_switch()
+    switch = _numpy_switch()
     monkeypatch.setenv("NUMPY_MADVISE_HUGEPAGE", "1")
-    saved = _set_madvise_hugepage(True)
+    saved = switch(True)
     try:
         with executor(Scheduler(workers=1, threads=1)) as ex:
             assert ex.map(_huge_pages, [0]) == [True]
     finally:
-        _set_madvise_hugepage(saved)
+        switch(saved)

@@ -26,7 +26,7 @@ from PIL import Image, UnidentifiedImageError
 from pyproj import CRS
 from rasterio.enums import MaskFlags
 from rasterio.errors import NotGeoreferencedWarning, RasterioError
-from rasterio.windows import Window as RasterWindow
+from rasterio.windows import Window as RioWindow
 
 from bearing_data.errors import GeoreferenceError, ImageReadError, OutputPathError, ParameterError
 from bearing_data.io.codecs import atomic_path
@@ -476,7 +476,7 @@ def write_geotiff(
         with atomic_path(path) as tmp, rasterio.open(tmp, "w", **profile) as ds:
             for row in range(0, georef.height, GEOTIFF_BLOCK):
                 rows = arr[row : row + GEOTIFF_BLOCK]
-                window = RasterWindow(0, row, georef.width, rows.shape[0])
+                window = RioWindow(0, row, georef.width, rows.shape[0])
                 ds.write(np.moveaxis(rows, -1, 0), window=window)
             if valid is not None:
                 ds.write_mask(valid.astype(np.uint8) * 255)
