@@ -23,7 +23,6 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-import rasterio
 from PIL import Image, UnidentifiedImageError
 from rasterio.errors import RasterioError
 
@@ -32,6 +31,7 @@ from bearing_data.parallel import Scheduler
 from bearing_data.recipes import CitySpec, Recipe
 from bearing_data.sources.city import RASTER_SUFFIXES, fit_window
 from bearing_data.sources.grid import target_grid
+from bearing_data.sources.warp import _open as open_raster
 from bearing_data.sources.warp import source_extent
 
 __all__ = [
@@ -191,7 +191,7 @@ def _file_size(spec: CitySpec, recipe: Recipe) -> tuple[int, int]:
         return grid.width, grid.height
     assert spec.image is not None
     if spec.image.suffix.lower() in RASTER_SUFFIXES:
-        with rasterio.open(spec.image) as ds:
+        with open_raster(spec.image) as ds:  # quiet about a missing georeference: ingest says it
             w, h = ds.width, ds.height
     else:
         with Image.open(spec.image) as im:  # the header only: nothing is decoded

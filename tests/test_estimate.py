@@ -214,3 +214,24 @@ def test_a_dask_cluster_s_workers_are_not_counted_in_local_memory() -> None:
     assert remote.memory <= local.memory - 2 * est.WORKER_MEMORY
     assert (remote.files, remote.bytes) == (local.files, local.bytes)
     assert "Dask cluster at tcp://h:1" in remote.detail
+
+
+def test_file_city_without_a_crs_is_sized_without_a_warning(tmp_path: Path) -> None:
+    """The estimate reads only a header; a missing georeference is the ingest's one-line error,
+    not a rasterio warning printed before it."""
+    import warnings
+
+    import rasterio
+
+    with rasterio.open(tmp_path / "nocrs.tif", "w", driver="GTiff", width=512, height=512,
+                       count=3, dtype="uint8") as ds:  # fmt: skip
+        ds.write(np.full((3, 512, 512), 90, np.uint8))
+    recipe_path = tmp_path / "r.yaml"
+    recipe_path.write_text(
+        yaml.safe_dump({"name": "n", "cities": [{"id": "n1", "image": "nocrs.tif"}]})
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        plans, unknown = est.recipe_cities(load_recipe(recipe_path))
+    assert [(p.city_id, p.width, p.height) for p in plans] == [("n1", 512, 512)]
+    assert unknown == []
