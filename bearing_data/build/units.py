@@ -30,7 +30,7 @@ from bearing_data.build.sampling import BlockResult, GivenPose, SampleContext, r
 from bearing_data.build.tiling import make_grid, tile_step
 from bearing_data.dataset import load_dataset_city, read_city_record, update_sample_json
 from bearing_data.geometry import BlockIndex, GridSpec
-from bearing_data.io.codecs import atomic_path
+from bearing_data.io.codecs import atomic_path, write_array
 from bearing_data.io.journal import Journal, UnitRecord, write_unit_files
 from bearing_data.io.staging import JOURNAL_DIR, Stage
 from bearing_data.io.tables import read_table
@@ -99,8 +99,8 @@ def cache_pixels(stage_path: Path, city: CityImage) -> None:
               "query_dsm": None if q is None else q.dsm}  # fmt: skip
     for name, arr in arrays.items():
         if arr is not None:
-            with atomic_path(folder / f"{name}.npy") as part, open(part, "wb") as fh:
-                np.save(fh, arr)
+            with atomic_path(folder / f"{name}.npy") as part:
+                write_array(part, arr)
     (folder / "complete").touch()
 
 

@@ -8,6 +8,7 @@ read by :func:`read_image` and encoded by :func:`encode_image`.
 from __future__ import annotations
 
 import hashlib
+import io
 import os
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -32,6 +33,7 @@ __all__ = [
     "read_bytes",
     "read_image",
     "sha256_hex",
+    "write_array",
     "write_atomic",
     "write_bytes",
 ]
@@ -195,15 +197,49 @@ def read_bytes(path: str) -> bytes:
         os.close(fd)
 
 
+#: The most one ``write`` call hands the kernel. Linux sizes the page-cache folios of a
+#: buffered write by the call's length, and a call of 2 MiB or more takes 2 MiB folios; on a
+#: virtual machine whose host has reclaimed the guest's free 2 MiB blocks, filling those
+#: costs about 30x more CPU than 1 MiB writes (48 MB: 560 ms against 20 ms,
+#: ``benchmarks/write_chunks.py``). Small files are one call either way.
+WRITE_CHUNK = 1 << 20
+
+
 def write_bytes(path: str, data: bytes, *, dir_fd: int | None = None) -> None:
     """Write ``data`` to ``path`` (created or truncated) with the three system calls it
     needs (open, write, close), not the six of a Python file object: a build writes two
-    files per sample. With ``dir_fd`` (an open folder), ``path`` is a name in that folder,
-    and the kernel does not walk the folder's path again for every file."""
+    files per sample (larger data in :data:`WRITE_CHUNK` calls). With ``dir_fd`` (an open
+    folder), ``path`` is a name in that folder, and the kernel does not walk the folder's
+    path again for every file."""
     fd = os.open(path, _WRITE_FLAGS, 0o666, dir_fd=dir_fd)
     try:
-        view = memoryview(data)
-        while view:
-            view = view[os.write(fd, view) :]
+        _write_all(fd, memoryview(data))
+    finally:
+        os.close(fd)
+
+
+def _write_all(fd: int, view: memoryview) -> None:
+    """Write all of ``view`` (bytes) to ``fd``, at most :data:`WRITE_CHUNK` per call."""
+    while view:
+        view = view[os.write(fd, view[:WRITE_CHUNK]) :]
+
+
+def write_array(path: str | Path, array: NDArray[Any]) -> None:
+    """Write ``array`` to ``path`` as the ``.npy`` file ``np.save`` writes (a version 1.0
+    header, then the data in C order, or in Fortran order for an array laid out so), with
+    :func:`write_bytes`' chunked writes: ``np.save`` hands the kernel the whole array in one
+    call (see :data:`WRITE_CHUNK`)."""
+    if array.dtype.hasobject:
+        raise ValueError("write_array writes plain data; np.save pickles object arrays")
+    fields = np.lib.format.header_data_from_array_1_0(array)
+    data = array.T if fields["fortran_order"] else array  # either way C-contiguous below
+    if not data.flags.c_contiguous:
+        data = data.copy(order="C")
+    header = io.BytesIO()
+    np.lib.format.write_array_header_1_0(header, fields)
+    fd = os.open(path, _WRITE_FLAGS, 0o666)
+    try:
+        _write_all(fd, header.getbuffer())
+        _write_all(fd, data.reshape(-1).view(np.uint8).data)
     finally:
         os.close(fd)

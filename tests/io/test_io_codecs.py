@@ -1,13 +1,17 @@
-"""``io.codecs.read_bytes``: the bytes ``Path.read_bytes`` gives, and the same errors."""
+"""``io.codecs``' file primitives: ``read_bytes`` gives the bytes ``Path.read_bytes`` gives,
+with the same errors; ``write_bytes`` and ``write_array`` write what ``Path.write_bytes`` and
+``np.save`` write, handing the kernel at most ``WRITE_CHUNK`` bytes per call."""
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from bearing_data.io.codecs import read_bytes
+from bearing_data.io import codecs
+from bearing_data.io.codecs import WRITE_CHUNK, read_bytes, write_array, write_bytes
 
 
 @pytest.mark.parametrize("size", [0, 1, 4095, 4096, 70_000, 3 << 20])
@@ -29,3 +33,59 @@ def test_read_bytes_fails_as_open_does(tmp_path: Path, name: str, error: type[OS
     with pytest.raises(error) as got:
         read_bytes(str(path))
     assert got.value.strerror == want.value.strerror
+
+
+@pytest.fixture
+def write_sizes(monkeypatch: pytest.MonkeyPatch) -> list[int]:
+    """The length of every buffer the codecs hand to ``os.write``."""
+    sizes: list[int] = []
+    real = os.write
+
+    def write(fd: int, data: bytes | memoryview) -> int:
+        sizes.append(len(memoryview(data).cast("B")))
+        return real(fd, data)
+
+    monkeypatch.setattr(codecs.os, "write", write)
+    return sizes
+
+
+@pytest.mark.parametrize("size", [0, 5, WRITE_CHUNK, WRITE_CHUNK + 1, 5 * WRITE_CHUNK // 2])
+def test_write_bytes_writes_the_data_in_chunks(
+    tmp_path: Path, write_sizes: list[int], size: int
+) -> None:
+    data = np.random.default_rng(size).integers(0, 256, size, dtype=np.uint8).tobytes()
+    write_bytes(str(tmp_path / "f.bin"), data)
+    (tmp_path / "g.bin").write_bytes(data)
+    assert (tmp_path / "f.bin").read_bytes() == (tmp_path / "g.bin").read_bytes()
+    assert sum(write_sizes) == size
+    assert all(0 < n <= WRITE_CHUNK for n in write_sizes)
+    assert len(write_sizes) == -(-size // WRITE_CHUNK)  # the fewest calls
+
+
+@pytest.mark.parametrize(
+    "array",
+    [
+        np.arange(3 * 1024 * 700, dtype=np.uint8).reshape(1024, 700, 3),  # > 2 chunks
+        np.arange(3 * 1024 * 700, dtype=np.uint8).reshape(1024, 700, 3)[:, ::-1, ::-1],
+        np.random.default_rng(0).random((300, 500)) > 0.5,
+        np.linspace(-5, 5, 4000, dtype=np.float32).reshape(40, 100).T,  # Fortran order
+        np.zeros((0, 3), np.int16),
+        np.array(7.5),
+    ],
+    ids=["bgr", "reversed-view", "mask", "fortran-float32", "empty", "scalar"],
+)
+def test_write_array_writes_what_np_save_writes(
+    tmp_path: Path, write_sizes: list[int], array: np.ndarray
+) -> None:
+    write_array(tmp_path / "a.npy", array)
+    np.save(tmp_path / "b.npy", array)
+    assert (tmp_path / "a.npy").read_bytes() == (tmp_path / "b.npy").read_bytes()
+    assert all(n <= WRITE_CHUNK for n in write_sizes)
+    back = np.load(tmp_path / "a.npy", mmap_mode="r")
+    assert back.dtype == array.dtype and np.array_equal(back, array)
+
+
+def test_write_array_refuses_object_arrays(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="object"):
+        write_array(tmp_path / "a.npy", np.array([{"a": 1}], dtype=object))
+    assert not (tmp_path / "a.npy").exists()
