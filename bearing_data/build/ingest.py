@@ -12,8 +12,6 @@ from bearing_data.io.codecs import hash_file
 from bearing_data.progress import Progress
 from bearing_data.recipes import CitySpec, QuerySpec, Recipe, SyntheticSpec
 from bearing_data.sources.city import CityImage, QueryImage, load_city
-from bearing_data.sources.synth.epoch import generate_query_epoch
-from bearing_data.sources.synth.io import synthetic_city
 from bearing_data.sources.warp import load_warped_city, warp_query
 
 __all__ = ["ingest_city", "ingest_query", "ingest_with_progress", "input_record", "synthetic_query"]
@@ -22,6 +20,8 @@ __all__ = ["ingest_city", "ingest_query", "ingest_with_progress", "input_record"
 def ingest_city(spec: CitySpec, recipe: Recipe) -> tuple[CityImage, dict[str, Any]]:
     """Load (or generate) one city of a recipe; return it with its provenance record."""
     if spec.synthetic is not None:
+        from bearing_data.sources.synth.io import synthetic_city  # not loaded for file cities
+
         s = spec.synthetic
         city = synthetic_city(spec.id, seed=s.seed, size=s.size, gsd=s.gsd, center=s.center)
         if s.query is not None:
@@ -59,6 +59,8 @@ def ingest_city(spec: CitySpec, recipe: Recipe) -> tuple[CityImage, dict[str, An
 def synthetic_query(s: SyntheticSpec) -> QueryImage:
     """A synthetic city's query epoch (:func:`sources.synth.generate_query_epoch`) as the
     city's second epoch: every drawn value recorded, with its change mask and its own DSM."""
+    from bearing_data.sources.synth.epoch import generate_query_epoch
+
     epoch = generate_query_epoch(s.size, s.gsd, s.seed, s.query)
     record = {"kind": "synthetic", "params": epoch.params, "nodata_fraction": 0.0}
     return QueryImage(epoch.rgb, None, record, change_mask=epoch.change_mask, dsm=epoch.dsm)
