@@ -1,8 +1,9 @@
 """Bytes in and out: the one atomic write, file hash, JSON encoder and image codec.
 
 Every file the toolkit writes goes through :func:`write_bytes` (inside a stage) or
-:func:`write_atomic` (a lone file: write a ``.part`` beside it, then rename); every image is
-read by :func:`read_image` and encoded by :func:`encode_image`.
+:func:`write_atomic` (a lone file: write a ``.part`` beside it, then rename), the build's
+pixel cache through :func:`write_array`; every image is read by :func:`read_image` and
+encoded by :func:`encode_image`.
 """
 
 from __future__ import annotations
@@ -200,7 +201,7 @@ def read_bytes(path: str) -> bytes:
 #: The most one ``write`` call hands the kernel. Linux sizes the page-cache folios of a
 #: buffered write by the call's length, and a call of 2 MiB or more takes 2 MiB folios; on a
 #: virtual machine whose host has reclaimed the guest's free 2 MiB blocks, filling those
-#: costs about 30x more CPU than 1 MiB writes (48 MB: 560 ms against 20 ms,
+#: costs about 30x more CPU than 1 MiB calls (48 MB: 612 ms against 18 ms, medians of 8,
 #: ``benchmarks/write_chunks.py``). Small files are one call either way.
 WRITE_CHUNK = 1 << 20
 
