@@ -22,6 +22,10 @@ baseline's code (``PYTHONPATH=CHECKOUT``) and with this checkout's, alternately,
 baseline first; prints every run, the medians, and checks issue 19's target on them: this
 checkout's median <= 30 s, its median peak RSS and PSS no higher than the baseline's, and the
 same files with the same sha256 as the baseline's.
+
+``--cities N`` builds only the recipe's first N cities and ``--border`` sets
+``sampling.border``; such a variant is timed and compared the same way, without issue 19's
+30 s check (its target is the four-city recipe as it is).
 """
 
 from __future__ import annotations
@@ -183,12 +187,22 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--baseline", type=Path, default=None, help="checkout to compare with")
     ap.add_argument("--repeat", type=int, default=3, help="with --baseline: runs of each")
     ap.add_argument("--config", default="2 workers", help="with --baseline: the run to compare")
+    ap.add_argument("--cities", type=int, default=None, help="only the recipe's first N cities")
+    ap.add_argument(
+        "--border", choices=["constant", "reflect"], default=None, help="sampling.border to use"
+    )
     args = ap.parse_args(argv)
 
     if args.workdir is not None:
         args.workdir.mkdir(parents=True, exist_ok=True)
     work = Path(tempfile.mkdtemp(prefix="bearing-full-", dir=args.workdir))
     recipe = yaml.safe_load(args.recipe.read_text())
+    if args.cities is not None:
+        recipe["cities"] = recipe["cities"][: args.cities]
+    if args.border is not None:
+        recipe.setdefault("sampling", {})["border"] = args.border
+    # issue 19's targets are for the recipe as it is: a variant is timed and compared only
+    args.variant = args.cities is not None or args.border is not None
     print(f"cities of {args.recipe} as GeoTIFFs in {work / 'cities'} ...", flush=True)
     recipe_path = file_recipe(recipe, work, args.cities_from)
     n_cities = len(recipe["cities"])
@@ -236,13 +250,14 @@ def main(argv: list[str]) -> int:
             f"{one['wall_s'] / r['wall_s']:.2f}x | {r['peak_rss_mb']:.0f} | "
             f"{r['peak_pss_mb']:.0f} |"
         )
-    checks = [
-        ("byte-identical output (every file's sha256)", identical),
-        (f"2 workers <= 30 s (issue 19): {two['wall_s']:.1f} s", two["wall_s"] <= 30),
-        (f"2 workers >= 1.7x one worker on one thread: {speedup:.2f}x", speedup >= 1.7),
-        (f"peak memory with 2 workers < 2 GB: {two['peak_pss_mb']:.0f} MB PSS, "
-         f"{two['peak_rss_mb']:.0f} MB RSS", two["peak_rss_mb"] < 2048),
-    ]  # fmt: skip
+    checks = [("byte-identical output (every file's sha256)", identical)]
+    if not args.variant:
+        checks += [
+            (f"2 workers <= 30 s (issue 19): {two['wall_s']:.1f} s", two["wall_s"] <= 30),
+            (f"2 workers >= 1.7x one worker on one thread: {speedup:.2f}x", speedup >= 1.7),
+            (f"peak memory with 2 workers < 2 GB: {two['peak_pss_mb']:.0f} MB PSS, "
+             f"{two['peak_rss_mb']:.0f} MB RSS", two["peak_rss_mb"] < 2048),
+        ]  # fmt: skip
     lines += ["", *(f"{'PASS' if ok else 'FAIL'}  {text}" for text, ok in checks)]
     print("\n".join(lines))
     if args.json is not None:
@@ -296,12 +311,14 @@ def compare(args: argparse.Namespace, recipe: Path, work: Path) -> int:
     new, old = med["this"], med["baseline"]
     checks = [
         ("the same files as the baseline's (every sha256)", files["this"] == files["baseline"]),
-        (f"median wall <= 30 s (issue 19): {new['wall_s']:.1f} s", new["wall_s"] <= 30),
         (f"median peak RSS not higher: {new['peak_rss_mb']:.0f} against "
          f"{old['peak_rss_mb']:.0f} MB", new["peak_rss_mb"] <= old["peak_rss_mb"]),
         (f"median peak PSS not higher: {new['peak_pss_mb']:.0f} against "
          f"{old['peak_pss_mb']:.0f} MB", new["peak_pss_mb"] <= old["peak_pss_mb"]),
     ]  # fmt: skip
+    if not args.variant:
+        checks.insert(1, (f"median wall <= 30 s (issue 19): {new['wall_s']:.1f} s",
+                          new["wall_s"] <= 30))  # fmt: skip
     print("\n".join(f"{'PASS' if ok else 'FAIL'}  {text}" for text, ok in checks))
     if args.json is not None:
         args.json.write_text(json.dumps({"runs": runs, "medians": med}, indent=2))

@@ -6,8 +6,8 @@ the sub-pixel centre, so the cost is independent of the city size.
 
 A rotated patch walks the city's rows diagonally, one cache line per output pixel, which the
 memory prefetcher cannot follow; so a block's patches are warped from one contiguous copy of
-the part of the city they read (:func:`footprints_window`), small enough to stay in the
-core's cache for all of them.
+the part of the city they read (:func:`footprints_window`, :func:`block_source`), small enough
+to stay in the core's cache for all of them.
 """
 
 from __future__ import annotations
@@ -22,11 +22,13 @@ from numpy.typing import NDArray
 from bearing_data.geometry import Window, intersection_area, patch_affine, patch_corners
 
 __all__ = [
+    "block_source",
     "extract_patch",
     "footprint_fraction_invalid",
     "footprints_window",
     "outside_fraction",
     "outside_fractions",
+    "patch_bgr",
     "warp_patch",
 ]
 
@@ -72,6 +74,27 @@ def warp_patch(
         borderValue=0,
     )
     return np.asarray(out, dtype=np.uint8)
+
+
+def block_source(
+    crop: NDArray[np.uint8], border: Literal["constant", "reflect"] = "constant"
+) -> NDArray[np.uint8]:
+    """The contiguous copy of a BGR crop (:func:`footprints_window`) that a block's patches
+    are warped from: BGR, or BGRA under ``reflect``, where OpenCV's bilinear warp of four
+    channels is about 2x faster than of three and gives the same three (its ``constant``
+    warp is as fast either way; ``benchmarks/warp_channels.py``); :func:`patch_bgr` takes
+    the fourth off again."""
+    if border == "reflect" and crop.ndim == 3 and crop.shape[2] == 3:
+        return np.asarray(cv2.cvtColor(crop, cv2.COLOR_BGR2BGRA), dtype=np.uint8)
+    return np.ascontiguousarray(crop)
+
+
+def patch_bgr(patch: NDArray[np.uint8]) -> NDArray[np.uint8]:
+    """A patch warped from a :func:`block_source` as the contiguous BGR patch it stands for
+    (OpenCV drops the fourth channel about 20x faster than numpy copies a 3-of-4 view)."""
+    if patch.ndim == 3 and patch.shape[2] == 4:
+        return np.asarray(cv2.cvtColor(patch, cv2.COLOR_BGRA2BGR), dtype=np.uint8)
+    return patch
 
 
 def footprints_window(corners: NDArray[np.float64], image: Window) -> Window | None:

@@ -21,9 +21,11 @@ from bearing_data.build.records import (
     sample_records,
 )
 from bearing_data.build.rendering import (
+    block_source,
     footprint_fraction_invalid,
     footprints_window,
     outside_fractions,
+    patch_bgr,
     warp_patch,
 )
 from bearing_data.geometry import (
@@ -191,14 +193,15 @@ def render_block(
     source, ox, oy = city.bgr, 0, 0
     query = None if city.query is None else city.query.bgr
     box = footprints_window(corners, full)
+    border = ctx.sampling.border
     if box is not None:  # warp from a cached copy of the part the block's patches read
         source, ox, oy = (
-            np.ascontiguousarray(city.bgr[box.slices()]),
+            block_source(city.bgr[box.slices()], border),
             int(box.col_off),
             int(box.row_off),
         )
         if query is not None:
-            query = np.ascontiguousarray(query[box.slices()])
+            query = block_source(query[box.slices()], border)
     iou_table = footprint_ious(corners, [grid.tile_window(t) for t in slots], float(size * size))
     block_id = block.name(cid)
     frame = BlockFrame(
@@ -233,14 +236,14 @@ def render_block(
     lons, lats, convergence, gsds = lon.tolist(), lat.tolist(), up_az.tolist(), step.tolist()
     m_lons, m_lats = m_lon.tolist(), m_lat.tolist()
 
-    border, fmt, quality = ctx.sampling.border, frame.image_format, ctx.output.jpeg_quality
+    fmt, quality = frame.image_format, ctx.output.jpeg_quality
     sids = [sample_id(cid, block, i) for i in range(len(poses))]
     images: list[tuple[str, bytes]] = []
     for i, sid in enumerate(sids):
-        patch = warp_patch(source, affines[i], size, border=border)
+        patch = patch_bgr(warp_patch(source, affines[i], size, border=border))
         images.append((frame.image_path(sid), encode_image(patch, fmt, quality, bgr=True)))
         if query is not None:  # the same pose cut from the second epoch, the same way
-            qpatch = warp_patch(query, affines[i], size, border=border)
+            qpatch = patch_bgr(warp_patch(query, affines[i], size, border=border))
             qimage = encode_image(qpatch, fmt, quality, bgr=True)
             images.append((str(frame.query_path(sid)), qimage))
     values = BlockValues(
