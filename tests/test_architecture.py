@@ -5,6 +5,8 @@ the model package, and a thin CLI."""
 from __future__ import annotations
 
 import ast
+import fnmatch
+import tomllib
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -146,3 +148,23 @@ def test_torch_only_in_the_model_package() -> None:
 def test_test_file_names_are_unique() -> None:
     names = [p.name for p in (ROOT / "tests").rglob("test_*.py")]
     assert sorted({n for n in names if names.count(n) > 1}) == []
+
+
+#: pytest's own ``norecursedirs`` when a project sets none (it skips folders named ``build``).
+PYTEST_DEFAULT_NORECURSE = ["*.egg", ".*", "_darcs", "build", "CVS", "dist", "node_modules",
+                            "venv", "{arch}"]  # fmt: skip
+
+
+def test_every_test_folder_is_collected() -> None:
+    """No folder under tests/ matches a ``norecursedirs`` pattern, so ``python -m pytest`` (the
+    README's and CI's command) runs every test module: tests/build mirrors bearing_data/build."""
+    config = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["pytest"]
+    patterns = config["ini_options"].get("norecursedirs", PYTEST_DEFAULT_NORECURSE)
+    folders = [p for p in (ROOT / "tests").rglob("*") if p.is_dir() and p.name != "__pycache__"]
+    skipped = [
+        str(p.relative_to(ROOT))
+        for p in folders
+        if any(fnmatch.fnmatch(p.name, pat) for pat in patterns) and any(p.glob("test_*.py"))
+    ]
+    assert skipped == []
+    assert (ROOT / "tests" / "build") in folders

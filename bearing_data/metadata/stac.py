@@ -43,8 +43,8 @@ __all__ = ["UNKNOWN_TIME", "StacReport", "stac_catalog", "write_stac"]
 #: The range a city Item spans when its acquisition date is unknown (STAC needs a datetime
 #: or a range); the Item also says ``bearing_data:acquired: unknown``.
 UNKNOWN_TIME = (
-    dt.datetime(1, 1, 1, tzinfo=dt.timezone.utc),
-    dt.datetime(9999, 12, 31, 23, 59, 59, tzinfo=dt.timezone.utc),
+    dt.datetime(1, 1, 1, tzinfo=dt.UTC),
+    dt.datetime(9999, 12, 31, 23, 59, 59, tzinfo=dt.UTC),
 )
 _GEOTIFF = "image/tiff; application=geotiff"
 _TIME_KEYS = ("start_datetime", "end_datetime", "bearing_data:acquired")
@@ -89,7 +89,7 @@ def _city_item(pystac: Any, info: DatasetInfo, city: CityInfo, date: str | None)
     root = info.root.resolve()
     ring = city.ring()
     props: dict[str, Any] = {"gsd": float(city.record.get("gsd_m", 0.0)), "title": city.city_id}
-    when = dt.datetime.fromisoformat(date).replace(tzinfo=dt.timezone.utc) if date else None
+    when = dt.datetime.fromisoformat(date).replace(tzinfo=dt.UTC) if date else None
     if when is None:
         props |= {
             "start_datetime": UNKNOWN_TIME[0].isoformat().replace("+00:00", "Z"),
@@ -232,8 +232,8 @@ def stac_catalog(info: DatasetInfo, out: Path, license: str) -> tuple[Any, dict[
     known = sorted(d for d in dates.values() if d)
     span = (
         [
-            dt.datetime.fromisoformat(known[0]).replace(tzinfo=dt.timezone.utc),
-            dt.datetime.fromisoformat(known[-1]).replace(tzinfo=dt.timezone.utc),
+            dt.datetime.fromisoformat(known[0]).replace(tzinfo=dt.UTC),
+            dt.datetime.fromisoformat(known[-1]).replace(tzinfo=dt.UTC),
         ]
         if (known and len(known) == len(dates))
         else [None, None]
