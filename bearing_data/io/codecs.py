@@ -214,7 +214,7 @@ def write_bytes(path: str, data: bytes, *, dir_fd: int | None = None) -> None:
     path again for every file."""
     fd = os.open(path, _WRITE_FLAGS, 0o666, dir_fd=dir_fd)
     try:
-        _write_all(fd, memoryview(data))
+        _write_all(fd, memoryview(data).cast("B"))  # lengths in bytes, whatever the buffer
     finally:
         os.close(fd)
 

@@ -89,3 +89,12 @@ def test_write_array_refuses_object_arrays(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="object"):
         write_array(tmp_path / "a.npy", np.array([{"a": 1}], dtype=object))
     assert not (tmp_path / "a.npy").exists()
+
+
+def test_write_bytes_counts_bytes_of_any_buffer(tmp_path: Path, write_sizes: list[int]) -> None:
+    """A buffer of 8-byte items (here a float64 array's memoryview) is written whole, and its
+    chunks are counted in bytes, not items."""
+    values = np.arange(WRITE_CHUNK // 4, dtype=np.float64)  # 2 MiB of data
+    write_bytes(str(tmp_path / "f.bin"), memoryview(values))
+    assert (tmp_path / "f.bin").read_bytes() == values.tobytes()
+    assert write_sizes == [WRITE_CHUNK, WRITE_CHUNK]
