@@ -31,8 +31,7 @@ from bearing_data.parallel import Scheduler
 from bearing_data.recipes import CitySpec, Recipe
 from bearing_data.sources.city import RASTER_SUFFIXES, fit_window
 from bearing_data.sources.grid import target_grid
-from bearing_data.sources.warp import _open as open_raster
-from bearing_data.sources.warp import source_extent
+from bearing_data.sources.warp import open_raster, source_extent
 
 __all__ = [
     "MAX_FILES",

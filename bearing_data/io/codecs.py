@@ -212,17 +212,20 @@ def write_bytes(path: str, data: bytes, *, dir_fd: int | None = None) -> None:
     files per sample (larger data in :data:`WRITE_CHUNK` calls). With ``dir_fd`` (an open
     folder), ``path`` is a name in that folder, and the kernel does not walk the folder's
     path again for every file."""
+    _write_parts(path, [memoryview(data)], dir_fd)
+
+
+def _write_parts(path: str | Path, parts: list[memoryview], dir_fd: int | None = None) -> None:
+    """Create or truncate ``path`` and write ``parts`` in turn, in calls of at most
+    :data:`WRITE_CHUNK` bytes (lengths in bytes, whatever each buffer's items)."""
     fd = os.open(path, _WRITE_FLAGS, 0o666, dir_fd=dir_fd)
     try:
-        _write_all(fd, memoryview(data).cast("B"))  # lengths in bytes, whatever the buffer
+        for part in parts:
+            view = part.cast("B")
+            while view:
+                view = view[os.write(fd, view[:WRITE_CHUNK]) :]
     finally:
         os.close(fd)
-
-
-def _write_all(fd: int, view: memoryview) -> None:
-    """Write all of ``view`` (bytes) to ``fd``, at most :data:`WRITE_CHUNK` per call."""
-    while view:
-        view = view[os.write(fd, view[:WRITE_CHUNK]) :]
 
 
 def write_array(path: str | Path, array: NDArray[Any]) -> None:
@@ -238,9 +241,4 @@ def write_array(path: str | Path, array: NDArray[Any]) -> None:
         data = data.copy(order="C")
     header = io.BytesIO()
     np.lib.format.write_array_header_1_0(header, fields)
-    fd = os.open(path, _WRITE_FLAGS, 0o666)
-    try:
-        _write_all(fd, header.getbuffer())
-        _write_all(fd, data.reshape(-1).view(np.uint8).data)
-    finally:
-        os.close(fd)
+    _write_parts(path, [header.getbuffer(), data.reshape(-1).view(np.uint8).data])

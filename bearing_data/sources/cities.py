@@ -42,9 +42,8 @@ from bearing_data.schemas import validator
 from bearing_data.sources.georef import WGS84, normalize_lon
 from bearing_data.sources.grid import Bounds, aoi_side_px, target_crs
 from bearing_data.sources.warp import _georeference as file_georeference
-from bearing_data.sources.warp import _open as open_raster
 from bearing_data.sources.warp import _reason as reason
-from bearing_data.sources.warp import source_extent
+from bearing_data.sources.warp import open_raster, source_extent
 
 __all__ = [
     "CELLS",

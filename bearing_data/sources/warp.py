@@ -59,6 +59,7 @@ __all__ = [
     "RESAMPLING",
     "WarpSpec",
     "load_warped_city",
+    "open_raster",
     "read_onto_grid",
     "reproject_dsm",
     "source_extent",
@@ -102,7 +103,7 @@ def _reason(exc: RasterioError) -> str:
     return (text.strip().splitlines() or [type(exc).__name__])[0]
 
 
-def _open(path: Path, **kw: Any) -> Any:
+def open_raster(path: Path, **kw: Any) -> Any:
     """A rasterio dataset, with missing files and GDAL errors as one-line image errors."""
     if not path.is_file():
         raise ImageReadError(path, "no such file", "check the path in the recipe")
@@ -157,7 +158,7 @@ def source_extent(paths: tuple[Path, ...]) -> tuple[SourceExtent, int, str, list
     each: list[SourceExtent] = []
     count, dtype, bounds = 0, "", [np.inf, np.inf, -np.inf, -np.inf]
     for path in paths:
-        with _open(path) as ds:
+        with open_raster(path) as ds:
             crs, tf = _georeference(ds, path)
             box = _corner_bounds(tf, ds.width, ds.height)
             ext = SourceExtent(crs, box, tf, ds.width, ds.height)
@@ -193,7 +194,7 @@ def choose_bands(path: Path, count: int, bands: tuple[int, int, int] | None) -> 
                 f"give bands between 1 and {count}",
             )
         return bands
-    with _open(path) as ds:
+    with open_raster(path) as ds:
         interp = list(ds.colorinterp)
     wanted = (ColorInterp.red, ColorInterp.green, ColorInterp.blue)
     if all(c in interp for c in wanted):
@@ -204,7 +205,7 @@ def choose_bands(path: Path, count: int, bands: tuple[int, int, int] | None) -> 
 def overview_level(path: Path, ratio: float) -> int | None:
     """The overview to read for a target ``ratio`` times coarser than the source (gdalwarp's
     ``-ovr AUTO``: the coarsest overview at most that coarse); None = full resolution."""
-    with _open(path) as ds:
+    with open_raster(path) as ds:
         factors = ds.overviews(1) if ds.crs else []  # sidecar and GCP/RPC: full resolution
     usable = [i for i, f in enumerate(factors) if f <= ratio * (1 + 1e-6)]
     return usable[-1] if usable else None
@@ -267,7 +268,7 @@ def read_onto_grid(
     pass (a separate mask read, from the nodata value or the alpha, warps everything again)."""
     kw = {} if overview is None else {"overview_level": overview}
     try:
-        with rasterio.Env(GDAL_NUM_THREADS=GDAL_THREADS.get()), _open(path, **kw) as src:
+        with rasterio.Env(GDAL_NUM_THREADS=GDAL_THREADS.get()), open_raster(path, **kw) as src:
             if control_points(src) is not None:
                 return _tied_pixels(_reproject_tied(src, grid, bands, Resampling[resampling]),
                                     src.dtypes[0])  # fmt: skip
@@ -296,7 +297,7 @@ def check_tied(paths: tuple[Path, ...], request: GridRequest) -> None:
     if request.gsd is not None or request.crs is not None:
         return
     for path in paths:
-        with _open(path) as ds:
+        with open_raster(path) as ds:
             kind = control_points(ds)
         if kind is not None:
             raise refuse_control_points(path, kind)
@@ -436,7 +437,7 @@ def reproject_dsm(path: Path, grid: TargetGrid) -> tuple[NDArray[np.float32], di
     """A DSM on any grid and CRS reprojected bilinearly onto the city grid; nodata (and
     everything outside the DSM) becomes NaN. Returns it with its record."""
     try:
-        with _open(path) as src:
+        with open_raster(path) as src:
             nodata = src.nodata
             if control_points(src) is not None:
                 dsm = _reproject_tied(src, grid, (1,), Resampling.bilinear)[0]
