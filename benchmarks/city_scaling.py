@@ -152,17 +152,18 @@ def build_once(recipe: Path, out: Path, workers: int) -> dict[str, Any]:
                      env=threads)  # fmt: skip
     return {"workers": workers, "seconds": r["seconds"], "tree_peak_mb": r["tree_peak_mb"],
             "max_process_mb": r["max_process_mb"], "driver_cpu_s": r["driver_cpu_s"],
-            "cpu_s": r["cpu_s"], "busiest_cpu_s": r["process_cpu_s"][0],
+            "cpu_s": r["cpu_s"], "sys_s": r["sys_s"], "busiest_cpu_s": r["process_cpu_s"][0],
             "summary": r["stderr"].strip().splitlines()[-1]}  # fmt: skip
 
 
 def report(result: dict[str, Any]) -> None:
     print(f"source: {result['source']}; {result['built']} cities of {result['px']} px, "
           f"load average before {result['load_before']}, after {result['load_after']}")  # fmt: skip
-    print("run | workers (threads each) | wall s | CPU s (all processes) | busiest process "
-          "CPU s | driver CPU s | tree peak MB | largest process MB")  # fmt: skip
+    print("run | workers (threads each) | wall s | CPU s (all processes) | of them in the kernel "
+          "| busiest process CPU s | driver CPU s | tree peak MB | largest process MB")  # fmt: skip
     for i, b in enumerate(result["builds"]):
         print(f"{i // 2 + 1} | {b['workers']} (1) | {b['seconds']:.1f} | {b['cpu_s']:.1f} | "
+              f"{b['sys_s']:.1f} | "
               f"{b['busiest_cpu_s']:.1f} | {b['driver_cpu_s']:.1f} | {b['tree_peak_mb']:.0f} | "
               f"{b['max_process_mb']:.0f}")  # fmt: skip
     cores = result["cores"]

@@ -124,7 +124,8 @@ def run_build(
     text, _ = proc.communicate()
     wall = time.perf_counter() - t0
     r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
-    cpu = (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)  # the child and its workers
+    sys_s = r1.ru_stime - r0.ru_stime  # the kernel's share: see fresh_memory.py
+    cpu = (r1.ru_utime - r0.ru_utime) + sys_s  # the child and its workers
     sampler.join()
     if proc.returncode != 0:
         raise SystemExit(f"build failed ({' '.join(options)}):\n{text.decode()[-2000:]}")
@@ -133,6 +134,7 @@ def run_build(
     return {
         "wall_s": wall,
         "cpu_s": cpu,
+        "sys_s": sys_s,
         "samples": samples,
         "samples_per_s": samples / wall,
         "peak_rss_mb": peak["rss"] / 1024,
@@ -224,7 +226,8 @@ def main(argv: list[str]) -> int:
             shutil.rmtree(out)
             r = results[name]
             print(
-                f"  {r['wall_s']:.1f} s ({r['cpu_s']:.1f} CPU s), {r['samples_per_s']:.0f} "
+                f"  {r['wall_s']:.1f} s ({r['cpu_s']:.1f} CPU s, {r['sys_s']:.1f} of them in the "
+                f"kernel), {r['samples_per_s']:.0f} "
                 "samples/s, peak "
                 f"{r['peak_rss_mb']:.0f} MB RSS / {r['peak_pss_mb']:.0f} MB PSS",
                 flush=True,
@@ -295,18 +298,22 @@ def compare(args: argparse.Namespace, recipe: Path, work: Path) -> int:
             files.setdefault(tag, r.pop("files"))
             runs[tag].append(r)
             mem = f"{r['peak_rss_mb']:.0f} MB RSS / {r['peak_pss_mb']:.0f} MB PSS"
-            print(f"  {tag:8s} run {i + 1}: {r['wall_s']:.1f} s ({r['cpu_s']:.1f} CPU s), "
+            print(f"  {tag:8s} run {i + 1}: {r['wall_s']:.1f} s ({r['cpu_s']:.1f} CPU s, "
+                  f"{r['sys_s']:.1f} in the kernel), "
                   f"peak {mem}", flush=True)  # fmt: skip
     med = {tag: {k: statistics.median(r[k] for r in rs) for k in
-                 ("wall_s", "cpu_s", "peak_rss_mb", "peak_pss_mb")}
+                 ("wall_s", "cpu_s", "sys_s", "peak_rss_mb", "peak_pss_mb")}
            for tag, rs in runs.items()}  # fmt: skip
     print(f"\n{name}, {args.repeat} runs each, alternating, baseline {checkouts['baseline']}; "
           f"{os.cpu_count()} cores, load {os.getloadavg()[0]:.2f}")  # fmt: skip
-    print("| code | wall (s) | CPU (s) | peak RSS (MB) | peak PSS (MB) | every run's wall (s) |")
-    print("|---|---|---|---|---|---|")
+    print(
+        "| code | wall (s) | CPU (s) | kernel CPU (s) | peak RSS (MB) | peak PSS (MB) | "
+        "every run's wall (s) |"
+    )
+    print("|---|---|---|---|---|---|---|")
     for tag, m in med.items():
         walls = ", ".join(f"{r['wall_s']:.1f}" for r in runs[tag])
-        print(f"| {tag} (median) | {m['wall_s']:.1f} | {m['cpu_s']:.1f} | "
+        print(f"| {tag} (median) | {m['wall_s']:.1f} | {m['cpu_s']:.1f} | {m['sys_s']:.1f} | "
               f"{m['peak_rss_mb']:.0f} | {m['peak_pss_mb']:.0f} | {walls} |")  # fmt: skip
     new, old = med["this"], med["baseline"]
     checks = [

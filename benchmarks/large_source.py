@@ -189,7 +189,7 @@ def run_measured(
         raise SystemExit(f"{' '.join(cmd[3:])} failed:\n{err}")
     cpu = usage.ru_utime + usage.ru_stime  # the child and the descendants it reaped
     return {"seconds": seconds, "tree_peak_mb": peak / 2**20, "driver_cpu_s": driver_cpu,
-            "cpu_s": cpu, "process_cpu_s": cpus,
+            "cpu_s": cpu, "sys_s": usage.ru_stime, "process_cpu_s": cpus,
             "max_process_mb": usage.ru_maxrss / 1024, "stdout": out, "stderr": err}  # fmt: skip
 
 

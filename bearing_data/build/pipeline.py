@@ -301,7 +301,7 @@ def build(
         # Cities are collected in recipe order, each as soon as all its block units have
         # ended, and let go: their rows as CSV text, not held as the units' records.
         sampling: dict[str, CitySampling] = {}
-        samples: dict[str, tuple[int, str]] = {}
+        samples: dict[str, tuple[int, bytes]] = {}
         order = [spec.id for spec in recipe.cities]
 
         def collect(wait: bool) -> None:
@@ -325,8 +325,8 @@ def build(
         collect(wait=True)
         ex.close(wait=False)  # every unit has ended: the workers go while the manifest is made
         empty = metadata_frame([], has_uav=recipe.uav is not None, has_query=recipe.has_query)
-        header = table_to_csv(empty).strip() + "\n"
-        stage.write_text(layout.METADATA, header + "".join(samples[k][1] for k in sorted(samples)))
+        header = (table_to_csv(empty).strip() + "\n").encode()
+        stage.write_parts(layout.METADATA, [header, *(samples[k][1] for k in sorted(samples))])
         counts[layout.METADATA.removesuffix(".csv")] = sum(n for n, _ in samples.values())
         update_manifest(stage, manifest_sections(recipe, report.cities, stage, counts))
     if overwrite:
@@ -381,13 +381,14 @@ def _collect(
     recipe: Recipe,
     progress: Progress,
     report: BuildReport,
-    samples: dict[str, tuple[int, str]],
+    samples: dict[str, tuple[int, bytes]],
 ) -> None:
-    """Finish one city of a build: its metadata rows as CSV lines (row count, text) into
+    """Finish one city of a build: its metadata rows as CSV lines (row count, UTF-8 text) into
     ``samples``, its completed report into ``report``."""
     creport, frame = finish_sampling(stage, sampling, recipe, progress)
     frame = sort_table(layout.METADATA, frame)
-    samples[creport.city_id] = (len(frame), table_to_csv(frame, header=False) if len(frame) else "")
+    text = table_to_csv(frame, header=False).encode() if len(frame) else b""
+    samples[creport.city_id] = (len(frame), text)
     report.cities.append(creport)
 
 

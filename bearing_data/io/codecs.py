@@ -11,7 +11,7 @@ from __future__ import annotations
 import hashlib
 import io
 import os
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,6 +37,7 @@ __all__ = [
     "write_array",
     "write_atomic",
     "write_bytes",
+    "write_parts",
 ]
 
 
@@ -52,6 +53,14 @@ class FileRecord:
     def of(cls, path: str, data: bytes) -> FileRecord:
         """The record of ``data`` written at ``path``."""
         return cls(path, len(data), sha256_hex(data))
+
+    @classmethod
+    def of_parts(cls, path: str, parts: Sequence[bytes]) -> FileRecord:
+        """The record of the concatenation of ``parts`` (:func:`write_parts`)."""
+        h = hashlib.sha256()
+        for part in parts:
+            h.update(part)
+        return cls(path, sum(map(len, parts)), h.hexdigest())
 
 
 def sha256_hex(data: bytes) -> str:
@@ -213,6 +222,14 @@ def write_bytes(path: str, data: bytes, *, dir_fd: int | None = None) -> None:
     folder), ``path`` is a name in that folder, and the kernel does not walk the folder's
     path again for every file."""
     _write_parts(path, [memoryview(data)], dir_fd)
+
+
+def write_parts(path: str | Path, parts: Sequence[bytes]) -> None:
+    """:func:`write_bytes` of the concatenation of ``parts``, without making it: a large file
+    built in pieces (``metadata.csv``, a city at a time) is written from the pieces, as a
+    joined copy would be memory touched for the first time (slow on a virtual machine whose
+    host takes freed memory back: ``benchmarks/fresh_memory.py``)."""
+    _write_parts(path, [memoryview(p) for p in parts])
 
 
 def _write_parts(path: str | Path, parts: list[memoryview], dir_fd: int | None = None) -> None:

@@ -14,9 +14,9 @@ import sys
 import tempfile
 import uuid
 from collections import deque
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable, Iterator, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
-from contextlib import contextmanager, suppress
+from contextlib import contextmanager, nullcontext, suppress
 from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
 from typing import Any
@@ -26,11 +26,13 @@ import orjson
 from bearing_data.errors import OutputPathError, environment_error
 from bearing_data.io.codecs import (
     FileRecord,
+    atomic_path,
     hash_file,
     json_bytes,
     sha256_hex,
     write_atomic,
     write_bytes,
+    write_parts,
 )
 
 __all__ = [
@@ -316,6 +318,15 @@ class Stage:
 
     def write_text(self, rel: str, text: str) -> FileRecord:
         return self.write_bytes(rel, text.encode("utf-8"))
+
+    def write_parts(self, rel: str, parts: Sequence[bytes]) -> FileRecord:
+        """:meth:`write_bytes` of the joined ``parts``, written from them
+        (:func:`~bearing_data.io.codecs.write_parts`)."""
+        target = self.file(key := relkey(rel))
+        with atomic_path(target) if self.resumable else nullcontext(target) as part:
+            write_parts(part, parts)
+        self.records[key] = rec = FileRecord.of_parts(key, parts)
+        return rec
 
     def write_json(self, rel: str, obj: Any) -> FileRecord:
         """Stage a JSON file (2-space indent, keys in insertion order, UTF-8, trailing newline)."""

@@ -4,6 +4,7 @@ with the same errors; ``write_bytes`` and ``write_array`` write what ``Path.writ
 
 from __future__ import annotations
 
+import hashlib
 import os
 from pathlib import Path
 
@@ -11,7 +12,14 @@ import numpy as np
 import pytest
 
 from bearing_data.io import codecs
-from bearing_data.io.codecs import WRITE_CHUNK, read_bytes, write_array, write_bytes
+from bearing_data.io.codecs import (
+    WRITE_CHUNK,
+    FileRecord,
+    read_bytes,
+    write_array,
+    write_bytes,
+    write_parts,
+)
 
 
 @pytest.mark.parametrize("size", [0, 1, 4095, 4096, 70_000, 3 << 20])
@@ -98,3 +106,22 @@ def test_write_bytes_counts_bytes_of_any_buffer(tmp_path: Path, write_sizes: lis
     write_bytes(str(tmp_path / "f.bin"), memoryview(values))
     assert (tmp_path / "f.bin").read_bytes() == values.tobytes()
     assert write_sizes == [WRITE_CHUNK, WRITE_CHUNK]
+
+
+@pytest.mark.parametrize(
+    "sizes", [[], [0], [3, 0, 5], [WRITE_CHUNK - 1, 2, WRITE_CHUNK + 7], [5 * WRITE_CHUNK // 2]]
+)
+def test_write_parts_writes_the_joined_parts(
+    tmp_path: Path, write_sizes: list[int], sizes: list[int]
+) -> None:
+    rng = np.random.default_rng(len(sizes))
+    parts = [rng.integers(0, 256, n, dtype=np.uint8).tobytes() for n in sizes]
+    write_parts(tmp_path / "f.bin", parts)
+    joined = b"".join(parts)
+    assert (tmp_path / "f.bin").read_bytes() == joined
+    assert all(0 < n <= WRITE_CHUNK for n in write_sizes)
+    assert sum(write_sizes) == len(joined)
+    # the record of the parts is the record of the joined bytes (hashlib over the whole)
+    assert FileRecord.of_parts("f.bin", parts) == FileRecord(
+        "f.bin", len(joined), hashlib.sha256(joined).hexdigest()
+    )

@@ -17,6 +17,7 @@ from bearing_data.errors import DiskFullError, OutputPathError, StorageError
 from bearing_data.io import staging
 from bearing_data.io.staging import (
     STAGING_PREFIX,
+    Stage,
     check_output_path,
     stage_file,
     stage_files,
@@ -146,6 +147,21 @@ def test_stage_files_match_stage_file(tmp_path: Path) -> None:
     assert sorted(p.relative_to(batched) for p in batched.rglob("*")) == sorted(
         p.relative_to(single) for p in single.rglob("*")
     )
+
+
+@pytest.mark.parametrize("resumable", [False, True])
+def test_write_parts_stages_what_write_bytes_stages(tmp_path: Path, resumable: bool) -> None:
+    parts = [b"sample_id,city_id\n", b"", "a,\u00e9\n".encode(), b"b,c\n" * 5000]
+    stages = [Stage(root=tmp_path, path=tmp_path / name, resumable=resumable)
+              for name in ("parts", "whole")]  # fmt: skip
+    got = stages[0].write_parts("t/./metadata.csv", parts)
+    want = stages[1].write_bytes("t/./metadata.csv", b"".join(parts))
+    assert got == want and stages[0].records == stages[1].records
+    assert (tmp_path / "parts/t/metadata.csv").read_bytes() == b"".join(parts)
+    assert sorted(p.name for p in (tmp_path / "parts").rglob("*")) == ["metadata.csv", "t"]
+    with pytest.raises(OutputPathError):
+        stages[0].write_parts("../out.csv", parts)
+    assert not (tmp_path / "out.csv").exists()
 
 
 def test_stage_files_refuse_paths_that_escape(tmp_path: Path) -> None:
