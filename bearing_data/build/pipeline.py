@@ -220,7 +220,8 @@ def sample_dataset(
             )
         frames = {}
         for s in started:
-            creport, frames[s.city_id] = finish_sampling(stage, s, recipe, progress)
+            creport, rows = finish_sampling(stage, s, recipe, progress)
+            frames[s.city_id] = rows.frame()
             report.cities.append(creport)
         meta = _merge_samples(stage, frames)
         report.invalidated = invalidate_derived(stage, meta)
@@ -385,10 +386,8 @@ def _collect(
 ) -> None:
     """Finish one city of a build: its metadata rows as CSV lines (row count, UTF-8 text) into
     ``samples``, its completed report into ``report``."""
-    creport, frame = finish_sampling(stage, sampling, recipe, progress)
-    frame = sort_table(layout.METADATA, frame)
-    text = table_to_csv(frame, header=False).encode() if len(frame) else b""
-    samples[creport.city_id] = (len(frame), text)
+    creport, rows = finish_sampling(stage, sampling, recipe, progress)
+    samples[creport.city_id] = (rows.n, rows.csv_lines().encode())
     report.cities.append(creport)
 
 

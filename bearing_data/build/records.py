@@ -21,6 +21,7 @@ __all__ = [
     "SAMPLE_SCHEMA_VERSION",
     "BlockFrame",
     "BlockValues",
+    "metadata_columns",
     "metadata_frame",
     "metadata_rows",
     "sample_records",
@@ -210,14 +211,19 @@ def metadata_rows(f: BlockFrame, b: BlockValues) -> list[dict[str, Any]]:
     return out
 
 
+def metadata_columns(has_uav: bool, has_query: bool = False) -> list[str]:
+    """The columns of a build's metadata.csv: the canonical ones, then ``uav_path`` when the
+    recipe renders UAV views, then ``query_path`` when a city has a query image."""
+    return list(METADATA_COLUMNS) + ["uav_path"] * has_uav + ["query_path"] * has_query
+
+
 def metadata_frame(
     rows: list[dict[str, Any]], *, has_uav: bool, has_query: bool = False
 ) -> pd.DataFrame:
     """metadata.csv rows as a table with the canonical columns (``uav_path`` after them when
     the recipe renders UAV views, then ``query_path`` when a city has a query image: empty
     for the samples of the other cities)."""
-    columns = list(METADATA_COLUMNS) + ["uav_path"] * has_uav + ["query_path"] * has_query
-    frame = pd.DataFrame(rows, columns=columns)
+    frame = pd.DataFrame(rows, columns=metadata_columns(has_uav, has_query))
     if has_query:
         paths = frame["query_path"].astype(object)
         frame["query_path"] = paths.where(paths.notna(), "")

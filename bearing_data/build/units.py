@@ -15,7 +15,7 @@ import os
 import sys
 from collections.abc import Iterator
 from contextlib import suppress
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -24,7 +24,7 @@ import pandas as pd
 
 from bearing_data import layout
 from bearing_data.build.ingest import ingest_city
-from bearing_data.build.records import metadata_frame
+from bearing_data.build.records import metadata_columns, metadata_frame
 from bearing_data.build.reports import CityReport
 from bearing_data.build.sampling import BlockResult, GivenPose, SampleContext, render_block
 from bearing_data.build.tiling import make_grid, tile_step
@@ -33,7 +33,7 @@ from bearing_data.geometry import BlockIndex, GridSpec
 from bearing_data.io.codecs import atomic_path, write_array
 from bearing_data.io.journal import Journal, UnitRecord, write_unit_files
 from bearing_data.io.staging import JOURNAL_DIR, Stage
-from bearing_data.io.tables import read_table
+from bearing_data.io.tables import read_table, rows_csv, rows_from_csv, sort_table, table_to_csv
 from bearing_data.parallel import Executor, LastOpened, Pending, Scheduler, thread_safe
 from bearing_data.progress import NULL_PROGRESS, Progress
 from bearing_data.recipes import CitySpec, Recipe
@@ -44,6 +44,7 @@ from bearing_data.uav.dataset import UavRenderer
 __all__ = [
     "BlockJob",
     "BlockTask",
+    "CityRows",
     "CitySampling",
     "CityTask",
     "add_uav_views",
@@ -199,8 +200,13 @@ def run_block_task(task: BlockTask) -> UnitRecord:
     result = render_block(ctx, task.block, task.poses)
     n_uav = add_uav_views(uav, result) if uav is not None else 0
     files = write_unit_files(task.job.stage_path, result.files)
+    recipe = task.job.recipe
+    lines = rows_csv(result.rows, metadata_columns(recipe.uav is not None, recipe.has_query))
+    rows: dict[str, Any] = (
+        {"rows": result.rows} if lines is None else {"csv": lines[0], "kinds": lines[1]}
+    )  # CSV lines: about half the journal's bytes and the pickle's, no table to build
     payload = Journal(task.job.stage_path).record(task.key, files, {
-        "rows": result.rows, "redraws": result.redraws, "dropped": result.dropped, "uav": n_uav,
+        **rows, "redraws": result.redraws, "dropped": result.dropped, "uav": n_uav,
     })  # fmt: skip
     return UnitRecord(task.key, tuple(files), payload)
 
@@ -347,7 +353,7 @@ def start_sampling(
 
 def finish_sampling(
     stage: Stage, s: CitySampling, recipe: Recipe, progress: Progress
-) -> tuple[CityReport, pd.DataFrame]:
+) -> tuple[CityReport, CityRows]:
     """Collect a city's block units (progress as they end); its report, completed with the
     sampling counts, and its metadata rows."""
     per = recipe.sampling.per_block
@@ -357,17 +363,56 @@ def finish_sampling(
     for rec in s.pending.results(lambda _i, r: progress.advance(weight[r.key])):
         s.records[rec.key] = rec
     report = s.report
-    rows: list[dict[str, Any]] = []
-    for t in s.tasks:
+    columns = metadata_columns(recipe.uav is not None, recipe.has_query)
+    rows = CityRows(columns, recipe.uav is not None, recipe.has_query)
+    for t in sorted(s.tasks, key=lambda t: (t.block.block_y, t.block.block_x)):
         rec = s.records[t.key]
         stage.add_records(rec.files)
-        rows.extend(rec.payload["rows"])
+        rows.add(rec.payload)
         report.redraws += int(rec.payload["redraws"])
         report.dropped += int(rec.payload["dropped"])
         report.uav += int(rec.payload["uav"])
     dsm = s.tasks[0].job.city_root / layout.city_dsm(s.city_id) if s.tasks else None
     report.uav_dsm = recipe.uav is not None and dsm is not None and dsm.is_file()
-    report.samples = len(rows)
+    report.samples = rows.n
     if s.tasks:  # when units ran in this process, let the city go
         _BLOCK_CONTEXT.discard(s.tasks[0].job)
-    return report, metadata_frame(rows, has_uav=recipe.uav is not None, has_query=recipe.has_query)
+    return report, rows
+
+
+@dataclass
+class CityRows:
+    """A city's metadata.csv rows as its block units sent them, in block order: CSV lines
+    (:func:`~bearing_data.io.tables.rows_csv`) or rows (a unit whose rows it could not
+    write, or one journaled by an older version)."""
+
+    columns: list[str]
+    has_uav: bool
+    has_query: bool
+    parts: list[tuple[str, str] | list[dict[str, Any]]] = field(default_factory=list)
+    n: int = 0
+
+    def add(self, payload: dict[str, Any]) -> None:
+        if "csv" in payload:
+            text, kinds = str(payload["csv"]), str(payload["kinds"])
+            self.parts.append((text, kinds))
+            self.n += text.count("\n")
+        else:
+            self.parts.append(list(payload["rows"]))
+            self.n += len(payload["rows"])
+
+    def csv_lines(self) -> str:
+        """The city's rows as metadata.csv lines in table order (no header): the units' lines
+        joined when all came as lines of the same kinds, else the table's."""
+        kinds = {p[1] for p in self.parts if isinstance(p, tuple)}
+        if len(kinds) == 1 and all(isinstance(p, tuple) for p in self.parts):
+            return "".join(p[0] for p in self.parts if isinstance(p, tuple))
+        frame = sort_table(layout.METADATA, self.frame())
+        return table_to_csv(frame, header=False) if len(frame) else ""
+
+    def frame(self) -> pd.DataFrame:
+        """The city's rows as a table (:func:`~bearing_data.build.records.metadata_frame`)."""
+        rows: list[dict[str, Any]] = []
+        for p in self.parts:
+            rows.extend(rows_from_csv(p[0], self.columns, p[1]) if isinstance(p, tuple) else p)
+        return metadata_frame(rows, has_uav=self.has_uav, has_query=self.has_query)

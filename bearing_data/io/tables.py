@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import io
 import math
-from collections.abc import Collection
+from collections.abc import Collection, Mapping, Sequence
 from functools import cache
 from pathlib import Path
 from typing import Any
@@ -29,6 +29,8 @@ __all__ = [
     "infer_column_kind",
     "merge_city_table",
     "read_table",
+    "rows_csv",
+    "rows_from_csv",
     "table_to_csv",
 ]
 
@@ -166,6 +168,63 @@ def _plain_csv(df: pd.DataFrame, header: bool) -> str | None:
             columns.append(text)
         parts.append("\n".join(map(",".join, zip(*columns, strict=True))) + "\n")
     return "".join(parts)
+
+
+#: Column kinds of :func:`rows_csv`: every value an ``int``, a ``float`` or a ``str``.
+_KINDS = {int: "i", float: "f", str: "s"}
+
+
+def rows_csv(rows: Sequence[Mapping[str, Any]], columns: Sequence[str]) -> tuple[str, str] | None:
+    """The CSV lines (no header) that :func:`table_to_csv` writes for a table of ``rows`` after
+    they went through a work unit's journal, and their column kinds ("i", "f" or "s" per
+    column); None when a column mixes types, a row lacks a column or a field needs quoting.
+
+    Lines of several unit's rows of the same kinds, joined, are the lines of the table of all
+    of them: a column of one Python type takes one dtype in pandas whatever the rows, and each
+    field is formatted alone. Where the journal (JSON) writes a non-finite float as null and
+    the table reads it back as missing, the field is empty here too.
+    """
+    if not rows:
+        return None
+    fields, kinds = [], []
+    for name in columns:
+        try:
+            values = [r[name] for r in rows]
+        except KeyError:
+            return None
+        types = set(map(type, values))
+        kind = _KINDS.get(types.pop()) if len(types) == 1 else None
+        if kind == "s":
+            if not _plain_field_text(values):
+                return None
+            fields.append(values)
+        elif kind == "i":
+            fields.append(list(map(str, values)))
+        elif kind == "f":
+            numbers = np.array(values, dtype=np.float64)
+            text = _float_fields(numbers)
+            for i in np.flatnonzero(~np.isfinite(numbers)).tolist():
+                text[i] = ""
+            fields.append(text)
+        else:
+            return None
+        kinds.append(kind)
+    return "\n".join(map(",".join, zip(*fields, strict=True))) + "\n", "".join(kinds)
+
+
+def rows_from_csv(text: str, columns: Sequence[str], kinds: str) -> list[dict[str, Any]]:
+    """The rows :func:`rows_csv` wrote (``None`` for an empty float field, as the journal gives
+    a non-finite float back): for a table that :func:`rows_csv` cannot join alone."""
+
+    def value(kind: str, field: str) -> int | float | str | None:
+        if kind == "f":
+            return float(field) if field else None
+        return int(field) if kind == "i" else field
+
+    return [
+        {name: value(k, f) for name, k, f in zip(columns, kinds, line.split(","), strict=True)}
+        for line in text.split("\n")[:-1]
+    ]
 
 
 def sort_table(name: str, df: pd.DataFrame) -> pd.DataFrame:

@@ -6,6 +6,7 @@ import io
 import math
 
 import numpy as np
+import orjson
 import pandas as pd
 import pytest
 from hypothesis import given, settings
@@ -135,3 +136,71 @@ def test_float_columns_match_pandas_over_every_magnitude(orjson_ok: bool) -> Non
         if not orjson_ok:
             mp.setattr(metadata, "_orjson_floats_match", lambda: False)
         assert table_to_csv(df) == pandas_csv(df)
+
+
+# --- rows_csv: a work unit's rows as CSV lines, joined across units -----------------------
+
+
+def journaled(rows: list[dict[str, object]]) -> list[dict[str, object]]:
+    """The rows as a unit's journal gives them back (JSON: a non-finite float is null)."""
+    from bearing_data.io.codecs import json_bytes
+
+    return orjson.loads(json_bytes(rows))  # type: ignore[no-any-return]
+
+
+@st.composite
+def unit_rows(draw: st.DrawFn) -> tuple[list[str], list[list[dict[str, object]]]]:
+    """Columns of one kind each and the rows of 1-4 units (1-5 rows each)."""
+    kinds = draw(st.lists(st.sampled_from("ifs"), min_size=2, max_size=6))
+    columns = [f"c{j}" for j in range(len(kinds))]
+    value = {"i": st.integers(-(2**63), 2**63 - 1), "f": floats, "s": plain_text}
+    units = []
+    for _ in range(draw(st.integers(1, 4))):
+        n = draw(st.integers(1, 5))
+        units.append(
+            [{c: draw(value[k]) for c, k in zip(columns, kinds, strict=True)} for _ in range(n)]
+        )
+    return columns, units
+
+
+@settings(max_examples=300, deadline=None)
+@given(unit_rows())
+def test_units_csv_lines_joined_are_the_table_of_their_journaled_rows(
+    case: tuple[list[str], list[list[dict[str, object]]]],
+) -> None:
+    columns, units = case
+    lines = [metadata.rows_csv(rows, columns) for rows in units]
+    assert all(x is not None for x in lines)
+    assert len({x[1] for x in lines if x is not None}) == 1  # the same kinds in every unit
+    every = [r for rows in units for r in journaled(rows)]
+    want = pandas_csv(pd.DataFrame(every, columns=columns), header=False)
+    assert "".join(x[0] for x in lines if x is not None) == want
+    # and the lines parse back to the journaled rows (NaN compared as NaN)
+    for rows, x in zip(units, lines, strict=True):
+        assert x is not None
+        back = metadata.rows_from_csv(x[0], columns, x[1])
+        assert pd.DataFrame(back, columns=columns).equals(
+            pd.DataFrame(journaled(rows), columns=columns)
+        )
+
+
+@pytest.mark.parametrize(
+    "rows",
+    [
+        [],  # nothing to write
+        [{"a": 1, "b": "x"}, {"a": 1.5, "b": "y"}],  # an int and a float in one column
+        [{"a": 1, "b": "x"}, {"a": 2}],  # a row without a column
+        [{"a": 1, "b": "x,y"}],  # a field that needs quoting
+        [{"a": True, "b": "x"}],  # a bool is not an int here
+        [{"a": None, "b": "x"}],  # a missing value
+    ],
+)
+def test_rows_csv_declines_rows_it_cannot_write_alone(rows: list[dict[str, object]]) -> None:
+    assert metadata.rows_csv(rows, ["a", "b"]) is None
+
+
+def test_rows_csv_writes_a_non_finite_float_as_the_journaled_table_does() -> None:
+    rows = [{"a": math.inf, "b": 1}, {"a": math.nan, "b": 2}, {"a": 0.1, "b": 3}]
+    lines = metadata.rows_csv(rows, ["a", "b"])
+    assert lines == (",1\n,2\n0.1,3\n", "fi")
+    assert lines[0] == pandas_csv(pd.DataFrame(journaled(rows)), header=False)
