@@ -61,12 +61,22 @@ def _one_line(text: str) -> str:
     return " ".join(str(text).split())
 
 
+class _InterruptedError(Exception):
+    """Ctrl-C while a command ran, raised past typer, which makes it a silent exit code 130."""
+
+
 class BearingGroup(TyperGroup):
     """Root command group: user errors become one line on stderr and an exit code, no traceback.
 
     Exit codes: 0 success, 1 bad data or environment, 2 bad usage (unknown option, impossible
     parameter), 130 interrupted.
     """
+
+    def invoke(self, ctx: Any) -> Any:
+        try:
+            return super().invoke(ctx)
+        except KeyboardInterrupt as exc:
+            raise _InterruptedError from exc
 
     def main(  # type: ignore[override]
         self,
@@ -96,7 +106,7 @@ class BearingGroup(TyperGroup):
         except BearingDataError as exc:
             typer.echo(f"Error: {exc}", err=True)
             code = exc.exit_code
-        except (typer.Abort, KeyboardInterrupt):
+        except (typer.Abort, KeyboardInterrupt, _InterruptedError):
             typer.echo(
                 "Aborted. build and sample resume where they stopped when the same command "
                 "is run again.",

@@ -85,6 +85,22 @@ def test_an_environment_failure_outside_a_stage_is_one_line_with_the_fix(
     assert "run the same command again" in lines[0] and "[Errno" not in lines[0]
 
 
+def test_ctrl_c_in_a_command_says_how_to_resume(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Ctrl-C while a command runs: exit code 130 and one line that says how to go on (typer
+    itself turns the interrupt into a silent 130)."""
+
+    def interrupted(*_: object, **__: object) -> None:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(validation, "check_dataset", interrupted)
+    result = invoke("validate", tmp_path)
+    lines = [line for line in result.output.splitlines() if line.strip()]
+    assert result.exit_code == 130 and len(lines) == 1, result.output
+    assert lines[0].startswith("Aborted.") and "run again" in lines[0], lines[0]
+
+
 def test_early_started_workers_import_what_the_library_warms() -> None:
     """The CLI names the modules its early workers import as text (importing them would defeat
     the early start): they must be the ones build, sample and validate --deep warm up."""
