@@ -204,7 +204,7 @@ def run_block_task(task: BlockTask) -> UnitRecord:
     lines = rows_csv(result.rows, metadata_columns(recipe.uav is not None, recipe.has_query))
     rows: dict[str, Any] = (
         {"rows": result.rows} if lines is None else {"csv": lines[0], "kinds": lines[1]}
-    )  # CSV lines: about half the journal's bytes and the pickle's, no table to build
+    )  # lines: no 100 dicts for the journal to encode and decode, nor a table for the driver
     payload = Journal(task.job.stage_path).record(task.key, files, {
         **rows, "redraws": result.redraws, "dropped": result.dropped, "uav": n_uav,
     })  # fmt: skip

@@ -179,7 +179,7 @@ def rows_csv(rows: Sequence[Mapping[str, Any]], columns: Sequence[str]) -> tuple
     they went through a work unit's journal, and their column kinds ("i", "f" or "s" per
     column); None when a column mixes types, a row lacks a column or a field needs quoting.
 
-    Lines of several unit's rows of the same kinds, joined, are the lines of the table of all
+    Lines of several units' rows of the same kinds, joined, are the lines of the table of all
     of them: a column of one Python type takes one dtype in pandas whatever the rows, and each
     field is formatted alone. Where the journal (JSON) writes a non-finite float as null and
     the table reads it back as missing, the field is empty here too.
