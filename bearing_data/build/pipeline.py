@@ -18,7 +18,7 @@ import pandas as pd
 from bearing_data import layout
 from bearing_data.build.given import POSES_SECTION, plan_poses
 from bearing_data.build.ingest import ingest_with_progress
-from bearing_data.build.records import metadata_frame
+from bearing_data.build.records import metadata_columns
 from bearing_data.build.reports import BuildReport, CityReport, completed_report
 from bearing_data.build.resume import file_state, job_key, resume
 from bearing_data.build.sections import (
@@ -325,8 +325,8 @@ def build(
             counts[name.removesuffix(".csv")] = len(table)
         collect(wait=True)
         ex.close(wait=False)  # every unit has ended: the workers go while the manifest is made
-        empty = metadata_frame([], has_uav=recipe.uav is not None, has_query=recipe.has_query)
-        header = (table_to_csv(empty).strip() + "\n").encode()
+        columns = metadata_columns(recipe.uav is not None, recipe.has_query)
+        header = (",".join(columns) + "\n").encode()  # plain names: what pandas writes
         stage.write_parts(layout.METADATA, [header, *(samples[k][1] for k in sorted(samples))])
         counts[layout.METADATA.removesuffix(".csv")] = sum(n for n, _ in samples.values())
         update_manifest(stage, manifest_sections(recipe, report.cities, stage, counts))

@@ -363,8 +363,7 @@ def finish_sampling(
     for rec in s.pending.results(lambda _i, r: progress.advance(weight[r.key])):
         s.records[rec.key] = rec
     report = s.report
-    columns = metadata_columns(recipe.uav is not None, recipe.has_query)
-    rows = CityRows(columns, recipe.uav is not None, recipe.has_query)
+    rows = CityRows(recipe.uav is not None, recipe.has_query)
     for t in sorted(s.tasks, key=lambda t: (t.block.block_y, t.block.block_x)):
         rec = s.records[t.key]
         stage.add_records(rec.files)
@@ -386,11 +385,14 @@ class CityRows:
     (:func:`~bearing_data.io.tables.rows_csv`) or rows (a unit whose rows it could not
     write, or one journaled by an older version)."""
 
-    columns: list[str]
     has_uav: bool
     has_query: bool
     parts: list[tuple[str, str] | list[dict[str, Any]]] = field(default_factory=list)
     n: int = 0
+
+    @property
+    def columns(self) -> list[str]:
+        return metadata_columns(self.has_uav, self.has_query)
 
     def add(self, payload: dict[str, Any]) -> None:
         if "csv" in payload:
@@ -404,9 +406,9 @@ class CityRows:
     def csv_lines(self) -> str:
         """The city's rows as metadata.csv lines in table order (no header): the units' lines
         joined when all came as lines of the same kinds, else the table's."""
-        kinds = {p[1] for p in self.parts if isinstance(p, tuple)}
-        if len(kinds) == 1 and all(isinstance(p, tuple) for p in self.parts):
-            return "".join(p[0] for p in self.parts if isinstance(p, tuple))
+        lines = [p for p in self.parts if isinstance(p, tuple)]
+        if len(lines) == len(self.parts) and len({kinds for _, kinds in lines}) == 1:
+            return "".join(text for text, _ in lines)
         frame = sort_table(layout.METADATA, self.frame())
         return table_to_csv(frame, header=False) if len(frame) else ""
 

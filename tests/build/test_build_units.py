@@ -68,7 +68,7 @@ def payload(rows: list[dict[str, Any]], as_lines: bool) -> dict[str, Any]:
 )
 def test_city_rows_give_the_table_of_the_journaled_rows(as_lines: tuple[bool, ...]) -> None:
     blocks = block_rows()
-    city = CityRows(COLUMNS, has_uav=False, has_query=False)
+    city = CityRows(has_uav=False, has_query=False)
     for rows, lines in zip(blocks, as_lines, strict=True):
         city.add(payload(rows, lines))
     assert city.n == sum(map(len, blocks)) == 28
@@ -83,7 +83,7 @@ def test_units_of_other_kinds_fall_back_to_the_table() -> None:
     blocks = block_rows()
     for row in blocks[1]:
         row["gsd_m"] = 1
-    city = CityRows(COLUMNS, has_uav=False, has_query=False)
+    city = CityRows(has_uav=False, has_query=False)
     for rows in blocks:
         city.add(payload(rows, True))
     assert len({p[1] for p in city.parts if isinstance(p, tuple)}) == 2
