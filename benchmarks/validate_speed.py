@@ -13,7 +13,8 @@ when it has no manifest. Three parts (``--skip`` leaves any out):
 * ``timing``: ``validate --deep`` (and without ``--deep``) with ``--workers`` worker
   processes, by this checkout and by the ``--baseline`` git ref (default ``ea4a3f6``, the code
   before issue 19; ``none``: skip it), each in a child process, wall and CPU seconds (the child
-  and its workers), side by side.
+  and its workers), side by side. Every file is read once first (untimed), and with
+  ``--repeat`` the two sides alternate; the fastest run of each is reported.
 * ``corrupt``: a hard-linked copy of the dataset, damaged in eleven ways (a truncated JPEG,
   flipped bytes in a JPEG's body and in its header, a tile replaced by another and by a
   smaller image, a sample JSON with a wrong value and one cut short, a metadata.csv row
@@ -101,18 +102,36 @@ def comparable(report: dict[str, Any]) -> dict[str, Any]:
 # --------------------------------------------------------------------------- timing
 
 
+def warm_cache(root: Path) -> tuple[int, int, float]:
+    """Read every file of ``root`` once (files, bytes, seconds), so the first timed side does
+    not pay for a cold page cache that the sides after it find warm."""
+    t0, files, size = time.perf_counter(), 0, 0
+    for dirpath, _, names in os.walk(root):
+        for name in names:
+            with open(os.path.join(dirpath, name), "rb") as f:
+                while chunk := f.read(1 << 20):
+                    size += len(chunk)
+            files += 1
+    return files, size, time.perf_counter() - t0
+
+
 def part_timing(args: argparse.Namespace, old: Path | None) -> bool:
     print(f"== timing ({args.workers} workers; load {os.getloadavg()[0]:.1f}) ==")
+    files, size, secs = warm_cache(args.dataset)
+    print(f"  page cache warmed first: {files} files, {size / 1e9:.2f} GB read in {secs:.1f} s")
     ok = True
     for deep in (True, False):
         mode = "--deep" if deep else "default"
         rows = [("new", REPO)] + ([("old", old)] if old is not None else [])
+        by_side: dict[str, list[tuple[dict[str, Any], float, float]]] = {n: [] for n, _ in rows}
+        for _ in range(args.repeat):  # alternating, so both sides see the same spells
+            for name, code in rows:
+                by_side[name].append(
+                    validate_in_child(code, args.dataset, deep=deep, workers=args.workers)
+                )
         got: dict[str, tuple[float, float]] = {}
-        for name, code in rows:
-            runs = [
-                validate_in_child(code, args.dataset, deep=deep, workers=args.workers)
-                for _ in range(args.repeat)
-            ]
+        for name, _ in rows:
+            runs = by_side[name]
             report, wall, cpu = min(runs, key=lambda r: r[1])
             got[name] = (wall, cpu)
             ok &= bool(report["ok"])
