@@ -50,6 +50,7 @@ import json
 import math
 import os
 import platform
+import resource
 import shutil
 import sys
 import tempfile
@@ -94,12 +95,14 @@ Patch = NDArray[np.uint8]
 
 @dataclass
 class Timing:
-    """Samples done, wall seconds and process CPU seconds (all threads) of one measurement."""
+    """Samples done, wall seconds and process CPU seconds (all threads) of one measurement,
+    and the part of those CPU seconds spent in the kernel."""
 
     samples: int
     seconds: float
     cpu_seconds: float
     parts: dict[str, float] = field(default_factory=dict)
+    kernel_seconds: float = 0.0
 
     @property
     def rate(self) -> float:
@@ -139,6 +142,11 @@ def spread(rows: pd.DataFrame, n: int) -> pd.DataFrame:
 # --------------------------------------------------------------------------- measurements
 
 
+def kernel_cpu() -> float:
+    """This process's CPU seconds in the kernel so far (all threads)."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_stime
+
+
 @contextmanager
 def cv2_threads(n: int) -> Iterator[None]:
     """OpenCV's own threads held to ``n`` (0: its default) for the block, then restored."""
@@ -158,13 +166,14 @@ def run_real(tiled: Path, out: Path, threads: int, per_block: int, seed: int) ->
     shutil.copytree(tiled, out)
     settle()
     with cv2_threads(threads):
-        c0 = time.process_time()
+        c0, k0 = time.process_time(), kernel_cpu()
         t0 = time.perf_counter()
         report = sample_dataset(
             out, per_block=per_block, seed=seed, scheduler=Scheduler(workers=1, threads=threads)
         )
         seconds = time.perf_counter() - t0
-    return Timing(report.samples, seconds, time.process_time() - c0)
+    cpu, kernel = time.process_time() - c0, kernel_cpu() - k0
+    return Timing(report.samples, seconds, cpu, kernel_seconds=kernel)
 
 
 def reference_patch(image: Patch, u: float, v: float, heading_deg: float, size: int) -> Patch:
@@ -264,7 +273,7 @@ def run_floor(
     work: Callable[[list[tuple[Patch, NDArray[np.float64]]]], tuple[float, float, int, int]]
     work = lambda part: _floor_blocks(part, size, quality)  # noqa: E731
     with cv2_threads(1):
-        c0 = time.process_time()
+        c0, k0 = time.process_time(), kernel_cpu()
         t0 = time.perf_counter()
         if threads == 1:
             parts = [work(blocks)]
@@ -272,9 +281,9 @@ def run_floor(
             with ThreadPoolExecutor(threads) as pool:
                 parts = list(pool.map(work, [blocks[k::threads] for k in range(threads)]))
         seconds = time.perf_counter() - t0
-        cpu = time.process_time() - c0
+        cpu, kernel = time.process_time() - c0, kernel_cpu() - k0
     warp, enc, count, n_bytes = (sum(p[k] for p in parts) for k in range(4))
-    timing = Timing(int(count), seconds, cpu, {"warp": warp, "encode": enc})
+    timing = Timing(int(count), seconds, cpu, {"warp": warp, "encode": enc}, kernel)
     return timing, n_bytes / max(count, 1)
 
 
@@ -297,6 +306,32 @@ def _rates(results: dict[str, Any], tag: str) -> dict[str, float]:
     return {"real": rate, "reference": ref["rate"], "floor": floor["rate"], "encode": encode,
             "speedup": rate / ref["rate"], "floor_share": rate / floor["rate"],
             "floor_share_cpu": 1 / cpu, "encode_share": rate / encode}  # fmt: skip
+
+
+def kernel_line(real: dict[str, Any], floor: dict[str, Any]) -> str:
+    """The kernel's CPU per sample of the real step and of the floor, one thread: the real
+    step creates two files per sample, and what the kernel spends on their pages moves with
+    the machine's memory (``fresh_memory.py``), the warp and encode do not."""
+    real_us = real["kernel_seconds"] / real["samples"] * 1e6
+    floor_us = floor["kernel_seconds"] / floor["samples"] * 1e6
+    return (
+        f"  kernel CPU per sample, 1 thread : real {real_us:.0f} us "
+        f"({real['kernel_seconds']:.2f} s of {real['cpu_seconds']:.2f} CPU s), "
+        f"floor {floor_us:.0f} us"
+    )
+
+
+def repeat_line(all_rates: dict[str, list[float]]) -> str:
+    """Real / floor, one thread, within each repeat (the two measured minutes apart, not
+    hours): their median and range say how far the fastest-of-each ratio can be trusted."""
+    ratios = sorted(
+        r / f
+        for r, f in zip(all_rates["real_one_thread"], all_rates["floor_one_thread"], strict=True)
+    )
+    return (
+        f"  real / floor within each repeat : median {float(np.median(ratios)):.1%}, "
+        f"range {ratios[0]:.1%}-{ratios[-1]:.1%} over {len(ratios)} repeat(s), 1 thread"
+    )
 
 
 def report(results: dict[str, Any]) -> str:
@@ -350,6 +385,8 @@ def report(results: dict[str, Any]) -> str:
         "               (one thread: little moved by other jobs on the machine)",
         f"  floor per patch, one thread     : warp {warp_us:.0f} us + encode {enc_us:.0f} us "
         f"= {warp_us + enc_us:.0f} us",
+        kernel_line(results["real_one_thread"], results["floor_one_thread"]),
+        repeat_line(results["all_rates"]),
         f"  mean JPEG size                  : {results['mean_jpeg_bytes'] / 1024:10.1f} KiB",
         f"  whole-image warp, one thread    : {whole_ms:10.2f} ms = "
         f"{whole_ms * 1e3 / warp_us:.0f}x the patch warp (not a target)",
