@@ -130,8 +130,7 @@ def part_timing(args: argparse.Namespace, old: Path | None) -> bool:
                     validate_in_child(code, args.dataset, deep=deep, workers=args.workers)
                 )
         got: dict[str, tuple[float, float]] = {}
-        for name, _ in rows:
-            runs = by_side[name]
+        for name, runs in by_side.items():
             report, wall, cpu = min(runs, key=lambda r: r[1])
             got[name] = (wall, cpu)
             ok &= bool(report["ok"])
