@@ -28,7 +28,13 @@ from bearing_data.build.sections import (
     table_counts,
 )
 from bearing_data.build.tiling import grid_for, tile_step
-from bearing_data.build.units import CitySampling, city_units, finish_sampling, start_sampling
+from bearing_data.build.units import (
+    CityRows,
+    CitySampling,
+    city_units,
+    finish_sampling,
+    start_sampling,
+)
 from bearing_data.dataset import city_ids, dataset_city_size, dataset_recipe
 from bearing_data.errors import DatasetError, OutputPathError, ParameterError
 from bearing_data.estimate import (
@@ -58,10 +64,39 @@ from bearing_data.uav.pose_table import read_pose_file
 __all__ = ["build", "build_recipe_file", "sample_dataset", "tile_image", "tile_into"]
 
 
-def _merge_samples(stage: Stage, frames: dict[str, pd.DataFrame]) -> pd.DataFrame:
-    """Stage metadata.csv with the rows of the sampled cities replaced, in one write; the
-    table as staged."""
-    return merge_city_table(stage, layout.METADATA, list(frames), pd.concat(frames.values()))[1]
+def _write_metadata(stage: Stage, columns: list[str], parts: list[bytes]) -> None:
+    """Stage metadata.csv as its header and the cities' CSV lines (each city's in table
+    order, the cities in id order: the table's order)."""
+    header = (",".join(columns) + "\n").encode()  # plain names: what pandas writes
+    stage.write_parts(layout.METADATA, [header, *parts])
+
+
+def _merge_samples(
+    stage: Stage, recipe: Recipe, rows: dict[str, CityRows]
+) -> tuple[int, tuple[str, ...]]:
+    """Stage metadata.csv with the sampled cities' rows in place of theirs; its row count and
+    the derived columns it lost. With no other city's row to keep, the cities' lines are
+    joined as ``build`` joins them: the bytes the merged table gives, without parsing every
+    row back into a table."""
+    if not _other_rows(stage.current(layout.METADATA), set(rows)):
+        columns = metadata_columns(recipe.uav is not None, recipe.has_query)
+        _write_metadata(stage, columns, [rows[k].csv_lines().encode() for k in sorted(rows)])
+        return sum(r.n for r in rows.values()), ()
+    frames = {cid: r.frame() for cid, r in rows.items()}
+    meta = merge_city_table(stage, layout.METADATA, list(frames), pd.concat(frames.values()))[1]
+    return len(meta), invalidate_derived(stage, meta)
+
+
+def _other_rows(path: Path, ids: set[str]) -> bool:
+    """Whether the table at ``path`` has rows of cities not in ``ids`` (or no city column:
+    the table merge then says what is wrong)."""
+    if not path.is_file():
+        return False
+    try:
+        table = pd.read_csv(path, usecols=["city_id"], dtype=str, keep_default_na=False)
+    except ValueError:
+        return True
+    return not bool(table["city_id"].isin(ids).all())
 
 
 def tile_into(recipe: Recipe, root: Path, progress: Progress | None = None) -> BuildReport:
@@ -218,14 +253,12 @@ def sample_dataset(
             started.append(
                 start_sampling(stage, ex, done, root, cid, grid, creport, recipe, poses=at)
             )
-        frames = {}
+        rows: dict[str, CityRows] = {}
         for s in started:
-            creport, rows = finish_sampling(stage, s, recipe, progress)
-            frames[s.city_id] = rows.frame()
+            creport, rows[s.city_id] = finish_sampling(stage, s, recipe, progress)
             report.cities.append(creport)
-        meta = _merge_samples(stage, frames)
-        report.invalidated = invalidate_derived(stage, meta)
-        counts = table_counts(stage, {layout.METADATA: len(meta)})
+        n, report.invalidated = _merge_samples(stage, recipe, rows)
+        counts = table_counts(stage, {layout.METADATA: n})
         sections = manifest_sections(recipe, report.cities, stage, counts)
         drop = set(DERIVED_SECTIONS) if report.invalidated else set()
         if plan is not None:
@@ -326,8 +359,7 @@ def build(
         collect(wait=True)
         ex.close(wait=False)  # every unit has ended: the workers go while the manifest is made
         columns = metadata_columns(recipe.uav is not None, recipe.has_query)
-        header = (",".join(columns) + "\n").encode()  # plain names: what pandas writes
-        stage.write_parts(layout.METADATA, [header, *(samples[k][1] for k in sorted(samples))])
+        _write_metadata(stage, columns, [samples[k][1] for k in sorted(samples)])
         counts[layout.METADATA.removesuffix(".csv")] = sum(n for n, _ in samples.values())
         update_manifest(stage, manifest_sections(recipe, report.cities, stage, counts))
     if overwrite:

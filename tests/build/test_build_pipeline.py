@@ -145,3 +145,46 @@ def test_resampling_removes_stale_split_columns(tmp_path: Path) -> None:
     manifest = json.loads((root / "manifest.json").read_text())
     assert "split" not in manifest
     assert not any(p.startswith("splits/") for p in manifest["files"])
+
+
+@pytest.mark.parametrize("uav", [False, True], ids=["satellite", "uav"])
+def test_sampling_joins_lines_as_the_table_merge_writes(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, uav: bool
+) -> None:
+    """``sample`` with no other city's rows to keep joins the cities' CSV lines; every file is
+    the same as with the table merge it skips, on a tiled dataset and on a resampled one, and
+    metadata.csv is the one ``build`` writes."""
+    from bearing_data.build import pipeline, tile_into
+
+    spec = {**small_recipe(per_block=3), **({"uav": {"per_block": 1}} if uav else {})}
+    recipe = parse_recipe(spec, tmp_path)
+    built = tmp_path / "built"
+    build(recipe, built)
+    tiled = tmp_path / "tiled"
+    tile_into(recipe, tiled)
+    out: dict[str, dict[str, str]] = {}
+    for way in ("lines", "table"):
+        if way == "table":
+            monkeypatch.setattr(pipeline, "_other_rows", lambda _path, _ids: True)
+        for start in ("tiled", "built"):
+            root = tmp_path / f"{way}-{start}"
+            shutil.copytree(tiled if start == "tiled" else built, root)
+            sample_dataset(root, seed=recipe.seed)  # a built dataset: every city resampled
+            out[f"{way}-{start}"] = digest_tree(root)
+    assert out["lines-tiled"] == out["table-tiled"]
+    assert out["lines-built"] == out["table-built"]
+    assert out["lines-tiled"]["metadata.csv"] == digest_tree(built)["metadata.csv"]
+
+
+def test_other_rows_reads_the_city_column(tmp_path: Path) -> None:
+    from bearing_data.build.pipeline import _other_rows
+
+    path = tmp_path / "metadata.csv"
+    assert not _other_rows(path, {"a"})  # no table yet
+    path.write_text("city_id,block_x\na,0\na,1\n")
+    assert not _other_rows(path, {"a"})
+    assert _other_rows(path, {"b"})
+    path.write_text("city_id,block_x\na,0\nb,1\n")
+    assert _other_rows(path, {"a"}) and not _other_rows(path, {"a", "b"})
+    path.write_text("block_x\n0\n")
+    assert _other_rows(path, {"a"})  # no city column: the table merge reports it
