@@ -287,6 +287,15 @@ def run_floor(
     return timing, n_bytes / max(count, 1)
 
 
+def _floor_run(
+    tag: str, blocks: list[tuple[Patch, NDArray[np.float64]]], size: int, quality: int, threads: int
+) -> tuple[Timing, float]:
+    """:func:`run_floor` after a flush and a pause, announced."""
+    print(f"{tag} floor (warp + encode), {threads} thread(s) ...", flush=True)
+    settle()
+    return run_floor(blocks, size, quality, threads)
+
+
 # --------------------------------------------------------------------------- report
 
 
@@ -321,16 +330,25 @@ def kernel_line(real: dict[str, Any], floor: dict[str, Any]) -> str:
     )
 
 
+def bracket_rates(all_rates: dict[str, list[float]]) -> list[float]:
+    """The one-thread floor rate around each one-thread real step: the floor timed just after
+    it, and from the second repeat on also just before it (the mean of their times)."""
+    after, before = all_rates["floor_one_thread"], all_rates.get("floor_one_thread_before", [])
+    lead = len(after) - len(before)  # the repeats with no floor before the real step
+    return [a if k < lead else 2.0 / (1.0 / a + 1.0 / before[k - lead])
+            for k, a in enumerate(after)]  # fmt: skip
+
+
 def repeat_line(all_rates: dict[str, list[float]]) -> str:
-    """Real / floor, one thread, within each repeat (the two measured minutes apart, not
-    hours): their median and range say how far the fastest-of-each ratio can be trusted."""
-    ratios = sorted(
-        r / f
-        for r, f in zip(all_rates["real_one_thread"], all_rates["floor_one_thread"], strict=True)
-    )
+    """Real / floor, one thread, within each repeat (the floor timed seconds before and after
+    the real step): their median and range say how far the fastest-of-each ratio, which may
+    pair two spells of the host, can be trusted."""
+    floors = bracket_rates(all_rates)
+    ratios = sorted(r / f for r, f in zip(all_rates["real_one_thread"], floors, strict=True))
     return (
         f"  real / floor within each repeat : median {float(np.median(ratios)):.1%}, "
-        f"range {ratios[0]:.1%}-{ratios[-1]:.1%} over {len(ratios)} repeat(s), 1 thread"
+        f"range {ratios[0]:.1%}-{ratios[-1]:.1%} over {len(ratios)} repeat(s), 1 thread "
+        "(the floor timed around each real step)"
     )
 
 
@@ -473,14 +491,31 @@ def main(argv: list[str] | None = None) -> int:
         make_tiled(tiled, args.size, args.per_block, args.seed, args.quality)
         image = load_dataset_city(tiled, CITY_ID, with_dsm=False)[0].bgr
         blocks: list[tuple[Patch, NDArray[np.float64]]] = []
+        size = 0  # the patch size, read with the floor's poses from the first real run
         for r in range(args.repeat):
             tag = f"[{r + 1}/{args.repeat}]"
-            for threads, name in ((1, "real_one_thread"), (0, "real")):
+            # Each real step is bracketed by its floor on the same threads (before it once the
+            # floor's poses exist: they come from the first real run), so that a within-repeat
+            # ratio pairs measurements seconds apart, not a minute.
+            for threads, name, n_floor, floor_name in (
+                (1, "real_one_thread", 1, "floor_one_thread"),
+                (0, "real", lanes, "floor"),
+            ):
+                if blocks:
+                    runs.setdefault(floor_name + "_before", []).append(
+                        _floor_run(tag, blocks, size, args.quality, n_floor)[0]
+                    )
                 print(f"{tag} real sample step, {threads or lanes} thread(s) ...", flush=True)
                 run = run_real(tiled, tmp / "real", threads, args.per_block, args.seed)
                 runs.setdefault(name, []).append(run)
-            meta = pd.read_csv(tmp / "real" / layout.METADATA)
-            size = int(meta["patch_size"].iloc[0])
+                if not blocks:  # whole blocks spread over the city, about --encode-samples poses
+                    meta = pd.read_csv(tmp / "real" / layout.METADATA)
+                    size = int(meta["patch_size"].iloc[0])
+                    keys = meta[["block_y", "block_x"]].drop_duplicates()
+                    keys = spread(keys, max(1, round(args.encode_samples / args.per_block)))
+                    blocks = block_warps(image, meta.merge(keys, on=["block_y", "block_x"]))
+                floor, mean_bytes = _floor_run(tag, blocks, size, args.quality, n_floor)
+                runs.setdefault(floor_name, []).append(floor)
             ref_rows = spread(meta, args.reference_samples)
             for threads, name in ((1, "reference_one_thread"), (0, "reference")):
                 print(f"{tag} reference, {args.reference_samples} samples, "
@@ -492,16 +527,6 @@ def main(argv: list[str] | None = None) -> int:
                 )
                 runs.setdefault(name, []).append(ref)
                 shutil.rmtree(ref_dir, ignore_errors=True)
-            if not blocks:  # whole blocks spread over the city, about --encode-samples poses
-                keys = meta[["block_y", "block_x"]].drop_duplicates()
-                keys = spread(keys, max(1, round(args.encode_samples / args.per_block)))
-                chosen = meta.merge(keys, on=["block_y", "block_x"])
-                blocks = block_warps(image, chosen)
-            for threads, name in ((1, "floor_one_thread"), (lanes, "floor")):
-                print(f"{tag} floor (warp + encode), {threads} thread(s) ...", flush=True)
-                settle()
-                floor, mean_bytes = run_floor(blocks, size, args.quality, threads)
-                runs.setdefault(name, []).append(floor)
     finally:
         if args.keep:
             print(f"files kept in {tmp}")
