@@ -173,3 +173,34 @@ def test_json_poses_and_aliases(tmp_path: Path) -> None:
     table = read_pose_file(path).table
     assert table.loc[0, ["lon", "lat", "heading"]].tolist() == [1.5, 2.5, -90.0]
     assert table.loc[0, "image"] == "x.jpg"
+
+
+def test_given_poses_join_lines_as_the_table_merge_writes(
+    tiled: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Several poses per block, given out of block order: metadata.csv from the joined lines
+    is the table merge's, byte for byte (and every other file too)."""
+    import hashlib
+    import shutil
+
+    from bearing_data.build import pipeline
+
+    pixels = [(420.5, 450.0, 0.0), (200.0, 210.0, 300.0), (450.0, 200.0, 0.0),
+              (210.0, 230.0, 90.0), (300.0, 300.0, 15.0), (250.0, 520.0, 270.0),
+              (200.0, 450.0, 0.0)]  # fmt: skip
+    rows = []
+    for k, (u, v, h) in enumerate(pixels):
+        lon, lat = _lonlat(tiled, u, v)
+        rows.append({"image": f"p{k}.jpg", "lon": lon, "lat": lat, "heading": h})
+    poses = _write(tmp_path / "flight.csv", rows)
+    out = {}
+    for way in ("lines", "table"):
+        if way == "table":
+            monkeypatch.setattr(pipeline, "_other_rows", lambda _path, _ids: True)
+        root = tmp_path / way
+        shutil.copytree(tiled, root)
+        sample_dataset(root, poses=poses)
+        out[way] = {str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
+                    for p in sorted(root.rglob("*")) if p.is_file()}  # fmt: skip
+    assert len(pd.read_csv(tmp_path / "lines" / "metadata.csv")) == len(pixels)
+    assert out["lines"] == out["table"]
