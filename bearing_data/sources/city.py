@@ -218,8 +218,8 @@ def _read_geotiff(path: Path) -> tuple[NDArray[np.uint8], NDArray[np.bool_] | No
                     raise ImageReadError(
                         path,
                         f"pixel type {ds.dtypes[0]}; read natively, only 8-bit imagery works",
-                        "give the city a scale: in the recipe (e.g. scale: {method: percentile}) "
-                        "to map it to 8 bits",
+                        "give the city a scale: in the recipe (e.g. scale: {method: percentile}), "
+                        "or a gsd (tile --gsd), to map it to 8 bits",
                     )
                 if ds.count >= 3:  # straight into (H, W, 3): no band-first copy to reorder
                     rgb = np.empty((ds.height, ds.width, 3), np.uint8)

@@ -170,6 +170,18 @@ def non_square(ctx: Ctx) -> Path:
     return path
 
 
+def sixteen_bit(ctx: Ctx) -> Path:
+    """A 16-bit RGB GeoTIFF (read natively, tiles need 8 bits)."""
+    path = inputs(ctx) / "ortho16.tif"
+    pixels = np.random.default_rng(2).integers(0, 4096, (3, 512, 512), dtype=np.uint16)
+    profile = {"driver": "GTiff", "width": 512, "height": 512, "count": 3, "dtype": "uint16",
+               "crs": "EPSG:2056",
+               "transform": Affine(0.25, 0.0, 2_600_000.0, 0.0, -0.25, 1_200_000.0)}  # fmt: skip
+    with rasterio.open(path, "w", **profile) as ds:
+        ds.write(pixels)
+    return path
+
+
 def sidecar_missing_field(ctx: Ctx) -> Path:
     return reference_with(ctx, lambda d: d.pop("lng_per_pixel"))
 
@@ -353,6 +365,7 @@ CASES = [
     Case("tile-plain-jpeg", _tile(plain_jpeg), BAD_DATA, ("holiday_photo.jpg", "no georeference")),
     Case("tile-geotiff-no-crs", _tile(geotiff_no_crs), BAD_DATA, ("has no CRS",)),
     Case("tile-non-square-pixels", _tile(non_square), BAD_DATA, NON_SQUARE),
+    Case("tile-16-bit", _tile(sixteen_bit), BAD_DATA, ("pixel type uint16", "scale:", "--gsd")),
     Case(
         "tile-sidecar-missing-field",
         _tile(sidecar_missing_field),

@@ -201,6 +201,36 @@ def test_tile_gsd_puts_the_image_on_a_utm_grid(tmp_path: Path, make_geotiff: Any
     assert record["target"]["resampling"] == "average"
 
 
+def test_tile_gsd_maps_a_16_bit_image_to_8_bits(tmp_path: Path) -> None:
+    """The fix the 16-bit refusal names: ``tile --gsd`` reads through the warp, which scales
+    by the 2nd and 98th percentiles of each band (the recipe's default for non-8-bit)."""
+    import rasterio
+    from affine import Affine
+
+    rng = np.random.default_rng(5)
+    pixels = (1000 + rng.integers(0, 3000, (3, 512, 512))).astype(np.uint16)
+    image = tmp_path / "ortho16.tif"
+    profile = {
+        "driver": "GTiff",
+        "width": 512,
+        "height": 512,
+        "count": 3,
+        "dtype": "uint16",
+        "crs": "EPSG:32654",
+        "transform": Affine(0.25, 0, 380_000.0, 0, -0.25, 3_950_000.0),
+    }
+    with rasterio.open(image, "w", **profile) as ds:
+        ds.write(pixels)
+    ok("tile", image, "--out", tmp_path / "ds", "--gsd", 0.25)
+    with rasterio.open(tmp_path / "ds/cities/01bc/rsi.tif") as ds:
+        assert ds.dtypes[0] == "uint8" and (ds.width, ds.height) == (512, 512)
+        band = ds.read(1)
+    lo, hi = np.percentile(pixels[0], [2, 98])  # independent: numpy on the source itself
+    share_low = float((pixels[0] <= lo).mean())
+    assert abs(float((band == 0).mean()) - share_low) < 0.02  # the 2 % at or below lo -> 0
+    assert abs(float((band == 255).mean()) - float((pixels[0] >= hi).mean())) < 0.02
+
+
 def test_dry_run_prints_the_estimate_and_writes_nothing(tmp_path: Path) -> None:
     recipe = tmp_path / "r.yaml"
     recipe.write_text(
