@@ -82,8 +82,14 @@ def cast_kernel(
     r00, r01, r02, cz = rot[0, 0], rot[0, 1], rot[0, 2], centre[2]
     ox = u + centre[0] / gsd - 0.5  # index coordinates of the camera's ground point
     oy = v - centre[1] / gsd - 0.5
+    # A row's rays, set up in a loop of its own that compiles to vector instructions (the
+    # same operations in the same order as one ray at a time, so the same bits).
+    row_kx, row_ky, row_x0, row_y0 = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    row_norm, row_down = np.empty(n), np.empty(n)
     for phase in range(2):
         for i in range(n):
+            if phase == 0 and i & 1:  # no pixel of an odd row is traced first
+                continue
             b = axis[i]
             e0, e1, e2 = (
                 b * rot[1, 0] + rot[2, 0],
@@ -91,14 +97,17 @@ def cast_kernel(
                 b * rot[1, 2] + rot[2, 2],
             )
             for j in range(n):
-                if ((i | j) & 1) != phase:  # even row and column first
-                    continue
-                # The ray: at height z at tile index (x0 + kx z, y0 + ky z).
                 a = axis[j]
                 d0, d1, d2 = a * r00 + e0, a * r01 + e1, a * r02 + e2
                 inv = 1.0 / (d2 * gsd)
                 kx, ky = d0 * inv, -d1 * inv
-                x0, y0 = ox - kx * cz, oy - ky * cz
+                row_kx[j], row_ky[j], row_x0[j], row_y0[j] = kx, ky, ox - kx * cz, oy - ky * cz
+                row_norm[j], row_down[j] = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2), -d2
+            for j in range(n):
+                if ((i | j) & 1) != phase:  # even row and column first
+                    continue
+                # The ray: at height z at tile index (x0 + kx z, y0 + ky z).
+                kx, ky, x0, y0 = row_kx[j], row_ky[j], row_x0[j], row_y0[j]
                 z = z_bot if flat else math.nan
                 if not flat and phase:  # on the plateau its traced neighbours hit?
                     i0, j0 = i - (i & 1), j - (j & 1)
@@ -179,7 +188,7 @@ def cast_kernel(
                     s = 0.5 / (math.sqrt(kx * kx + ky * ky) + 1e-12)
                     x, y = x - kx * s, y - ky * s
                 mx[i, j], my[i, j], zh[i, j] = x, y, z
-                dist[i, j] = (cz - z) * math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) / -d2
+                dist[i, j] = (cz - z) * row_norm[j] / row_down[j]
                 wall[i, j] = on_wall
 
 
