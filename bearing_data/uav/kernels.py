@@ -75,8 +75,9 @@ def cast_kernel(
     counts the references to them, atomically).
     """
     n = axis.size
-    col = np.empty((n, n), np.float32)  # height of the column each ray hit
-    side = np.zeros((n, n), np.bool_)  # the ray entered that column from the side
+    # height of the column each ray hit; NaN where it entered it from the side, so that one
+    # comparison says both "the same height" and "all on roofs"
+    col = np.empty((n, n), np.float32)
     nby, nbx = bmax.shape
     t_end = top - z_bot  # a ray is at height top - t; by t_end it is on the floor
     r00, r01, r02, cz = rot[0, 0], rot[0, 1], rot[0, 2], centre[2]
@@ -115,8 +116,7 @@ def cast_kernel(
                     if i1 < n and j1 < n:
                         hh = col[i0, j0]
                         same = col[i0, j1] == hh and col[i1, j0] == hh and col[i1, j1] == hh
-                        if same and not (side[i0, j0] or side[i0, j1] or side[i1, j0]
-                                         or side[i1, j1]):  # fmt: skip
+                        if same:
                             c = math.floor(x0 + kx * hh + 0.5)
                             r = math.floor(y0 + ky * hh + 0.5)
                             inside = 0 <= c < cols and 0 <= r < rows
@@ -181,7 +181,7 @@ def cast_kernel(
                         else:
                             bj += sy
                             tny += dty
-                    col[i, j], side[i, j] = h, enter
+                    col[i, j] = math.nan if enter else h
                     on_wall = enter and h - z > WALL_M
                 x, y = x0 + kx * z, y0 + ky * z
                 if on_wall:  # half a pixel further from the camera: the column's top edge
