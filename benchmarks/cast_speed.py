@@ -32,26 +32,18 @@ def child(views: int, rounds: int) -> dict[str, Any]:
     """Time the cast on this interpreter's ``bearing_data`` and digest its outputs."""
     import cv2
     import numpy as np
+    from render_speed import bench_views  # this script's folder is on the path
 
-    from bearing_data.geometry import patch_corners
     from bearing_data.recipes import UavSpec
     from bearing_data.sources.synth.io import synthetic_city
-    from bearing_data.uav import Surface, UavCamera, draw_view_params, ground_height
+    from bearing_data.uav import Surface
     from bearing_data.uav.raycast import cast
 
     cv2.setNumThreads(1)
     city = synthetic_city("bench", seed=1, size=2048)
     assert city.dsm is not None
-    surface, spec, gsd = Surface.of(city.dsm), UavSpec(tilt_deg=(0.0, 30.0)), city.georef.gsd
-    height = spec.height_for(256 * gsd)
-    rng = np.random.default_rng(0)  # the poses of render_speed.py
-    cams = []
-    for i in range(views):
-        u, v = (float(x) for x in rng.uniform(160.0, 2048 - 160.0, 2))
-        heading = float(rng.uniform(0, 360))
-        tilt = draw_view_params(np.random.default_rng([7, i]), spec).tilt_deg
-        g = ground_height(city.dsm, patch_corners(u, v, 256, heading))
-        cams.append(UavCamera(u, v, gsd, 256, heading, tilt, height, g))
+    surface = Surface.of(city.dsm)
+    cams = [cam for cam, _ in bench_views(city, views, UavSpec(tilt_deg=(0.0, 30.0)))]
     for cam in cams[:3]:  # compile or load the kernels
         cast(surface, cam)
     times = []

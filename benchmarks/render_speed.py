@@ -51,6 +51,7 @@ from bearing_data.io.codecs import encode_image
 from bearing_data.recipes import UavHaze, UavPhotometric, UavShadow, UavSpec
 from bearing_data.sources.synth.io import synthetic_city
 from bearing_data.uav import Surface, UavCamera, draw_view_params, ground_height, render_view
+from bearing_data.uav.render import ViewParams
 
 TARGET = 250.0
 
@@ -113,6 +114,24 @@ def _profile(run: Callable[[], None]) -> tuple[float, dict[str, float]]:
     return total, spent
 
 
+def bench_views(city: Any, n: int, spec: UavSpec) -> list[tuple[UavCamera, ViewParams]]:
+    """``n`` 256 px views over ``city`` (its DSM and GSD): positions at least 160 px inside it
+    and headings from seed 0, each view's tilt and photometric draw from its own seed (also
+    ``cast_speed.py``'s views)."""
+    rng = np.random.default_rng(0)
+    margin, size = 160.0, city.dsm.shape[1]
+    gsd = city.georef.gsd
+    height = spec.height_for(256 * gsd)
+    views = []
+    for i in range(n):
+        u, v = (float(x) for x in rng.uniform(margin, size - margin, 2))
+        heading = float(rng.uniform(0, 360))
+        params = draw_view_params(np.random.default_rng([7, i]), spec)
+        g = ground_height(city.dsm, patch_corners(u, v, 256, heading))
+        views.append((UavCamera(u, v, gsd, 256, heading, params.tilt_deg, height, g), params))
+    return views
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--size", type=int, default=2048, help="synthetic city side, px")
@@ -141,17 +160,7 @@ def main() -> int:
             haze=UavHaze(enabled=False),
             shadow=UavShadow(enabled=False),
         )
-    rng = np.random.default_rng(0)
-    margin = 160.0
-    gsd = city.georef.gsd
-    height = spec.height_for(256 * gsd)
-    views: list[tuple[UavCamera, Any]] = []
-    for i in range(args.views):
-        u, v = (float(x) for x in rng.uniform(margin, args.size - margin, 2))
-        heading = float(rng.uniform(0, 360))
-        params = draw_view_params(np.random.default_rng([7, i]), spec)
-        g = ground_height(dsm, patch_corners(u, v, 256, heading))
-        views.append((UavCamera(u, v, gsd, 256, heading, params.tilt_deg, height, g), params))
+    views = bench_views(city, args.views, spec)
 
     def dsm_only() -> None:
         for cam, p in views:

@@ -23,25 +23,14 @@ import time
 from pathlib import Path
 from typing import Any
 
-import pandas as pd
-
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bearing_data import layout
 from bearing_data.build import pipeline, sample_dataset, tile_into
-from bearing_data.build.sections import invalidate_derived
-from bearing_data.io.tables import merge_city_table
 from bearing_data.parallel import Scheduler
 from bearing_data.recipes import CitySpec, Recipe, SamplingOptions, SyntheticSpec
 
 CENTER = (139.6929, 35.6709)
-
-
-def table_merge(stage: Any, rows: dict[str, Any]) -> tuple[int, tuple[str, ...]]:
-    """The table merge of the cities' rows into the staged metadata.csv (the general path)."""
-    frames = {cid: r.frame() for cid, r in rows.items()}
-    meta = merge_city_table(stage, layout.METADATA, list(frames), pd.concat(frames.values()))[1]
-    return len(meta), invalidate_derived(stage, meta)
 
 
 def main() -> int:
@@ -60,11 +49,10 @@ def main() -> int:
         for _ in range(args.rounds):
             for name in times:
                 c0 = time.process_time()
-                out = (
-                    table_merge(stage, rows)
-                    if name == "table merge"
-                    else lines_way(stage, recipe, rows)
-                )
+                if name == "table merge":  # the path that keeps other cities' rows
+                    out = pipeline._merge_table(stage, rows)
+                else:
+                    out = lines_way(stage, recipe, rows)
                 times[name].append(time.process_time() - c0)
                 if name == "table merge":  # the next run finds the stage as the step left it
                     stage.current(layout.METADATA).unlink()

@@ -82,6 +82,12 @@ def _merge_samples(
         columns = metadata_columns(recipe.uav is not None, recipe.has_query)
         _write_metadata(stage, columns, [rows[k].csv_lines().encode() for k in sorted(rows)])
         return sum(r.n for r in rows.values()), ()
+    return _merge_table(stage, rows)
+
+
+def _merge_table(stage: Stage, rows: dict[str, CityRows]) -> tuple[int, tuple[str, ...]]:
+    """:func:`_merge_samples` by the table: the cities' rows parsed into one, merged with the
+    staged metadata.csv (other cities' rows kept) and written again."""
     frames = {cid: r.frame() for cid, r in rows.items()}
     meta = merge_city_table(stage, layout.METADATA, list(frames), pd.concat(frames.values()))[1]
     return len(meta), invalidate_derived(stage, meta)
