@@ -1,7 +1,8 @@
 """Resume keys: the name of a command's resumable stage, and what an interrupted run left.
 
-The same command on the same inputs (recipe, input files' size and time, version) finds the
-stage its interrupted run left and reuses the work units journaled there.
+The same command on the same inputs (recipe, input files' size and time, the versions of
+bearing-data and of the libraries that make the bytes: ``provenance.software_versions``) finds
+the stage its interrupted run left and reuses the work units journaled there.
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from bearing_data import __version__
+from bearing_data import provenance
 from bearing_data.io.journal import Journal, UnitRecord
 from bearing_data.io.staging import Stage
 
@@ -19,8 +20,10 @@ __all__ = ["file_state", "job_key", "resume"]
 
 
 def job_key(command: str, **inputs: Any) -> str:
-    """Name of a command's resumable stage: the same command on the same inputs finds it."""
-    text = json.dumps({"command": command, "version": __version__, **inputs}, sort_keys=True,
+    """Name of a command's resumable stage: the same command on the same inputs, under the
+    same software, finds it."""
+    software = provenance.software_versions()
+    text = json.dumps({"command": command, "software": software, **inputs}, sort_keys=True,
                       default=str)  # fmt: skip
     return f"{command}-{hashlib.sha256(text.encode()).hexdigest()[:20]}"
 

@@ -1,5 +1,6 @@
-"""``manifest.json``: the resolved recipe, package version, seeds, conventions, counts, and the
-size and sha256 of every file in the dataset (schemas/manifest.schema.json)."""
+"""``manifest.json``: the resolved recipe, package version, the software versions that made
+the bytes, seeds, conventions, counts, and the size and sha256 of every file in the dataset
+(schemas/manifest.schema.json)."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from bearing_data import __version__, layout
+from bearing_data import __version__, layout, provenance
 from bearing_data.errors import DatasetError
 from bearing_data.geometry import P_SLOT_OFFSETS
 from bearing_data.io.staging import Stage
@@ -96,9 +97,10 @@ def update_manifest(
         "format": "bearing-data",
         "format_version": "1.0",
         "package_version": __version__,
+        "software": provenance.software_versions(),
     }
     for key, value in old.items():
-        if key not in ("files", "format", "format_version", "package_version", *drop):
+        if key not in ("files", "format", "format_version", "package_version", "software", *drop):
             manifest[key] = value
     for key, value in sections.items():
         manifest[key] = _merge(manifest.get(key), value)

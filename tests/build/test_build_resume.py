@@ -291,6 +291,23 @@ def test_a_full_disk_names_the_problem_and_the_same_command_resumes(
     assert file_hashes(root) == reference
 
 
+def _interrupt_after_city_units(
+    recipe_file: Path, root: Path, one: Scheduler, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Ctrl-C in the first block unit, once both city units are journaled (one thread: block
+    units run after the city units); the patch is undone after."""
+    from bearing_data.build import units
+
+    def interrupt(task: object) -> object:
+        raise KeyboardInterrupt
+
+    with monkeypatch.context() as patch:
+        patch.setattr(units, "run_block_task", interrupt)
+        with pytest.raises(KeyboardInterrupt):
+            build(load_recipe(recipe_file), root, scheduler=one)
+    assert _journaled(root) == 2
+
+
 def test_city_units_journaled_before_an_interrupt_are_not_ingested_again(
     recipe_file: Path,
     reference: dict[str, str],
@@ -303,14 +320,8 @@ def test_city_units_journaled_before_an_interrupt_are_not_ingested_again(
     the journal, and ends with the bytes of a clean build."""
     from bearing_data.build import units
 
-    def interrupt(task: object) -> object:
-        raise KeyboardInterrupt
-
     root, one = tmp_path / "ds", Scheduler(workers=1, threads=1)
-    monkeypatch.setattr(units, "run_block_task", interrupt)
-    with pytest.raises(KeyboardInterrupt):
-        build(load_recipe(recipe_file), root, scheduler=one)
-    assert _journaled(root) == 2
+    _interrupt_after_city_units(recipe_file, root, one, monkeypatch)
     ingested: list[str] = []
     run_city = units.run_city_task
 
@@ -318,11 +329,38 @@ def test_city_units_journaled_before_an_interrupt_are_not_ingested_again(
         ingested.append(task.spec.id)
         return run_city(task)
 
-    monkeypatch.undo()
     monkeypatch.setattr(units, "run_city_task", counted)
     report = build(load_recipe(recipe_file), root, scheduler=one)
     assert ingested == [] and report.resumed_units == 2
     assert file_hashes(root) == reference
+
+
+def test_a_resume_under_other_library_versions_starts_again(
+    recipe_file: Path,
+    reference: dict[str, str],
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    file_hashes: Callable[[Path], dict[str, str]],
+) -> None:
+    """Interrupted once both city units are journaled, then run again after an OpenCV
+    "upgrade": the journaled units are not reused (their bytes could be another version's),
+    the stale stage is cleared, and the manifest records the versions of the run that wrote
+    it."""
+    from bearing_data import provenance
+
+    root, one = tmp_path / "ds", Scheduler(workers=1, threads=1)
+    _interrupt_after_city_units(recipe_file, root, one, monkeypatch)
+    upgraded = {**provenance.software_versions(), "opencv-python-headless": "99.0.0.1"}
+    monkeypatch.setattr(provenance, "software_versions", lambda: upgraded)
+    report = build(load_recipe(recipe_file), root, scheduler=one)
+    assert report.resumed_units == 0
+    assert list(root.glob(f"{STAGING_PREFIX}*")) == []
+    manifest = json.loads((root / "manifest.json").read_text())
+    assert manifest["software"] == upgraded
+    got = file_hashes(root)
+    assert {k: v for k, v in got.items() if k != "manifest.json"} == {
+        k: v for k, v in reference.items() if k != "manifest.json"
+    }
 
 
 def test_a_failed_city_unit_on_a_worker_leaves_nothing_behind(tmp_path: Path) -> None:

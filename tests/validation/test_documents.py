@@ -13,11 +13,13 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 from jsonschema import Draft202012Validator
 
 from bearing_data import layout
 from bearing_data.io.tables import read_table
+from bearing_data.provenance import software_versions
 from bearing_data.schemas import load_schema, schema_dir
 from bearing_data.sources.reference import SIDECAR_FIELDS
 from bearing_data.validation.documents import _draft7, _fast_reject, validate_json
@@ -232,12 +234,19 @@ MANIFEST_BREAKS: list[tuple[str, Mutation, str]] = [
     ),
     ("recipe unknown key", _set("recipe.grid.overlap", 1), "recipe"),
     ("negative count", _set("counts.metadata", -1), "counts.metadata"),
+    ("software version a number", _set("software.numpy", 2), "software.numpy"),
+    ("software without python", _delete("software.python"), "software"),
     (
         "bad city key",
         lambda d: d["cities"].__setitem__("tokyo", {"width": 768, "height": 768}),
         "cities",
     ),
 ]
+
+
+def test_the_manifest_records_the_software_that_wrote_it(manifest_doc: dict[str, Any]) -> None:
+    assert manifest_doc["software"] == software_versions()
+    assert manifest_doc["software"]["numpy"] == np.__version__
 
 
 @pytest.mark.parametrize(

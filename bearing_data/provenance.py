@@ -1,0 +1,54 @@
+"""The versions of the software whose code makes a dataset's bytes.
+
+The same recipe and seed give the same bytes only under the same libraries: OpenCV 4.14 and
+5.1, for one, warp and encode the same satellite-view patch to different bytes (README,
+"Reproducibility"). So the manifest records the versions of the process that last wrote it
+(``software``), and a resumable command's key (``build.resume.job_key``) includes them: a
+build interrupted and resumed after an upgrade starts again instead of mixing the bytes of
+two versions, as it would after a change to its inputs. Workers of a Dask cluster must run
+the same versions as the process that submits to them (``Client.get_versions(check=True)``).
+"""
+
+from __future__ import annotations
+
+import platform
+from functools import cache
+from importlib import metadata
+
+from bearing_data import __version__
+
+__all__ = ["DISTRIBUTIONS", "software_versions"]
+
+#: The distributions whose code writes output bytes (images, rasters, tables, JSON), each as
+#: the names it is installed under: the first one installed is recorded, the rest skipped.
+DISTRIBUTIONS: tuple[tuple[str, ...], ...] = (
+    ("numpy",),
+    (
+        "opencv-python-headless",
+        "opencv-python",
+        "opencv-contrib-python-headless",
+        "opencv-contrib-python",
+    ),
+    ("pillow",),
+    ("rasterio",),
+    ("pyproj",),
+    ("pandas",),
+    ("numba",),
+    ("albumentations",),
+)
+
+
+@cache
+def software_versions() -> dict[str, str]:
+    """bearing-data's version, Python's, and each installed distribution of
+    :data:`DISTRIBUTIONS` with its version, read from the installed metadata (nothing is
+    imported, so this costs no import of numba or albumentations)."""
+    out = {"bearing-data": __version__, "python": platform.python_version()}
+    for names in DISTRIBUTIONS:
+        for name in names:
+            try:
+                out[name] = metadata.version(name)
+            except metadata.PackageNotFoundError:
+                continue
+            break
+    return out

@@ -1,0 +1,56 @@
+"""The software versions a manifest records and a resumable command's key includes."""
+
+from __future__ import annotations
+
+import platform
+from collections.abc import Iterator
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pandas as pd
+import pytest
+
+import bearing_data
+from bearing_data import provenance
+from bearing_data.build.resume import job_key
+
+
+@pytest.fixture(autouse=True)
+def _fresh_cache() -> Iterator[None]:
+    provenance.software_versions.cache_clear()
+    yield
+    provenance.software_versions.cache_clear()
+
+
+def test_versions_are_those_the_imported_modules_report() -> None:
+    got = provenance.software_versions()
+    assert got["bearing-data"] == bearing_data.__version__
+    assert got["python"] == "{}.{}.{}".format(*platform.python_version_tuple())
+    assert got["numpy"] == np.__version__
+    assert got["pandas"] == pd.__version__
+    opencv = [k for k in got if k.startswith("opencv")]
+    assert len(opencv) == 1  # one OpenCV distribution; its wheel adds a build number
+    assert got[opencv[0]].startswith(cv2.__version__ + ".")
+
+
+def test_the_first_installed_name_of_a_group_is_recorded(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(
+        provenance, "DISTRIBUTIONS", (("no-such-distribution-xyz", "numpy", "pandas"),)
+    )
+    assert provenance.software_versions() == {
+        "bearing-data": bearing_data.__version__,
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+    }
+
+
+def test_another_library_version_is_another_job(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    inputs = {"recipe": {"name": "r"}, "inputs": [[1, 2]]}
+    before = job_key("build", **inputs)
+    assert job_key("build", **inputs) == before
+    upgraded = {**provenance.software_versions(), "opencv-python-headless": "99.0.0.1"}
+    monkeypatch.setattr(provenance, "software_versions", lambda: upgraded)
+    assert job_key("build", **inputs) != before
