@@ -110,6 +110,12 @@ class WorkerError(BearingDataError):
     keeps_progress = True
 
 
+class SoftwareMismatchError(BearingDataError):
+    """Dask workers that run other versions of the software that makes the bytes than the
+    process that submits to them (:mod:`bearing_data.provenance`): their units would write
+    other bytes."""
+
+
 class StorageError(BearingDataError):
     """The machine, not the input: a permission or a read-only file system stopped a write.
     A resumable command keeps its finished work units, so the same command resumes."""

@@ -35,6 +35,7 @@ from bearing_data.errors import (
     BearingDataError,
     MissingDependencyError,
     ParameterError,
+    SoftwareMismatchError,
     WorkerError,
 )
 from bearing_data.hugepages import hold_small_pages, restore_pages
@@ -202,6 +203,23 @@ class Executor:
                 f"cannot reach the Dask scheduler at '{address}' ({exc})",
                 "start one with 'dask scheduler' or leave out --scheduler-address",
             ) from None
+        self._check_software()
+
+    def _check_software(self) -> None:
+        """Refuse a cluster whose workers run other versions of the libraries that make the
+        bytes than this process (``provenance``: the manifest records this process's)."""
+        from bearing_data import provenance
+
+        here = provenance.software_versions()
+        for addr, theirs in sorted(self._client.run(provenance.software_versions).items()):
+            for name in sorted(set(here) | set(theirs)):
+                if here.get(name) != theirs.get(name):
+                    self.close(wait=False)
+                    raise SoftwareMismatchError(
+                        f"Dask worker {addr} runs {name} {theirs.get(name, '(none)')}, this "
+                        f"process {here.get(name, '(none)')}: its units would write other bytes",
+                        "install the same versions on every worker and where the command runs",
+                    )
 
     def _hold_opencv(self) -> None:
         """OpenCV on one thread until :meth:`close`: the lanes are the parallelism (its own

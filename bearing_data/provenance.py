@@ -5,8 +5,9 @@ The same recipe and seed give the same bytes only under the same libraries: Open
 "Reproducibility"). So the manifest records the versions of the process that last wrote it
 (``software``), and a resumable command's key (``build.resume.job_key``) includes them: a
 build interrupted and resumed after an upgrade starts again instead of mixing the bytes of
-two versions, as it would after a change to its inputs. Workers of a Dask cluster must run
-the same versions as the process that submits to them (``Client.get_versions(check=True)``).
+two versions, as it would after a change to its inputs. The executor refuses a Dask cluster
+whose workers report other versions than the process that submits to them
+(``parallel.Executor``).
 """
 
 from __future__ import annotations

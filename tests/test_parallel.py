@@ -343,3 +343,32 @@ def test_a_users_huge_page_setting_is_left_alone(monkeypatch: pytest.MonkeyPatch
             assert ex.map(_huge_pages, [0]) == [True]
     finally:
         switch(saved)
+
+
+def test_dask_workers_with_other_library_versions_are_refused(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The cluster's workers (fresh processes) report every distribution; this process is made
+    to miss pandas: the executor refuses the cluster, naming the worker and the library."""
+    pytest.importorskip("distributed")
+    from bearing_data import provenance
+    from bearing_data.errors import SoftwareMismatchError
+
+    real = provenance.software_versions()
+    assert executor_squares(Scheduler(workers=1, kind="dask")) == [0, 1, 4]
+    kept = tuple(group for group in provenance.DISTRIBUTIONS if group != ("pandas",))
+    monkeypatch.setattr(provenance, "DISTRIBUTIONS", kept)
+    provenance.software_versions.cache_clear()
+    try:
+        with pytest.raises(SoftwareMismatchError) as err:
+            executor_squares(Scheduler(workers=1, kind="dask"))
+    finally:
+        provenance.software_versions.cache_clear()
+    message = str(err.value)
+    assert "Dask worker tcp://" in message
+    assert f"runs pandas {real['pandas']}, this process (none)" in message
+
+
+def executor_squares(scheduler: Scheduler) -> list[int]:
+    with executor(scheduler) as ex:
+        return list(ex.map(_square, [0, 1, 2]))
