@@ -213,6 +213,20 @@ def _recipe(src: Source) -> dict[str, Any]:
     return recipe if isinstance(recipe, dict) else {}
 
 
+def _software(manifest: dict[str, Any]) -> list[str]:
+    """The versions the manifest records (``software``), as a paragraph: the same recipe
+    gives the same bytes under the same versions (none for a dataset that records none)."""
+    software = manifest.get("software")
+    if not isinstance(software, dict) or not software:
+        return []
+    names = ", ".join(f"{k} {v}" for k, v in software.items())
+    return [
+        f"Written by {names} (`manifest.json`, `software`): the same recipe gives the same "
+        "bytes under the same versions.",
+        "",
+    ]
+
+
 def _about(src: Source, card: CardInput) -> list[str]:
     """Title, provenance, the licence caveat and the table of configs and splits."""
     m = src.manifest
@@ -226,6 +240,7 @@ def _about(src: Source, card: CardInput) -> list[str]:
         f"Built and published with bearing-data {m.get('package_version', __version__)}"
         + (f": {desc}" if isinstance(desc, str) and desc else "."),
         "",
+        *_software(m),
         "## Licence",
         "",
         f"The card declares `license: {license}`"

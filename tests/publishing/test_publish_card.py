@@ -6,10 +6,12 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 
 from bearing_data import layout
+from bearing_data.provenance import software_versions
 from bearing_data.publishing import size_category
 
 from .conftest import REPO_ID, SPLIT_OF, expected_rows, front_matter, stage
@@ -42,6 +44,9 @@ def test_card(hub_a: Path, source: pd.DataFrame) -> None:
     assert "responsible for having the right to redistribute" in text
     assert f'load_dataset("{REPO_ID}", "satellite-view")' in text
     assert "No leakage report was recorded." in text
+    v = software_versions()
+    assert f"Written by bearing-data {v['bearing-data']}, python {v['python']}" in text
+    assert f"numpy {np.__version__}" in text
     assert str(hub_a) not in text and str(hub_a.parent) not in text
 
 
