@@ -13,7 +13,6 @@ whose workers report other versions than the process that submits to them
 from __future__ import annotations
 
 import platform
-from functools import cache
 from importlib import metadata
 
 from bearing_data import __version__
@@ -39,11 +38,11 @@ DISTRIBUTIONS: tuple[tuple[str, ...], ...] = (
 )
 
 
-@cache
 def software_versions() -> dict[str, str]:
     """bearing-data's version, Python's, and each installed distribution of
-    :data:`DISTRIBUTIONS` with its version, read from the installed metadata (nothing is
-    imported, so this costs no import of numba or albumentations)."""
+    :data:`DISTRIBUTIONS` with its version, read from the installed metadata: nothing is
+    imported (no numba or albumentations for a command that does not use them), and a
+    command calls this a few times (about 5 ms a call here), so nothing is cached."""
     out = {"bearing-data": __version__, "python": platform.python_version()}
     for names in DISTRIBUTIONS:
         for name in names:

@@ -358,12 +358,8 @@ def test_dask_workers_with_other_library_versions_are_refused(
     assert executor_squares(Scheduler(workers=1, kind="dask")) == [0, 1, 4]
     kept = tuple(group for group in provenance.DISTRIBUTIONS if group != ("pandas",))
     monkeypatch.setattr(provenance, "DISTRIBUTIONS", kept)
-    provenance.software_versions.cache_clear()
-    try:
-        with pytest.raises(SoftwareMismatchError) as err:
-            executor_squares(Scheduler(workers=1, kind="dask"))
-    finally:
-        provenance.software_versions.cache_clear()
+    with pytest.raises(SoftwareMismatchError) as err:
+        executor_squares(Scheduler(workers=1, kind="dask"))
     message = str(err.value)
     assert "Dask worker tcp://" in message
     assert f"runs pandas {real['pandas']}, this process (none)" in message

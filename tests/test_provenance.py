@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import platform
-from collections.abc import Iterator
 from pathlib import Path
 
 import cv2
@@ -14,13 +13,6 @@ import pytest
 import bearing_data
 from bearing_data import provenance
 from bearing_data.build.resume import job_key
-
-
-@pytest.fixture(autouse=True)
-def _fresh_cache() -> Iterator[None]:
-    provenance.software_versions.cache_clear()
-    yield
-    provenance.software_versions.cache_clear()
 
 
 def test_versions_are_those_the_imported_modules_report() -> None:
