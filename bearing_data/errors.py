@@ -113,7 +113,10 @@ class WorkerError(BearingDataError):
 class SoftwareMismatchError(BearingDataError):
     """Dask workers that run other versions of the software that makes the bytes than the
     process that submits to them (:mod:`bearing_data.provenance`): their units would write
-    other bytes."""
+    other bytes. Raised before any unit runs; a resumable command's stage is kept, so the
+    same command resumes once the versions match."""
+
+    keeps_progress = True
 
 
 class StorageError(BearingDataError):

@@ -218,7 +218,7 @@ class Executor:
                     raise SoftwareMismatchError(
                         f"Dask worker {addr} runs {name} {theirs.get(name, '(none)')}, this "
                         f"process {here.get(name, '(none)')}: its units would write other bytes",
-                        "install the same versions on every worker and where the command runs",
+                        "install the same versions on every worker, then run the command again",
                     )
 
     def _hold_opencv(self) -> None:

@@ -363,6 +363,36 @@ def test_a_resume_under_other_library_versions_starts_again(
     }
 
 
+def test_a_cluster_with_other_versions_keeps_the_interrupted_stage(
+    recipe_file: Path,
+    reference: dict[str, str],
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    file_hashes: Callable[[Path], dict[str, str]],
+) -> None:
+    """This process made to miss pandas (so its key stays the same between runs, while a
+    Dask cluster's fresh workers still report pandas): an interrupted build, resumed on
+    that cluster, is refused before any unit runs, and its stage with both journaled city
+    units is kept for the same command to resume."""
+    pytest.importorskip("distributed")
+    from bearing_data import provenance
+    from bearing_data.errors import SoftwareMismatchError
+
+    kept = tuple(group for group in provenance.DISTRIBUTIONS if group != ("pandas",))
+    monkeypatch.setattr(provenance, "DISTRIBUTIONS", kept)
+    root, one = tmp_path / "ds", Scheduler(workers=1, threads=1)
+    _interrupt_after_city_units(recipe_file, root, one, monkeypatch)
+    with pytest.raises(SoftwareMismatchError, match="runs pandas"):
+        build(load_recipe(recipe_file), root, scheduler=Scheduler(workers=1, kind="dask"))
+    assert _journaled(root) == 2
+    report = build(load_recipe(recipe_file), root, scheduler=one)
+    assert report.resumed_units == 2
+    got = file_hashes(root)
+    assert {k: v for k, v in got.items() if k != "manifest.json"} == {
+        k: v for k, v in reference.items() if k != "manifest.json"
+    }
+
+
 def test_a_failed_city_unit_on_a_worker_leaves_nothing_behind(tmp_path: Path) -> None:
     """A user error in one city's unit while another city's unit runs on the other worker:
     the build fails with that error, and neither the output folder nor a stage is left (the
