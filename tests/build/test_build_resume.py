@@ -291,6 +291,11 @@ def test_a_full_disk_names_the_problem_and_the_same_command_resumes(
     assert file_hashes(root) == reference
 
 
+def _but_the_manifest(hashes: dict[str, str]) -> dict[str, str]:
+    """Every file's hash but the manifest's (which records the software versions)."""
+    return {k: v for k, v in hashes.items() if k != "manifest.json"}
+
+
 def _interrupt_after_city_units(
     recipe_file: Path, root: Path, one: Scheduler, monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -357,10 +362,7 @@ def test_a_resume_under_other_library_versions_starts_again(
     assert list(root.glob(f"{STAGING_PREFIX}*")) == []
     manifest = json.loads((root / "manifest.json").read_text())
     assert manifest["software"] == upgraded
-    got = file_hashes(root)
-    assert {k: v for k, v in got.items() if k != "manifest.json"} == {
-        k: v for k, v in reference.items() if k != "manifest.json"
-    }
+    assert _but_the_manifest(file_hashes(root)) == _but_the_manifest(reference)
 
 
 def test_a_cluster_with_other_versions_keeps_the_interrupted_stage(
@@ -387,10 +389,7 @@ def test_a_cluster_with_other_versions_keeps_the_interrupted_stage(
     assert _journaled(root) == 2
     report = build(load_recipe(recipe_file), root, scheduler=one)
     assert report.resumed_units == 2
-    got = file_hashes(root)
-    assert {k: v for k, v in got.items() if k != "manifest.json"} == {
-        k: v for k, v in reference.items() if k != "manifest.json"
-    }
+    assert _but_the_manifest(file_hashes(root)) == _but_the_manifest(reference)
 
 
 def test_a_failed_city_unit_on_a_worker_leaves_nothing_behind(tmp_path: Path) -> None:
