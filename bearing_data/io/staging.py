@@ -458,8 +458,8 @@ def staged(root: Path, *, resume_key: str | None = None) -> Iterator[Stage]:
     """Stage writes under ``root``; commit on success, remove everything new on failure.
 
     With ``resume_key`` the stage is resumable: an interruption (Ctrl-C, a kill, power loss)
-    leaves it in place for the same command to pick up; any other failure removes it.
-    """
+    leaves it for the same command to pick up, once anything was written into it (a lock and
+    an empty journal are not kept); any other failure removes it."""
     check_output_root(root)
     created = _first_missing(root)
     root.mkdir(parents=True, exist_ok=True)
@@ -489,7 +489,7 @@ def staged(root: Path, *, resume_key: str | None = None) -> Iterator[Stage]:
         interrupted = isinstance(exc, KeyboardInterrupt) or getattr(
             err or exc, "keeps_progress", False
         )
-        if not (stage.resumable and interrupted):  # else: kept for the same command to resume
+        if not (stage.resumable and interrupted and _tree_bytes(stage.path)):  # else: kept
             shutil.rmtree(stage.path, ignore_errors=True)
             if created is not None:
                 shutil.rmtree(created, ignore_errors=True)

@@ -373,9 +373,9 @@ def test_a_cluster_with_other_versions_keeps_the_interrupted_stage(
     file_hashes: Callable[[Path], dict[str, str]],
 ) -> None:
     """This process made to miss pandas (so its key stays the same between runs, while a
-    Dask cluster's fresh workers still report pandas): an interrupted build, resumed on
-    that cluster, is refused before any unit runs, and its stage with both journaled city
-    units is kept for the same command to resume."""
+    Dask cluster's fresh workers still report pandas): a new build on that cluster is
+    refused and leaves nothing; an interrupted build resumed on it is refused before any
+    unit runs, and its stage with both journaled city units is kept for the same command."""
     pytest.importorskip("distributed")
     from bearing_data import provenance
     from bearing_data.errors import SoftwareMismatchError
@@ -384,8 +384,13 @@ def test_a_cluster_with_other_versions_keeps_the_interrupted_stage(
     monkeypatch.setattr(provenance, "DISTRIBUTIONS", kept)
     root, one = tmp_path / "ds", Scheduler(workers=1, threads=1)
     _interrupt_after_city_units(recipe_file, root, one, monkeypatch)
+    dask = Scheduler(workers=1, kind="dask")
+    fresh = tmp_path / "fresh"
     with pytest.raises(SoftwareMismatchError, match="runs pandas"):
-        build(load_recipe(recipe_file), root, scheduler=Scheduler(workers=1, kind="dask"))
+        build(load_recipe(recipe_file), fresh, scheduler=dask)
+    assert not fresh.exists()  # nothing written: no stage kept, no folder left
+    with pytest.raises(SoftwareMismatchError, match="runs pandas"):
+        build(load_recipe(recipe_file), root, scheduler=dask)
     assert _journaled(root) == 2
     report = build(load_recipe(recipe_file), root, scheduler=one)
     assert report.resumed_units == 2
