@@ -99,6 +99,18 @@ def _build_recipe(
     return setup
 
 
+def _dask_other_versions(ctx: Ctx) -> list[object]:
+    """A build on a one-worker LocalCluster whose worker reports pandas, while this process
+    is made to miss it (undone after the case)."""
+    from bearing_data import provenance
+
+    kept = tuple(group for group in provenance.DISTRIBUTIONS if group != ("pandas",))
+    ctx.monkeypatch.setattr(provenance, "DISTRIBUTIONS", kept)
+    recipe = _build_recipe(lambda c: recipe_for(geotiff(c, size=512)), "--scheduler", "dask",
+                           "--workers", 1)  # fmt: skip
+    return recipe(ctx)
+
+
 def _warped(**keys: object) -> Callable[[Ctx], dict[str, Any]]:
     """A recipe whose city (a 512 px GeoTIFF near lon 139.6745, lat 35.686) has target-grid keys."""
     return lambda ctx: recipe_for(geotiff(ctx, size=512), **keys)
@@ -574,6 +586,13 @@ CASES = [
         ),
         BAD_USAGE,
         ("needs --scheduler dask",),
+    ),
+    Case(
+        "build-dask-other-versions",
+        _dask_other_versions,
+        BAD_DATA,
+        ("Dask worker tcp://", "runs pandas", "Install the same versions on every worker"),
+        needs=("distributed",),
     ),
     # ---- sample
     Case("sample-workers-negative", _sample("--workers", -1), BAD_USAGE, ("--workers is -1",)),
