@@ -30,6 +30,7 @@ from functools import partial
 from multiprocessing import get_context
 from typing import Any, Generic, TypeVar
 
+from bearing_data import provenance
 from bearing_data.collector import GC_GEN0_THRESHOLD, relax_gc, restore_gc
 from bearing_data.errors import (
     BearingDataError,
@@ -208,18 +209,16 @@ class Executor:
     def _check_software(self) -> None:
         """Refuse a cluster whose workers run other versions of the libraries that make the
         bytes than this process (``provenance``: the manifest records this process's)."""
-        from bearing_data import provenance
-
         here = provenance.software_versions()
         for addr, theirs in sorted(self._client.run(provenance.software_versions).items()):
-            for name in sorted(set(here) | set(theirs)):
-                if here.get(name) != theirs.get(name):
-                    self.close(wait=False)
-                    raise SoftwareMismatchError(
-                        f"Dask worker {addr} runs {name} {theirs.get(name, '(none)')}, this "
-                        f"process {here.get(name, '(none)')}: its units would write other bytes",
-                        "install the same versions on every worker, then run the command again",
-                    )
+            name = provenance.first_difference(here, theirs)
+            if name is not None:
+                self.close(wait=False)
+                raise SoftwareMismatchError(
+                    f"Dask worker {addr} runs {name} {theirs.get(name, '(none)')}, this "
+                    f"process {here.get(name, '(none)')}: its units would write other bytes",
+                    "install the same versions on every worker, then run the command again",
+                )
 
     def _hold_opencv(self) -> None:
         """OpenCV on one thread until :meth:`close`: the lanes are the parallelism (its own

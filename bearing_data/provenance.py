@@ -12,12 +12,9 @@ whose workers report other versions than the process that submits to them
 
 from __future__ import annotations
 
-import platform
-from importlib import metadata
-
 from bearing_data import __version__
 
-__all__ = ["DISTRIBUTIONS", "software_versions"]
+__all__ = ["DISTRIBUTIONS", "first_difference", "software_versions"]
 
 #: The distributions whose code writes output bytes (images, rasters, tables, JSON), each as
 #: the names it is installed under: the first one installed is recorded, the rest skipped.
@@ -43,6 +40,9 @@ def software_versions() -> dict[str, str]:
     :data:`DISTRIBUTIONS` with its version, read from the installed metadata: nothing is
     imported (no numba or albumentations for a command that does not use them), and a
     command calls this a few times (about 5 ms a call here), so nothing is cached."""
+    import platform  # here, not at the top: the executor and the manifest import this module,
+    from importlib import metadata  # and only a command that records versions pays for these
+
     out = {"bearing-data": __version__, "python": platform.python_version()}
     for names in DISTRIBUTIONS:
         for name in names:
@@ -52,3 +52,9 @@ def software_versions() -> dict[str, str]:
                 continue
             break
     return out
+
+
+def first_difference(a: dict[str, str], b: dict[str, str]) -> str | None:
+    """The first name (in sorted order) that one of two :func:`software_versions` records
+    lacks or gives another version; None when they are the same."""
+    return next((n for n in sorted(a.keys() | b.keys()) if a.get(n) != b.get(n)), None)

@@ -181,16 +181,14 @@ def file_recipe(recipe: dict[str, Any], work: Path, cities_from: Path | None) ->
     return recipe_path
 
 
-def _peak_check(what: str, runs: dict[str, list[dict[str, Any]]], key: str) -> tuple[str, bool]:
-    """Whether this checkout's median peak is no higher than the baseline's highest run: a
-    tree's peak, sampled twice a second, moves by about 10 MB between runs of the same code,
-    so a median a fraction of a MB above the baseline's says nothing (with one run each
-    this is the strict comparison)."""
-    new = statistics.median(r[key] for r in runs["this"])
-    old = [r[key] for r in runs["baseline"]]
-    text = (f"median peak {what} not higher: {new:.1f} MB against {statistics.median(old):.1f} "
-            f"(the baseline's runs {min(old):.1f}-{max(old):.1f})")  # fmt: skip
-    return text, new <= max(old)
+def _peak_check(what: str, new: float, old: float, baseline: list[float]) -> tuple[str, bool]:
+    """Whether this checkout's median peak ``new`` is no higher than the baseline's highest
+    run: a tree's peak, sampled twice a second, moves by about 10 MB between runs of the
+    same code, so a median a fraction of a MB above the baseline's (``old``) says nothing
+    (with one run each this is the strict comparison)."""
+    text = (f"median peak {what} not higher: {new:.1f} MB against {old:.1f} "
+            f"(the baseline's runs {min(baseline):.1f}-{max(baseline):.1f})")  # fmt: skip
+    return text, new <= max(baseline)
 
 
 def main(argv: list[str]) -> int:
@@ -331,8 +329,10 @@ def compare(args: argparse.Namespace, recipe: Path, work: Path) -> int:
     new = med["this"]
     checks = [
         ("the same files as the baseline's (every sha256)", files["this"] == files["baseline"]),
-        _peak_check("RSS", runs, "peak_rss_mb"),
-        _peak_check("PSS", runs, "peak_pss_mb"),
+        *(
+            _peak_check(what, new[key], med["baseline"][key], [r[key] for r in runs["baseline"]])
+            for what, key in (("RSS", "peak_rss_mb"), ("PSS", "peak_pss_mb"))
+        ),
     ]
     if not args.variant:
         checks.insert(1, (f"median wall <= 30 s (issue 19): {new['wall_s']:.1f} s",

@@ -46,3 +46,12 @@ def test_another_library_version_is_another_job(
     upgraded = {**provenance.software_versions(), "opencv-python-headless": "99.0.0.1"}
     monkeypatch.setattr(provenance, "software_versions", lambda: upgraded)
     assert job_key("build", **inputs) != before
+
+
+def test_first_difference_names_the_first_name_that_differs() -> None:
+    a = {"numpy": "2.0", "pandas": "3.0", "python": "3.11.7"}
+    assert provenance.first_difference(a, dict(a)) is None
+    assert provenance.first_difference(a, {**a, "python": "3.12.0"}) == "python"
+    assert provenance.first_difference(a, {**a, "pandas": "3.1", "python": "3.12.0"}) == "pandas"
+    lacking = provenance.first_difference({"numpy": "2.0"}, {"numba": "0.6", "numpy": "2.0"})
+    assert lacking == "numba"
