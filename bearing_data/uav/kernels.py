@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 from bearing_data.uav.jit import inline, kernel
 from bearing_data.uav.surface import BLOCK
 
-__all__ = ["WALL_M", "cast_kernel", "finish_kernel", "shadow_kernel"]
+__all__ = ["CAST_TILE", "SHADOW_TILE", "WALL_M", "cast_kernel", "finish_kernel", "shadow_kernel"]
 
 F32 = NDArray[np.float32]
 F64 = NDArray[np.float64]
@@ -27,6 +27,12 @@ U8 = NDArray[np.uint8]
 WALL_M = 0.1
 #: Below this exponent the haze transmittance is 0 (exp(-40) = 4e-18 changes no 8-bit value).
 _EXP_FLOOR = -40.0
+#: Side (pixels) of the view tiles whose rays start at the tile's own highest column (cast),
+#: and of the half-resolution tiles whose sun rays stop at theirs (shadows).
+CAST_TILE = 16
+SHADOW_TILE = 8
+#: Height (m) above the highest column at which a ray starts.
+_CLEAR_M = 0.01
 
 
 @inline
@@ -56,6 +62,23 @@ def _exit(cell: int, size: float, p: float, inv: float, d: float) -> float:
     return math.inf
 
 
+@inline
+def _block_max(bmax: F32, x0: float, x1: float, y0: float, y1: float, floor: float) -> float:
+    """The highest of ``floor`` and every block of ``bmax`` holding a cell (index ``floor(x +
+    0.5)``, one cell more each side for rounding) of the box [x0, x1] x [y0, y1] (OpenCV index
+    coordinates); blocks off the grid hold no column above ``floor``."""
+    nby, nbx = bmax.shape
+    bx0 = max((math.floor(x0 + 0.5) - 1) // BLOCK, 0)
+    bx1 = min((math.floor(x1 + 0.5) + 1) // BLOCK, nbx - 1)
+    by0 = max((math.floor(y0 + 0.5) - 1) // BLOCK, 0)
+    by1 = min((math.floor(y1 + 0.5) + 1) // BLOCK, nby - 1)
+    m = floor
+    for bj in range(by0, by1 + 1):
+        for bi in range(bx0, bx1 + 1):
+            m = max(m, bmax[bj, bi])
+    return m
+
+
 @kernel
 def cast_kernel(
     dsm: F32, rows: int, cols: int, bmax: F32, axis: F64, rot: F64, centre: F64, gsd: float,
@@ -66,6 +89,11 @@ def cast_kernel(
     """Every pixel's ray traced into the columns of ``dsm`` (``Surface.heights``: the DSM's
     ``rows`` x ``cols`` in a padded buffer), skipping blocks by ``bmax`` (or onto the plane z_bot
     when ``flat``); columns off the DSM are at z_bot. Fills the output arrays.
+
+    A ray starts just above the highest column its ``CAST_TILE`` x ``CAST_TILE`` pixel tile
+    can reach (the blocks under the box of the tile's corner rays from ``top`` down to
+    ``z_bot``: every ray of the tile lies between them), not at ``top``: the blocks it skips
+    that way are the ones it would have skipped one by one.
 
     Pixels of even row and column are traced first. A pixel between traced ones that all hit
     roofs (or ground) of one height, and whose ray meets a column of that height at that
@@ -87,6 +115,30 @@ def cast_kernel(
     # same operations in the same order as one ray at a time, so the same bits).
     row_kx, row_ky, row_x0, row_y0 = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     row_norm, row_down = np.empty(n), np.empty(n)
+    nt = -(-n // CAST_TILE)
+    start = np.full((nt, nt), top)  # height each tile's rays start at
+    for ti in range(0 if flat else nt):
+        for tj in range(nt):
+            xlo, xhi, ylo, yhi = math.inf, -math.inf, math.inf, -math.inf
+            down = True
+            for b in (axis[ti * CAST_TILE], axis[min(ti * CAST_TILE + CAST_TILE, n) - 1]):
+                e0, e1, e2 = (
+                    b * rot[1, 0] + rot[2, 0],
+                    b * rot[1, 1] + rot[2, 1],
+                    b * rot[1, 2] + rot[2, 2],
+                )
+                for a in (axis[tj * CAST_TILE], axis[min(tj * CAST_TILE + CAST_TILE, n) - 1]):
+                    d0, d1, d2 = a * r00 + e0, a * r01 + e1, a * r02 + e2
+                    down = down and d2 < 0
+                    inv = 1.0 / (d2 * gsd)
+                    kx, ky = d0 * inv, -d1 * inv
+                    for zz in (top, z_bot):
+                        xx, yy = ox + kx * (zz - cz), oy + ky * (zz - cz)
+                        xlo, xhi = min(xlo, xx), max(xhi, xx)
+                        ylo, yhi = min(ylo, yy), max(yhi, yy)
+            if down:  # else the box need not hold the rays between the corners
+                m = _block_max(bmax, xlo, xhi, ylo, yhi, z_bot)
+                start[ti, tj] = min(top, m + _CLEAR_M)
     for phase in range(2):
         for i in range(n):
             if phase == 0 and i & 1:  # no pixel of an odd row is traced first
@@ -130,10 +182,11 @@ def cast_kernel(
                     dx, dy = -kx, -ky
                     ix, iy = 1.0 / abs(dx), 1.0 / abs(dy)
                     sx, sy = (1 if dx > 0 else -1), (1 if dy > 0 else -1)
-                    bi, bj = math.floor(px / BLOCK), math.floor(py / BLOCK)
+                    t = top - start[i // CAST_TILE, j // CAST_TILE]
+                    bi = math.floor((px + dx * t) / BLOCK)
+                    bj = math.floor((py + dy * t) / BLOCK)
                     tnx, tny = _exit(bi, BLOCK, px, ix, dx), _exit(bj, BLOCK, py, iy, dy)
                     dtx, dty = BLOCK * ix, BLOCK * iy
-                    t = 0.0
                     h = z_bot
                     enter = False
                     while math.isnan(z):
@@ -194,26 +247,44 @@ def cast_kernel(
 
 @kernel
 def shadow_kernel(
-    dsm: F32, rows: int, cols: int, mx: F32, my: F32, zh: F32, sx: float, sy: float, dz: float,
-    steps: int, z_bot: float, z_max: float, out: F32,
+    dsm: F32, rows: int, cols: int, bmax: F32, mx: F32, my: F32, zh: F32, sx: float, sy: float,
+    dz: float, steps: int, z_bot: float, z_max: float, out: F32,
 ) -> None:  # fmt: skip
     """1 on the half-resolution pixels (every other row and column) whose hit sees the DSM
-    above it within ``steps`` sun-ray steps of ``dz`` metres (ground step (sx, sy) px per m)."""
-    for i in range(out.shape[0]):
-        for j in range(out.shape[1]):
-            x, y, z = mx[2 * i, 2 * j], my[2 * i, 2 * j], zh[2 * i, 2 * j] + 0.3
-            blocked = 0.0
-            for k in range(1, steps + 1):
-                rise = k * dz
-                if z + rise >= z_max:
-                    break  # above every column of the DSM: nothing left to block the sun
-                c = math.floor(x + sx * rise + 0.5)
-                r = math.floor(y + sy * rise + 0.5)
-                top = dsm[r, c] if 0 <= r < rows and 0 <= c < cols else z_bot
-                if top - rise > z:
-                    blocked = 1.0
-                    break
-            out[i, j] = blocked
+    above it within ``steps`` sun-ray steps of ``dz`` metres (ground step (sx, sy) px per m).
+
+    A sun ray stops once above every column it can still reach: ``z_max``, or lower, the
+    highest block (``bmax``) under its ``SHADOW_TILE`` x ``SHADOW_TILE`` tile's hits stretched
+    towards the sun by the longest march (the same mask, fewer steps)."""
+    n0, n1 = out.shape
+    reach = steps * dz
+    ex0, ex1 = min(sx * reach, 0.0), max(sx * reach, 0.0)
+    ey0, ey1 = min(sy * reach, 0.0), max(sy * reach, 0.0)
+    for ti in range(0, n0, SHADOW_TILE):
+        for tj in range(0, n1, SHADOW_TILE):
+            i1, j1 = min(ti + SHADOW_TILE, n0), min(tj + SHADOW_TILE, n1)
+            xlo, xhi, ylo, yhi = math.inf, -math.inf, math.inf, -math.inf
+            for i in range(ti, i1):
+                for j in range(tj, j1):
+                    x, y = mx[2 * i, 2 * j], my[2 * i, 2 * j]
+                    xlo, xhi = min(xlo, x), max(xhi, x)
+                    ylo, yhi = min(ylo, y), max(yhi, y)
+            z_stop = min(z_max, _block_max(bmax, xlo + ex0, xhi + ex1, ylo + ey0, yhi + ey1, z_bot))
+            for i in range(ti, i1):
+                for j in range(tj, j1):
+                    x, y, z = mx[2 * i, 2 * j], my[2 * i, 2 * j], zh[2 * i, 2 * j] + 0.3
+                    blocked = 0.0
+                    for k in range(1, steps + 1):
+                        rise = k * dz
+                        if z + rise >= z_stop:
+                            break  # above every column it can reach: nothing left to block the sun
+                        c = math.floor(x + sx * rise + 0.5)
+                        r = math.floor(y + sy * rise + 0.5)
+                        top = dsm[r, c] if 0 <= r < rows and 0 <= c < cols else z_bot
+                        if top - rise > z:
+                            blocked = 1.0
+                            break
+                    out[i, j] = blocked
 
 
 @kernel

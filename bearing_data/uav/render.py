@@ -9,7 +9,8 @@ hit's height and its distance from the camera. Then:
    points.
 2. **Finish** — one compiled pass (``kernels.finish_kernel``) over the sampled view: walls darkened
    (``FACADE_SHADE``), extra cast shadows from the DSM under a sun in another direction
-   (``kernels.shadow_kernel`` on every other pixel, resized and softened), haze growing with the
+   (``kernels.shadow_kernel`` on every other pixel, each sun ray stopped once above every
+   column its tile's rays can reach; resized and softened), haze growing with the
    camera-to-surface distance, one rounding, and exposure / white-balance / gamma through one
    lookup table, as drawn per sample.
 
@@ -155,8 +156,8 @@ def _shadow_mask(surface: Surface, hits: Hits, p: ViewParams, gsd: float) -> F32
     z_max = surface.height_range(x0, y0, min(x1, surface.cols), min(y1, surface.rows))[1]
     n = hits.z.shape[0]
     half = np.empty(((n + 1) // 2, (hits.z.shape[1] + 1) // 2), np.float32)
-    kernels.shadow_kernel(surface.heights, surface.rows, surface.cols, hits.mx, hits.my, hits.z,
-                          sx, sy, dz, steps, hits.z_bot, z_max, half)  # fmt: skip
+    kernels.shadow_kernel(surface.heights, surface.rows, surface.cols, surface.bmax, hits.mx,
+                          hits.my, hits.z, sx, sy, dz, steps, hits.z_bot, z_max, half)  # fmt: skip
     if not half.any():
         return None
     mask = cv2.resize(half, (hits.z.shape[1], n), interpolation=cv2.INTER_LINEAR)

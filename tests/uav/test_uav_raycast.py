@@ -16,7 +16,7 @@ import pytest
 from numpy.typing import NDArray
 
 import bearing_data.uav.jit as jit
-from bearing_data.uav import Surface, UavCamera
+from bearing_data.uav import Surface, UavCamera, kernels, raycast
 from bearing_data.uav.raycast import cast
 
 F32 = NDArray[np.float32]
@@ -75,6 +75,41 @@ def test_cast_agrees_with_a_brute_force_ray_caster(seed: int, tilt: float, headi
     assert agree.mean() >= 0.995, f"{(~agree).sum()} of {agree.size} pixels differ"
     assert (hits.z > 1.0).mean() > 0.05  # the view sees roofs, not only the ground
     assert ((hits.z >= 0.0) & (hits.z <= dsm.max())).all()
+
+
+def _cast_with_block_maxima(surface: Surface, bmax: F32, cam: UavCamera) -> list[np.ndarray]:
+    """``raycast.cast``'s kernel call over ``surface`` with other block maxima (``bmax``): the
+    height range under the view, and so every ray's start, as ``cast`` has them."""
+    n = cam.size
+    out = [np.empty((n, n), np.float32) for _ in range(4)] + [np.empty((n, n), np.uint8)]
+    lo, hi, _ = raycast._height_range(surface, cam, cam.ground_m, surface.top)
+    lo, hi, _ = raycast._height_range(surface, cam, min(lo, cam.ground_m), hi)
+    kernels.cast_kernel(
+        surface.heights, surface.rows, surface.cols, bmax, raycast._pixel_axis(n, cam.focal_px),
+        np.ascontiguousarray(cam.R), np.asarray(cam.center, np.float64), cam.gsd, cam.u, cam.v,
+        hi + 0.01, lo, False, *out,
+    )  # fmt: skip
+    return out
+
+
+@pytest.mark.parametrize(
+    ("seed", "tilt", "heading", "size"),
+    [(0, 0.0, 0.0, 64), (1, 15.0, 37.0, 128), (2, 25.0, 200.0, 128), (3, 30.0, 301.0, 96)],
+)
+def test_skipping_blocks_and_starting_low_change_no_hit(
+    seed: int, tilt: float, heading: float, size: int
+) -> None:
+    """Rays skip blocks whose highest column they pass above, and start just above the
+    highest column their pixel tile can reach: with every block claiming the DSM's top (no
+    block skipped, every ray starting at the top) the hits are the same, to the bit."""
+    surface = Surface.of(_scene(seed))
+    cam = UavCamera(160.3, 161.7, GSD, size, heading, tilt, 60.0)
+    fast = _cast_with_block_maxima(surface, surface.bmax, cam)
+    slow = _cast_with_block_maxima(surface, np.full_like(surface.bmax, surface.top), cam)
+    for a, b in zip(fast, slow, strict=True):
+        assert np.array_equal(a, b, equal_nan=a.dtype.kind == "f")
+    assert size > kernels.CAST_TILE  # several tiles, each with its own start
+    assert (fast[2] > 1.0).mean() > 0.05 and (fast[2] < 1.0).mean() > 0.05  # roofs and ground
 
 
 def test_cast_over_flat_ground_meets_the_plane() -> None:

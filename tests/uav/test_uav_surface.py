@@ -111,8 +111,9 @@ def test_shadow_march_stops_early_without_changing_the_mask(
 
     def whole_dsm(*args: object) -> None:  # the same march bounded by the DSM's top only
         a = list(args)
-        seen.append(float(a[11]))  # type: ignore[arg-type]
-        a[11] = s.top
+        seen.append(float(a[12]))  # type: ignore[arg-type]
+        a[3] = np.full_like(s.bmax, s.top)  # no tile stops below the top either
+        a[12] = s.top
         kernel(*a)
 
     monkeypatch.setattr(kernels, "shadow_kernel", whole_dsm)
