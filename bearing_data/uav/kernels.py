@@ -264,12 +264,17 @@ def shadow_kernel(
         for tj in range(0, n1, SHADOW_TILE):
             i1, j1 = min(ti + SHADOW_TILE, n0), min(tj + SHADOW_TILE, n1)
             xlo, xhi, ylo, yhi = math.inf, -math.inf, math.inf, -math.inf
+            z_low = math.inf
             for i in range(ti, i1):
                 for j in range(tj, j1):
                     x, y = mx[2 * i, 2 * j], my[2 * i, 2 * j]
                     xlo, xhi = min(xlo, x), max(xhi, x)
                     ylo, yhi = min(ylo, y), max(yhi, y)
+                    z_low = min(z_low, zh[2 * i, 2 * j])
             z_stop = min(z_max, _block_max(bmax, xlo + ex0, xhi + ex1, ylo + ey0, yhi + ey1, z_bot))
+            if z_low + 0.3 + dz >= z_stop:  # every sun ray of the tile stops at its first step
+                out[ti:i1, tj:j1] = 0.0
+                continue
             for i in range(ti, i1):
                 for j in range(tj, j1):
                     x, y, z = mx[2 * i, 2 * j], my[2 * i, 2 * j], zh[2 * i, 2 * j] + 0.3
