@@ -22,6 +22,7 @@ from concurrent.futures import (
     Future,
     ProcessPoolExecutor,
     ThreadPoolExecutor,
+    as_completed,
     wait,
 )
 from concurrent.futures.process import BrokenProcessPool
@@ -414,15 +415,14 @@ class Pending(Generic[R]):
         elif self._ex.scheduler.kind == "dask":
             yield from self._finished_dask()
         else:
-            pending = set(self._futures)
-            while pending:
-                done, pending = wait(pending, return_when=FIRST_COMPLETED)
-                for fut in done:
-                    try:
-                        r = fut.result()
-                    except BrokenProcessPool:
-                        raise _worker_died() from None
-                    yield self._futures.pop(fut), r
+            # as_completed waits on each future once; a loop of wait(FIRST_COMPLETED) takes
+            # every pending future's lock on every call: quadratic in a batch's units
+            for fut in as_completed(list(self._futures)):
+                try:
+                    r = fut.result()
+                except BrokenProcessPool:
+                    raise _worker_died() from None
+                yield self._futures.pop(fut), r
 
     def _finished_dask(self) -> Iterator[tuple[int, R]]:
         futures = list(self._futures)
