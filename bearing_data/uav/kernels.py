@@ -93,7 +93,9 @@ def cast_kernel(
     A ray starts just above the highest column its ``CAST_TILE`` x ``CAST_TILE`` pixel tile
     can reach (the blocks under the box of the tile's corner rays from ``top`` down to
     ``z_bot``: every ray of the tile lies between them), not at ``top``: the blocks it skips
-    that way are the ones it would have skipped one by one.
+    that way are the ones it would have skipped one by one. Where that highest column is the
+    lowest under the view (``z_bot``: level ground, such as a synthetic city's streets, water
+    or filled nodata), every ray of the tile hits the ground and none is traced.
 
     Pixels of even row and column are traced first. A pixel between traced ones that all hit
     roofs (or ground) of one height, and whose ray meets a column of that height at that
@@ -117,6 +119,7 @@ def cast_kernel(
     row_norm, row_down = np.empty(n), np.empty(n)
     nt = -(-n // CAST_TILE)
     start = np.full((nt, nt), top)  # height each tile's rays start at
+    level = np.zeros((nt, nt), np.bool_)  # every column its rays can reach is at z_bot
     for ti in range(0 if flat else nt):
         for tj in range(nt):
             xlo, xhi, ylo, yhi = math.inf, -math.inf, math.inf, -math.inf
@@ -139,6 +142,7 @@ def cast_kernel(
             if down:  # else the box need not hold the rays between the corners
                 m = _block_max(bmax, xlo, xhi, ylo, yhi, z_bot)
                 start[ti, tj] = min(top, m + _CLEAR_M)
+                level[ti, tj] = m <= z_bot
     for phase in range(2):
         for i in range(n):
             if phase == 0 and i & 1:  # no pixel of an odd row is traced first
@@ -162,7 +166,10 @@ def cast_kernel(
                 # The ray: at height z at tile index (x0 + kx z, y0 + ky z).
                 kx, ky, x0, y0 = row_kx[j], row_ky[j], row_x0[j], row_y0[j]
                 z = z_bot if flat else math.nan
-                if not flat and phase:  # on the plateau its traced neighbours hit?
+                if not flat and level[i // CAST_TILE, j // CAST_TILE]:  # the ground, untraced
+                    z = z_bot
+                    col[i, j] = z_bot
+                elif not flat and phase:  # on the plateau its traced neighbours hit?
                     i0, j0 = i - (i & 1), j - (j & 1)
                     i1, j1 = i0 + 2 * (i & 1), j0 + 2 * (j & 1)
                     if i1 < n and j1 < n:

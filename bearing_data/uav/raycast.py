@@ -22,7 +22,8 @@ lowest:
 No ray starts higher than it must: each 16 x 16 pixel tile's rays (``kernels.CAST_TILE``)
 start just above the highest block under the box their tile's corner rays sweep from the top
 down to the lowest column, so a ray under low roofs skips the blocks above them at once
-(bit for bit the hits of starting at the top: ``tests/uav/test_uav_raycast.py``).
+(bit for bit the hits of starting at the top: ``tests/uav/test_uav_raycast.py``); where that
+column is the lowest under the view, the tile sees level ground and its rays are not traced.
 
 Pixels of even row and column are traced first; a pixel between traced ones that all hit roofs
 (or ground) of one height, and whose own ray meets a column of that height at that height,

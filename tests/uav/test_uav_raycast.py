@@ -77,6 +77,22 @@ def test_cast_agrees_with_a_brute_force_ray_caster(seed: int, tilt: float, headi
     assert ((hits.z >= 0.0) & (hits.z <= dsm.max())).all()
 
 
+def _sparse_scene(seed: int, low_m: float) -> F32:
+    """A 320 px DSM of mostly level ground at 0 m: three tall boxes and forty low things up
+    to ``low_m`` (kerbs, cars, walls), so a view's pixel tiles see level ground only, low
+    things, or a tall box."""
+    rng = np.random.default_rng(seed)
+    dsm = np.zeros((320, 320), np.float32)
+    for _ in range(3):
+        c, r = (int(x) for x in rng.integers(60, 240, 2))
+        dsm[r : r + 16, c : c + 12] = np.float32(rng.uniform(10.0, 25.0))
+    for _ in range(40):
+        c, r = (int(x) for x in rng.integers(0, 317, 2))
+        low = dsm[r : r + 3, c : c + 3]
+        low[low == 0.0] = np.float32(rng.uniform(0.05, low_m))
+    return dsm
+
+
 def _cast_with_block_maxima(surface: Surface, bmax: F32, cam: UavCamera) -> list[np.ndarray]:
     """``raycast.cast``'s kernel call over ``surface`` with other block maxima (``bmax``): the
     height range under the view, and so every ray's start, as ``cast`` has them."""
@@ -93,23 +109,31 @@ def _cast_with_block_maxima(surface: Surface, bmax: F32, cam: UavCamera) -> list
 
 
 @pytest.mark.parametrize(
-    ("seed", "tilt", "heading", "size"),
-    [(0, 0.0, 0.0, 64), (1, 15.0, 37.0, 128), (2, 25.0, 200.0, 128), (3, 30.0, 301.0, 96)],
+    ("seed", "tilt", "heading", "size", "low_m"),
+    [
+        (0, 0.0, 0.0, 64, 2.5),
+        (1, 15.0, 37.0, 128, 2.5),
+        (2, 25.0, 200.0, 128, 2.5),
+        (3, 30.0, 301.0, 96, 2.5),
+        (4, 20.0, 120.0, 128, 0.3),
+    ],
 )
 def test_skipping_blocks_and_starting_low_change_no_hit(
-    seed: int, tilt: float, heading: float, size: int
+    seed: int, tilt: float, heading: float, size: int, low_m: float
 ) -> None:
-    """Rays skip blocks whose highest column they pass above, and start just above the
-    highest column their pixel tile can reach: with every block claiming the DSM's top (no
-    block skipped, every ray starting at the top) the hits are the same, to the bit."""
-    surface = Surface.of(_scene(seed))
+    """Rays skip blocks whose highest column they pass above, start just above the highest
+    column their pixel tile can reach, and are not traced where that is the level ground:
+    with every block claiming the DSM's top (no block skipped, every ray traced from the top)
+    the hits are the same, to the bit."""
+    surface = Surface.of(_sparse_scene(seed, low_m))
     cam = UavCamera(160.3, 161.7, GSD, size, heading, tilt, 60.0)
     fast = _cast_with_block_maxima(surface, surface.bmax, cam)
     slow = _cast_with_block_maxima(surface, np.full_like(surface.bmax, surface.top), cam)
     for a, b in zip(fast, slow, strict=True):
         assert np.array_equal(a, b, equal_nan=a.dtype.kind == "f")
     assert size > kernels.CAST_TILE  # several tiles, each with its own start
-    assert (fast[2] > 1.0).mean() > 0.05 and (fast[2] < 1.0).mean() > 0.05  # roofs and ground
+    z = fast[2]
+    assert (z == 0.0).mean() > 0.5 and ((z > 0.0) & (z <= low_m)).any()  # ground, low things
 
 
 def test_cast_over_flat_ground_meets_the_plane() -> None:
