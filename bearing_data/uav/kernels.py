@@ -79,6 +79,56 @@ def _block_max(bmax: F32, x0: float, x1: float, y0: float, y1: float, floor: flo
     return m
 
 
+@inline
+def _row(b: float, rot: F64) -> tuple[float, float, float]:
+    """The part of a ray's direction that its pixel row fixes (image-plane ordinate b)."""
+    return b * rot[1, 0] + rot[2, 0], b * rot[1, 1] + rot[2, 1], b * rot[1, 2] + rot[2, 2]
+
+
+@inline
+def _ray(
+    a: float, row: tuple[float, float, float], rot: F64, gsd: float
+) -> tuple[float, float, float, float, float]:
+    """A pixel's ray (abscissa a in its row): direction (d0, d1, d2) and ground slopes (kx,
+    ky), index pixels per metre of height."""
+    d0, d1, d2 = a * rot[0, 0] + row[0], a * rot[0, 1] + row[1], a * rot[0, 2] + row[2]
+    inv = 1.0 / (d2 * gsd)
+    return d0, d1, d2, d0 * inv, -d1 * inv
+
+
+@inline
+def _tile_starts(
+    bmax: F32, axis: F64, rot: F64, gsd: float, ox: float, oy: float, cz: float, top: float,
+    z_bot: float, flat: bool,
+) -> tuple[F64, NDArray[np.bool_]]:  # fmt: skip
+    """Per ``CAST_TILE`` x ``CAST_TILE`` pixel tile: the height its rays start at (just above
+    the highest block under the box its corner rays sweep from ``top`` down to ``z_bot``), and
+    whether that block is at ``z_bot`` (level ground: every column the rays reach is there).
+    Over ``flat`` ground no ray is traced: every tile starts at ``top``."""
+    n = axis.size
+    nt = -(-n // CAST_TILE)
+    start = np.full((nt, nt), top)
+    level = np.zeros((nt, nt), np.bool_)
+    for ti in range(0 if flat else nt):
+        for tj in range(nt):
+            xlo, xhi, ylo, yhi = math.inf, -math.inf, math.inf, -math.inf
+            down = True
+            for b in (axis[ti * CAST_TILE], axis[min(ti * CAST_TILE + CAST_TILE, n) - 1]):
+                row = _row(b, rot)
+                for a in (axis[tj * CAST_TILE], axis[min(tj * CAST_TILE + CAST_TILE, n) - 1]):
+                    _, _, d2, kx, ky = _ray(a, row, rot, gsd)
+                    down = down and d2 < 0
+                    for zz in (top, z_bot):
+                        xx, yy = ox + kx * (zz - cz), oy + ky * (zz - cz)
+                        xlo, xhi = min(xlo, xx), max(xhi, xx)
+                        ylo, yhi = min(ylo, yy), max(yhi, yy)
+            if down:  # else the box need not hold the rays between the corners
+                m = _block_max(bmax, xlo, xhi, ylo, yhi, z_bot)
+                start[ti, tj] = min(top, m + _CLEAR_M)
+                level[ti, tj] = m <= z_bot
+    return start, level
+
+
 @kernel
 def cast_kernel(
     dsm: F32, rows: int, cols: int, bmax: F32, axis: F64, rot: F64, centre: F64, gsd: float,
@@ -110,54 +160,22 @@ def cast_kernel(
     col = np.empty((n, n), np.float32)
     nby, nbx = bmax.shape
     t_end = top - z_bot  # a ray is at height top - t; by t_end it is on the floor
-    r00, r01, r02, cz = rot[0, 0], rot[0, 1], rot[0, 2], centre[2]
+    cz = centre[2]
     ox = u + centre[0] / gsd - 0.5  # index coordinates of the camera's ground point
     oy = v - centre[1] / gsd - 0.5
     # A row's rays, set up in a loop of its own that compiles to vector instructions (the
     # same operations in the same order as one ray at a time, so the same bits).
     row_kx, row_ky, row_x0, row_y0 = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     row_norm, row_down = np.empty(n), np.empty(n)
-    nt = -(-n // CAST_TILE)
-    start = np.full((nt, nt), top)  # height each tile's rays start at
-    level = np.zeros((nt, nt), np.bool_)  # every column its rays can reach is at z_bot
-    for ti in range(0 if flat else nt):
-        for tj in range(nt):
-            xlo, xhi, ylo, yhi = math.inf, -math.inf, math.inf, -math.inf
-            down = True
-            for b in (axis[ti * CAST_TILE], axis[min(ti * CAST_TILE + CAST_TILE, n) - 1]):
-                e0, e1, e2 = (
-                    b * rot[1, 0] + rot[2, 0],
-                    b * rot[1, 1] + rot[2, 1],
-                    b * rot[1, 2] + rot[2, 2],
-                )
-                for a in (axis[tj * CAST_TILE], axis[min(tj * CAST_TILE + CAST_TILE, n) - 1]):
-                    d0, d1, d2 = a * r00 + e0, a * r01 + e1, a * r02 + e2
-                    down = down and d2 < 0
-                    inv = 1.0 / (d2 * gsd)
-                    kx, ky = d0 * inv, -d1 * inv
-                    for zz in (top, z_bot):
-                        xx, yy = ox + kx * (zz - cz), oy + ky * (zz - cz)
-                        xlo, xhi = min(xlo, xx), max(xhi, xx)
-                        ylo, yhi = min(ylo, yy), max(yhi, yy)
-            if down:  # else the box need not hold the rays between the corners
-                m = _block_max(bmax, xlo, xhi, ylo, yhi, z_bot)
-                start[ti, tj] = min(top, m + _CLEAR_M)
-                level[ti, tj] = m <= z_bot
+    # where each pixel tile's rays start, and the tiles that see only level ground
+    start, level = _tile_starts(bmax, axis, rot, gsd, ox, oy, cz, top, z_bot, flat)
     for phase in range(2):
         for i in range(n):
             if phase == 0 and i & 1:  # no pixel of an odd row is traced first
                 continue
-            b = axis[i]
-            e0, e1, e2 = (
-                b * rot[1, 0] + rot[2, 0],
-                b * rot[1, 1] + rot[2, 1],
-                b * rot[1, 2] + rot[2, 2],
-            )
+            row = _row(axis[i], rot)
             for j in range(n):
-                a = axis[j]
-                d0, d1, d2 = a * r00 + e0, a * r01 + e1, a * r02 + e2
-                inv = 1.0 / (d2 * gsd)
-                kx, ky = d0 * inv, -d1 * inv
+                d0, d1, d2, kx, ky = _ray(axis[j], row, rot, gsd)
                 row_kx[j], row_ky[j], row_x0[j], row_y0[j] = kx, ky, ox - kx * cz, oy - ky * cz
                 row_norm[j], row_down[j] = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2), -d2
             for j in range(n):
