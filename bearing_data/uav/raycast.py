@@ -131,25 +131,38 @@ def _height_range(
     return (*surface.height_range(x0, y0, x1, y1), (x0, y0, x1, y1))
 
 
-def cast(surface: Surface | None, cam: UavCamera) -> Hits:
-    """Every pixel's first surface hit over ``surface`` (None: flat ground at
-    ``cam.ground_m``)."""
+def _view_range(
+    surface: Surface | None, cam: UavCamera
+) -> tuple[float, float, tuple[int, int, int, int], bool]:
+    """Lowest and highest column under the view (to a block), the DSM box its rays stay in,
+    and whether the ground there is flat (or there is no DSM: flat at ``cam.ground_m``)."""
+    if surface is None:
+        return cam.ground_m, cam.ground_m, (0, 0, 0, 0), True
+    z_bot, z_top, _ = _height_range(surface, cam, cam.ground_m, max(surface.top, cam.ground_m))
+    z_bot, z_top, box = _height_range(surface, cam, min(z_bot, cam.ground_m), z_top)
+    return z_bot, z_top, box, z_top - z_bot < FLAT_M
+
+
+def _run_cast(
+    s: Surface, bmax: F32, cam: UavCamera, z_bot: float, z_top: float, flat: bool
+) -> tuple[F32, F32, F32, F32, NDArray[np.uint8]]:
+    """The cast kernel over ``s`` with block maxima ``bmax``: (mx, my, z, dist, wall)."""
     from bearing_data.uav import kernels  # numba, loaded by the first render only
 
     size = cam.size
     mx, my, zh, dist = (np.empty((size, size), np.float32) for _ in range(4))
     wall = np.empty((size, size), np.uint8)
-    z_bot = z_top = cam.ground_m
-    box = (0, 0, 0, 0)
-    flat = True
-    if surface is not None:
-        z_bot, z_top, _ = _height_range(surface, cam, cam.ground_m, max(surface.top, cam.ground_m))
-        z_bot, z_top, box = _height_range(surface, cam, min(z_bot, cam.ground_m), z_top)
-        flat = z_top - z_bot < FLAT_M
-    s = _FLAT if flat or surface is None else surface
     kernels.cast_kernel(
-        s.heights, s.rows, s.cols, s.bmax, _pixel_axis(size, cam.focal_px),
+        s.heights, s.rows, s.cols, bmax, _pixel_axis(size, cam.focal_px),
         np.ascontiguousarray(cam.R), np.asarray(cam.center, np.float64), float(cam.gsd),
         float(cam.u), float(cam.v), z_top + 0.01, float(z_bot), flat, mx, my, zh, dist, wall,
     )  # fmt: skip
-    return Hits(mx, my, zh, dist, wall, z_bot, z_top, box)
+    return mx, my, zh, dist, wall
+
+
+def cast(surface: Surface | None, cam: UavCamera) -> Hits:
+    """Every pixel's first surface hit over ``surface`` (None: flat ground at
+    ``cam.ground_m``)."""
+    z_bot, z_top, box, flat = _view_range(surface, cam)
+    s = _FLAT if flat or surface is None else surface
+    return Hits(*_run_cast(s, s.bmax, cam, z_bot, z_top, flat), z_bot, z_top, box)

@@ -94,18 +94,11 @@ def _sparse_scene(seed: int, low_m: float) -> F32:
 
 
 def _cast_with_block_maxima(surface: Surface, bmax: F32, cam: UavCamera) -> list[np.ndarray]:
-    """``raycast.cast``'s kernel call over ``surface`` with other block maxima (``bmax``): the
-    height range under the view, and so every ray's start, as ``cast`` has them."""
-    n = cam.size
-    out = [np.empty((n, n), np.float32) for _ in range(4)] + [np.empty((n, n), np.uint8)]
-    lo, hi, _ = raycast._height_range(surface, cam, cam.ground_m, surface.top)
-    lo, hi, _ = raycast._height_range(surface, cam, min(lo, cam.ground_m), hi)
-    kernels.cast_kernel(
-        surface.heights, surface.rows, surface.cols, bmax, raycast._pixel_axis(n, cam.focal_px),
-        np.ascontiguousarray(cam.R), np.asarray(cam.center, np.float64), cam.gsd, cam.u, cam.v,
-        hi + 0.01, lo, False, *out,
-    )  # fmt: skip
-    return out
+    """``raycast.cast`` over ``surface`` with other block maxima (``bmax``): the height range
+    under the view, and so every ray's start, as ``cast`` has them."""
+    z_bot, z_top, _, flat = raycast._view_range(surface, cam)
+    assert not flat
+    return list(raycast._run_cast(surface, bmax, cam, z_bot, z_top, flat))
 
 
 @pytest.mark.parametrize(
