@@ -30,9 +30,9 @@ each measurement twice: on one thread (OpenCV held to one thread too) and on ``L
    write it plus the same JSON. Slow, so the rate is extrapolated from these samples.
 4. **floor** -- the patch warp and the JPEG encode alone on the patches of about
    ``--encode-samples`` poses of the real run (whole blocks, spread over the city), warped
-   the way the sample step warps them (from one copy of the block's part of the city),
-   encoded with the same encoder and quality, nothing written: what any sample step has to
-   pay. On ``L`` threads the blocks are shared by ``L`` threads.
+   the way the sample step warps them (from one copy of the block's part of the city) and
+   each encoded right after its warp with the same encoder and quality, nothing written:
+   what any sample step has to pay. On ``L`` threads the blocks are shared by ``L`` threads.
 5. The table of rates and the targets (issue 19: the one-thread sample step at >= 85 % of the
    one-thread floor; earlier: >= 500 samples/s, >= 100x the reference, >= 40 % of the
    encode alone), each marked PASS or FAIL and naming the threads of both sides.
@@ -250,16 +250,20 @@ def block_warps(image: Patch, rows: pd.DataFrame) -> list[tuple[Patch, NDArray[n
 def _floor_blocks(
     blocks: list[tuple[Patch, NDArray[np.float64]]], size: int, quality: int
 ) -> tuple[float, float, int, int]:
-    """Warp then encode each block's patches: warp seconds, encode seconds, patches, bytes."""
+    """Warp each patch and encode it at once, as the sample step does: warp seconds, encode
+    seconds, patches, bytes. (A whole block's patches warped first and encoded after are
+    19.6 MB of memory that a fresh process must fault in: 50-68 us a patch more.)"""
     t_warp = t_enc = 0.0
     count = n_bytes = 0
+    clock = time.perf_counter
     for source, affines in blocks:
-        t0 = time.perf_counter()
-        patches = [warp_patch(source, m, size) for m in affines]
-        t1 = time.perf_counter()
-        n_bytes += sum(len(encode_image(p, "jpg", quality, bgr=True)) for p in patches)
-        t_warp, t_enc = t_warp + t1 - t0, t_enc + time.perf_counter() - t1
-        count += len(patches)
+        for m in affines:
+            t0 = clock()
+            patch = warp_patch(source, m, size)
+            t1 = clock()
+            n_bytes += len(encode_image(patch, "jpg", quality, bgr=True))
+            t_warp, t_enc = t_warp + t1 - t0, t_enc + clock() - t1
+        count += len(affines)
     return t_warp, t_enc, count, n_bytes
 
 
