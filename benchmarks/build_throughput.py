@@ -72,7 +72,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bearing_data import layout
 from bearing_data.build import sample_dataset, tile_into
-from bearing_data.build.rendering import extract_patch, footprints_window, warp_patch
+from bearing_data.build.rendering import (
+    block_source,
+    extract_patch,
+    footprints_window,
+    warp_patch,
+)
 from bearing_data.dataset import load_dataset_city
 from bearing_data.geometry import Window, patch_affine, patch_corners
 from bearing_data.io.codecs import encode_image, json_bytes
@@ -242,7 +247,7 @@ def block_warps(image: Patch, rows: pd.DataFrame) -> list[tuple[Patch, NDArray[n
         box = footprints_window(patch_corners(us, vs, size, hs), full)
         source, ox, oy = image, 0, 0
         if box is not None:
-            source, ox, oy = np.ascontiguousarray(image[box.slices()]), box.col_off, box.row_off
+            source, ox, oy = block_source(image[box.slices()]), box.col_off, box.row_off
         out.append((source, patch_affine(us - ox, vs - oy, size, hs)))
     return out
 

@@ -1,5 +1,6 @@
 """The satellite-view patch warp of a block's crop with three channels against four, under
-each border mode, and the reflect-border sample step before and after ``block_source``.
+each border mode, and the sample step's warp + encode from the BGR crop against the
+``block_source`` (BGRA) the step warps from.
 
 Usage (from the repository root, ``PYTHONPATH=$PWD``)::
 
@@ -8,13 +9,15 @@ Usage (from the repository root, ``PYTHONPATH=$PWD``)::
 
 One thread (OpenCV's own threads off). An 880 px crop of the city and 100 random poses inside
 it; per round, each way warps (or warps and encodes) all 100 patches, the ways alternating.
-Printed: CPU microseconds per patch (the fastest round and the median) and whether the ways
-give the same pixels (warps) or the same JPEG bytes (sample steps).
+Each patch is let go before the next is made, as in the sample step (a list of 100 patches is
+19.6 MB that a fresh process faults in, which once hid the four channels' gain). Printed: CPU
+microseconds per patch (the fastest round and the median) and whether the ways give the same
+pixels (warps) or the same JPEG bytes (warp + encode).
 
 * ``warp``: ``cv2.warpAffine`` of the BGR crop and of its BGRA copy, bilinear, ``constant``
   and ``reflect`` borders;
-* ``step``: the reflect-border sample step as it was (the BGR crop: warp, q95 JPEG encode)
-  and as it is (``block_source`` BGRA, warp, ``patch_bgr``, encode).
+* ``step``: per border, warp + q95 JPEG encode from the BGR crop, and from ``block_source``
+  with the BGRA patch handed to ``encode_image`` (the sample step's way).
 """
 
 from __future__ import annotations
@@ -31,7 +34,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from bearing_data.build.rendering import block_source, patch_bgr, warp_patch
+from bearing_data.build.rendering import block_source, warp_patch
 from bearing_data.geometry import patch_affine
 from bearing_data.io.codecs import encode_image
 
@@ -84,37 +87,36 @@ def main(argv: list[str] | None = None) -> int:
     affines = patch_affine(
         300 + rng.random(n) * 280, 300 + rng.random(n) * 280, 256, rng.random(n) * 360
     )
-    bgr, bgra = np.ascontiguousarray(view), cv2.cvtColor(view, cv2.COLOR_BGR2BGRA)
+    bgr, bgra = np.ascontiguousarray(view), block_source(view)
 
     for border, mode in _MODES.items():
 
-        def warp(src: np.ndarray, mode: int = mode) -> list[np.ndarray]:
-            return [
-                cv2.warpAffine(src, a, (256, 256), flags=_FLAGS, borderMode=mode) for a in affines
-            ]
+        def warp(src: np.ndarray, mode: int = mode) -> None:
+            for a in affines:
+                cv2.warpAffine(src, a, (256, 256), flags=_FLAGS, borderMode=mode)
 
         same = all(
-            np.array_equal(p3, p4[..., :3]) for p3, p4 in zip(warp(bgr), warp(bgra), strict=True)
+            np.array_equal(
+                cv2.warpAffine(bgr, a, (256, 256), flags=_FLAGS, borderMode=mode),
+                cv2.warpAffine(bgra, a, (256, 256), flags=_FLAGS, borderMode=mode)[..., :3],
+            )
+            for a in affines
         )
         times = _rounds({"3 channels": lambda: warp(bgr), "4 channels": lambda: warp(bgra)},
                         args.rounds, n)  # fmt: skip
         _report(f"warp, {border} border (the same pixels: {'yes' if same else 'NO'})", times)
 
-    def before() -> list[bytes]:
-        src = np.ascontiguousarray(view)
-        return [encode_image(warp_patch(src, a, 256, border="reflect"), "jpg", 95, bgr=True)
-                for a in affines]  # fmt: skip
+    for border in _MODES:
 
-    def after() -> list[bytes]:
-        src = block_source(view, "reflect")
-        return [encode_image(patch_bgr(warp_patch(src, a, 256, border="reflect")), "jpg", 95,
-                             bgr=True) for a in affines]  # fmt: skip
+        def step(src: np.ndarray, border: str = border) -> list[bytes]:
+            return [encode_image(warp_patch(src, a, 256, border=border), "jpg", 95, bgr=True)
+                    for a in affines]  # fmt: skip
 
-    same_bytes = before() == after()
-    times = _rounds({"BGR crop (before)": before, "block_source + patch_bgr": after},
-                    args.rounds, n)  # fmt: skip
-    _report(f"reflect sample step: warp + q95 encode (the same JPEG bytes: "
-            f"{'yes' if same_bytes else 'NO'})", times)  # fmt: skip
+        same_bytes = step(bgr) == step(bgra)
+        times = _rounds({"BGR crop": lambda: step(bgr), "block_source (BGRA)": lambda: step(bgra)},
+                        args.rounds, n)  # fmt: skip
+        _report(f"sample step, {border} border: warp + q95 encode (the same JPEG bytes: "
+                f"{'yes' if same_bytes else 'NO'})", times)  # fmt: skip
     return 0
 
 

@@ -28,7 +28,6 @@ __all__ = [
     "footprints_window",
     "outside_fraction",
     "outside_fractions",
-    "patch_bgr",
     "warp_patch",
 ]
 
@@ -76,25 +75,15 @@ def warp_patch(
     return np.asarray(out, dtype=np.uint8)
 
 
-def block_source(
-    crop: NDArray[np.uint8], border: Literal["constant", "reflect"] = "constant"
-) -> NDArray[np.uint8]:
+def block_source(crop: NDArray[np.uint8]) -> NDArray[np.uint8]:
     """The contiguous copy of a BGR crop (:func:`footprints_window`) that a block's patches
-    are warped from: BGR, or BGRA under ``reflect``, where OpenCV's bilinear warp of four
-    channels is about 2x faster than of three and gives the same three (its ``constant``
-    warp is as fast either way; ``benchmarks/warp_channels.py``); :func:`patch_bgr` takes
-    the fourth off again."""
-    if border == "reflect" and crop.ndim == 3 and crop.shape[2] == 3:
+    are warped from, as BGRA: OpenCV's bilinear warp of four channels is faster than of three
+    and gives the same three (``benchmarks/warp_channels.py``: about 2x under ``reflect``,
+    and 190-198 against 231-240 us a 256 px patch under ``constant``). The fourth channel is
+    padding, which :func:`~bearing_data.io.codecs.encode_image` does not encode."""
+    if crop.ndim == 3 and crop.shape[2] == 3:
         return np.asarray(cv2.cvtColor(crop, cv2.COLOR_BGR2BGRA), dtype=np.uint8)
     return np.ascontiguousarray(crop)
-
-
-def patch_bgr(patch: NDArray[np.uint8]) -> NDArray[np.uint8]:
-    """A patch warped from a :func:`block_source` as the contiguous BGR patch it stands for
-    (OpenCV drops the fourth channel about 20x faster than numpy copies a 3-of-4 view)."""
-    if patch.ndim == 3 and patch.shape[2] == 4:
-        return np.asarray(cv2.cvtColor(patch, cv2.COLOR_BGRA2BGR), dtype=np.uint8)
-    return patch
 
 
 def footprints_window(corners: NDArray[np.float64], image: Window) -> Window | None:

@@ -25,7 +25,6 @@ from bearing_data.build.rendering import (
     footprint_fraction_invalid,
     footprints_window,
     outside_fractions,
-    patch_bgr,
     warp_patch,
 )
 from bearing_data.geometry import (
@@ -196,12 +195,12 @@ def render_block(
     border = ctx.sampling.border
     if box is not None:  # warp from a cached copy of the part the block's patches read
         source, ox, oy = (
-            block_source(city.bgr[box.slices()], border),
+            block_source(city.bgr[box.slices()]),
             int(box.col_off),
             int(box.row_off),
         )
         if query is not None:
-            query = block_source(query[box.slices()], border)
+            query = block_source(query[box.slices()])
     iou_table = footprint_ious(corners, [grid.tile_window(t) for t in slots], float(size * size))
     block_id = block.name(cid)
     frame = BlockFrame(
@@ -240,10 +239,10 @@ def render_block(
     sids = [sample_id(cid, block, i) for i in range(len(poses))]
     images: list[tuple[str, bytes]] = []
     for i, sid in enumerate(sids):
-        patch = patch_bgr(warp_patch(source, affines[i], size, border=border))
+        patch = warp_patch(source, affines[i], size, border=border)
         images.append((frame.image_path(sid), encode_image(patch, fmt, quality, bgr=True)))
         if query is not None:  # the same pose cut from the second epoch, the same way
-            qpatch = patch_bgr(warp_patch(query, affines[i], size, border=border))
+            qpatch = warp_patch(query, affines[i], size, border=border)
             qimage = encode_image(qpatch, fmt, quality, bgr=True)
             images.append((str(frame.query_path(sid)), qimage))
     values = BlockValues(

@@ -126,9 +126,16 @@ _IMREAD_RGB: int | None = getattr(cv2, "IMREAD_COLOR_RGB", None)
 def encode_image(
     image: NDArray[np.uint8], fmt: str, jpeg_quality: int = 95, *, bgr: bool = False
 ) -> bytes:
-    """Encode an RGB (or, with ``bgr=True``, BGR) array as JPEG or PNG bytes (deterministic)."""
+    """Encode an RGB (or, with ``bgr=True``, BGR) array as JPEG or PNG bytes (deterministic).
+
+    With ``bgr=True`` the array may also be BGRX, a fourth channel of padding (the patch of a
+    four-channel warp source, :func:`bearing_data.build.rendering.block_source`), which is
+    not encoded: OpenCV's JPEG writer reads the first three channels itself (the same bytes
+    as from the BGR copy, which a test checks), and a PNG gets them copied out first."""
     if not bgr:
         image = np.asarray(cv2.cvtColor(image, cv2.COLOR_RGB2BGR), dtype=np.uint8)
+    elif fmt != "jpg" and image.ndim == 3 and image.shape[2] == 4:
+        image = np.asarray(cv2.cvtColor(image, cv2.COLOR_BGRA2BGR), dtype=np.uint8)
     if fmt == "jpg":
         ok, buf = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, jpeg_quality])
     elif fmt == "png":

@@ -16,10 +16,10 @@ from bearing_data.build.rendering import (
     footprints_window,
     outside_fraction,
     outside_fractions,
-    patch_bgr,
     warp_patch,
 )
 from bearing_data.geometry import Window, patch_affine, patch_corners
+from bearing_data.io.codecs import encode_image
 
 
 @pytest.fixture(scope="module")
@@ -157,13 +157,13 @@ def test_warp_patch_from_a_block_of_affines_is_extract_patch(city: np.ndarray) -
 
 @pytest.mark.parametrize("border", ["constant", "reflect"])
 def test_patches_from_a_block_source_are_the_bgr_warps(city: np.ndarray, border: str) -> None:
-    """A block source (BGRA under reflect) gives exactly the pixels and the JPEG bytes that
+    """A block source (BGRA) gives exactly the pixels and the JPEG and PNG bytes that
     OpenCV's warp of the three-channel crop gives, also for patches that reach past the crop
     (where the border mode decides)."""
     crop = city[100:700, 150:800]  # a strided view, as a block's window of the city is
-    source = block_source(crop, border)
+    source = block_source(crop)
     assert source.flags.c_contiguous
-    assert source.shape == (*crop.shape[:2], 4 if border == "reflect" else 3)
+    assert source.shape == (*crop.shape[:2], 4)
     assert np.array_equal(source[..., :3], crop)
     mode = cv2.BORDER_REFLECT_101 if border == "reflect" else cv2.BORDER_CONSTANT
     rng = np.random.default_rng(11)
@@ -174,15 +174,15 @@ def test_patches_from_a_block_source_are_the_bgr_warps(city: np.ndarray, border:
         want = cv2.warpAffine(reference, affine, (128, 128),
                               flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
                               borderMode=mode, borderValue=0)  # fmt: skip
-        got = patch_bgr(warp_patch(source, affine, 128, border=border))
-        assert got.shape == (128, 128, 3) and got.flags.c_contiguous
-        assert np.array_equal(got, want)
-        jpeg = [cv2.imencode(".jpg", x, [cv2.IMWRITE_JPEG_QUALITY, 95])[1].tobytes()
-                for x in (got, want)]  # fmt: skip
-        assert jpeg[0] == jpeg[1]
+        got = warp_patch(source, affine, 128, border=border)
+        assert got.shape == (128, 128, 4)
+        assert np.array_equal(got[..., :3], want)
+        jpeg = cv2.imencode(".jpg", want, [cv2.IMWRITE_JPEG_QUALITY, 95])[1].tobytes()
+        assert encode_image(got, "jpg", 95, bgr=True) == jpeg
+        assert encode_image(got, "png", bgr=True) == encode_image(want, "png", bgr=True)
 
 
-def test_patch_bgr_leaves_three_and_one_channel_patches_alone() -> None:
-    bgr = np.zeros((4, 4, 3), np.uint8)
-    grey = np.zeros((4, 4), np.uint8)
-    assert patch_bgr(bgr) is bgr and patch_bgr(grey) is grey
+def test_a_grey_crop_is_its_own_block_source() -> None:
+    grey = np.arange(12, dtype=np.uint8).reshape(3, 4)[:, ::2]
+    source = block_source(grey)
+    assert source.flags.c_contiguous and np.array_equal(source, grey)

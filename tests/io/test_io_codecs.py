@@ -1,6 +1,7 @@
 """``io.codecs``' file primitives: ``read_bytes`` gives the bytes ``Path.read_bytes`` gives,
 with the same errors; ``write_bytes`` and ``write_array`` write what ``Path.write_bytes`` and
-``np.save`` write, handing the kernel at most ``WRITE_CHUNK`` bytes per call."""
+``np.save`` write, handing the kernel at most ``WRITE_CHUNK`` bytes per call; and
+``encode_image`` leaves a padding channel out."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ import hashlib
 import os
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 
@@ -15,6 +17,7 @@ from bearing_data.io import codecs
 from bearing_data.io.codecs import (
     WRITE_CHUNK,
     FileRecord,
+    encode_image,
     read_bytes,
     write_array,
     write_bytes,
@@ -125,3 +128,18 @@ def test_write_parts_writes_the_joined_parts(
     assert FileRecord.of_parts("f.bin", parts) == FileRecord(
         "f.bin", len(joined), hashlib.sha256(joined).hexdigest()
     )
+
+
+@pytest.mark.parametrize("fmt", ["jpg", "png"])
+def test_a_padding_channel_is_not_encoded(fmt: str) -> None:
+    """A BGRX image encodes to the bytes of its BGR copy, whatever the padding holds, and
+    decodes to three channels (OpenCV's JPEG writer drops the fourth itself: this pins it)."""
+    rng = np.random.default_rng(5)
+    bgr = cv2.GaussianBlur(rng.integers(0, 256, (48, 64, 3), dtype=np.uint8), (0, 0), 2)
+    bgrx = np.dstack([bgr, rng.integers(0, 256, (48, 64), dtype=np.uint8)])
+    data = encode_image(bgrx, fmt, 95, bgr=True)
+    assert data == encode_image(bgr, fmt, 95, bgr=True)
+    decoded = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
+    assert decoded.shape == (48, 64, 3)
+    if fmt == "png":
+        assert np.array_equal(decoded, bgr)
