@@ -71,15 +71,10 @@ from numpy.typing import NDArray
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bearing_data import layout
-from bearing_data.build import sample_dataset, tile_into
-from bearing_data.build.rendering import (
-    block_source,
-    extract_patch,
-    footprints_window,
-    warp_patch,
-)
+from bearing_data.build import rendering, sample_dataset, tile_into
+from bearing_data.build.rendering import extract_patch, warp_patch
 from bearing_data.dataset import load_dataset_city
-from bearing_data.geometry import Window, patch_affine, patch_corners
+from bearing_data.geometry import patch_corners
 from bearing_data.io.codecs import encode_image, json_bytes
 from bearing_data.parallel import Scheduler
 from bearing_data.recipes import CitySpec, OutputOptions, Recipe, SamplingOptions, SyntheticSpec
@@ -237,18 +232,17 @@ def run_reference(
 
 
 def block_warps(image: Patch, rows: pd.DataFrame) -> list[tuple[Patch, NDArray[np.float64]]]:
-    """Per block of ``rows``: the part of the city its patches read and their warp matrices,
-    as ``build.sampling.render_block`` makes them (not timed: the copy is per block)."""
+    """Per block of ``rows``: the source its patches are warped from and their warp matrices,
+    as ``build.sampling.render_block`` makes them (``build.rendering.block_warps``; not
+    timed: the copy is per block)."""
     size = int(rows["patch_size"].iloc[0])
-    full = Window(0, 0, image.shape[1], image.shape[0])
     out = []
     for _, b in rows.groupby(["block_y", "block_x"], sort=True):
         us, vs, hs = (b[c].to_numpy(dtype=np.float64) for c in ("u", "v", "heading_deg"))
-        box = footprints_window(patch_corners(us, vs, size, hs), full)
-        source, ox, oy = image, 0, 0
-        if box is not None:
-            source, ox, oy = block_source(image[box.slices()]), box.col_off, box.row_off
-        out.append((source, patch_affine(us - ox, vs - oy, size, hs)))
+        source, affines, _ = rendering.block_warps(
+            image, patch_corners(us, vs, size, hs), us, vs, hs, size
+        )
+        out.append((source, affines))
     return out
 
 

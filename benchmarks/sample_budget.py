@@ -18,8 +18,8 @@ process's CPU clock, so other jobs on the machine move it little):
    also hashes them) into a fresh folder on the same disk. (The kernel's share of it is in
    ``--json``; the kernel's user/system split is sampled at clock ticks, so only the total
    is printed.)
-4. **sha256** -- ``hashlib.sha256`` of the same bytes alone; "files" less this is the file
-   creation.
+4. **sha256** -- ``io.codecs.sha256_hex`` (the writer's hash) of the same bytes alone;
+   "files" less this is the file creation.
 
 Then: the allowance (floor x (1 / 0.85 - 1)), what file creation and sha256 take of it, and
 what is left of the real step beyond floor, files and hashes (the per-sample Python: pose
@@ -30,7 +30,6 @@ geometry, records, JSON and CSV text, journal). Files go to a temporary folder i
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
 import shutil
 import sys
@@ -56,6 +55,7 @@ from build_throughput import (
 
 from bearing_data import layout
 from bearing_data.dataset import load_dataset_city
+from bearing_data.io.codecs import sha256_hex
 from bearing_data.io.staging import stage_files
 
 
@@ -84,11 +84,11 @@ def time_writes(blocks: list[list[tuple[str, bytes]]], folder: Path) -> tuple[fl
 
 
 def time_hashes(blocks: list[list[tuple[str, bytes]]]) -> float:
-    """CPU seconds of the sha256 of every file's bytes."""
+    """CPU seconds of the sha256 of every file's bytes, as the step's writer takes it."""
     c0 = time.process_time()
     for files in blocks:
         for _, data in files:
-            hashlib.sha256(data).hexdigest()
+            sha256_hex(data)
     return time.process_time() - c0
 
 
@@ -98,7 +98,7 @@ def budget(us: dict[str, float]) -> list[str]:
     beyond = us["real"] - us["floor"]
     create = us["files"] - us["sha256"]
     rest = beyond - us["files"]
-    fixed = create + us["sha256"]
+    fixed = us["files"]  # creation + sha256
     return [
         "",
         "sample step beyond its floor, one thread (CPU us per sample)",

@@ -23,6 +23,7 @@ from bearing_data.geometry import Window, intersection_area, patch_affine, patch
 
 __all__ = [
     "block_source",
+    "block_warps",
     "extract_patch",
     "footprint_fraction_invalid",
     "footprints_window",
@@ -84,6 +85,25 @@ def block_source(crop: NDArray[np.uint8]) -> NDArray[np.uint8]:
     if crop.ndim == 3 and crop.shape[2] == 3:
         return np.asarray(cv2.cvtColor(crop, cv2.COLOR_BGR2BGRA), dtype=np.uint8)
     return np.ascontiguousarray(crop)
+
+
+def block_warps(
+    image: NDArray[np.uint8],
+    corners: NDArray[np.float64],
+    us: NDArray[np.float64],
+    vs: NDArray[np.float64],
+    headings: NDArray[np.float64],
+    size: int,
+) -> tuple[NDArray[np.uint8], NDArray[np.float64], Window | None]:
+    """What a block's patches (poses ``us``, ``vs``, ``headings``; footprint ``corners``) are
+    warped from and with: the :func:`block_source` of the part of ``image`` they read, each
+    pose's warp matrix into it, and that part (None: the whole image, for footprints that
+    reach past it, where the border mode must see the image's own edges)."""
+    box = footprints_window(corners, Window(0, 0, image.shape[1], image.shape[0]))
+    if box is None:
+        return image, patch_affine(us, vs, size, headings), None
+    ox, oy = int(box.col_off), int(box.row_off)
+    return block_source(image[box.slices()]), patch_affine(us - ox, vs - oy, size, headings), box
 
 
 def footprints_window(corners: NDArray[np.float64], image: Window) -> Window | None:

@@ -22,8 +22,8 @@ from bearing_data.build.records import (
 )
 from bearing_data.build.rendering import (
     block_source,
+    block_warps,
     footprint_fraction_invalid,
-    footprints_window,
     outside_fractions,
     warp_patch,
 )
@@ -35,7 +35,6 @@ from bearing_data.geometry import (
     heading_to_theta,
     heading_to_vector,
     normalize_offset,
-    patch_affine,
     patch_corners,
     to_uccs,
     wrap_degrees,
@@ -189,18 +188,11 @@ def render_block(
     cx, cy = grid.block_center(block)
     slots = grid.block_tiles(block)
     full = Window(0, 0, city.width, city.height)
-    source, ox, oy = city.bgr, 0, 0
+    source, affines, box = block_warps(city.bgr, corners, us, vs, hs, size)
     query = None if city.query is None else city.query.bgr
-    box = footprints_window(corners, full)
+    if query is not None and box is not None:  # the second epoch, cut the same way
+        query = block_source(query[box.slices()])
     border = ctx.sampling.border
-    if box is not None:  # warp from a cached copy of the part the block's patches read
-        source, ox, oy = (
-            block_source(city.bgr[box.slices()]),
-            int(box.col_off),
-            int(box.row_off),
-        )
-        if query is not None:
-            query = block_source(query[box.slices()])
     iou_table = footprint_ious(corners, [grid.tile_window(t) for t in slots], float(size * size))
     block_id = block.name(cid)
     frame = BlockFrame(
@@ -215,7 +207,6 @@ def render_block(
         query_dir=None if query is None else layout.sample_dir(layout.QUERY_DIR, cid, block_id),
         query_epoch=None if city.query is None else city.query.record.get("params"),
     )
-    affines = patch_affine(us - ox, vs - oy, size, hs)
     # per-pose values as Python floats, computed and converted once per block
     x_norms, y_norms = normalize_offset(us, vs, cx, cy, grid.norm_unit)
     x_uccss, y_uccss = to_uccs(x_norms, y_norms)

@@ -11,6 +11,7 @@ from PIL import Image
 
 from bearing_data.build.rendering import (
     block_source,
+    block_warps,
     extract_patch,
     footprint_fraction_invalid,
     footprints_window,
@@ -186,3 +187,19 @@ def test_a_grey_crop_is_its_own_block_source() -> None:
     grey = np.arange(12, dtype=np.uint8).reshape(3, 4)[:, ::2]
     source = block_source(grey)
     assert source.flags.c_contiguous and np.array_equal(source, grey)
+
+
+def test_block_warps_cut_the_part_the_footprints_read() -> None:
+    """Inside the image: the BGRA copy of the footprints' window (bilinear's pixel either side
+    plus two, by hand: a 16 px patch at (50, 40) reads x 42-58, y 32-48) and matrices shifted
+    by its origin; a footprint past the image keeps the whole image and its own matrices."""
+    image = np.random.default_rng(3).integers(0, 256, (100, 120, 3), dtype=np.uint8)
+    us, vs, hs = np.array([50.0]), np.array([40.0]), np.array([0.0])
+    source, affines, box = block_warps(image, patch_corners(us, vs, 16, hs), us, vs, hs, 16)
+    assert box == Window(40, 30, 20, 20)
+    assert np.array_equal(source[..., :3], image[30:50, 40:60]) and source.shape[2] == 4
+    assert np.array_equal(affines, patch_affine(us - 40, vs - 30, 16, hs))
+    us = np.array([5.0])
+    source, affines, box = block_warps(image, patch_corners(us, vs, 16, hs), us, vs, hs, 16)
+    assert box is None and source is image
+    assert np.array_equal(affines, patch_affine(us, vs, 16, hs))
